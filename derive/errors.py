@@ -1,0 +1,70 @@
+"""Typed errors raised by elsync. Each names the offending item."""
+
+from __future__ import annotations
+
+
+class ElsyncError(Exception):
+    """Base class of every error elsync raises on bad input."""
+
+
+class UnknownSystemError(ElsyncError):
+    """The requested system name is not in `derive/systems/`."""
+
+    def __init__(self, name: str, known: list[str]) -> None:
+        self.name = name
+        self.known = known
+        super().__init__(f"unknown system {name!r}; known systems: {', '.join(known)}")
+
+
+class SystemDefinitionError(ElsyncError):
+    """A system module lacks a required field or a field has the wrong type or shape."""
+
+    def __init__(self, system: str, field: str, why: str) -> None:
+        self.system = system
+        self.field = field
+        super().__init__(f"system {system!r}: field {field!r} {why}")
+
+
+class NotLinearInParametersError(ElsyncError):
+    """The Lagrangian is not linear in the declared parameters."""
+
+    def __init__(self, system: str, term: object, why: str) -> None:
+        self.system = system
+        self.term = term
+        super().__init__(
+            f"system {system!r}: Lagrangian is not linear in its parameters: term {term} {why}"
+        )
+
+
+class NotPositiveDefiniteError(ElsyncError):
+    """The inertia matrix is not positive definite at the nominal parameters."""
+
+    def __init__(self, system: str, item: str, why: str) -> None:
+        self.system = system
+        self.item = item
+        super().__init__(f"system {system!r}: M is not positive definite: {item}: {why}")
+
+
+class NoFiniteFactorizationError(ElsyncError):
+    """A matrix has no finite linear-in-parameters form sum_k theta_k(p) E_k(q, qd)."""
+
+    def __init__(self, matrix: str, entry: tuple[int, int], factor: object) -> None:
+        self.matrix = matrix
+        self.entry = entry
+        self.factor = factor
+        super().__init__(
+            f"{matrix}: entry {entry} has no finite linear-in-parameters form: "
+            f"factor {factor} mixes parameters and state"
+        )
+
+
+class ChecksFailedError(ElsyncError):
+    """Code generation refused: required symbolic checks failed or were undecided."""
+
+    def __init__(self, system: str, failed: list[str]) -> None:
+        self.system = system
+        self.failed = failed
+        super().__init__(
+            f"system {system!r}: required checks did not hold: {', '.join(failed)} "
+            "(pass --allow-failed-checks to generate anyway; the override is recorded)"
+        )

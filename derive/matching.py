@@ -1,0 +1,79 @@
+"""Matching conditions: Proposition 1 (leader to reference) and Proposition 2 (follower to leader).
+
+Each check writes the closed loop under the ideal law with the proposition's gains and returns the
+residual of "closed loop == target dynamics", multiplied through by M (torque space, equivalent
+since M is invertible). Deficiency channels are checked with their ideal gain K_tau*.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from .agent import Agent
+from .algebra import Decision, decide_matrix_zero
+
+
+def _vec(prefix: str, n: int) -> sp.Matrix:
+    return sp.Matrix(sp.symbols(f"{prefix}_1:{n + 1}", real=True))
+
+
+def gains() -> tuple[sp.Symbol, sp.Symbol]:
+    """The PD gains k_p, k_v (K_p = k_p I, K_v = k_v I), positive symbols."""
+    return sp.Symbol("k_p", positive=True), sp.Symbol("k_v", positive=True)
+
+
+def _minv(a: Agent) -> sp.Matrix:
+    A, d = a.inverse()
+    return A / d
+
+
+def proposition_1(a: Agent) -> Decision:
+    """tau* = -M K_p q + (-M K_v + C) qd + G + M r, K_tau* = M^-1 gives qdd = qdd_m at x = x_m.
+
+    Residual (2n x 1): [M (qdd - qdd_m) for the r, state part; (I - M K_tau*) dtau]."""
+    n = a.n
+    kp, kv = gains()
+    q, qd, r, dtau = sp.Matrix(a.q), sp.Matrix(a.qd), _vec("r", n), _vec("Delta_tau", n)
+    F1, F2, D, L = -a.M * kp, -a.M * kv + a.C, a.G, a.M
+    tau = F1 * q + F2 * qd + D + L * r
+    K = _minv(a)
+    # M qdd = tau + dtau - C qd - G; reference: qdd_m = -K_p q - K_v qd + r + K dtau.
+    state = tau - a.C * qd - a.G - a.M * (-kp * q - kv * qd + r)
+    deficiency = dtau - a.M * K * dtau
+    return decide_matrix_zero(sp.Matrix.vstack(state, deficiency))
+
+
+def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matrix:
+    """M_j (qdd_j - qdd_i + K_p ebar + K_v ebardot) under the Proposition 2 law with D_j = D."""
+    n = leader.n
+    kp, kv = gains()
+    qi, qdi = sp.Matrix(leader.q), sp.Matrix(leader.qd)
+    qj, qdj = sp.Matrix(follower.q), sp.Matrix(follower.qd)
+    tau_i = _vec("tau_i", n)
+    Mi_inv, Mj = _minv(leader), follower.M
+    L = Mj * Mi_inv
+    e, ed = qj - qi, qdj - qdi
+    F1, F2 = -Mj * kp, -Mj * kv + follower.C
+    F21 = sp.zeros(n, n)
+    F22 = follower.C - L * leader.C
+    tau = F1 * e + F2 * ed + F21 * qi + F22 * qdi + D + L * tau_i
+    # M_j qdd_j = tau - C_j qd_j - G_j ; qdd_i = M_i^-1 (tau_i - C_i qd_i - G_i).
+    qdd_i = Mi_inv * (tau_i - leader.C * qdi - leader.G)
+    return tau - follower.C * qdj - follower.G - Mj * qdd_i + Mj * (kp * e + kv * ed)
+
+
+def proposition_2(leader: Agent, follower: Agent) -> Decision:
+    """Corrected Proposition 2: D_j* = G_j - M_j M_i^-1 G_i, K_tau_j* = M_i M_j^-1.
+
+    Residual (2n x 1): the state part and (M_j^-1 - M_i^-1 K_tau_j*) dtau_j multiplied by M_j."""
+    L = follower.M * _minv(leader)
+    state = _follower_residual(leader, follower, follower.G - L * leader.G)
+    dtau = _vec("Delta_tau_j", leader.n)
+    K = leader.M * _minv(follower)
+    deficiency = dtau - follower.M * _minv(leader) * K * dtau
+    return decide_matrix_zero(sp.Matrix.vstack(state, deficiency))
+
+
+def proposition_2_paper_D2(leader: Agent, follower: Agent) -> Decision:
+    """The paper's Proposition 2 as printed, D_2* = G_2: fails by M_j M_i^-1 G_i when G != 0."""
+    return decide_matrix_zero(_follower_residual(leader, follower, follower.G))

@@ -1,0 +1,77 @@
+"""Structural properties of M and C: symmetry, positive definiteness, skew-symmetry of Mdot - 2C."""
+
+from __future__ import annotations
+
+import random
+
+import sympy as sp
+
+from .algebra import Decision, Point, angles_of, decide_matrix_zero, tidy
+from .errors import NotPositiveDefiniteError
+from .lagrange import Dynamics
+
+
+def M_symmetric(dyn: Dynamics) -> Decision:
+    """M - M^T == 0."""
+    return decide_matrix_zero(dyn.M - dyn.M.T)
+
+
+def Mdot(dyn: Dynamics) -> sp.Matrix:
+    """dM/dt = sum_k dM/dq_k qdot_k with qdot = qd (also for Euler-Poincare, q' = omega)."""
+    spec = dyn.spec
+    return sum(
+        (dyn.M.diff(qk) * vk for qk, vk in zip(spec.q, spec.qd, strict=True)),
+        sp.zeros(dyn.n, dyn.n),
+    )
+
+
+def skew_Mdot_minus_2C(dyn: Dynamics) -> Decision:
+    """N = Mdot - 2C satisfies N + N^T == 0."""
+    N = Mdot(dyn) - 2 * dyn.C
+    return decide_matrix_zero(N + N.T)
+
+
+def leading_minors(M: sp.MatrixBase) -> list[sp.Expr]:
+    """The n leading principal minors of M (Sylvester's criterion)."""
+    return [tidy(M[:k, :k].det(method="berkowitz")) for k in range(1, M.rows + 1)]
+
+
+def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Decision:
+    """Decide M > 0 for all positive parameters and all q by Sylvester's criterion.
+
+    holds True when every leading minor is positive by the symbols' assumptions; None (with why)
+    when a minor is not sign-definite for all parameters. Either way M must be positive definite
+    at the nominal parameters on ``samples`` random configurations.
+
+    Raises:
+        NotPositiveDefiniteError: a minor is negative by assumptions or at the nominal parameters.
+    """
+    spec = dyn.spec
+    minors = leading_minors(dyn.M)
+    rng = random.Random(seed)
+    nominal = {p: v for p, v in spec.nominal.items()}
+    for k, minor in enumerate(minors, start=1):
+        if minor.is_positive is False or minor.is_zero:
+            raise NotPositiveDefiniteError(spec.name, f"leading minor {k}", f"{minor} <= 0")
+        at_nominal = minor.xreplace(nominal)
+        for _ in range(samples if at_nominal.free_symbols else 1):
+            point = Point(at_nominal.free_symbols, angles_of(at_nominal), rng)
+            value = point.evaluate(at_nominal)
+            if not value > 0:
+                values = ", ".join(f"{p}={v}" for p, v in nominal.items())
+                raise NotPositiveDefiniteError(
+                    spec.name, f"leading minor {k} at the nominal parameters ({values})",
+                    f"{minor} = {value} at {point.values or point.circle}",
+                )
+    undecided = [k for k, m in enumerate(minors, start=1) if m.is_positive is not True]
+    residual = sp.ImmutableMatrix([minors])
+    if not undecided:
+        return Decision(True, residual, why="all leading minors positive for positive parameters")
+    return Decision(
+        None,
+        residual,
+        why=(
+            f"leading minor(s) {undecided} not sign-definite from the parameters' positivity alone; "
+            f"positive at the nominal parameters on {samples} random configurations"
+        ),
+    )

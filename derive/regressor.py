@@ -1,0 +1,159 @@
+"""Linear-in-parameters factorization E(x; p) = Theta* phi(x) (the paper's regressor form).
+
+Any matrix E (r x c) whose entries are finite sums theta_k(p) E_k(x) is written as
+E = sum_k theta_k E_k = Theta* phi with one column of Theta* per (k, row) pair for which row of
+E_k is non-zero: Theta*[row, j] = theta_k and phi[j, :] = E_k[row, :]. Theta* thus has exactly one
+non-zero entry per column; its pattern is the structure mask of Remark 7. Parameter functions
+multiplying the same E_k (up to a number) are merged, so theta are base-parameter combinations.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .errors import NoFiniteFactorizationError
+
+
+@dataclass(frozen=True)
+class Regressor:
+    """Theta* phi form of a matrix E (rows x cols).
+
+    Attributes:
+        name: "M", "C", "G", "M2M1", "M2M1C1" or "M2M1G1".
+        exists: whether a finite form exists; when False only ``reason`` is set.
+        theta: the P parameter functions theta_k(p).
+        Theta: Theta*, rows x m (m regressor rows), one non-zero entry per column.
+        phi: m x cols, depends on the state only.
+        mask: rows x m, 1 where Theta* is structurally non-zero.
+        reason: why no form exists (names the entry and the factor).
+    """
+
+    name: str
+    exists: bool
+    theta: tuple[sp.Expr, ...] = ()
+    Theta: sp.ImmutableMatrix | None = None
+    phi: sp.ImmutableMatrix | None = None
+    mask: sp.ImmutableMatrix | None = None
+    reason: str | None = None
+
+    @property
+    def m(self) -> int:
+        """Number of regressor rows (columns of Theta*)."""
+        return 0 if self.phi is None else self.phi.rows
+
+
+class _Mixed(Exception):
+    def __init__(self, factor: sp.Expr) -> None:
+        self.factor = factor
+
+
+def _split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr]:
+    """term = p_part * x_part with all numbers in x_part; raise _Mixed on a mixed factor."""
+    p_part, x_part = sp.Integer(1), sp.Integer(1)
+    for f in sp.Mul.make_args(term):
+        used = f.free_symbols
+        if not used & params:
+            x_part *= f
+        elif used <= params:
+            p_part *= f
+        else:
+            raise _Mixed(f)
+    return p_part, x_part
+
+
+def _terms(e: sp.Expr, params: set[sp.Symbol]) -> list[tuple[sp.Expr, sp.Expr]]:
+    """(theta, x) pairs with e = sum theta * x; try the expanded form, then the cancelled one."""
+    try:
+        return [_split_product(t, params) for t in sp.Add.make_args(sp.expand(e))]
+    except _Mixed:
+        pass
+    num, den = sp.fraction(sp.cancel(sp.together(e)))
+    den_p, den_x = sp.Integer(1), sp.Integer(1)
+    coeff, factors = sp.factor_list(den)
+    for base, power in factors:
+        used = base.free_symbols
+        if used <= params:
+            den_p *= base**power
+        elif used & params:
+            raise _Mixed(base**power)
+        else:
+            den_x *= base**power
+    pairs = []
+    for t in sp.Add.make_args(sp.expand(num)):
+        p_part, x_part = _split_product(t, params)
+        pairs.append((p_part / den_p, x_part / (coeff * den_x)))
+    return pairs
+
+
+def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) -> Regressor:
+    """Write E = Theta* phi; raise :class:`NoFiniteFactorizationError` if impossible.
+
+    Args:
+        name: the matrix's name, used in errors and in the result.
+        E: rows x cols matrix in parameters p and state symbols x.
+        parameters: the symbols p that Theta* may depend on (all others are state).
+    """
+    params = set(parameters)
+    by_theta: dict[sp.Expr, dict[tuple[int, int], sp.Expr]] = defaultdict(dict)
+    for r in range(E.rows):
+        for c in range(E.cols):
+            e = sp.sympify(E[r, c])
+            if e == 0:
+                continue
+            try:
+                pairs = _terms(e, params)
+            except _Mixed as mixed:
+                raise NoFiniteFactorizationError(name, (r, c), mixed.factor) from None
+            for theta, x in pairs:
+                if theta.is_number:  # parameter-free part: a known term, not a regressor
+                    raise NoFiniteFactorizationError(name, (r, c), theta * x)
+                entry = by_theta[theta]
+                entry[(r, c)] = entry.get((r, c), sp.Integer(0)) + x
+    # Merge parameter functions whose coefficient matrices agree up to a number.
+    merged: dict[tuple, list] = {}
+    for theta, entries in by_theta.items():
+        entries = {rc: sp.expand(x) for rc, x in entries.items() if sp.expand(x) != 0}
+        if not entries:
+            continue
+        first = min(entries)
+        scale = entries[first].as_coeff_Mul()[0]
+        normal = tuple(sorted((rc, sp.expand(x / scale)) for rc, x in entries.items()))
+        key = tuple((rc, sp.srepr(x)) for rc, x in normal)
+        if key in merged:
+            merged[key][0] += scale * theta
+        else:
+            merged[key] = [scale * theta, dict(normal)]
+    groups = sorted(merged.values(), key=lambda g: sp.default_sort_key(g[0].as_coeff_Mul()[1]))
+    theta_list: list[sp.Expr] = []
+    columns: list[tuple[int, int]] = []  # (k, row)
+    phi_rows: list[list[sp.Expr]] = []
+    for k, (theta, entries) in enumerate(groups):
+        # Numbers and sign go into phi, so theta is a clean parameter combination.
+        scale, theta = sp.factor_terms(theta).as_coeff_Mul()
+        entries = {rc: sp.expand(scale * x) for rc, x in entries.items()}
+        theta_list.append(theta)
+        for r in sorted({rc[0] for rc in entries}):
+            columns.append((k, r))
+            phi_rows.append([entries.get((r, c), sp.Integer(0)) for c in range(E.cols)])
+    m = len(columns)
+    Theta = sp.zeros(E.rows, m)
+    mask = sp.zeros(E.rows, m)
+    for j, (k, r) in enumerate(columns):
+        Theta[r, j] = theta_list[k]
+        mask[r, j] = 1
+    phi = sp.Matrix(phi_rows) if m else sp.zeros(0, E.cols)
+    return Regressor(
+        name, True, tuple(theta_list), sp.ImmutableMatrix(Theta), sp.ImmutableMatrix(phi),
+        sp.ImmutableMatrix(mask),
+    )
+
+
+def try_factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) -> Regressor:
+    """Like :func:`factorize`, but return ``exists=False`` with the reason instead of raising."""
+    try:
+        return factorize(name, E, parameters)
+    except NoFiniteFactorizationError as err:
+        return Regressor(name, False, reason=str(err))

@@ -1,0 +1,61 @@
+"""Builder of n-link planar arms in a vertical plane (not a system itself; used by planar_arm2
+and the derivation benchmark).
+
+Joint angles q_k are relative (rad); link k has known length l_k (m) and the unknown constant
+parameters, which enter the Lagrangian linearly: mass m_k (kg, k >= 2: link 1's mass never
+enters), first moment h_k = m_k c_k about joint k (kg m) and inertia I_k about joint k (kg m^2).
+Gravity g = 9.81 m/s^2 acts along -y.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+G = sp.Rational(981, 100)
+
+
+def planar_arm(n: int, length: sp.Rational = sp.Rational(1, 2)) -> dict[str, object]:
+    """Return the fields of an n-link planar arm system module (SymPy objects only)."""
+    q = sp.symbols(f"q_1:{n + 1}", real=True)
+    qd = sp.symbols(f"qdot_1:{n + 1}", real=True)
+    masses = sp.symbols(f"m_2:{n + 1}", positive=True) if n > 1 else ()
+    moments = sp.symbols(f"h_1:{n + 1}", positive=True)
+    inertias = sp.symbols(f"I_1:{n + 1}", positive=True)
+    rates = [sum(qd[: k + 1], sp.Integer(0)) for k in range(n)]  # absolute link rates
+    absolute = [sum(q[: k + 1], sp.Integer(0)) for k in range(n)]  # absolute link angles
+
+    def relative_cos(a: int, b: int) -> sp.Expr:
+        """cos(phi_b - phi_a) written in the relative joint angles q_{a+1} .. q_b."""
+        lo, hi = min(a, b), max(a, b)
+        return sp.cos(sum(q[lo + 1 : hi + 1], sp.Integer(0)))
+
+    kinetic = sp.Integer(0)
+    potential = sp.Integer(0)
+    for k in range(n):
+        m = masses[k - 1] if k > 0 else sp.Integer(0)
+        h, inertia = moments[k], inertias[k]
+        # Joint k's origin o_k = sum_{a<k} l e_a: |v_o|^2 = sum_ab l^2 phid_a phid_b cos(phi_a - phi_b),
+        # v_o x e_k = sum_a l phid_a cos(phi_k - phi_a); T_k = 1/2 m |v_o|^2 + h phid_k (v_o x e_k)
+        # + 1/2 I phid_k^2 and V_k = g (m y_o + h sin phi_k).
+        vo2 = sum(
+            (length**2 * rates[a] * rates[b] * relative_cos(a, b) for a in range(k) for b in range(k)),
+            sp.Integer(0),
+        )
+        vo_cross = sum((length * rates[a] * relative_cos(a, k) for a in range(k)), sp.Integer(0))
+        kinetic += m * vo2 / 2 + h * rates[k] * vo_cross + inertia * rates[k] ** 2 / 2
+        y_o = sum((length * sp.sin(absolute[a]) for a in range(k)), sp.Integer(0))
+        potential += G * (m * y_o + h * sp.sin(absolute[k]))
+    parameters = tuple(inertias[:1]) + tuple(moments[:1])
+    for k in range(1, n):
+        parameters += (masses[k - 1], moments[k], inertias[k])
+    nominal: dict[sp.Symbol, float] = {}
+    for p in parameters:
+        name = str(p)
+        nominal[p] = {"m": 1.0, "h": 0.25, "I": 1.0 / 12.0}[name[0]]
+    return {
+        "q": q,
+        "qd": qd,
+        "parameters": parameters,
+        "lagrangian": sp.expand(kinetic - potential),
+        "nominal": nominal,
+    }
