@@ -40,38 +40,41 @@ def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Deci
     """Decide M > 0 for all positive parameters and all q by Sylvester's criterion.
 
     holds True when every leading minor is positive by the symbols' assumptions; None (with why)
-    when a minor is not sign-definite for all parameters. Either way M must be positive definite
-    at the nominal parameters on ``samples`` random configurations.
+    when that cannot be decided (a minor is not sign-definite for all parameters, or M is too large
+    for symbolic minors). Either way M must be positive definite at the nominal parameters on
+    ``samples`` random configurations (exact rational evaluation).
 
     Raises:
-        NotPositiveDefiniteError: a minor is negative by assumptions or at the nominal parameters.
+        NotPositiveDefiniteError: a minor is non-positive by assumptions or at the nominal values.
     """
     spec = dyn.spec
-    minors = leading_minors(dyn.M)
-    rng = random.Random(seed)
-    nominal = {p: v for p, v in spec.nominal.items()}
+    small = sp.count_ops(dyn.M) <= 2000
+    minors = leading_minors(dyn.M) if small else []
     for k, minor in enumerate(minors, start=1):
         if minor.is_positive is False or minor.is_zero:
             raise NotPositiveDefiniteError(spec.name, f"leading minor {k}", f"{minor} <= 0")
-        at_nominal = minor.xreplace(nominal)
-        for _ in range(samples if at_nominal.free_symbols else 1):
-            point = Point(at_nominal.free_symbols, angles_of(at_nominal), rng)
-            value = point.evaluate(at_nominal)
+    rng = random.Random(seed)
+    M0 = dyn.M.xreplace(dict(spec.nominal))
+    for _ in range(samples if M0.free_symbols else 1):
+        point = Point(M0.free_symbols, angles_of(M0), rng)
+        Mv = sp.Matrix(point.evaluate(M0))
+        for k in range(1, dyn.n + 1):
+            value = sp.nsimplify(Mv[:k, :k].det())
             if not value > 0:
-                values = ", ".join(f"{p}={v}" for p, v in nominal.items())
+                values = ", ".join(f"{p}={v}" for p, v in spec.nominal.items())
                 raise NotPositiveDefiniteError(
                     spec.name, f"leading minor {k} at the nominal parameters ({values})",
-                    f"{minor} = {value} at {point.values or point.circle}",
+                    f"= {value} at {point.values or point.circle}",
                 )
     undecided = [k for k, m in enumerate(minors, start=1) if m.is_positive is not True]
-    residual = sp.ImmutableMatrix([minors])
+    residual = sp.ImmutableMatrix([minors]) if minors else None
+    checked = f"positive definite at the nominal parameters on {samples} random configurations"
+    if not small:
+        return Decision(None, None, why=f"M too large for symbolic minors; {checked}")
     if not undecided:
         return Decision(True, residual, why="all leading minors positive for positive parameters")
     return Decision(
         None,
         residual,
-        why=(
-            f"leading minor(s) {undecided} not sign-definite from the parameters' positivity alone; "
-            f"positive at the nominal parameters on {samples} random configurations"
-        ),
+        why=f"leading minor(s) {undecided} not sign-definite from positive parameters alone; {checked}",
     )

@@ -1,0 +1,182 @@
+"""The derivation of one system: dynamics, regressors and every named symbolic check.
+
+A pure function of the system spec: ``derive(spec) -> Derivation``. Agent symbols: the system's own
+(leader proofs, M/C/G regressors), and two copies suffixed ``_i`` (leader) and ``_j`` (follower)
+for the cross-agent regressors and Proposition 2 / Theorem 2.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from . import lyapunov, matching, properties
+from .agent import Agent, agent, cross_terms
+from .algebra import Decision, decide_matrix_zero
+from .lagrange import Dynamics, dynamics
+from .model import SystemSpec
+from .regressor import Regressor, try_factorize
+
+# Checks a controller needs; code generation refuses when one does not hold.
+REQUIRED = (
+    "M_symmetric",
+    "skew_Mdot_minus_2C",
+    "regressor_M",
+    "regressor_C",
+    "regressor_G",
+    "regressor_M2M1",
+    "regressor_M2M1C1",
+    "regressor_M2M1G1",
+    "proposition_1",
+    "proposition_2",
+    "theorem_1",
+    "theorem_2",
+)
+# Above this size (count_ops of M times that of adj M) cross-agent forms are not expanded.
+CROSS_EXPANSION_BUDGET = 2_000_000
+
+
+@dataclass(frozen=True)
+class Check:
+    """A named check: holds True/False/None (undecided), residual expression, parts, timing."""
+
+    name: str
+    decision: Decision
+    parts: dict[str, Decision] = field(default_factory=dict)
+    seconds: float = 0.0
+    note: str = ""
+
+    @property
+    def holds(self) -> bool | None:
+        """True: proved; False: refuted (exact witness or non-zero normal form); None: undecided."""
+        return self.decision.holds
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """Everything derived for one system.
+
+    Attributes:
+        dynamics: M, C, G in the system's own symbols.
+        leader, follower: the agent copies (suffix _i, _j) used by cross-agent terms.
+        regressors: "M", "C", "G" (own symbols) and "M2M1", "M2M1C1", "M2M1G1" (i, j symbols).
+        checks: name -> Check, in a fixed order.
+    """
+
+    spec: SystemSpec
+    dynamics: Dynamics
+    own: Agent
+    leader: Agent
+    follower: Agent
+    regressors: dict[str, Regressor]
+    checks: dict[str, Check]
+    seconds: float
+
+    def follower_regressors(self) -> dict[str, Regressor]:
+        """M, C, G regressors in the follower's (_j) symbols plus the cross-agent ones."""
+        ren = self.follower.renaming
+        out = {}
+        for name in ("M", "C", "G"):
+            r = self.regressors[name]
+            out[name] = Regressor(
+                r.name, r.exists, tuple(t.xreplace(ren) for t in r.theta),
+                sp.ImmutableMatrix(r.Theta.xreplace(ren)), sp.ImmutableMatrix(r.phi.xreplace(ren)),
+                r.mask, r.reason,
+            )
+        out.update({k: self.regressors[k] for k in ("M2M1", "M2M1C1", "M2M1G1")})
+        return out
+
+    def failed(self, names: tuple[str, ...] = REQUIRED) -> list[str]:
+        """Names of the given checks that do not hold (False or undecided)."""
+        return [n for n in names if self.checks[n].holds is not True]
+
+
+def _cross_regressors(leader: Agent, follower: Agent) -> dict[str, Regressor]:
+    params = leader.parameters + follower.parameters
+    A, d = leader.inverse()
+    size = max(sp.count_ops(follower.M), 1) * max(sp.count_ops(A), 1)
+    if size > CROSS_EXPANSION_BUDGET:
+        # M_j and adj(M_i) are polynomial in the parameters with state coefficients; the form
+        # exists exactly when det M_i separates into parameter and state factors.
+        _, factors = sp.factor_list(d)
+        mixed = [b for b, _ in factors if b.free_symbols & set(params) and b.free_symbols - set(params)]
+        why = (
+            f"det M_i = {d} " + ("does not separate" if mixed else "separates")
+            + f"; Theta* phi not expanded (size {size} over the budget {CROSS_EXPANSION_BUDGET})"
+        )
+        return {
+            k: Regressor(k, False if mixed else True, reason=why)
+            for k in ("M2M1", "M2M1C1", "M2M1G1")
+        }
+    return {k: try_factorize(k, E, params) for k, E in cross_terms(leader, follower).items()}
+
+
+def _regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
+    if not reg.exists:
+        return Decision(False, None, why=reg.reason or "no finite linear-in-parameters form")
+    if reg.phi is None or E is None:
+        return Decision(None, None, why=reg.reason or "form exists but was not expanded")
+    return decide_matrix_zero(sp.Matrix(reg.Theta) * sp.Matrix(reg.phi) - sp.Matrix(E))
+
+
+def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> Derivation:
+    """Derive dynamics, regressors and all checks of ``spec`` (pure; may take seconds).
+
+    Raises:
+        NotLinearInParametersError, SystemDefinitionError, NotPositiveDefiniteError.
+    """
+    t0 = time.perf_counter()
+    say = progress or (lambda _msg: None)
+    say("dynamics")
+    dyn = dynamics(spec)
+    own, leader, follower = agent(dyn, ""), agent(dyn, "i"), agent(dyn, "j")
+    checks: dict[str, Check] = {}
+
+    def run(name: str, fn: Callable[[], Decision | lyapunov.TheoremResult], note: str = "") -> None:
+        say(name)
+        t = time.perf_counter()
+        out = fn()
+        if isinstance(out, lyapunov.TheoremResult):
+            checks[name] = Check(name, out.decision, out.parts, time.perf_counter() - t, note)
+        else:
+            checks[name] = Check(name, out, {}, time.perf_counter() - t, note)
+
+    run("M_symmetric", lambda: properties.M_symmetric(dyn))
+    run("M_positive_definite", lambda: properties.M_positive_definite(dyn))
+    run("skew_Mdot_minus_2C", lambda: properties.skew_Mdot_minus_2C(dyn))
+    say("regressors")
+    regs = {k: try_factorize(k, E, spec.parameters) for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))}
+    regs.update(_cross_regressors(leader, follower))
+    cross = cross_terms(leader, follower)
+    for k in ("M", "C", "G"):
+        run(f"regressor_{k}", lambda k=k: _regressor_check(regs[k], getattr(dyn, k)))
+    for k in ("M2M1", "M2M1C1", "M2M1G1"):
+        E = cross[k] if regs[k].phi is not None else None
+        run(f"regressor_{k}", lambda k=k, E=E: _regressor_check(regs[k], E))
+    run("proposition_1", lambda: matching.proposition_1(own))
+    run("proposition_2", lambda: matching.proposition_2(leader, follower))
+    run("proposition_2_paper_D2", lambda: matching.proposition_2_paper_D2(leader, follower),
+        "the paper's D_2* = G_2; holds only when G = 0")
+    own_regs = {k: regs[k] for k in ("M", "C", "G")}
+    if all(r.exists for r in own_regs.values()):
+        run("theorem_1", lambda: lyapunov.theorem_1(own, own_regs))
+        run("theorem_1_with_injection", lambda: lyapunov.theorem_1(own, own_regs, injection=True),
+            "follower deficiencies fed into the leader's plant, eq. (8)")
+    else:
+        missing = Decision(None, None, why="regressors of M, C or G do not exist")
+        checks["theorem_1"] = Check("theorem_1", missing)
+        checks["theorem_1_with_injection"] = Check("theorem_1_with_injection", missing)
+    der = Derivation(spec, dyn, own, leader, follower, regs, checks, 0.0)
+    fregs = der.follower_regressors()
+    if all(r.exists and r.phi is not None for r in fregs.values()):
+        run("theorem_2", lambda: lyapunov.theorem_2(leader, follower, fregs))
+    else:
+        absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
+        checks["theorem_2"] = Check(
+            "theorem_2",
+            Decision(None, None, why=f"not formed: regressors {', '.join(absent)} unavailable"),
+        )
+    return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0)
