@@ -1,0 +1,261 @@
+"""CasADi SX Functions of the control and adaptive laws, built only from a ``Derivation``.
+
+Conventions (all arrays dense, **column-major**, as CasADi and the C library use them):
+q (n, rad or m), qd (n, rad/s or m/s), r (n, rad/s^2: r = K_p q_d or q_d'' + K_v q_d' + K_p q_d),
+tau (n, N m or N). An estimate Theta_k is n x m_k (entry (row, col) at index row + n col); only
+entries with mask 1 are used and adapted (the others are ignored and never change). K_tau is n x n.
+Gains: k_p (1/s^2), k_v (1/s), q (Lyapunov Q = q I), gamma (S = gamma I, condition (20)),
+lambda (n, Lambda = diag(lambda)). Limits: tau_max (n), delta (n, 0 < delta < tau_max), mu >= 0,
+m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step bound only).
+
+Leader (eqs 7, 17, 18, 21) and follower (eqs 35, 39 with the corrected gravity term) laws are those
+of ``/work/shared/spec/equations.md``; the flight steps use forward Euler on the estimates and
+the reference copy with the torque computed from the estimates at the start of the step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import sympy as sp
+
+from ..derivation import Derivation
+from .casadi_expr import Walker
+from .errors import CodegenError
+from .stability import p_blocks, step_bound
+
+# (block key, regressor name, signal) of the leader (17) and the follower (35) laws.
+LEADER_BLOCKS = (("M", "M"), ("C", "C"), ("G", "G"))
+FOLLOWER_BLOCKS = (("M", "M"), ("C", "C"), ("L", "M2M1"), ("MC", "M2M1C1"), ("G", "G"),
+                   ("MG", "M2M1G1"))
+
+
+@dataclass(frozen=True)
+class Block:
+    """One estimate Theta_<key> (rows x cols = n x m) of regressor ``regressor``."""
+
+    key: str
+    regressor: str
+    rows: int
+    cols: int
+    mask: tuple[tuple[int, ...], ...]
+
+    @property
+    def size(self) -> int:
+        """rows * cols (0 when the regressor is empty)."""
+        return self.rows * self.cols
+
+
+@dataclass
+class Laws:
+    """All Functions of one system, in emission order, and their estimate blocks."""
+
+    system: str
+    n: int
+    n_params: int
+    leader_blocks: list[Block]
+    follower_blocks: list[Block]
+    functions: dict[str, ca.Function] = field(default_factory=dict)
+
+
+def _block(key: str, reg_name: str, der: Derivation, regs: dict) -> Block:
+    reg = regs[reg_name]
+    if not reg.exists or reg.phi is None:
+        raise CodegenError(f"{der.spec.name}: regressor {reg_name} unavailable: {reg.reason}")
+    n, m = der.spec.n, reg.m
+    mask = tuple(tuple(int(reg.mask[r, c]) for c in range(m)) for r in range(n)) if m else ((),) * n
+    return Block(key, reg_name, n, m, mask)
+
+
+def _masked(theta: ca.SX, b: Block) -> ca.SX:
+    out = ca.SX.zeros(b.rows, b.cols)
+    for r in range(b.rows):
+        for c in range(b.cols):
+            if b.mask[r][c]:
+                out[r, c] = theta[r, c]
+    return out
+
+
+def _law(s: ca.SX, w: ca.SX, gamma: ca.SX, b: Block) -> ca.SX:
+    """Theta_hat' = -(gamma s w^T) o mask (n x m); s = B_m^T P e (n), w (m)."""
+    out = ca.SX.zeros(b.rows, b.cols)
+    for r in range(b.rows):
+        for c in range(b.cols):
+            if b.mask[r][c]:
+                out[r, c] = -gamma * s[r] * w[c]
+    return out
+
+
+class _Builder:
+    def __init__(self, der: Derivation) -> None:
+        self.der = der
+        n = der.spec.n
+        self.n = n
+        sym = ca.SX.sym
+        self.v = {name: sym(name, n) for name in
+                  ("q", "qd", "r", "qm", "qdm", "q_i", "qd_i", "tau_i", "tau_max", "delta",
+                   "lambda", "tau")}
+        self.v.update({name: sym(name) for name in
+                       ("kp", "kv", "qlyap", "gamma", "mu", "m_min", "dt", "w2", "dtau2")})
+        self.v["K_tau"] = sym("K_tau", n, n)
+        self.v["p"] = sym("p", len(der.spec.parameters))
+        self.lead = [_block(k, r, der, der.regressors) for k, r in LEADER_BLOCKS]
+        fregs = der.follower_regressors()
+        self.foll = [_block(k, r, der, fregs) for k, r in FOLLOWER_BLOCKS]
+        self.fregs = fregs
+        self.theta = {b.key: sym(f"Theta_{b.key}", b.rows, b.cols) for b in self.foll}
+        own = {**dict(zip(der.spec.q, ca.vertsplit(self.v["q"]), strict=True)),
+               **dict(zip(der.spec.qd, ca.vertsplit(self.v["qd"]), strict=True))}
+        self.own = Walker(own)
+        pair = {**dict(zip(der.follower.q, ca.vertsplit(self.v["q"]), strict=True)),
+                **dict(zip(der.follower.qd, ca.vertsplit(self.v["qd"]), strict=True)),
+                **dict(zip(der.leader.q, ca.vertsplit(self.v["q_i"]), strict=True)),
+                **dict(zip(der.leader.qd, ca.vertsplit(self.v["qd_i"]), strict=True))}
+        self.pair = Walker(pair)
+
+    def _phi(self, walker: Walker, phi: sp.MatrixBase) -> ca.SX:
+        return walker.matrix(phi)
+
+    def actuator(self, tau_ad: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(tau_c (18), tau (10), Delta_tau_ad) elementwise from tau_ad."""
+        v = self.v
+        tmd = v["tau_max"] - v["delta"]
+        tau_c = (tau_ad + v["mu"] * ca.fmin(ca.fmax(tau_ad, -tmd), tmd)) / (1 + v["mu"])
+        tau = ca.fmin(ca.fmax(tau_c, -v["tau_max"]), v["tau_max"])
+        return tau_c, tau, tau - tau_ad
+
+    def leader_signals(self) -> dict[str, ca.SX]:
+        """w_M = phi_M a, w_C = phi_C qd, w_G = phi_G with a = -k_p q - k_v qd + r."""
+        v, regs = self.v, self.der.regressors
+        a = -v["kp"] * v["q"] - v["kv"] * v["qd"] + v["r"]
+        sig = {"M": a, "C": v["qd"], "G": ca.SX.ones(1, 1)}
+        return {b.key: ca.mtimes(self._phi(self.own, regs[b.regressor].phi), sig[b.key])
+                for b in self.lead}
+
+    def follower_signals(self) -> dict[str, ca.SX]:
+        """Signals of (35), each with its sign in the law."""
+        v = self.v
+        ebar, ebard = v["q"] - v["q_i"], v["qd"] - v["qd_i"]
+        one = ca.SX.ones(1, 1)
+        sig = {"M": -(v["kp"] * ebar + v["kv"] * ebard), "C": v["qd"], "L": v["tau_i"],
+               "MC": -v["qd_i"], "G": one, "MG": -one}
+        return {b.key: ca.mtimes(self._phi(self.pair, self.fregs[b.regressor].phi), sig[b.key])
+                for b in self.foll}
+
+    def tau_ad(self, blocks: list[Block], w: dict[str, ca.SX]) -> ca.SX:
+        out = ca.SX.zeros(self.n, 1)
+        for b in blocks:
+            if b.size:
+                out = out + ca.mtimes(_masked(self.theta[b.key], b), w[b.key])
+        return out
+
+    def s(self, e_q: ca.SX, e_qd: ca.SX) -> ca.SX:
+        """B_m^T P e = p12 e_q + p22 e_qd (closed-form P, see stability.py)."""
+        p12, p22 = p_blocks(self.v["kp"], self.v["kv"], self.v["qlyap"])
+        return p12 * e_q + p22 * e_qd
+
+    def rates(self, blocks: list[Block], w: dict[str, ca.SX], s: ca.SX, dtau: ca.SX):
+        v = self.v
+        dth = {b.key: _law(s, w[b.key], v["gamma"], b) for b in blocks}
+        lam_s = v["lambda"] * s
+        dK = ca.mtimes(lam_s, dtau.T)
+        return dth, dK
+
+    def plant(self) -> tuple[ca.SX, ca.SX]:
+        """(q', qd') = (qd, M^-1 (tau - C qd - G)) with true parameters p."""
+        der, v = self.der, self.v
+        syms = {**dict(zip(der.spec.q, ca.vertsplit(v["q"]), strict=True)),
+                **dict(zip(der.spec.qd, ca.vertsplit(v["qd"]), strict=True)),
+                **dict(zip(der.spec.parameters, ca.vertsplit(v["p"]), strict=True))}
+        w = Walker(syms)
+        A, d = der.own.inverse()
+        rhs = v["tau"] - ca.mtimes(w.matrix(der.dynamics.C), v["qd"]) - w.matrix(der.dynamics.G)
+        return v["qd"], ca.mtimes(w.matrix(A), rhs) / w.scalar(d)
+
+
+def _fn(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) -> ca.Function:
+    """Function with dense outputs; zero-size inputs and outputs (empty regressors) dropped."""
+    ins = [(k, x) for k, x in ins if x.numel()]
+    outs = [(k, ca.densify(y)) for k, y in outs if y.numel()]
+    return ca.Function(name, [x for _, x in ins], [y for _, y in outs],
+                       [k for k, _ in ins], [k for k, _ in outs])
+
+
+def build(der: Derivation) -> Laws:
+    """Every Function of ``der``'s system, named ``<system>_<entry>``."""
+    B = _Builder(der)
+    v, sysname = B.v, der.spec.name
+    laws = Laws(sysname, B.n, len(der.spec.parameters), B.lead, B.foll)
+    th = B.theta
+
+    def I(*names: str) -> list[tuple[str, ca.SX]]:  # noqa: E743
+        return [(k, v[k]) for k in names]
+
+    def T(blocks: list[Block]) -> list[tuple[str, ca.SX]]:
+        return [(f"Theta_{b.key}", th[b.key]) for b in blocks]
+
+    act = I("tau_max", "delta", "mu")
+    # Reference model (7).
+    refm = v["K_tau"]
+    dqdm = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(refm, v["tau"])
+    laws.functions["refmodel"] = _fn(
+        f"{sysname}_refmodel", I("qm", "qdm", "r", "K_tau") + [("dtau_ad", v["tau"])] +
+        I("kp", "kv"), [("dqm", v["qdm"]), ("dqdm", dqdm)])
+    # Leader control and laws.
+    wl = B.leader_signals()
+    tad = B.tau_ad(B.lead, wl)
+    tc, tau, dtau = B.actuator(tad)
+    ctl_out = [("tau_ad", tad), ("tau_c", tc), ("tau", tau), ("dtau_ad", dtau)]
+    laws.functions["leader_control"] = _fn(
+        f"{sysname}_leader_control", I("q", "qd", "r") + T(B.lead) + I("kp", "kv") + act, ctl_out)
+    sl = B.s(v["q"] - v["qm"], v["qd"] - v["qdm"])
+    dth, dK = B.rates(B.lead, wl, sl, dtau)
+    gains = I("kp", "kv", "qlyap", "gamma", "lambda")
+    laws.functions["leader_adapt"] = _fn(
+        f"{sysname}_leader_adapt", I("q", "qd", "qm", "qdm", "r") + T(B.lead) + gains + act,
+        [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead] + [("dK_tau", dK)])
+    w2 = sum((ca.sumsqr(wl[b.key]) for b in B.lead if b.size), ca.SX(0))
+    args = (v["kp"], v["kv"], v["qlyap"], v["gamma"], v["lambda"], v["m_min"])
+    hl = step_bound(*args, w2, ca.sumsqr(dtau), follower=False)
+    dt = v["dt"]
+    ref_next = [("qm_next", v["qm"] + dt * v["qdm"]),
+                ("qdm_next", v["qdm"] + dt * (-v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"]
+                                              + ca.mtimes(v["K_tau"], dtau)))]
+    laws.functions["leader_step"] = _fn(
+        f"{sysname}_leader_step",
+        I("q", "qd", "r", "qm", "qdm") + T(B.lead) + I("K_tau") + gains + act + I("m_min", "dt"),
+        [("tau", tau), ("tau_ad", tad), ("tau_c", tc), ("dtau_ad", dtau)] + ref_next
+        + [(f"Theta_{b.key}_next", th[b.key] + dt * dth[b.key]) for b in B.lead]
+        + [("K_tau_next", v["K_tau"] + dt * dK), ("dt_max", hl)])
+    # Follower control and laws.
+    wf = B.follower_signals()
+    tadf = B.tau_ad(B.foll, wf)
+    tcf, tauf, dtauf = B.actuator(tadf)
+    inject = ca.mtimes(v["K_tau"], dtauf)
+    fin = I("q", "qd", "q_i", "qd_i", "tau_i") + T(B.foll)
+    laws.functions["follower_control"] = _fn(
+        f"{sysname}_follower_control", fin + I("K_tau", "kp", "kv") + act,
+        [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf), ("inject", inject)])
+    sf = B.s(v["q"] - v["q_i"], v["qd"] - v["qd_i"])
+    dthf, dKf = B.rates(B.foll, wf, sf, dtauf)
+    laws.functions["follower_adapt"] = _fn(
+        f"{sysname}_follower_adapt", fin + gains + act,
+        [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll] + [("dK_tau", dKf)])
+    w2f = sum((ca.sumsqr(wf[b.key]) for b in B.foll if b.size), ca.SX(0))
+    hf = step_bound(*args, w2f, ca.sumsqr(dtauf), follower=True)
+    laws.functions["follower_step"] = _fn(
+        f"{sysname}_follower_step", fin + I("K_tau") + gains + act + I("m_min", "dt"),
+        [("tau", tauf), ("tau_ad", tadf), ("tau_c", tcf), ("dtau_ad", dtauf), ("inject", inject)]
+        + [(f"Theta_{b.key}_next", th[b.key] + dt * dthf[b.key]) for b in B.foll]
+        + [("K_tau_next", v["K_tau"] + dt * dKf), ("dt_max", hf)])
+    # Truth plant and offline step bounds.
+    dq, dqd = B.plant()
+    laws.functions["plant"] = _fn(f"{sysname}_plant", I("q", "qd", "tau", "p"),
+                                  [("dq", dq), ("dqd", dqd)])
+    bound_in = gains + I("m_min", "w2", "dtau2")
+    for role, foll in (("leader", False), ("follower", True)):
+        h = step_bound(*args, v["w2"], v["dtau2"], follower=foll)
+        laws.functions[f"{role}_dt_max"] = _fn(f"{sysname}_{role}_dt_max", bound_in,
+                                               [("dt_max", h)])
+    return laws
