@@ -1,0 +1,109 @@
+"""Code generation (issue 3): CasADi kernels and a flight-style C library per system.
+
+Entry points (the pipeline wires them):
+
+- :func:`generate` writes ``<system>_kernels.c/.h`` (double), ``<system>_kernels_f32.c`` (float),
+  the wrapper ``<system>.h/.c``, ``Makefile``, ``example.c`` and ``golden/*.txt`` into a folder.
+- :func:`derive.codegen.selftest.selftest` compiles them (strict flags, double and float), checks
+  the symbols, runs the example and compares the C kernels with the golden vectors bit for bit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..derivation import Derivation
+from ..errors import ChecksFailedError
+from . import emit, golden, library
+from .errors import CodegenError, SelftestError
+from .laws import Laws, build
+
+__all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
+
+
+def _banner(producer: str, style: str = "c") -> str:
+    from ..pipeline import banner  # late import: the pipeline imports this package
+
+    if style == "c":
+        return banner(producer, comment=("/*", "*/"))
+    return banner(producer, comment=("#", "")).rstrip()
+
+
+def _override_note(override: list[str], style: str = "c") -> str:
+    if not override:
+        return ""
+    names = ", ".join(override)
+    return (f"\n/* Override: required checks that did not hold: {names} */" if style == "c"
+            else f"\n# Override: required checks that did not hold: {names}")
+
+
+def _example_values(der: Derivation) -> dict:
+    """m_min = smallest eigenvalue of M at the nominal parameters and q = 0 (2 digits, floor)."""
+    subs = {**der.spec.nominal, **{s: 0 for s in der.spec.q}}
+    M = np.array(der.dynamics.M.xreplace(subs).evalf(), dtype=float)
+    low = float(np.linalg.eigvalsh(M).min())
+    digits = 10 ** np.floor(np.log10(low) - 1)
+    return {"dt": "1e-4", "m_min": repr(float(np.floor(low / digits) * digits))}
+
+
+def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
+    """Write the C library of ``der``'s system into ``folder`` (a fresh staging directory).
+
+    Args:
+        der: the derivation (only it is used).
+        folder: output directory (created if missing).
+        override: failed required checks the user allowed; recorded in every file's banner.
+
+    Returns:
+        The written files, sorted.
+
+    Raises:
+        ChecksFailedError: a required check fails and is not in ``override``.
+        CodegenError: a regressor needed by the laws does not exist.
+    """
+    missing = [c for c in der.failed() if c not in override]
+    if missing:
+        raise ChecksFailedError(der.spec.name, missing)
+    folder = Path(folder)
+    (folder / "golden").mkdir(parents=True, exist_ok=True)
+    laws = build(der)
+    system = laws.system
+    functions = list(laws.functions.values())
+    names = [f.name() for f in functions]
+    src, hdr = emit.raw(functions, system)
+    kb = _banner("derive.codegen.emit: CasADi CodeGenerator, flight-style post-processing")
+    kb += _override_note(override)
+    files = {
+        f"{system}_kernels.c": emit.source(src, names, system, kb, single=False),
+        f"{system}_kernels_f32.c": emit.source(src, names, system, kb, single=True),
+        f"{system}_kernels.h": emit.header(hdr, names, system, kb),
+    }
+    spec = der.spec
+    info = {"description": spec.description, "q_names": ", ".join(s.name for s in spec.q),
+            "qd_names": ", ".join(s.name for s in spec.qd),
+            "param_names": ", ".join(s.name for s in spec.parameters),
+            "example": _example_values(der)}
+    for template, out, style in (("system.h", f"{system}.h", "c"), ("system.c", f"{system}.c", "c"),
+                                 ("example.c", "example.c", "c"),
+                                 ("Makefile.mk", "Makefile", "make")):
+        b = _banner(f"templates/{template}.jinja via derive.codegen.library", style)
+        ctx = library.context(laws, info, b, override)
+        files[out] = library.render(template, ctx)
+    gb = _banner("derive.codegen.golden", "make")
+    for entry, f in laws.functions.items():
+        files[f"golden/{entry}.txt"] = golden.text(f, gb)
+    written = []
+    for rel, content in sorted(files.items()):
+        path = folder / rel
+        path.write_text(content)
+        written.append(path)
+    return written
+
+
+def selftest(folder: Path) -> dict:
+    """See :func:`derive.codegen.selftest.selftest`."""
+    from .selftest import selftest as run
+
+    return run(folder)

@@ -1,5 +1,7 @@
 """CasADi SX Functions of the control and adaptive laws, built only from a ``Derivation``.
 
+Every Function is named ``<system>_kernel_<entry>`` (the C wrapper owns ``<system>_<entry>``).
+
 Conventions (all arrays dense, **column-major**, as CasADi and the C library use them):
 q (n, rad or m), qd (n, rad/s or m/s), r (n, rad/s^2: r = K_p q_d or q_d'' + K_v q_d' + K_p q_d),
 tau (n, N m or N). An estimate Theta_k is n x m_k (entry (row, col) at index row + n col); only
@@ -200,7 +202,7 @@ def build(der: Derivation) -> Laws:
     refm = v["K_tau"]
     dqdm = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(refm, v["tau"])
     laws.functions["refmodel"] = _fn(
-        f"{sysname}_refmodel", I("qm", "qdm", "r", "K_tau") + [("dtau_ad", v["tau"])] +
+        f"{sysname}_kernel_refmodel", I("qm", "qdm", "r", "K_tau") + [("dtau_ad", v["tau"])] +
         I("kp", "kv"), [("dqm", v["qdm"]), ("dqdm", dqdm)])
     # Leader control and laws.
     wl = B.leader_signals()
@@ -208,12 +210,13 @@ def build(der: Derivation) -> Laws:
     tc, tau, dtau = B.actuator(tad)
     ctl_out = [("tau_ad", tad), ("tau_c", tc), ("tau", tau), ("dtau_ad", dtau)]
     laws.functions["leader_control"] = _fn(
-        f"{sysname}_leader_control", I("q", "qd", "r") + T(B.lead) + I("kp", "kv") + act, ctl_out)
+        f"{sysname}_kernel_leader_control", I("q", "qd", "r") + T(B.lead) + I("kp", "kv") + act,
+        ctl_out)
     sl = B.s(v["q"] - v["qm"], v["qd"] - v["qdm"])
     dth, dK = B.rates(B.lead, wl, sl, dtau)
     gains = I("kp", "kv", "qlyap", "gamma", "lambda")
     laws.functions["leader_adapt"] = _fn(
-        f"{sysname}_leader_adapt", I("q", "qd", "qm", "qdm", "r") + T(B.lead) + gains + act,
+        f"{sysname}_kernel_leader_adapt", I("q", "qd", "qm", "qdm", "r") + T(B.lead) + gains + act,
         [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead] + [("dK_tau", dK)])
     w2 = sum((ca.sumsqr(wl[b.key]) for b in B.lead if b.size), ca.SX(0))
     args = (v["kp"], v["kv"], v["qlyap"], v["gamma"], v["lambda"], v["m_min"])
@@ -223,7 +226,7 @@ def build(der: Derivation) -> Laws:
                 ("qdm_next", v["qdm"] + dt * (-v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"]
                                               + ca.mtimes(v["K_tau"], dtau)))]
     laws.functions["leader_step"] = _fn(
-        f"{sysname}_leader_step",
+        f"{sysname}_kernel_leader_step",
         I("q", "qd", "r", "qm", "qdm") + T(B.lead) + I("K_tau") + gains + act + I("m_min", "dt"),
         [("tau", tau), ("tau_ad", tad), ("tau_c", tc), ("dtau_ad", dtau)] + ref_next
         + [(f"Theta_{b.key}_next", th[b.key] + dt * dth[b.key]) for b in B.lead]
@@ -235,27 +238,27 @@ def build(der: Derivation) -> Laws:
     inject = ca.mtimes(v["K_tau"], dtauf)
     fin = I("q", "qd", "q_i", "qd_i", "tau_i") + T(B.foll)
     laws.functions["follower_control"] = _fn(
-        f"{sysname}_follower_control", fin + I("K_tau", "kp", "kv") + act,
+        f"{sysname}_kernel_follower_control", fin + I("K_tau", "kp", "kv") + act,
         [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf), ("inject", inject)])
     sf = B.s(v["q"] - v["q_i"], v["qd"] - v["qd_i"])
     dthf, dKf = B.rates(B.foll, wf, sf, dtauf)
     laws.functions["follower_adapt"] = _fn(
-        f"{sysname}_follower_adapt", fin + gains + act,
+        f"{sysname}_kernel_follower_adapt", fin + gains + act,
         [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll] + [("dK_tau", dKf)])
     w2f = sum((ca.sumsqr(wf[b.key]) for b in B.foll if b.size), ca.SX(0))
     hf = step_bound(*args, w2f, ca.sumsqr(dtauf), follower=True)
     laws.functions["follower_step"] = _fn(
-        f"{sysname}_follower_step", fin + I("K_tau") + gains + act + I("m_min", "dt"),
+        f"{sysname}_kernel_follower_step", fin + I("K_tau") + gains + act + I("m_min", "dt"),
         [("tau", tauf), ("tau_ad", tadf), ("tau_c", tcf), ("dtau_ad", dtauf), ("inject", inject)]
         + [(f"Theta_{b.key}_next", th[b.key] + dt * dthf[b.key]) for b in B.foll]
         + [("K_tau_next", v["K_tau"] + dt * dKf), ("dt_max", hf)])
     # Truth plant and offline step bounds.
     dq, dqd = B.plant()
-    laws.functions["plant"] = _fn(f"{sysname}_plant", I("q", "qd", "tau", "p"),
+    laws.functions["plant"] = _fn(f"{sysname}_kernel_plant", I("q", "qd", "tau", "p"),
                                   [("dq", dq), ("dqd", dqd)])
     bound_in = gains + I("m_min", "w2", "dtau2")
     for role, foll in (("leader", False), ("follower", True)):
         h = step_bound(*args, v["w2"], v["dtau2"], follower=foll)
-        laws.functions[f"{role}_dt_max"] = _fn(f"{sysname}_{role}_dt_max", bound_in,
+        laws.functions[f"{role}_dt_max"] = _fn(f"{sysname}_kernel_{role}_dt_max", bound_in,
                                                [("dt_max", h)])
     return laws

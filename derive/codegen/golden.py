@@ -1,0 +1,103 @@
+"""Golden vectors: random kernel inputs and CasADi's outputs, as exact hex floats.
+
+File ``golden/<kernel>.txt``: comment lines start with ``#`` (the first names the kernel and the
+input/output layout); then one vector per line, the inputs (each input column-major, in the
+Function's order) then ``|`` then the outputs, every number as C99/Python hex float (``%a``,
+``float.hex``), so a reader can compare bit for bit. Inputs come from a seeded PCG64 stream per
+kernel (seed = crc32 of the kernel name) over physically valid ranges (:func:`sample`).
+"""
+
+from __future__ import annotations
+
+import zlib
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+VECTORS = 200
+
+_UNIFORM = {"q": 1.5, "qm": 1.5, "q_i": 1.5, "qd": 2.0, "qdm": 2.0, "qd_i": 2.0, "r": 50.0,
+            "tau_i": 1.0, "tau": 1.0, "dtau_ad": 1.0, "K_tau": 1.0}
+_LOG = {"kp": (0.0, 2.5), "kv": (0.0, 1.5), "qlyap": (-1.0, 1.5), "gamma": (-1.0, 1.5),
+        "lambda": (-1.0, 1.0), "tau_max": (-1.0, 0.5), "m_min": (-3.0, 0.0), "dt": (-7.0, -3.0),
+        "w2": (-3.0, 5.0), "dtau2": (-4.0, 1.0), "p": (-2.0, 0.0)}
+
+
+def sample(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
+    """One valid input vector for ``f``: column-major arrays in input order.
+
+    Ranges: q +-1.5 rad, qd +-2 rad/s, r +-50, torques +-1, Theta +-0.5, K_tau +-1; gains,
+    tau_max, m_min, dt, p log-uniform (see ``_LOG``); delta = tau_max * U(0.01, 0.9);
+    mu = 0 with probability 0.1, else 10^U(-2, 2).
+    """
+    vals: dict[str, np.ndarray] = {}
+    for i, name in enumerate(f.name_in()):
+        k = f.nnz_in(i)
+        if name in _UNIFORM:
+            x = rng.uniform(-_UNIFORM[name], _UNIFORM[name], k)
+        elif name.startswith("Theta_"):
+            x = rng.uniform(-0.5, 0.5, k)
+        elif name in _LOG:
+            lo, hi = _LOG[name]
+            x = 10.0 ** rng.uniform(lo, hi, k)
+        elif name == "delta":
+            x = rng.uniform(0.01, 0.9, k)  # scaled by tau_max below
+        elif name == "mu":
+            x = np.zeros(k) if rng.random() < 0.1 else 10.0 ** rng.uniform(-2, 2, k)
+        else:
+            raise KeyError(f"{f.name()}: no sampling rule for input {name}")
+        vals[name] = x
+    if "delta" in vals:
+        vals["delta"] = vals["delta"] * vals["tau_max"]
+    return [vals[name] for name in f.name_in()]
+
+
+def evaluate(f: ca.Function, inputs: list[np.ndarray]) -> list[np.ndarray]:
+    """CasADi's (VM) outputs, column-major flat arrays."""
+    outs = f.call([ca.DM(ca.Sparsity.dense(f.size1_in(i), f.size2_in(i)),
+                         x.tolist()) for i, x in enumerate(inputs)])
+    return [np.asarray(o.full()).ravel(order="F") for o in outs]
+
+
+Vector = tuple[list[np.ndarray], list[np.ndarray]]
+
+
+def vectors(f: ca.Function, count: int = VECTORS) -> list[Vector]:
+    """``count`` (inputs, outputs) pairs from the kernel's own seeded stream."""
+    rng = np.random.default_rng(zlib.crc32(f.name().encode()))
+    out = []
+    for _ in range(count):
+        ins = sample(f, rng)
+        out.append((ins, evaluate(f, ins)))
+    return out
+
+
+def _layout(f: ca.Function, io: str) -> str:
+    names = f.name_in() if io == "in" else f.name_out()
+    size = f.size_in if io == "in" else f.size_out
+    return " ".join(f"{nm}[{size(i)[0]}x{size(i)[1]}]" for i, nm in enumerate(names))
+
+
+def text(f: ca.Function, banner: str, count: int = VECTORS) -> str:
+    """The golden file of ``f``."""
+    lines = [banner, f"# kernel {f.name()}", f"# in: {_layout(f, 'in')}",
+             f"# out: {_layout(f, 'out')}"]
+    for ins, outs in vectors(f, count):
+        a = " ".join(float(v).hex() for x in ins for v in x)
+        b = " ".join(float(v).hex() for y in outs for v in y)
+        lines.append(f"{a} | {b}")
+    return "\n".join(lines) + "\n"
+
+
+def read(path: Path) -> tuple[str, list[tuple[list[float], list[float]]]]:
+    """(kernel name, [(flat inputs, flat outputs)]) of a golden file."""
+    name, rows = "", []
+    for line in path.read_text().splitlines():
+        if line.startswith("# kernel "):
+            name = line.split()[2]
+        if not line or line.startswith("#"):
+            continue
+        a, b = line.split("|")
+        rows.append(([float.fromhex(t) for t in a.split()], [float.fromhex(t) for t in b.split()]))
+    return name, rows

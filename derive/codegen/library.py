@@ -1,0 +1,127 @@
+"""Render the per-system C library (wrapper .h/.c, Makefile, example) from ``templates/``.
+
+The templates hold layout only; this module supplies the facts: sizes, estimate blocks, and for
+every wrapper-to-kernel call the C expression bound to each kernel input and output (in the
+kernel's argument order, so a change of a Function's signature re-wires the wrapper).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+
+from .laws import Block, Laws
+
+TEMPLATES = Path(__file__).resolve().parent.parent.parent / "templates"
+LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
+
+# Kernel input name -> C expression, per wrapper context.
+_GAINS = {"kp": "&g->kp", "kv": "&g->kv", "qlyap": "&g->q", "gamma": "&g->gamma",
+          "lambda": "g->lambda", "tau_max": "lim->tau_max", "delta": "lim->delta",
+          "mu": "&lim->mu", "m_min": "&lim->m_min", "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2"}
+_LEADER_IN = {"q": "x->q", "qd": "x->qd", "r": "r", "qm": "est->qm", "qdm": "est->qdm",
+              "K_tau": "est->K_tau", **_GAINS}
+_FOLLOWER_IN = {"q": "xj->q", "qd": "xj->qd", "q_i": "xi->q", "qd_i": "xi->qd",
+                "tau_i": "tau_i", "K_tau": "est->K_tau", **_GAINS}
+_OUT = {"tau": "o.tau", "tau_ad": "o.tau_ad", "tau_c": "o.tau_c", "dtau_ad": "o.dtau_ad",
+        "inject": "o.inject", "dt_max": "&o.dt_max"}
+
+
+@dataclass(frozen=True)
+class Call:
+    """One kernel invocation: inputs/outputs as C expressions, inputs to check for finiteness."""
+
+    entry: str
+    kernel: str
+    args: list[str]
+    res: list[str]
+    finite: list[tuple[str, int]]
+
+
+def _call(laws: Laws, entry: str, ins: dict[str, str], outs: dict[str, str]) -> Call:
+    f: ca.Function = laws.functions[entry]
+    args, finite = [], []
+    for i, name in enumerate(f.name_in()):
+        expr = ins[name] if name in ins else f"est->{name}"
+        args.append(expr)
+        if not expr.startswith(LOCALS):
+            finite.append((expr, f.nnz_in(i)))
+    res = []
+    for name in f.name_out():
+        if name in outs:
+            res.append(outs[name])
+        elif name.endswith("_next"):
+            res.append(f"next.{name[:-5]}")
+        elif name.startswith("d"):
+            res.append(f"d.{name[1:]}")
+        else:
+            raise KeyError(f"{f.name()}: output {name} has no binding")
+    return Call(entry, f.name(), args, res, finite)
+
+
+def calls(laws: Laws) -> dict[str, Call]:
+    """Every kernel call of the wrapper, keyed by the template's name for it."""
+    refm_in = {**_LEADER_IN, "dtau_ad": "o.dtau_ad"}
+    return {
+        "leader_control": _call(laws, "leader_control", _LEADER_IN, _OUT),
+        "leader_rates_control": _call(laws, "leader_control", _LEADER_IN, _OUT),
+        "leader_rates_adapt": _call(laws, "leader_adapt", _LEADER_IN, {}),
+        "leader_rates_refmodel": _call(laws, "refmodel", refm_in,
+                                       {"dqm": "d.qm", "dqdm": "d.qdm"}),
+        "leader_step": _call(laws, "leader_step", _LEADER_IN, _OUT),
+        "follower_control": _call(laws, "follower_control", _FOLLOWER_IN, _OUT),
+        "follower_rates": _call(laws, "follower_adapt", _FOLLOWER_IN, {}),
+        "follower_step": _call(laws, "follower_step", _FOLLOWER_IN, _OUT),
+        "plant": _call(laws, "plant", {"q": "x->q", "qd": "x->qd", "tau": "tau", "p": "p"},
+                       {"dq": "d.q", "dqd": "d.qd"}),
+        "leader_dt_max": _call(laws, "leader_dt_max", _GAINS, {"dt_max": "&h"}),
+        "follower_dt_max": _call(laws, "follower_dt_max", _GAINS, {"dt_max": "&h"}),
+    }
+
+
+def _block(b: Block) -> dict:
+    rows = "; ".join(" ".join(str(x) for x in row) for row in b.mask)
+    text = f"[{rows}]" if b.cols else "[]"
+    return {"key": b.key, "regressor": b.regressor, "rows": b.rows, "cols": b.cols,
+            "size": b.size, "mask_text": text}
+
+
+def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dict:
+    """Template context (all layout facts; no math)."""
+    blocks: dict[str, dict] = {}
+    for b in laws.follower_blocks + laws.leader_blocks:
+        blocks.setdefault(b.key, _block(b))
+    return {
+        "system": laws.system,
+        "S": laws.system.upper(),
+        "banner": banner,
+        "override": override,
+        "n": laws.n,
+        "n_params": laws.n_params,
+        "blocks": list(blocks.values()),
+        "leader_blocks": [_block(b) for b in laws.leader_blocks],
+        "follower_blocks": [_block(b) for b in laws.follower_blocks],
+        "kernels": [{"entry": k, "name": f.name()} for k, f in laws.functions.items()],
+        "calls": calls(laws),
+        **der_info,
+    }
+
+
+def environment() -> jinja2.Environment:
+    """Jinja2 environment over templates/ (StrictUndefined, no autoescape, trimmed blocks)."""
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+
+
+def render(name: str, ctx: dict) -> str:
+    """Render ``templates/<name>.jinja``."""
+    return environment().get_template(f"{name}.jinja").render(**ctx)
