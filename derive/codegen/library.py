@@ -17,6 +17,8 @@ from .laws import Block, Laws
 
 TEMPLATES = Path(__file__).resolve().parent.parent.parent / "templates"
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
+# Checked as a whole before any kernel call (check_gains/check_limits, leader/follower_finite).
+CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->")
 
 # Kernel input name -> C expression, per wrapper context.
 _GAINS = {"kp": "&g->kp", "kv": "&g->kv", "qlyap": "&g->q", "gamma": "&g->gamma",
@@ -38,7 +40,17 @@ class Call:
     kernel: str
     args: list[str]
     res: list[str]
-    finite: list[tuple[str, int]]
+    finite: list[tuple[str, str]]
+
+
+def _length(laws: Laws, expr: str, nnz: int) -> str:
+    """Array length as the header's macro where one applies."""
+    S = laws.system.upper()
+    if expr == "p":
+        return f"{S}_NP"
+    if nnz == laws.n and not expr.startswith("&"):
+        return f"{S}_NQ"
+    return str(nnz)
 
 
 def _call(laws: Laws, entry: str, ins: dict[str, str], outs: dict[str, str]) -> Call:
@@ -47,8 +59,8 @@ def _call(laws: Laws, entry: str, ins: dict[str, str], outs: dict[str, str]) -> 
     for i, name in enumerate(f.name_in()):
         expr = ins[name] if name in ins else f"est->{name}"
         args.append(expr)
-        if not expr.startswith(LOCALS):
-            finite.append((expr, f.nnz_in(i)))
+        if not expr.startswith(LOCALS + CHECKED):
+            finite.append((expr, _length(laws, expr, f.nnz_in(i))))
     res = []
     for name in f.name_out():
         if name in outs:

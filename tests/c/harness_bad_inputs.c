@@ -1,0 +1,272 @@
+/* Run-time validation harness for a generated elsync library (any system).
+ *
+ * Build (see tests/test_codegen_harness.py):
+ *   gcc -std=c99 -Wall -Wextra -Werror -pedantic -fsanitize=address,undefined \
+ *       -DSYS=spacecraft -DSYSU=SPACECRAFT -I generated/spacecraft harness_bad_inputs.c \
+ *       generated/spacecraft/spacecraft.c generated/spacecraft/spacecraft_kernels.c -lm
+ * For every real input entry of every entry point and each of NaN, +Inf, -Inf; for every pointer
+ * argument set to NULL; for bad gains, limits and dt: checks the status code, that the estimates
+ * are bit-identical afterwards (memcmp) and that the output torque is the safe zero.
+ * Exit status = number of failed checks; one line per failure on stdout. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#define XCAT(a, b) a##b
+#define CAT(a, b) XCAT(a, b)
+#define STR2(x) #x
+#define STR(x) STR2(x)
+#define FN(name) CAT(CAT(SYS, _), name)
+#define ST(name) CAT(CAT(SYSU, _), name)
+#include STR(SYS.h)
+
+typedef CAT(SYS, _real) real;
+typedef FN(status_t) status_t;
+typedef FN(gains_t) gains_t;
+typedef FN(limits_t) limits_t;
+typedef FN(state_t) state_t;
+typedef FN(leader_t) leader_t;
+typedef FN(follower_t) follower_t;
+typedef FN(output_t) output_t;
+
+#define NQ ST(NQ)
+#define NP ST(NP)
+#define LEN(obj) ((int)(sizeof(obj) / sizeof(real)))
+
+static int failures = 0;
+static int checks = 0;
+
+static void expect(int ok, const char *what, int index, int got) {
+  ++checks;
+  if (!ok) {
+    ++failures;
+    printf("FAIL %s [%d] (status %d)\n", what, index, got);
+  }
+}
+
+static int zero_torque(const output_t *o) {
+  int i;
+  for (i = 0; i < NQ; ++i) {
+    if (o->tau[i] != 0 || o->tau_c[i] != 0 || o->tau_ad[i] != 0 || o->inject[i] != 0) {
+      return 0;
+    }
+  }
+  return 1;
+}
+
+static void fill(real *p, int len, double base, double step) {
+  int i;
+  for (i = 0; i < len; ++i) {
+    p[i] = (real)(base + step * (double)(i % 7));
+  }
+}
+
+static gains_t g;
+static limits_t lim;
+static state_t xi, xj;
+static real r[NQ], tau_i[NQ], p[NP];
+static leader_t lead;
+static follower_t foll;
+static real dt;
+
+static void reset(void) {
+  g.kp = 50; g.kv = 10; g.q = 10; g.gamma = 10;
+  fill(g.lambda, NQ, 1.0, 0.0);
+  fill(lim.tau_max, NQ, 1.0, 0.0);
+  fill(lim.delta, NQ, 0.1, 0.0);
+  lim.mu = 1; lim.m_min = (real)0.01;
+  fill(xi.q, NQ, 0.1, 0.05); fill(xi.qd, NQ, 0.1, -0.03);
+  fill(xj.q, NQ, 0.2, -0.02); fill(xj.qd, NQ, -0.1, 0.04);
+  fill(r, NQ, 0.5, 0.1); fill(tau_i, NQ, 0.3, -0.1); fill(p, NP, 0.02, 0.01);
+  fill((real *)&lead, LEN(lead), 0.01, 0.002);
+  fill((real *)&foll, LEN(foll), -0.01, 0.003);
+  dt = (real)1e-7;
+}
+
+/* One call of every stateful entry point; returns the status of `which`. */
+static status_t call(int which, output_t *o) {
+  switch (which) {
+    case 0: return FN(leader_step)(&xi, r, &g, &lim, dt, &lead, o);
+    case 1: return FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, o);
+    case 2: return FN(leader_control)(&xi, r, &g, &lim, &lead, o);
+    case 3: return FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &foll, o);
+    default: {
+      leader_t dl; follower_t df;
+      return which == 4 ? FN(leader_rates)(&xi, r, &g, &lim, &lead, &dl)
+                        : FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, &df);
+    }
+  }
+}
+
+static const char *NAMES[6] = {"leader_step", "follower_step", "leader_control",
+                               "follower_control", "leader_rates", "follower_rates"};
+
+/* Inject v into entry k of buffer buf of length len for entry point `which`; expect `want`. */
+static void poke(int which, real *buf, int len, real v, status_t want, const char *what) {
+  int k;
+  for (k = 0; k < len; ++k) {
+    leader_t lead0;
+    follower_t foll0;
+    output_t o;
+    status_t st;
+    real saved;
+    reset();
+    saved = buf[k];
+    buf[k] = v;
+    memcpy(&lead0, &lead, sizeof lead);
+    memcpy(&foll0, &foll, sizeof foll);
+    fill(o.tau, NQ, 9.0, 0.0);
+    st = call(which, &o);
+    expect(st == want, what, k, (int)st);
+    expect(memcmp(&lead0, &lead, sizeof lead) == 0, "leader estimates changed", k, (int)st);
+    expect(memcmp(&foll0, &foll, sizeof foll) == 0, "follower estimates changed", k, (int)st);
+    if (which < 4) {
+      expect(zero_torque(&o), "torque not zero", k, (int)st);
+    }
+    buf[k] = saved;
+  }
+}
+
+static void nonfinite(int which) {
+  const real bad[3] = {(real)NAN, (real)INFINITY, (real)-INFINITY};
+  int b;
+  for (b = 0; b < 3; ++b) {
+    real v = bad[b];
+    status_t nf = ST(E_NONFINITE);
+    char what[96];
+    sprintf(what, "%s non-finite %d", NAMES[which], b);
+    poke(which, (real *)&g, LEN(g), v, nf, what);
+    poke(which, (real *)&lim, LEN(lim), v, nf, what);
+    if (which == 0 || which == 2 || which == 4) {
+      poke(which, (real *)&xi, LEN(xi), v, nf, what);
+      poke(which, r, NQ, v, nf, what);
+      poke(which, (real *)&lead, LEN(lead), v, nf, what);
+    } else {
+      poke(which, (real *)&xj, LEN(xj), v, nf, what);
+      poke(which, (real *)&xi, LEN(xi), v, nf, what);
+      poke(which, tau_i, NQ, v, nf, what);
+      poke(which, (real *)&foll, LEN(foll), v, nf, what);
+    }
+    if (which < 2) {
+      poke(which, &dt, 1, v, nf, what);
+    }
+  }
+}
+
+static void bad_values(int which) {
+  char what[96];
+  sprintf(what, "%s gain", NAMES[which]);
+  poke(which, &g.kp, 1, 0, ST(E_GAIN), what);
+  poke(which, &g.kv, 1, -1, ST(E_GAIN), what);
+  poke(which, &g.q, 1, 0, ST(E_GAIN), what);
+  poke(which, &g.gamma, 1, 0, ST(E_GAIN), what);
+  poke(which, g.lambda, NQ, 0, ST(E_GAIN), what);
+  sprintf(what, "%s limit", NAMES[which]);
+  poke(which, lim.tau_max, NQ, 0, ST(E_LIMIT), what);
+  poke(which, lim.tau_max, NQ, -1, ST(E_LIMIT), what);
+  poke(which, lim.tau_max, NQ, (real)0.05, ST(E_LIMIT), what);  /* delta (0.1) >= tau_max */
+  poke(which, lim.delta, NQ, 0, ST(E_LIMIT), what);
+  poke(which, lim.delta, NQ, 1, ST(E_LIMIT), what);              /* delta == tau_max */
+  poke(which, &lim.mu, 1, (real)-0.1, ST(E_LIMIT), what);
+  poke(which, &lim.m_min, 1, 0, ST(E_LIMIT), what);
+  if (which < 2) {
+    sprintf(what, "%s dt", NAMES[which]);
+    poke(which, &dt, 1, 0, ST(E_DT), what);
+    poke(which, &dt, 1, (real)-1e-3, ST(E_DT), what);
+    poke(which, &dt, 1, 10, ST(E_DT_UNSTABLE), what);
+  }
+}
+
+static void nulls(void) {
+  output_t o;
+  leader_t dl;
+  follower_t df;
+  state_t dx;
+  real h;
+  leader_t lead0;
+  follower_t foll0;
+  int n0 = failures;
+  reset();
+  memcpy(&lead0, &lead, sizeof lead);
+  memcpy(&foll0, &foll, sizeof foll);
+#define NUL(expr) expect((expr) == ST(E_NULL), #expr, 0, -1)
+  NUL(FN(leader_step)(0, r, &g, &lim, dt, &lead, &o));
+  NUL(FN(leader_step)(&xi, 0, &g, &lim, dt, &lead, &o));
+  NUL(FN(leader_step)(&xi, r, 0, &lim, dt, &lead, &o));
+  NUL(FN(leader_step)(&xi, r, &g, 0, dt, &lead, &o));
+  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, 0, &o));
+  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, &lead, 0));
+  NUL(FN(follower_step)(0, &xi, tau_i, &g, &lim, dt, &foll, &o));
+  NUL(FN(follower_step)(&xj, 0, tau_i, &g, &lim, dt, &foll, &o));
+  NUL(FN(follower_step)(&xj, &xi, 0, &g, &lim, dt, &foll, &o));
+  NUL(FN(follower_step)(&xj, &xi, tau_i, 0, &lim, dt, &foll, &o));
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, 0, dt, &foll, &o));
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, 0, &o));
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, 0));
+  NUL(FN(leader_control)(&xi, r, &g, &lim, 0, &o));
+  NUL(FN(leader_control)(&xi, r, &g, &lim, &lead, 0));
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, 0, &o));
+  NUL(FN(leader_rates)(&xi, r, &g, &lim, &lead, 0));
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0));
+  NUL(FN(plant)(0, tau_i, p, &dx));
+  NUL(FN(plant)(&xi, tau_i, 0, &dx));
+  NUL(FN(plant)(&xi, tau_i, p, 0));
+  NUL(FN(leader_dt_max)(&g, &lim, 1, 1, 0));
+  NUL(FN(follower_dt_max)(0, &lim, 1, 1, &h));
+#undef NUL
+  expect(memcmp(&lead0, &lead, sizeof lead) == 0, "NULL: leader estimates changed", 0, 0);
+  expect(memcmp(&foll0, &foll, sizeof foll) == 0, "NULL: follower estimates changed", 0, 0);
+  (void)n0; (void)dl; (void)df;
+}
+
+static void others(void) {
+  state_t dx;
+  real h = 0;
+  int k;
+  reset();
+  expect(FN(plant)(&xi, tau_i, p, &dx) == ST(OK), "plant ok", 0, 0);
+  for (k = 0; k < NP; ++k) {
+    reset();
+    p[k] = (real)NAN;
+    expect(FN(plant)(&xi, tau_i, p, &dx) == ST(E_NONFINITE), "plant NaN p", k, 0);
+  }
+  reset();
+  expect(FN(leader_dt_max)(&g, &lim, 100, 1, &h) == ST(OK) && h > 0, "leader_dt_max ok", 0, 0);
+  expect(FN(leader_dt_max)(&g, &lim, (real)NAN, 1, &h) == ST(E_NONFINITE), "dt_max NaN", 0, 0);
+  expect(FN(follower_dt_max)(&g, &lim, -1, 1, &h) == ST(E_LIMIT), "dt_max w2 < 0", 0, 0);
+}
+
+static void success(void) {
+  output_t o;
+  leader_t lead0;
+  follower_t foll0;
+  int k;
+  reset();
+  memcpy(&lead0, &lead, sizeof lead);
+  memcpy(&foll0, &foll, sizeof foll);
+  expect(call(0, &o) == ST(OK), "leader_step ok", 0, 0);
+  expect(o.dt_max > dt, "leader dt_max > dt", 0, 0);
+  for (k = 0; k < NQ; ++k) {
+    expect(isfinite(o.tau[k]) && fabs((double)o.tau[k]) <= (double)lim.tau_max[k], "tau", k, 0);
+  }
+  expect(memcmp(&lead0, &lead, sizeof lead) != 0, "leader estimates advanced", 0, 0);
+  expect(call(1, &o) == ST(OK), "follower_step ok", 0, 0);
+  expect(memcmp(&foll0, &foll, sizeof foll) != 0, "follower estimates advanced", 0, 0);
+  for (k = 2; k < 6; ++k) {
+    reset();
+    expect(call(k, &o) == ST(OK), NAMES[k], 0, 0);
+  }
+}
+
+int main(void) {
+  int which;
+  success();
+  for (which = 0; which < 6; ++which) {
+    nonfinite(which);
+    bad_values(which);
+  }
+  nulls();
+  others();
+  printf("%d checks, %d failures\n", checks, failures);
+  return failures;
+}
