@@ -89,9 +89,10 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
                                  ("example.c", "example.c", "c"),
                                  ("Makefile.mk", "Makefile", "make")):
         b = _banner(f"templates/{template}.jinja via derive.codegen.library", style)
+        b += _override_note(override, style)
         ctx = library.context(laws, info, b, override)
         files[out] = library.render(template, ctx)
-    gb = _banner("derive.codegen.golden", "make")
+    gb = _banner("derive.codegen.golden", "make") + _override_note(override, "make")
     for entry, f in laws.functions.items():
         files[f"golden/{entry}.txt"] = golden.text(f, gb)
     written = []

@@ -100,13 +100,14 @@ def _split(flat: list[float], sizes: list[int]) -> list[np.ndarray]:
 
 def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) -> dict:
     """Compare every golden file with the C kernels: bits (double); float build vs double build
-    on the float-rounded inputs: max |f - d| / max |d| over each kernel's outputs."""
+    on the float-rounded inputs: max |f - d| / max |d|, both maxima over all of a kernel's
+    vectors and outputs (error relative to full scale; per vector it is cancellation-limited)."""
     vectors, worst_rel = 0, 0.0
     per: dict[str, float] = {}
     for path in sorted((folder / "golden").glob("*.txt")):
         kernel, rows = golden.read(path)
         in_sizes, out_sizes = _layout_sizes(path, "in"), _layout_sizes(path, "out")
-        rel = 0.0
+        err, scale = 0.0, 1e-30
         for flat_in, flat_out in rows:
             ins = _split(flat_in, in_sizes)
             got = np.concatenate(lib.call(kernel, ins, out_sizes))
@@ -120,9 +121,10 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
                 ins32 = [x.astype(np.float32).astype(float) for x in ins]
                 ref = np.concatenate(lib.call(kernel, ins32, out_sizes))
                 fgot = np.concatenate(flib.call(kernel, ins32, out_sizes)).astype(float)
-                scale = max(float(np.max(np.abs(ref))), 1e-30)
-                rel = max(rel, float(np.max(np.abs(fgot - ref))) / scale)
+                scale = max(scale, float(np.max(np.abs(ref))))
+                err = max(err, float(np.max(np.abs(fgot - ref))))
             vectors += 1
+        rel = err / scale
         per[kernel] = rel
         worst_rel = max(worst_rel, rel)
     return {"vectors": vectors, "kernels": len(per), "float_rel": per, "float_max_rel": worst_rel}

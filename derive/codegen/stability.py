@@ -21,8 +21,10 @@ the three roots (Cardano / trigonometric form). G is bounded by
 g <= gamma W2 / m_min + lambda_max |Delta_tau|^2 / m_K with W2 = sum_k |w_k|^2 and m_K = 1 for a
 leader, m_min for a follower (its K~ enters through M_i^-1). The bound is evaluated at that upper
 g and at g = 0 (the reference model alone: h < k_v / k_p when k_v^2 < 4 k_p) and the minimum is
-taken; it is exact when G is normal (diagonal M: the spacecraft) and h(g) decreases in g
-(checked numerically in the tests). It ignores the saturation's dependence on the estimates.
+taken; it is exact when G is normal (diagonal M: the spacecraft) because h(g) is unimodal
+(it rises slightly for small g when the reference model is overdamped, then falls like 1/g), so
+its minimum over [0, g_upper] is at an end (checked numerically in the tests). It ignores the
+saturation's dependence on the estimates.
 """
 
 from __future__ import annotations

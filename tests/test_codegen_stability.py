@@ -1,0 +1,62 @@
+"""Closed-form Lyapunov blocks and the forward-Euler step bound."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from derive.codegen.stability import euler_bound, lyapunov_blocks, p_blocks
+
+
+def test_closed_form_P_solves_block_lyapunov():
+    (kp, kv, q), (p11, p12, p22) = lyapunov_blocks()
+    n = 3
+    I, Z = sp.eye(n), sp.zeros(n, n)
+    A = sp.Matrix(sp.BlockMatrix([[Z, I], [-kp * I, -kv * I]]))
+    P = sp.Matrix(sp.BlockMatrix([[p11 * I, p12 * I], [p12 * I, p22 * I]]))
+    assert sp.simplify(P * A + A.T * P + q * sp.eye(2 * n)) == sp.zeros(2 * n, 2 * n)
+    assert sp.simplify(p12 - q / (2 * kp)) == 0
+    assert sp.simplify(p22 - q * (1 + kp) / (2 * kp * kv)) == 0
+    # positive definite: p11 > 0 and det of the 2x2 block > 0
+    assert sp.simplify(sp.factor(p11 * p22 - p12**2)).is_positive
+
+
+def _bound_fn():
+    kp, kv, q, g = (ca.SX.sym(s) for s in ("kp", "kv", "q", "g"))
+    p12, p22 = p_blocks(kp, kv, q)
+    return ca.Function("b", [kp, kv, q, g], [euler_bound(kv, kp, p12, p22, g)])
+
+
+def test_euler_bound_matches_roots():
+    f = _bound_fn()
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        kp, kv, q = 10 ** rng.uniform(-2, 4), 10 ** rng.uniform(-2, 3), 10 ** rng.uniform(-2, 2)
+        g = 0.0 if rng.random() < 0.1 else 10 ** rng.uniform(-6, 10)
+        p12, p22 = q / (2 * kp), q * (1 + kp) / (2 * kp * kv)
+        roots = np.roots([1, kv, kp + g * p22, g * p12])
+        exact = min(2 * -z.real / abs(z) ** 2 for z in roots if abs(z) > 0)
+        assert abs(float(f(kp, kv, q, g)) - exact) <= 1e-6 * exact
+
+
+def test_bound_separates_stable_from_unstable_euler_steps():
+    """Discrete loop of the frozen linearization (e_q, e_qd, y): spectral radius of I + h J."""
+    f = _bound_fn()
+    kp, kv, q = 50.0, 10.0, 10.0
+    p12, p22 = q / (2 * kp), q * (1 + kp) / (2 * kp * kv)
+    for g in (0.0, 1.0, 1e3, 1e6):
+        h = float(f(kp, kv, q, g))
+        J = np.array([[0, 1, 0], [-kp, -kv, 1], [-g * p12, -g * p22, 0]])
+        radius = [max(abs(np.linalg.eigvals(np.eye(3) + s * h * J))) for s in (0.99, 1.01)]
+        assert radius[0] < 1 < radius[1] or (g == 0 and radius[0] <= 1 + 1e-12)
+
+
+def test_min_over_gain_interval_is_at_an_end():
+    """min over g in [0, g_up] of h(g) == min(h(0), h(g_up)): what step_bound evaluates."""
+    f = _bound_fn()
+    gs = np.concatenate([[0.0], np.logspace(-4, 10, 300)])
+    for kp, kv, q in ((50, 10, 10), (1, 0.1, 1), (1000, 5, 0.1), (0.1, 30, 3), (5, 50, 1)):
+        h = np.array([float(f(kp, kv, q, g)) for g in gs])
+        prefix = np.minimum.accumulate(h)
+        assert np.all(prefix >= np.minimum(h[0], h) * (1 - 1e-12)), (kp, kv, q)
