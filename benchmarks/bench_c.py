@@ -1,0 +1,144 @@
+"""ns per call of every generated kernel and wrapper step, next to its CasADi instruction count.
+
+    .venv/bin/python benchmarks/bench_c.py [SYSTEM ...] [--calls N]
+
+Generates the library into a temporary folder, writes a C timing program (inputs: the first
+golden vector of each kernel), builds it with -O2 (double and float) and prints ns/call,
+``f.n_instructions()`` (includes input/output instructions) and ns per instruction. Products in the
+laws are bracketed vectors-first (Theta (phi v)), so n_instructions is the straight-line op count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from derive import systems
+from derive.codegen import generate, golden
+from derive.codegen.laws import build
+from derive.derivation import derive
+
+C_MAIN = r"""
+#include <stdio.h>
+#include <time.h>
+#include "%(system)s.h"
+static double now(void) {
+  struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec * 1e9 + t.tv_nsec;
+}
+static volatile %(system)s_real sink;
+%(data)s
+int main(void) {
+  long i, n = %(calls)d;
+  double t0;
+%(body)s
+  return 0;
+}
+"""
+
+KERNEL = r"""  {
+    const %(system)s_real *arg[%(k)s_SZ_ARG + 1] = {0};
+    %(system)s_real *res[%(k)s_SZ_RES + 1] = {0};
+    %(system)s_int iw[%(k)s_SZ_IW + 1];
+    %(system)s_real w[%(k)s_SZ_W + 1];
+%(bind)s
+    t0 = now();
+    for (i = 0; i < n; ++i) { %(k)s(arg, res, iw, w, 0); sink = res[0][0]; }
+    printf("%(entry)s %%.1f\n", (now() - t0) / n);
+  }
+"""
+
+STEP = r"""  {
+    %(system)s_gains_t g = {50, 10, 10, 10, {0}};
+    %(system)s_limits_t lim;
+    %(system)s_state_t xi, xj;
+    %(system)s_leader_t lead = {0};
+    %(system)s_follower_t foll = {0};
+    %(system)s_output_t o;
+    %(system)s_real r[%(S)s_NQ] = {0};
+    int k;
+    for (k = 0; k < %(S)s_NQ; ++k) {
+      g.lambda[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1f;
+      xi.q[k] = 0.1f; xi.qd[k] = 0.1f; xj.q[k] = 0.2f; xj.qd[k] = -0.1f;
+    }
+    lim.mu = 1; lim.m_min = 0.01f;
+    t0 = now();
+    for (i = 0; i < n; ++i) {
+      %(system)s_leader_step(&xi, r, &g, &lim, 1e-7f, &lead, &o);
+      sink = o.tau[0];
+    }
+    printf("wrapper:leader_step %%.1f\n", (now() - t0) / n);
+    t0 = now();
+    for (i = 0; i < n; ++i) {
+      %(system)s_follower_step(&xj, &xi, o.tau, &g, &lim, 1e-7f, &foll, &o);
+      sink = o.tau[0];
+    }
+    printf("wrapper:follower_step %%.1f\n", (now() - t0) / n);
+  }
+"""
+
+
+def program(system: str, laws, calls: int) -> str:
+    """The C timing program of ``system``."""
+    data, body = [], []
+    for entry, f in laws.functions.items():
+        ins, _ = golden.vectors(f, 1)[0]
+        bind = []
+        for i, x in enumerate(ins):
+            vals = ", ".join(repr(float(v)) for v in x)
+            data.append(f"static {system}_real in_{entry}_{i}[] = {{{vals}}};")
+            bind.append(f"    arg[{i}] = in_{entry}_{i};")
+        for j in range(f.n_out()):
+            data.append(f"static {system}_real out_{entry}_{j}[{f.nnz_out(j)}];")
+            bind.append(f"    res[{j}] = out_{entry}_{j};")
+        body.append(KERNEL % {"system": system, "k": f.name(), "entry": entry,
+                              "bind": "\n".join(bind)})
+    body.append(STEP % {"system": system, "S": system.upper()})
+    return C_MAIN % {"system": system, "data": "\n".join(data), "body": "".join(body),
+                     "calls": calls}
+
+
+def run(system: str, calls: int) -> None:
+    """Print the table of one system."""
+    der = derive(systems.load(system))
+    laws = build(der)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / system
+        generate(der, folder, [])
+        (folder / "bench.c").write_text(program(system, laws, calls))
+        results = {}
+        for tag, extra, kern in (("f64", [], f"{system}_kernels.c"),
+                                 ("f32", [f"-D{system.upper()}_FLOAT32", "-Wno-double-promotion"],
+                                  f"{system}_kernels_f32.c")):
+            exe = folder / f"bench_{tag}"
+            subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", *extra, "-I",
+                            str(folder), str(folder / "bench.c"), str(folder / f"{system}.c"),
+                            str(folder / kern), "-lm", "-o", str(exe)], check=True)
+            out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+            results[tag] = dict(line.split() for line in out.splitlines())
+    print(f"\n{system}: {calls} calls each, gcc -O2 (ns/call; instr = f.n_instructions())")
+    print(f"{'entry point':28s} {'instr':>6s} {'f64 ns':>8s} {'f32 ns':>8s} {'ns/instr':>9s}")
+    for entry in results["f64"]:
+        key = entry.split(":")[-1]
+        f = laws.functions.get(key) if not entry.startswith("wrapper:") else None
+        instr = f.n_instructions() if f is not None else None
+        t64, t32 = float(results["f64"][entry]), float(results["f32"][entry])
+        ratio = f"{t64 / instr:9.3f}" if instr else f"{'-':>9s}"
+        print(f"{entry:28s} {instr if instr else '-':>6} {t64:8.1f} {t32:8.1f} {ratio}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("systems", nargs="*", default=["spacecraft", "pendulum"])
+    ap.add_argument("--calls", type=int, default=200_000)
+    args = ap.parse_args(argv)
+    for name in args.systems:
+        run(name, args.calls)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
