@@ -19,6 +19,7 @@ from ..errors import ChecksFailedError
 from . import emit, golden, library
 from .errors import CodegenError, SelftestError
 from .laws import Laws, build
+from .selftest import selftest  # the function shadows the submodule name on purpose
 
 __all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
 
@@ -102,9 +103,3 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
         written.append(path)
     return written
 
-
-def selftest(folder: Path) -> dict:
-    """See :func:`derive.codegen.selftest.selftest`."""
-    from .selftest import selftest as run
-
-    return run(folder)
