@@ -12,6 +12,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import sympy as sp
+from sympy import QQ
+from sympy.polys.fields import field
 
 
 def _has_symbolic_denominator(e: sp.Expr) -> bool:
@@ -20,11 +22,32 @@ def _has_symbolic_denominator(e: sp.Expr) -> bool:
     )
 
 
+def rational_normal(e: sp.Expr) -> sp.Expr:
+    """Exact normal form num/den (both expanded, gcd removed) of a rational function, computed in
+    a sparse rational-function field over QQ; applied functions (sin, cos, placeholders) are
+    treated as independent generators. Much faster than ``sp.cancel`` on large sums."""
+    e = sp.sympify(e)
+    funcs = sorted(e.atoms(sp.Function), key=sp.default_sort_key)
+    dummies = {f: sp.Dummy(f"g{k}") for k, f in enumerate(funcs)}
+    plain = e.xreplace(dummies) if dummies else e
+    if plain.atoms(sp.Function) or any(
+        not p.exp.is_Integer for p in plain.atoms(sp.Pow) if p.base.free_symbols
+    ):
+        return sp.cancel(e)
+    gens = sorted(plain.free_symbols, key=sp.default_sort_key)
+    if not gens:
+        return sp.nsimplify(plain)
+    K = field(gens, QQ)[0]
+    value = K.from_expr(plain).as_expr()
+    back = {d: f for f, d in dummies.items()}
+    return value.xreplace(back) if back else value
+
+
 def tidy(e: sp.Expr) -> sp.Expr:
-    """A compact canonical form: expand polynomials (also in sin/cos), cancel rational ones."""
+    """A compact canonical form: expand polynomials (also in sin/cos), normalise rational ones."""
     e = sp.sympify(e)
     if _has_symbolic_denominator(e):
-        return sp.cancel(e)
+        return rational_normal(e)
     return sp.expand(e)
 
 
@@ -134,11 +157,10 @@ def decide_zero(
 
 
 def _normal(expr: sp.Expr) -> sp.Expr:
-    """Expand; cancel if a symbolic denominator remains."""
-    r = sp.expand(expr)
-    if r != 0 and _has_symbolic_denominator(r):
-        r = sp.cancel(sp.together(r))
-    return r
+    """Exact normal form: expand polynomials; rational functions via :func:`rational_normal`."""
+    if _has_symbolic_denominator(expr):
+        return rational_normal(expr)
+    return sp.expand(expr)
 
 
 def decide_matrix_zero(E: sp.MatrixBase, **kwargs: object) -> Decision:

@@ -27,6 +27,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--allow-failed-checks", action="store_true",
                    help="write outputs even when required checks fail (recorded in the manifest)")
     d.add_argument("--force", action="store_true", help="ignore the input-hash cache")
+    d.add_argument("--no-codegen", action="store_true", help="stop after the derivation report")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     sub.add_parser("systems", help="list the known systems")
     return p
@@ -44,6 +45,14 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
     for name, reg in der.regressors.items():
         size = f"{len(reg.theta)} parameters, {reg.m} rows" if reg.phi is not None else "-"
         print(f"  regressor {name:<8} {'exists' if reg.exists else 'absent'}  {size}")
+    if outcome.selftest:
+        f = outcome.selftest
+        keys = ("kernels", "golden_vectors", "max_ulp", "float_max_rel", "exported", "seconds")
+        figures = ", ".join(f"{k}={f[k]:.2g}" if isinstance(f.get(k), float) else f"{k}={f.get(k)}"
+                            for k in keys if k in f)
+        print(f"  C library: generated, compiled (strict, double + float) and self-tested: {figures}")
+    else:
+        print("  C library: not generated")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet or not sys.stderr.isatty() else pipeline.say
     try:
         outcome = pipeline.run(args.system, args.out, allow_failed=args.allow_failed_checks,
-                               force=args.force, progress=progress)
+                               force=args.force, codegen=not args.no_codegen,
+                               progress=progress)
     except ChecksFailedError as err:
         print(f"elsync: {err}", file=sys.stderr)
         print(f"elsync: the derivation report was written to {args.out / args.system}/derivation.md",

@@ -1,4 +1,4 @@
-"""The main job for one system: derive -> prove -> write the report (-> generate C, issue 3).
+"""The main job for one system: derive -> prove -> report -> generate C -> compile -> self-test.
 
 Inputs are hashed (system module, the derive package, templates, pinned versions); when the
 manifest of ``generated/<system>/`` records the same hash and its files are intact, nothing is
@@ -11,7 +11,7 @@ import hashlib
 import json
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi
@@ -63,6 +63,7 @@ class Outcome:
     derivation: Derivation | None
     cached: bool
     failed: list[str]
+    selftest: dict = field(default_factory=dict)
 
 
 def _up_to_date(folder: Path, digest: str, allow_failed: bool) -> bool:
@@ -104,11 +105,14 @@ def run(
     *,
     allow_failed: bool = False,
     force: bool = False,
+    codegen: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Outcome:
-    """Derive and prove ``system`` and write ``out_root/<system>/``.
+    """Derive and prove ``system``, generate and self-test its C library, write ``out_root/<system>/``.
 
-    The derivation report is written whether or not the required checks hold.
+    The derivation report is written whether or not the required checks hold; the C library only
+    when they hold or ``allow_failed`` is set (the override is then recorded in the manifest and in
+    every generated file's banner). ``codegen=False`` stops after the report.
 
     Raises:
         UnknownSystemError, SystemDefinitionError, NotLinearInParametersError,
@@ -126,13 +130,22 @@ def run(
     der = derive(spec, progress)
     failed = der.failed()
     override = failed if (failed and allow_failed) else []
+    figures: dict = {}
     with staged(folder, carry_over=False) as tmp:
         (tmp / "derivation.json").write_text(report.json_text(der))
         (tmp / "derivation.md").write_text(report.markdown(der, banner("derive.report")))
+        if codegen and (not failed or allow_failed):
+            from . import codegen as cg  # late: CasADi emission is not needed to derive
+
+            say_ = progress or (lambda _m: None)
+            say_("generate C")
+            cg.generate(der, tmp, override)
+            say_("compile and self-test")
+            figures = cg.selftest(tmp)
         write_manifest(tmp, system, hashes, override)
     if failed and not allow_failed:
         raise ChecksFailedError(system, failed)
-    return Outcome(system, folder, der, False, failed)
+    return Outcome(system, folder, der, False, failed, figures)
 
 
 def say(msg: str) -> None:

@@ -1,0 +1,51 @@
+"""Expected outcome of every named check per system (issue 2's table)."""
+
+from __future__ import annotations
+
+import pytest
+
+from derive.derivation import REQUIRED
+
+NAMES = [
+    "M_symmetric", "M_positive_definite", "skew_Mdot_minus_2C", "regressor_M", "regressor_C",
+    "regressor_G", "regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1", "proposition_1",
+    "proposition_2", "proposition_2_paper_D2", "theorem_1", "theorem_1_with_injection", "theorem_2",
+]
+
+
+@pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])
+def test_every_check_is_present(name: str, derived) -> None:
+    assert list(derived(name).checks) == NAMES
+
+
+def test_spacecraft_all_hold_except_injection(derived) -> None:
+    der = derived("spacecraft")
+    for name, check in der.checks.items():
+        assert check.holds is (name != "theorem_1_with_injection"), name
+    assert der.failed() == []
+
+
+def test_pendulum_outcomes(derived) -> None:
+    der = derived("pendulum")
+    failing = {n for n, c in der.checks.items() if c.holds is not True}
+    assert failing == {"proposition_2_paper_D2", "theorem_1_with_injection"}
+    assert der.failed() == []
+
+
+def test_arm_outcomes(derived) -> None:
+    der = derived("planar_arm2")
+    assert set(der.failed()) == {"regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1",
+                                 "theorem_1", "theorem_2"}
+    assert set(der.failed()) <= set(REQUIRED)
+
+
+@pytest.mark.slow
+def test_mrp_outcomes(derived) -> None:
+    der = derived("spacecraft_mrp")
+    assert der.checks["M_symmetric"].holds is True
+    assert der.checks["skew_Mdot_minus_2C"].holds is True
+    assert der.checks["proposition_1"].holds is True
+    t1 = der.checks["theorem_1"]
+    assert t1.holds is False and t1.parts["state_dependent_weights"].holds is False
+    for k in ("M", "C"):
+        assert der.checks[f"regressor_{k}"].holds is True

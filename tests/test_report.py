@@ -1,0 +1,55 @@
+"""The derivation.json contract and the Markdown report."""
+
+from __future__ import annotations
+
+import json
+
+import sympy as sp
+
+from derive import report
+
+KEYS = {"system", "q", "qd", "parameters", "lagrangian", "M", "C", "G", "regressors", "checks"}
+CHECKS = {
+    "M_symmetric", "M_positive_definite", "skew_Mdot_minus_2C", "regressor_M", "regressor_C",
+    "regressor_G", "regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1", "proposition_1",
+    "proposition_2", "proposition_2_paper_D2", "theorem_1", "theorem_1_with_injection", "theorem_2",
+}
+
+
+def test_json_contract_and_round_trip(derived) -> None:
+    der = derived("pendulum")
+    data = json.loads(report.json_text(der))
+    assert KEYS <= set(data)
+    assert CHECKS <= set(data["checks"])
+    assert sp.sympify(data["M"]) == der.dynamics.M  # srepr round trip
+    assert [sp.sympify(s) for s in data["q"]] == list(der.spec.q)
+    assert sp.sympify(data["lagrangian"]) == der.spec.lagrangian
+    for name, reg in data["regressors"].items():
+        assert set(reg) >= {"exists", "theta", "phi", "mask"}
+        if reg["exists"]:
+            theta = [sp.sympify(t) for t in reg["theta"]]
+            assert tuple(theta) == der.regressors[name].theta
+    for c in data["checks"].values():
+        assert c["holds"] in (True, False, None) and isinstance(c["residual"], str)
+    assert data["checks"]["proposition_2_paper_D2"]["holds"] is False
+    assert "sin" in data["checks"]["proposition_2_paper_D2"]["residual"]
+
+
+def test_euler_poincare_has_null_lagrangian(derived) -> None:
+    data = json.loads(report.json_text(derived("spacecraft")))
+    assert data["lagrangian"] is None and data["reduced_lagrangian"]
+
+
+def test_json_is_deterministic(derived) -> None:
+    der = derived("spacecraft")
+    assert report.json_text(der) == report.json_text(der)
+
+
+def test_markdown_shows_everything(derived) -> None:
+    der = derived("spacecraft")
+    md = report.markdown(der, "<!-- banner -->")
+    assert md.startswith("<!-- banner -->")
+    assert "$$" in md and "\\omega_{x}" in md
+    for name in CHECKS:
+        assert f"`{name}`" in md
+    assert "| `theorem_1_with_injection` | fails |" in md
