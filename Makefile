@@ -47,3 +47,6 @@ update-generated: $(STAMP)  ## rewrite the committed generated/spacecraft
 
 bench-c: $(STAMP)  ## ns per call of the generated C entry points next to their instruction counts
 	$(PY) benchmarks/bench_c.py
+
+# Feature fragments (runtime, embedded gates) add their own targets here.
+-include $(sort $(wildcard mk/*.mk))
