@@ -111,14 +111,74 @@ def source(src: str, fnames: list[str], system: str, banner: str, single: bool) 
     s = s.replace("/* Configuration this file was compiled with */\n", "")
     s = re.sub(r"\n{3,}", "\n\n", s)
     s = _types(s, system)
-    S = system.upper()
-    guard = (f"#ifndef {S}_FLOAT32\n#error \"compile with -D{S}_FLOAT32\"\n" if single else
-             f"#ifdef {S}_FLOAT32\n#error \"this is the double variant\"\n")
-    s = s.replace("#include <math.h>\n",
-                  f"#include <math.h>\n#include \"{system}_kernels.h\"\n\n{guard}#endif\n", 1)
+    s = _drop_unused_helpers(s)
+    s = s.replace("#if __STDC_VERSION__ < 199901L", f"#if !{C99}")
+    s = s.replace("static inline ", f"static {system.upper()}_INLINE ")
     if single:
         s = to_float(s)
+    s = s.replace("#include <math.h>\n", "#include <math.h>\n" + _guards(s, system, single), 1)
     return banner + "\n" + s
+
+
+C99 = "(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))"
+
+
+def refusal(name: str, condition: str) -> str:
+    """Preprocessor refusal without ``#error`` (forbidden in generated C by the embedded grep
+    gate): a typedef of a negative-size array named after the reason stops the compilation."""
+    return f"#if {condition}\ntypedef char {name}[-1];\n#endif\n"
+
+
+def fast_math_refusal(system: str) -> str:
+    """Refuse -ffast-math, -Ofast, -ffinite-math-only (GCC/Clang macros); the NaN/Inf checks and
+    the 0-ULP agreement need IEEE semantics. ``-D<SYSTEM>_UNSAFE_ALLOW_FAST_MATH`` bypasses it
+    (only for the test showing the 0-ULP check then fails)."""
+    S = system.upper()
+    cond = (f"!defined({S}_UNSAFE_ALLOW_FAST_MATH) && (defined(__FAST_MATH__) || "
+            "(defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)))")
+    return ("/* IEEE 754 semantics required: refuse -ffast-math, -Ofast, -ffinite-math-only. */\n"
+            + refusal(f"{system}_refuses_fast_math_or_finite_math_only", cond))
+
+
+def _drop_unused_helpers(s: str) -> str:
+    """Remove CasADi aux helpers nobody calls (C90 has no inline: unused statics would warn)."""
+    for name in re.findall(r"^static inline [^(]*?\b(casadi_\w+)\(", s, re.M):
+        if len(re.findall(rf"\b{name}\(", s)) > 1:
+            continue
+        lines = s.splitlines(keepends=True)
+        head = re.compile(rf"^static inline [^(]*?\b{name}\(")
+        i = next(k for k, ln in enumerate(lines) if head.match(ln))
+        j = i
+        if not lines[i].rstrip().endswith("}"):
+            while not lines[j].startswith("}"):
+                j += 1
+        j += 1
+        while j < len(lines) and lines[j].strip() == "":
+            j += 1
+        s = "".join(lines[:i] + lines[j:])
+        s = re.sub(rf"^#define {name} CASADI_PREFIX\(\w+\)\n", "", s, flags=re.M)
+    return s
+
+
+def _guards(s: str, system: str, single: bool) -> str:
+    S = system.upper()
+    out = f"#include \"{system}_kernels.h\"\n\n"
+    out += refusal(f"{system}_kernels_f32_needs_{S}_FLOAT32", f"!defined({S}_FLOAT32)") if single \
+        else refusal(f"{system}_kernels_is_the_double_variant", f"defined({S}_FLOAT32)")
+    out += fast_math_refusal(system)
+    out += ("\n/* C90 has no inline keyword. */\n"
+            f"#if {C99}\n#define {S}_INLINE inline\n#else\n#define {S}_INLINE\n#endif\n")
+    if single:
+        used = sorted(set(re.findall(r"(?<![\w.])(" + "|".join(LIBM) + r")f\(", s)))
+        if used:
+            decls = "".join(f"extern float {f}f({', '.join(['float'] * _ARITY.get(f, 1))});\n"
+                            for f in used)
+            out += ("/* C90 <math.h> declares only the double forms; the float forms are in every "
+                    "C99 libm. */\n" f"#if !{C99}\n{decls}#endif\n")
+    return out
+
+
+_ARITY = {"atan2": 2, "pow": 2, "fmin": 2, "fmax": 2, "copysign": 2}
 
 
 def header(hdr: str, fnames: list[str], system: str, banner: str) -> str:

@@ -13,6 +13,7 @@ from pathlib import Path
 import casadi as ca
 import jinja2
 
+from .emit import C99, fast_math_refusal
 from .laws import Block, Laws
 
 TEMPLATES = Path(__file__).resolve().parent.parent.parent / "templates"
@@ -118,6 +119,8 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "follower_blocks": [_block(b) for b in laws.follower_blocks],
         "kernels": [{"entry": k, "name": f.name()} for k, f in laws.functions.items()],
         "calls": calls(laws),
+        "c99": C99,
+        "fast_math_refusal": fast_math_refusal(laws.system),
         **der_info,
     }
 

@@ -6,8 +6,13 @@ CC ?= cc
 AR ?= ar
 BUILD ?= build
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
-# No -ffast-math: the saturation relies on IEEE fmin/fmax semantics.
+# No -ffast-math: the saturation relies on IEEE fmin/fmax semantics, the validation on NaN/Inf
+# tests and the golden vectors on 0-ULP agreement. Refused here and in the C sources.
 OPT ?= -O2 -ffp-contract=off
+UNSAFE_MATH := -ffast-math -Ofast -ffinite-math-only -funsafe-math-optimizations
+ifneq ($(filter $(UNSAFE_MATH),$(CC) $(OPT) $(CFLAGS) $(CPPFLAGS)),)
+$(error IEEE 754 semantics required: remove $(filter $(UNSAFE_MATH),$(CC) $(OPT) $(CFLAGS) $(CPPFLAGS)))
+endif
 KERNEL_FLAGS := $(STRICT) -Wno-unused-parameter $(OPT)
 WRAPPER_FLAGS := $(STRICT) $(OPT)
 F32 := -DSPACECRAFT_FLOAT32

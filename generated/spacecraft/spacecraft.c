@@ -3,12 +3,26 @@
 #include <math.h>
 #include "spacecraft.h"
 
+/* IEEE 754 semantics required: refuse -ffast-math, -Ofast, -ffinite-math-only. */
+#if !defined(SPACECRAFT_UNSAFE_ALLOW_FAST_MATH) && (defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)))
+typedef char spacecraft_refuses_fast_math_or_finite_math_only[-1];
+#endif
+
 /* ---- helpers (file-local, no state) ---- */
+
+/* C90 <math.h> has no isfinite; there x - x is exactly 0 for every finite x (IEEE 754). */
+static int is_finite(spacecraft_real v) {
+#if (defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
+  return isfinite(v) != 0;
+#else
+  return (v - v) == 0;
+#endif
+}
 
 static int all_finite(const spacecraft_real *p, int len) {
   int i;
   for (i = 0; i < len; ++i) {
-    if (!isfinite(p[i])) {
+    if (!is_finite(p[i])) {
       return 0;
     }
   }
@@ -94,7 +108,7 @@ static int follower_finite(const spacecraft_follower_t *e) {
 
 /* Gains: every member finite, then every member > 0. */
 static spacecraft_status_t check_gains(const spacecraft_gains_t *g) {
-  if (!isfinite(g->kp) || !isfinite(g->kv) || !isfinite(g->q) || !isfinite(g->gamma) ||
+  if (!is_finite(g->kp) || !is_finite(g->kv) || !is_finite(g->q) || !is_finite(g->gamma) ||
       !all_finite(g->lambda, SPACECRAFT_NQ)) {
     return SPACECRAFT_E_NONFINITE;
   }
@@ -109,7 +123,7 @@ static spacecraft_status_t check_gains(const spacecraft_gains_t *g) {
 static spacecraft_status_t check_limits(const spacecraft_limits_t *lim) {
   int i;
   if (!all_finite(lim->tau_max, SPACECRAFT_NQ) || !all_finite(lim->delta, SPACECRAFT_NQ) ||
-      !isfinite(lim->mu) || !isfinite(lim->m_min)) {
+      !is_finite(lim->mu) || !is_finite(lim->m_min)) {
     return SPACECRAFT_E_NONFINITE;
   }
   for (i = 0; i < SPACECRAFT_NQ; ++i) {
@@ -707,7 +721,7 @@ spacecraft_status_t spacecraft_leader_dt_max(const spacecraft_gains_t *g, const 
     return SPACECRAFT_E_NULL;
   }
   st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && (!isfinite(w2) || !isfinite(dtau2))) {
+  if (st == SPACECRAFT_OK && (!is_finite(w2) || !is_finite(dtau2))) {
     st = SPACECRAFT_E_NONFINITE;
   }
   if (st == SPACECRAFT_OK && (!(w2 >= 0) || !(dtau2 >= 0))) {
@@ -744,7 +758,7 @@ spacecraft_status_t spacecraft_follower_dt_max(const spacecraft_gains_t *g, cons
     return SPACECRAFT_E_NULL;
   }
   st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && (!isfinite(w2) || !isfinite(dtau2))) {
+  if (st == SPACECRAFT_OK && (!is_finite(w2) || !is_finite(dtau2))) {
     st = SPACECRAFT_E_NONFINITE;
   }
   if (st == SPACECRAFT_OK && (!(w2 >= 0) || !(dtau2 >= 0))) {

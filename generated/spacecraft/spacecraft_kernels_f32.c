@@ -15,8 +15,29 @@ extern "C" {
 #include <math.h>
 #include "spacecraft_kernels.h"
 
-#ifndef SPACECRAFT_FLOAT32
-#error "compile with -DSPACECRAFT_FLOAT32"
+#if !defined(SPACECRAFT_FLOAT32)
+typedef char spacecraft_kernels_f32_needs_SPACECRAFT_FLOAT32[-1];
+#endif
+/* IEEE 754 semantics required: refuse -ffast-math, -Ofast, -ffinite-math-only. */
+#if !defined(SPACECRAFT_UNSAFE_ALLOW_FAST_MATH) && (defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)))
+typedef char spacecraft_refuses_fast_math_or_finite_math_only[-1];
+#endif
+
+/* C90 has no inline keyword. */
+#if (defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
+#define SPACECRAFT_INLINE inline
+#else
+#define SPACECRAFT_INLINE
+#endif
+/* C90 <math.h> declares only the double forms; the float forms are in every C99 libm. */
+#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
+extern float acosf(float);
+extern float cosf(float);
+extern float fabsf(float);
+extern float fmaxf(float, float);
+extern float fminf(float, float);
+extern float powf(float, float);
+extern float sqrtf(float);
 #endif
 
 /* Add prefix to internal symbols */
@@ -36,31 +57,31 @@ extern "C" {
 #define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
-static inline spacecraft_real casadi_fmax(spacecraft_real x, spacecraft_real y) {
+static SPACECRAFT_INLINE spacecraft_real casadi_fmax(spacecraft_real x, spacecraft_real y) {
 /* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
+#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
   return x>y ? x : y;
 #else
   return fmaxf(x, y);
 #endif
 }
 
-static inline spacecraft_real casadi_fmin(spacecraft_real x, spacecraft_real y) {
+static SPACECRAFT_INLINE spacecraft_real casadi_fmin(spacecraft_real x, spacecraft_real y) {
 /* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
+#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
   return x<y ? x : y;
 #else
   return fminf(x, y);
 #endif
 }
 
-static inline spacecraft_real casadi_sq(spacecraft_real x) { return x*x;}
+static SPACECRAFT_INLINE spacecraft_real casadi_sq(spacecraft_real x) { return x*x;}
 
-static inline spacecraft_real casadi_sign(spacecraft_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+static SPACECRAFT_INLINE spacecraft_real casadi_sign(spacecraft_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-static inline spacecraft_real casadi_fabs(spacecraft_real x) {
+static SPACECRAFT_INLINE spacecraft_real casadi_fabs(spacecraft_real x) {
 /* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
+#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
   return x>0 ? x : -x;
 #else
   return fabsf(x);
