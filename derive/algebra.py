@@ -17,9 +17,7 @@ from sympy.polys.fields import field
 
 
 def _has_symbolic_denominator(e: sp.Expr) -> bool:
-    return any(
-        p.exp.is_negative and p.base.free_symbols for p in e.atoms(sp.Pow)
-    )
+    return any(p.exp.is_negative and p.base.free_symbols for p in e.atoms(sp.Pow))
 
 
 def rational_normal(e: sp.Expr) -> sp.Expr:
@@ -120,7 +118,7 @@ def decide_zero(
     *,
     points: int = 3,
     seed: int = 1,
-    max_ops: int = 200_000,
+    max_ops: int = 30_000,
     symbolic: bool = True,
 ) -> Decision:
     """Decide ``expr == 0`` exactly.
@@ -143,7 +141,7 @@ def decide_zero(
             value = _normal(value)
         if value != 0:
             residual = expr
-            if symbolic and sp.count_ops(expr) <= 4000:
+            if symbolic and sp.count_ops(expr) <= 1500:
                 residual = _normal(expr)
             return Decision(False, residual, value, "non-zero at a random rational point")
     if not symbolic:

@@ -21,11 +21,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"elsync {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    d = sub.add_parser("derive", help="derive M, C, G, regressors and proofs; write generated/SYSTEM")
-    d.add_argument("system", nargs="?", default="spacecraft", help="system name (default: spacecraft)")
-    d.add_argument("--out", type=Path, default=Path("generated"), help="output root (default: generated)")
-    d.add_argument("--allow-failed-checks", action="store_true",
-                   help="write outputs even when required checks fail (recorded in the manifest)")
+    d = sub.add_parser(
+        "derive", help="derive M, C, G, regressors and proofs; write generated/SYSTEM"
+    )
+    d.add_argument(
+        "system", nargs="?", default="spacecraft", help="system name (default: spacecraft)"
+    )
+    d.add_argument(
+        "--out", type=Path, default=Path("generated"), help="output root (default: generated)"
+    )
+    d.add_argument(
+        "--allow-failed-checks",
+        action="store_true",
+        help="write outputs even when required checks fail (recorded in the manifest)",
+    )
     d.add_argument("--force", action="store_true", help="ignore the input-hash cache")
     d.add_argument("--no-codegen", action="store_true", help="stop after the derivation report")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress output")
@@ -48,9 +57,14 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
     if outcome.selftest:
         f = outcome.selftest
         keys = ("kernels", "golden_vectors", "max_ulp", "float_max_rel", "exported", "seconds")
-        figures = ", ".join(f"{k}={f[k]:.2g}" if isinstance(f.get(k), float) else f"{k}={f.get(k)}"
-                            for k in keys if k in f)
-        print(f"  C library: generated, compiled (strict, double + float) and self-tested: {figures}")
+        figures = ", ".join(
+            f"{k}={f[k]:.2g}" if isinstance(f.get(k), float) else f"{k}={f.get(k)}"
+            for k in keys
+            if k in f
+        )
+        print(
+            f"  C library: generated, compiled (strict, double + float) and self-tested: {figures}"
+        )
     else:
         print("  C library: not generated")
 
@@ -65,13 +79,20 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     progress = None if args.quiet or not sys.stderr.isatty() else pipeline.say
     try:
-        outcome = pipeline.run(args.system, args.out, allow_failed=args.allow_failed_checks,
-                               force=args.force, codegen=not args.no_codegen,
-                               progress=progress)
+        outcome = pipeline.run(
+            args.system,
+            args.out,
+            allow_failed=args.allow_failed_checks,
+            force=args.force,
+            codegen=not args.no_codegen,
+            progress=progress,
+        )
     except ChecksFailedError as err:
         print(f"elsync: {err}", file=sys.stderr)
-        print(f"elsync: the derivation report was written to {args.out / args.system}/derivation.md",
-              file=sys.stderr)
+        print(
+            f"elsync: the derivation report was written to {args.out / args.system}/derivation.md",
+            file=sys.stderr,
+        )
         return 1
     except ElsyncError as err:
         print(f"elsync: error: {err}", file=sys.stderr)

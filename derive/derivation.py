@@ -82,16 +82,20 @@ class Derivation:
         for name in ("M", "C", "G"):
             r = self.regressors[name]
             out[name] = Regressor(
-                r.name, r.exists, tuple(t.xreplace(ren) for t in r.theta),
-                sp.ImmutableMatrix(r.Theta.xreplace(ren)), sp.ImmutableMatrix(r.phi.xreplace(ren)),
-                r.mask, r.reason,
+                r.name,
+                r.exists,
+                tuple(t.xreplace(ren) for t in r.theta),
+                sp.ImmutableMatrix(r.Theta.xreplace(ren)),
+                sp.ImmutableMatrix(r.phi.xreplace(ren)),
+                r.mask,
+                r.reason,
             )
         out.update({k: self.regressors[k] for k in ("M2M1", "M2M1C1", "M2M1G1")})
         return out
 
-    def failed(self, names: tuple[str, ...] = REQUIRED) -> list[str]:
-        """Names of the given checks that do not hold (False or undecided)."""
-        return [n for n in names if self.checks[n].holds is not True]
+    def failed(self, names: tuple[str, ...] | None = None) -> list[str]:
+        """Names of the given checks (default: the required ones) that do not hold."""
+        return [n for n in (names or REQUIRED) if self.checks[n].holds is not True]
 
 
 def _cross_regressors(leader: Agent, follower: Agent) -> dict[str, Regressor]:
@@ -102,9 +106,12 @@ def _cross_regressors(leader: Agent, follower: Agent) -> dict[str, Regressor]:
         # M_j and adj(M_i) are polynomial in the parameters with state coefficients; the form
         # exists exactly when det M_i separates into parameter and state factors.
         _, factors = sp.factor_list(d)
-        mixed = [b for b, _ in factors if b.free_symbols & set(params) and b.free_symbols - set(params)]
+        mixed = [
+            b for b, _ in factors if b.free_symbols & set(params) and b.free_symbols - set(params)
+        ]
         why = (
-            f"det M_i = {d} " + ("does not separate" if mixed else "separates")
+            f"det M_i = {d} "
+            + ("does not separate" if mixed else "separates")
             + f"; Theta* phi not expanded (size {size} over the budget {CROSS_EXPANSION_BUDGET})"
         )
         return {
@@ -148,7 +155,10 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
     run("M_positive_definite", lambda: properties.M_positive_definite(dyn))
     run("skew_Mdot_minus_2C", lambda: properties.skew_Mdot_minus_2C(dyn))
     say("regressors")
-    regs = {k: try_factorize(k, E, spec.parameters) for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))}
+    regs = {
+        k: try_factorize(k, E, spec.parameters)
+        for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
+    }
     regs.update(_cross_regressors(leader, follower))
     cross = cross_terms(leader, follower)
     for k in ("M", "C", "G"):
@@ -158,13 +168,19 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         run(f"regressor_{k}", lambda k=k, E=E: _regressor_check(regs[k], E))
     run("proposition_1", lambda: matching.proposition_1(own))
     run("proposition_2", lambda: matching.proposition_2(leader, follower))
-    run("proposition_2_paper_D2", lambda: matching.proposition_2_paper_D2(leader, follower),
-        "the paper's D_2* = G_2; holds only when G = 0")
+    run(
+        "proposition_2_paper_D2",
+        lambda: matching.proposition_2_paper_D2(leader, follower),
+        "the paper's D_2* = G_2; holds only when G = 0",
+    )
     own_regs = {k: regs[k] for k in ("M", "C", "G")}
     if all(r.exists for r in own_regs.values()):
         run("theorem_1", lambda: lyapunov.theorem_1(own, own_regs))
-        run("theorem_1_with_injection", lambda: lyapunov.theorem_1(own, own_regs, injection=True),
-            "follower deficiencies fed into the leader's plant, eq. (8)")
+        run(
+            "theorem_1_with_injection",
+            lambda: lyapunov.theorem_1(own, own_regs, injection=True),
+            "follower deficiencies fed into the leader's plant, eq. (8)",
+        )
     else:
         missing = Decision(None, None, why="regressors of M, C or G do not exist")
         checks["theorem_1"] = Check("theorem_1", missing)

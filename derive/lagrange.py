@@ -47,8 +47,7 @@ def check_linear_in_parameters(spec: SystemSpec) -> None:
         if len(used) > 1:
             raise NotLinearInParametersError(spec.name, term, f"multiplies {len(used)} parameters")
         (p,) = used
-        coefficient = sp.simplify(term / p)
-        if coefficient.free_symbols & params:
+        if sp.diff(term, p).free_symbols & params:
             raise NotLinearInParametersError(spec.name, term, f"is not linear in {p}")
 
 
@@ -64,10 +63,7 @@ def christoffel(M: sp.Matrix, q: tuple[sp.Symbol, ...], qd: tuple[sp.Symbol, ...
     for k in range(n):
         for j in range(n):
             C[k, j] = tidy(
-                sum(
-                    (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * qd[i] / 2
-                    for i in range(n)
-                )
+                sum((dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * qd[i] / 2 for i in range(n))
             )
     return C
 
@@ -83,7 +79,9 @@ def dynamics(spec: SystemSpec) -> Dynamics:
     L, q, qd = spec.lagrangian, spec.q, spec.qd
     M = sp.hessian(L, qd).applyfunc(tidy)
     if M.free_symbols & set(qd):
-        raise SystemDefinitionError(spec.name, "lagrangian", "is not quadratic in qd (M depends on qd)")
+        raise SystemDefinitionError(
+            spec.name, "lagrangian", "is not quadratic in qd (M depends on qd)"
+        )
     at_rest = L.subs({v: 0 for v in qd})
     qdv = sp.Matrix(qd)
     rest = tidy(L - (qdv.T * M * qdv)[0, 0] / 2 - at_rest)

@@ -9,7 +9,8 @@ matrix and Q := -(P A_m + A_m^T P); S = gamma I (condition (20)); Lambda = diag(
 
 The residual R = Vdot + e^T Q e is split into named parts:
 - ``state_dependent_weights``: the q-derivative of the weights (non-zero when M depends on q);
-- ``injection``: the follower-deficiency term fed into the leader's plant (Theorem 1 with injection);
+- ``injection``: the follower-deficiency term fed into the leader's plant (Theorem 1 with
+  injection);
 - ``adaptation``: what the adaptive laws leave uncancelled (e.g. a structure mask coupling through
   M^-1, Remark 7).
 When M depends on q, M^-1 is kept as placeholder functions W(q) and evaluated exactly at random
@@ -103,8 +104,9 @@ class _Loop:
     placeholders: list[tuple[Agent, sp.Matrix]] = field(default_factory=list)
     injection: list[sp.Symbol] = field(default_factory=list)
 
-    def adaptive(self, prefix: str, reg: Regressor, signal: sp.Matrix, W: sp.Matrix,
-                 gamma: sp.Symbol) -> sp.Matrix:
+    def adaptive(
+        self, prefix: str, reg: Regressor, signal: sp.Matrix, W: sp.Matrix, gamma: sp.Symbol
+    ) -> sp.Matrix:
         """Estimate Theta_hat (masked), its law -gamma (B^T P e w^T) o mask and its V term;
         returns Theta_hat w (the estimate's contribution to tau_ad)."""
         Th = _estimate(prefix, reg.mask)

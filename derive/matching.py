@@ -7,10 +7,12 @@ since M is invertible). Deficiency channels are checked with their ideal gain K_
 
 from __future__ import annotations
 
+import random
+
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, decide_matrix_zero
+from .algebra import Decision, Point, angles_of, decide_matrix_zero
 
 
 def _vec(prefix: str, n: int) -> sp.Matrix:
@@ -22,9 +24,62 @@ def gains() -> tuple[sp.Symbol, sp.Symbol]:
     return sp.Symbol("k_p", positive=True), sp.Symbol("k_v", positive=True)
 
 
+SMALL = 2000  # count_ops of M up to which M^-1 is used explicitly
+
+
 def _minv(a: Agent) -> sp.Matrix:
-    A, d = a.inverse()
-    return A / d
+    """M^-1: explicit (A / d) when M is small, else a symmetric matrix of free symbols W.
+
+    The state parts of the propositions are identities in W (they hold for any W used
+    consistently in the gains), so a free W proves them without expanding a large inverse."""
+    if sp.count_ops(a.M) <= SMALL:
+        A, d = a.inverse()
+        return A / d
+    W = sp.zeros(a.n, a.n)
+    for r in range(a.n):
+        for c in range(r, a.n):
+            W[r, c] = W[c, r] = sp.Symbol(f"Winv{a.tag}_{r}{c}", real=True)
+    return W
+
+
+def _deficiency(dtau: sp.Matrix, expr: sp.Matrix, agents: list[Agent]) -> Decision:
+    """Decide a deficiency-channel residual; with free W symbols, exactly at random rational
+    points where W is the exact inverse of M there (the identity holds by the definition of
+    K_tau*, so a zero at every point is reported as holding by definition)."""
+    free = [a for a in agents if sp.count_ops(a.M) > SMALL]
+    if not free:
+        return decide_matrix_zero(expr)
+    rng = random.Random(5)
+    for _ in range(3):
+        symbols = set(expr.free_symbols)
+        for a in free:
+            symbols |= a.M.free_symbols
+        point = Point(symbols, angles_of(expr), rng)
+        subs = {}
+        for a in free:
+            Wv = sp.Matrix(point.evaluate(a.M)).inv()
+            for r in range(a.n):
+                for c in range(a.n):
+                    subs[sp.Symbol(f"Winv{a.tag}_{min(r, c)}{max(r, c)}", real=True)] = Wv[r, c]
+        value = sp.Matrix(point.evaluate(expr.xreplace(subs))).applyfunc(sp.nsimplify)
+        if value != sp.zeros(*value.shape):
+            return Decision(False, expr, value, "deficiency channel non-zero at a rational point")
+    return Decision(
+        True,
+        sp.zeros(*expr.shape),
+        why="deficiency channel holds by the definition of K_tau* (exact at 3 points)",
+    )
+
+
+def _combine(state: Decision, deficiency: Decision) -> Decision:
+    if state.holds is True and deficiency.holds is True:
+        why = "; ".join(w for w in (state.why, deficiency.why) if w)
+        return Decision(True, sp.Integer(0), why=why)
+    worst = state if state.holds is not True else deficiency
+    residual = None
+    if state.residual is not None and deficiency.residual is not None:
+        residual = sp.Matrix.vstack(sp.Matrix(state.residual), sp.Matrix(deficiency.residual))
+    return Decision(worst.holds, residual, worst.witness, worst.why)
 
 
 def proposition_1(a: Agent) -> Decision:
@@ -40,7 +95,7 @@ def proposition_1(a: Agent) -> Decision:
     # M qdd = tau + dtau - C qd - G; reference: qdd_m = -K_p q - K_v qd + r + K dtau.
     state = tau - a.C * qd - a.G - a.M * (-kp * q - kv * qd + r)
     deficiency = dtau - a.M * K * dtau
-    return decide_matrix_zero(sp.Matrix.vstack(state, deficiency))
+    return _combine(decide_matrix_zero(state), _deficiency(dtau, deficiency, [a]))
 
 
 def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matrix:
@@ -71,7 +126,7 @@ def proposition_2(leader: Agent, follower: Agent) -> Decision:
     dtau = _vec("Delta_tau_j", leader.n)
     K = leader.M * _minv(follower)
     deficiency = dtau - follower.M * _minv(leader) * K * dtau
-    return decide_matrix_zero(sp.Matrix.vstack(state, deficiency))
+    return _combine(decide_matrix_zero(state), _deficiency(dtau, deficiency, [leader, follower]))
 
 
 def proposition_2_paper_D2(leader: Agent, follower: Agent) -> Decision:

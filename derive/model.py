@@ -80,7 +80,9 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
             raise SystemDefinitionError(name, field, "is missing")
     kind = getattr(module, "KIND", "lagrangian")
     if kind not in ("lagrangian", "euler_poincare"):
-        raise SystemDefinitionError(name, "KIND", f"is {kind!r}, not 'lagrangian' or 'euler_poincare'")
+        raise SystemDefinitionError(
+            name, "KIND", f"is {kind!r}, not 'lagrangian' or 'euler_poincare'"
+        )
     q = _symbols(name, "q", module.q)
     qd = _symbols(name, "qd", module.qd)
     params = _symbols(name, "parameters", module.parameters)
@@ -98,7 +100,9 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
         names = ", ".join(sorted(str(s) for s in stray))
         raise SystemDefinitionError(name, "lagrangian", f"uses undeclared symbols: {names}")
     if kind == "euler_poincare" and lag.free_symbols & set(q):
-        raise SystemDefinitionError(name, "lagrangian", "of an euler_poincare system must not depend on q")
+        raise SystemDefinitionError(
+            name, "lagrangian", "of an euler_poincare system must not depend on q"
+        )
     nominal = module.nominal
     if not isinstance(nominal, dict):
         raise SystemDefinitionError(name, "nominal", "must be a dict parameter -> number")
@@ -109,7 +113,9 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
     for p in params:
         v = sp.nsimplify(nominal[p], rational=True)
         if not v.is_real or not v.is_finite:
-            raise SystemDefinitionError(name, "nominal", f"value of {p} is not a finite real number")
+            raise SystemDefinitionError(
+                name, "nominal", f"value of {p} is not a finite real number"
+            )
         values[p] = v
     description = module.DESCRIPTION
     if not isinstance(description, str):

@@ -108,7 +108,7 @@ def run(
     codegen: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Outcome:
-    """Derive and prove ``system``, generate and self-test its C library, write ``out_root/<system>/``.
+    """Derive and prove ``system``, generate and self-test its C library in ``out_root/<system>/``.
 
     The derivation report is written whether or not the required checks hold; the C library only
     when they hold or ``allow_failed`` is set (the override is then recorded in the manifest and in
@@ -131,20 +131,26 @@ def run(
     failed = der.failed()
     override = failed if (failed and allow_failed) else []
     figures: dict = {}
+    # Stage 1: the derivation report, always (old C files are dropped with the old folder).
     with staged(folder, carry_over=False) as tmp:
         (tmp / "derivation.json").write_text(report.json_text(der))
         (tmp / "derivation.md").write_text(report.markdown(der, banner("derive.report")))
-        if codegen and (not failed or allow_failed):
-            from . import codegen as cg  # late: CasADi emission is not needed to derive
-
-            say_ = progress or (lambda _m: None)
-            say_("generate C")
-            cg.generate(der, tmp, override)
-            say_("compile and self-test")
-            figures = cg.selftest(tmp)
         write_manifest(tmp, system, hashes, override)
     if failed and not allow_failed:
         raise ChecksFailedError(system, failed)
+    # Stage 2: the C library, published only when generation, compilation and self-test pass.
+    if codegen:
+        from . import codegen as cg  # late: CasADi emission is not needed to derive
+
+        step = progress or (lambda _m: None)
+        with staged(folder, carry_over=True) as tmp:
+            step("generate C")
+            cg.generate(der, tmp, override)
+            step("compile and self-test")
+            figures = cg.selftest(tmp)
+            for name in ("derivation.json", "derivation.md"):
+                (tmp / name).write_bytes((folder / name).read_bytes())
+            write_manifest(tmp, system, hashes, override)
     return Outcome(system, folder, der, False, failed, figures)
 
 

@@ -63,7 +63,8 @@ def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Deci
             if not value > 0:
                 values = ", ".join(f"{p}={v}" for p, v in spec.nominal.items())
                 raise NotPositiveDefiniteError(
-                    spec.name, f"leading minor {k} at the nominal parameters ({values})",
+                    spec.name,
+                    f"leading minor {k} at the nominal parameters ({values})",
                     f"= {value} at {point.values or point.circle}",
                 )
     undecided = [k for k, m in enumerate(minors, start=1) if m.is_positive is not True]
@@ -76,5 +77,6 @@ def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Deci
     return Decision(
         None,
         residual,
-        why=f"leading minor(s) {undecided} not sign-definite from positive parameters alone; {checked}",
+        why=f"leading minor(s) {undecided} not sign-definite from positive parameters alone; "
+        f"{checked}",
     )

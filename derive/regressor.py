@@ -146,7 +146,11 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
         mask[r, j] = 1
     phi = sp.Matrix(phi_rows) if m else sp.zeros(0, E.cols)
     return Regressor(
-        name, True, tuple(theta_list), sp.ImmutableMatrix(Theta), sp.ImmutableMatrix(phi),
+        name,
+        True,
+        tuple(theta_list),
+        sp.ImmutableMatrix(Theta),
+        sp.ImmutableMatrix(phi),
         sp.ImmutableMatrix(mask),
     )
 

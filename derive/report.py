@@ -108,29 +108,54 @@ def markdown(der: Derivation, banner: str) -> str:
     """The derivation report, LaTeX in $$ blocks (renders on common code-hosting sites)."""
     spec, dyn = der.spec, der.dynamics
     out = [banner, "", f"# Derivation report: `{spec.name}`", "", spec.description, ""]
-    out += [f"- kind: `{spec.kind}`", f"- n = {spec.n}",
-            "- q: " + ", ".join(f"${sp.latex(s)}$" for s in spec.q),
-            "- qd: " + ", ".join(f"${sp.latex(s)}$" for s in spec.qd),
-            "- parameters: " + ", ".join(f"${sp.latex(s)}$" for s in spec.parameters), ""]
+    out += [
+        f"- kind: `{spec.kind}`",
+        f"- n = {spec.n}",
+        "- q: " + ", ".join(f"${sp.latex(s)}$" for s in spec.q),
+        "- qd: " + ", ".join(f"${sp.latex(s)}$" for s in spec.qd),
+        "- parameters: " + ", ".join(f"${sp.latex(s)}$" for s in spec.parameters),
+        "",
+    ]
     out += ["## Lagrangian", "", _tex(spec.lagrangian), ""]
     for name in ("M", "C", "G"):
         out += [f"## {name}", "", _tex(getattr(dyn, name)), ""]
-    out += ["## Regressors", "",
-            "Each matrix E is written E = Θ* φ; Θ* has one parameter function per column "
-            "(its pattern is the structure mask of Remark 7). Cross-agent terms use agent i "
-            "(leader) and j (follower) symbols.", ""]
+    out += [
+        "## Regressors",
+        "",
+        "Each matrix E is written E = Θ* φ; Θ* has one parameter function per column "
+        "(its pattern is the structure mask of Remark 7). Cross-agent terms use agent i "
+        "(leader) and j (follower) symbols.",
+        "",
+    ]
     for name, r in der.regressors.items():
         out += [f"### {name}", ""]
         if not r.exists or r.phi is None:
             out += [f"{'No finite form' if not r.exists else 'Exists'}: {r.reason}", ""]
             continue
-        out += [f"θ = ({', '.join(f'${sp.latex(t)}$' for t in r.theta) or 'none'}), "
-                f"{r.m} regressor rows.", "", "Θ* =", "", _tex(r.Theta), "", "φ =", "", _tex(r.phi), ""]
-    out += ["## Checks", "", "| check | result | required for code generation | note |",
-            "|---|---|---|---|"]
+        out += [
+            f"θ = ({', '.join(f'${sp.latex(t)}$' for t in r.theta) or 'none'}), "
+            f"{r.m} regressor rows.",
+            "",
+            "Θ* =",
+            "",
+            _tex(r.Theta),
+            "",
+            "φ =",
+            "",
+            _tex(r.phi),
+            "",
+        ]
+    out += [
+        "## Checks",
+        "",
+        "| check | result | required for code generation | note |",
+        "|---|---|---|---|",
+    ]
     for name, c in der.checks.items():
-        out.append(f"| `{name}` | {_status(c.holds)} | {'yes' if name in REQUIRED else 'no'} | "
-                   f"{c.note or c.decision.why} |")
+        out.append(
+            f"| `{name}` | {_status(c.holds)} | {'yes' if name in REQUIRED else 'no'} | "
+            f"{c.note or c.decision.why} |"
+        )
     out.append("")
     for name, c in der.checks.items():
         out += [f"### `{name}`: {_status(c.holds)}", ""]
@@ -139,10 +164,19 @@ def markdown(der: Derivation, banner: str) -> str:
         if c.holds is not True:
             out += ["Residual:", "", _tex(c.decision.residual), ""]
             if c.decision.witness is not None:
-                out += [f"Exact value at a random rational point: ${sp.latex(c.decision.witness)}$", ""]
+                out += [
+                    f"Exact value at a random rational point: ${sp.latex(c.decision.witness)}$",
+                    "",
+                ]
         for part, d in c.parts.items():
-            out.append(f"- part `{part}`: {_status(d.holds)}"
-                       + (f" (value {d.witness} at a random rational point)" if d.witness is not None else ""))
+            out.append(
+                f"- part `{part}`: {_status(d.holds)}"
+                + (
+                    f" (value {d.witness} at a random rational point)"
+                    if d.witness is not None
+                    else ""
+                )
+            )
         if c.parts:
             out.append("")
     return "\n".join(out).rstrip() + "\n"

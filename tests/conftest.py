@@ -8,9 +8,10 @@ import pytest
 
 from derive import systems
 from derive.derivation import Derivation, derive
+from derive.lagrange import Dynamics, dynamics
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def derivation(name: str) -> Derivation:
     """The (cached) derivation of a system."""
     return derive(systems.load(name))
@@ -20,3 +21,15 @@ def derivation(name: str) -> Derivation:
 def derived():
     """Callable name -> Derivation, cached for the session."""
     return derivation
+
+
+@functools.cache
+def dynamics_of(name: str) -> Dynamics:
+    """The (cached) dynamics of a system (no proofs)."""
+    return dynamics(systems.load(name))
+
+
+@pytest.fixture(scope="session")
+def dyn_of():
+    """Callable name -> Dynamics, cached for the session."""
+    return dynamics_of

@@ -50,12 +50,37 @@ def test_failed_checks_refuse_but_write_report(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert "theorem_1" in err and "--allow-failed-checks" in err
     assert (tmp_path / "planar_arm2" / "derivation.md").is_file()
-    assert main(["derive", "planar_arm2", "--out", str(tmp_path), "-q", "--allow-failed-checks"]) == 0
+    assert not list((tmp_path / "planar_arm2").glob("*.c"))
+    # Even with the override the arm has no cross-agent regressors: a typed error names them,
+    # and the report (with the override recorded) is still there.
+    assert (
+        main(["derive", "planar_arm2", "--out", str(tmp_path), "-q", "--allow-failed-checks"]) == 2
+    )
+    assert "M2M1" in capsys.readouterr().err
     manifest = json.loads((tmp_path / "planar_arm2" / "manifest.json").read_text())
     assert "theorem_1" in manifest["override"]["allow_failed_checks"]
+    assert not list((tmp_path / "planar_arm2").glob("*.c"))
+
+
+def test_override_is_recorded_in_manifest_and_banners(tmp_path: Path, monkeypatch, capsys) -> None:
+    import derive.derivation as derivation
+
+    # Make a check that fails for the spacecraft required, then override it.
+    monkeypatch.setattr(derivation, "REQUIRED", derivation.REQUIRED + ("theorem_1_with_injection",))
+    assert main(["derive", "spacecraft", "--out", str(tmp_path), "-q"]) == 1
+    assert not list((tmp_path / "spacecraft").glob("*.c"))
+    assert (
+        main(["derive", "spacecraft", "--out", str(tmp_path), "-q", "--allow-failed-checks"]) == 0
+    )
+    folder = tmp_path / "spacecraft"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["override"] == {"allow_failed_checks": ["theorem_1_with_injection"]}
+    assert "theorem_1_with_injection" in (folder / "spacecraft.h").read_text().split("\n", 5)[1]
+    assert "C library: generated" in capsys.readouterr().out
 
 
 def test_python_dash_m_derive() -> None:
-    out = subprocess.run([sys.executable, "-m", "derive", "systems"], capture_output=True,
-                         text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "derive", "systems"], capture_output=True, text=True, check=True
+    )
     assert "pendulum" in out.stdout

@@ -7,9 +7,21 @@ import pytest
 from derive.derivation import REQUIRED
 
 NAMES = [
-    "M_symmetric", "M_positive_definite", "skew_Mdot_minus_2C", "regressor_M", "regressor_C",
-    "regressor_G", "regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1", "proposition_1",
-    "proposition_2", "proposition_2_paper_D2", "theorem_1", "theorem_1_with_injection", "theorem_2",
+    "M_symmetric",
+    "M_positive_definite",
+    "skew_Mdot_minus_2C",
+    "regressor_M",
+    "regressor_C",
+    "regressor_G",
+    "regressor_M2M1",
+    "regressor_M2M1C1",
+    "regressor_M2M1G1",
+    "proposition_1",
+    "proposition_2",
+    "proposition_2_paper_D2",
+    "theorem_1",
+    "theorem_1_with_injection",
+    "theorem_2",
 ]
 
 
@@ -34,8 +46,13 @@ def test_pendulum_outcomes(derived) -> None:
 
 def test_arm_outcomes(derived) -> None:
     der = derived("planar_arm2")
-    assert set(der.failed()) == {"regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1",
-                                 "theorem_1", "theorem_2"}
+    assert set(der.failed()) == {
+        "regressor_M2M1",
+        "regressor_M2M1C1",
+        "regressor_M2M1G1",
+        "theorem_1",
+        "theorem_2",
+    }
     assert set(der.failed()) <= set(REQUIRED)
 
 

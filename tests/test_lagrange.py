@@ -20,8 +20,10 @@ def _lagranges_method(spec: SystemSpec) -> tuple[sp.Matrix, sp.Matrix, dict]:
     qf = dynamicsymbols(" ".join(f"x{k}" for k in range(spec.n)))
     qf = list(qf) if isinstance(qf, (list, tuple)) else [qf]
     t = dynamicsymbols._t
-    to_f = {**{q: f for q, f in zip(spec.q, qf, strict=True)},
-            **{v: f.diff(t) for v, f in zip(spec.qd, qf, strict=True)}}
+    to_f = {
+        **{q: f for q, f in zip(spec.q, qf, strict=True)},
+        **{v: f.diff(t) for v, f in zip(spec.qd, qf, strict=True)},
+    }
     lm = LagrangesMethod(spec.lagrangian.xreplace(to_f), qf)
     lm.form_lagranges_equations()
     back = {}
@@ -44,8 +46,8 @@ def _numeric_equal(a: sp.Matrix, b: sp.Matrix, symbols: set, trials: int = 5) ->
 
 
 @pytest.mark.parametrize("name", HOLONOMIC)
-def test_matches_sympy_lagranges_method(name: str, derived) -> None:
-    dyn = derived(name).dynamics
+def test_matches_sympy_lagranges_method(name: str, dyn_of) -> None:
+    dyn = dyn_of(name)
     spec = dyn.spec
     M_ref, forcing, _ = _lagranges_method(spec)
     qd = sp.Matrix(spec.qd)
@@ -75,8 +77,12 @@ def test_planar_arm_known_closed_form(derived) -> None:
     q1, q2 = dyn.spec.q
     I1, h1, m2, h2, I2 = dyn.spec.parameters
     l = sp.Rational(1, 2)
-    expected = sp.Matrix([[I1 + I2 + m2 * l**2 + 2 * h2 * l * sp.cos(q2), I2 + h2 * l * sp.cos(q2)],
-                          [I2 + h2 * l * sp.cos(q2), I2]])
+    expected = sp.Matrix(
+        [
+            [I1 + I2 + m2 * l**2 + 2 * h2 * l * sp.cos(q2), I2 + h2 * l * sp.cos(q2)],
+            [I2 + h2 * l * sp.cos(q2), I2],
+        ]
+    )
     assert sp.expand(dyn.M - expected) == sp.zeros(2, 2)
 
 
@@ -99,7 +105,9 @@ def _spec(lag: sp.Expr, params: tuple, name: str = "bad") -> SystemSpec:
 def test_not_linear_in_parameters_names_the_term(make) -> None:
     a, b = sp.symbols("a b", positive=True)
     q, v = sp.symbols("q v", real=True)
-    spec = SystemSpec("bad", "test", "lagrangian", (q,), (v,), (a, b), make(a, b, q, v), {a: 1, b: 1})
+    spec = SystemSpec(
+        "bad", "test", "lagrangian", (q,), (v,), (a, b), make(a, b, q, v), {a: 1, b: 1}
+    )
     with pytest.raises(NotLinearInParametersError) as err:
         lagrange.dynamics(spec)
     assert "term" in str(err.value) and err.value.term is not None
@@ -109,7 +117,9 @@ def test_not_linear_in_parameters_names_the_term(make) -> None:
 def test_gyroscopic_term_rejected() -> None:
     a = sp.Symbol("a", positive=True)
     q, v = sp.symbols("q v", real=True)
-    spec = SystemSpec("gyro", "test", "lagrangian", (q,), (v,), (a,), a * v**2 / 2 + a * q * v, {a: 1})
+    spec = SystemSpec(
+        "gyro", "test", "lagrangian", (q,), (v,), (a,), a * v**2 / 2 + a * q * v, {a: 1}
+    )
     with pytest.raises(SystemDefinitionError, match="linear in qd"):
         lagrange.dynamics(spec)
 

@@ -59,8 +59,16 @@ def test_structure_mask_couples_through_non_diagonal_inertia() -> None:
     Jxx, Jyy, Jzz, Jxy = sp.symbols("J_xx J_yy J_zz J_xy", positive=True)
     J = sp.Matrix([[Jxx, Jxy, 0], [Jxy, Jyy, 0], [0, 0, Jzz]])
     wv = sp.Matrix(w)
-    spec = SystemSpec("full", "test", "euler_poincare", q, w, (Jxx, Jyy, Jzz, Jxy),
-                      (wv.T * J * wv)[0, 0] / 2, {Jxx: 2, Jyy: 2, Jzz: 2, Jxy: sp.Rational(1, 2)})
+    spec = SystemSpec(
+        "full",
+        "test",
+        "euler_poincare",
+        q,
+        w,
+        (Jxx, Jyy, Jzz, Jxy),
+        (wv.T * J * wv)[0, 0] / 2,
+        {Jxx: 2, Jyy: 2, Jzz: 2, Jxy: sp.Rational(1, 2)},
+    )
     dyn = dynamics(spec)
     a = agent(dyn, "")
     regs = {k: factorize(k, getattr(dyn, k), spec.parameters) for k in ("M", "C", "G")}

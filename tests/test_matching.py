@@ -20,12 +20,12 @@ def test_paper_D2_holds_only_without_gravity(derived) -> None:
     assert derived("spacecraft").checks["proposition_2_paper_D2"].holds is True
     pend = derived("pendulum").checks["proposition_2_paper_D2"]
     assert pend.holds is False
-    # The residual is exactly -M_j M_i^-1 G_i.
+    # The residual is exactly M_j M_i^-1 G_i: the term the corrected D_j* subtracts.
     der = derived("pendulum")
     t1i, t2i = der.leader.parameters
     t1j, _ = der.follower.parameters
     (qi,) = der.leader.q
-    expected = -t1j / t1i * sp.Rational(981, 100) * t2i * sp.sin(qi)
+    expected = t1j / t1i * sp.Rational(981, 100) * t2i * sp.sin(qi)
     assert sp.simplify(pend.decision.residual[0] - expected) == 0
     assert derived("planar_arm2").checks["proposition_2_paper_D2"].holds is False
 

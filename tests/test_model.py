@@ -17,8 +17,14 @@ from derive.staging import staged
 def _module(**fields) -> types.ModuleType:
     m = types.ModuleType("fake")
     q, v, a = sp.Symbol("q", real=True), sp.Symbol("v", real=True), sp.Symbol("a", positive=True)
-    base = {"DESCRIPTION": "fake", "q": (q,), "qd": (v,), "parameters": (a,),
-            "lagrangian": a * v**2 / 2, "nominal": {a: 1}}
+    base = {
+        "DESCRIPTION": "fake",
+        "q": (q,),
+        "qd": (v,),
+        "parameters": (a,),
+        "lagrangian": a * v**2 / 2,
+        "nominal": {a: 1},
+    }
     base.update(fields)
     for k, val in base.items():
         if val is not None:

@@ -29,10 +29,15 @@ def _diag_spec(nominal: dict) -> Dynamics:
     a, b = sp.symbols("a b", real=True)
     q = sp.symbols("q1 q2", real=True)
     v = sp.symbols("v1 v2", real=True)
-    spec = SystemSpec("massy", "test", "lagrangian", q, v, (a, b),
-                      (a * v[0] ** 2 + b * v[1] ** 2) / 2, nominal)
-    return Dynamics(spec, sp.ImmutableMatrix(sp.diag(a, b)), sp.ImmutableMatrix(sp.zeros(2, 2)),
-                    sp.ImmutableMatrix(sp.zeros(2, 1)))
+    spec = SystemSpec(
+        "massy", "test", "lagrangian", q, v, (a, b), (a * v[0] ** 2 + b * v[1] ** 2) / 2, nominal
+    )
+    return Dynamics(
+        spec,
+        sp.ImmutableMatrix(sp.diag(a, b)),
+        sp.ImmutableMatrix(sp.zeros(2, 2)),
+        sp.ImmutableMatrix(sp.zeros(2, 1)),
+    )
 
 
 def test_negative_mass_raises() -> None:
@@ -45,8 +50,12 @@ def test_negative_mass_raises() -> None:
 def test_negative_parameter_symbol_raises() -> None:
     m = sp.Symbol("m", negative=True)
     q, v = sp.Symbol("q", real=True), sp.Symbol("v", real=True)
-    spec = SystemSpec("neg", "test", "lagrangian", (q,), (v,), (m,), m * v**2 / 2, {m: sp.Integer(-1)})
-    dyn = Dynamics(spec, sp.ImmutableMatrix([[m]]), sp.ImmutableMatrix([[0]]), sp.ImmutableMatrix([[0]]))
+    spec = SystemSpec(
+        "neg", "test", "lagrangian", (q,), (v,), (m,), m * v**2 / 2, {m: sp.Integer(-1)}
+    )
+    dyn = Dynamics(
+        spec, sp.ImmutableMatrix([[m]]), sp.ImmutableMatrix([[0]]), sp.ImmutableMatrix([[0]])
+    )
     with pytest.raises(NotPositiveDefiniteError):
         properties.M_positive_definite(dyn)
 
@@ -56,7 +65,8 @@ def test_skew_check_can_fail() -> None:
     q, v = sp.Symbol("q", real=True), sp.Symbol("v", real=True)
     spec = SystemSpec("x", "test", "lagrangian", (q,), (v,), (a,), a * q**2 * v**2 / 2, {a: 1})
     # A wrong C (zero) for M = a q^2: Mdot - 2C = 2 a q v is not skew.
-    dyn = Dynamics(spec, sp.ImmutableMatrix([[a * q**2]]), sp.ImmutableMatrix([[0]]),
-                   sp.ImmutableMatrix([[0]]))
+    dyn = Dynamics(
+        spec, sp.ImmutableMatrix([[a * q**2]]), sp.ImmutableMatrix([[0]]), sp.ImmutableMatrix([[0]])
+    )
     d = properties.skew_Mdot_minus_2C(dyn)
     assert d.holds is False and d.witness is not None

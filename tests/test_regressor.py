@@ -25,8 +25,14 @@ def test_spacecraft_regressors_match_paper(derived) -> None:
     Jxi, Jyi, Jzi = der.leader.parameters
     Jxj, Jyj, Jzj = der.follower.parameters
     assert set(der.regressors["M2M1"].theta) == {Jxj / Jxi, Jyj / Jyi, Jzj / Jzi}
-    gammas = {Jxj * Jzi / Jxi, Jxj * Jyi / Jxi, Jyj * Jzi / Jyi, Jxi * Jyj / Jyi,
-              Jyi * Jzj / Jzi, Jxi * Jzj / Jzi}
+    gammas = {
+        Jxj * Jzi / Jxi,
+        Jxj * Jyi / Jxi,
+        Jyj * Jzi / Jyi,
+        Jxi * Jyj / Jyi,
+        Jyi * Jzj / Jzi,
+        Jxi * Jzj / Jzi,
+    }
     assert set(der.regressors["M2M1C1"].theta) == gammas
 
 

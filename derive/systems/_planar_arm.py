@@ -14,7 +14,10 @@ import sympy as sp
 G = sp.Rational(981, 100)
 
 
-def planar_arm(n: int, length: sp.Rational = sp.Rational(1, 2)) -> dict[str, object]:
+HALF = sp.Rational(1, 2)
+
+
+def planar_arm(n: int, length: sp.Rational = HALF) -> dict[str, object]:
     """Return the fields of an n-link planar arm system module (SymPy objects only)."""
     q = sp.symbols(f"q_1:{n + 1}", real=True)
     qd = sp.symbols(f"qdot_1:{n + 1}", real=True)
@@ -34,11 +37,16 @@ def planar_arm(n: int, length: sp.Rational = sp.Rational(1, 2)) -> dict[str, obj
     for k in range(n):
         m = masses[k - 1] if k > 0 else sp.Integer(0)
         h, inertia = moments[k], inertias[k]
-        # Joint k's origin o_k = sum_{a<k} l e_a: |v_o|^2 = sum_ab l^2 phid_a phid_b cos(phi_a - phi_b),
+        # Joint k's origin o_k = sum_{a<k} l e_a:
+        # |v_o|^2 = sum_ab l^2 phid_a phid_b cos(phi_a - phi_b),
         # v_o x e_k = sum_a l phid_a cos(phi_k - phi_a); T_k = 1/2 m |v_o|^2 + h phid_k (v_o x e_k)
         # + 1/2 I phid_k^2 and V_k = g (m y_o + h sin phi_k).
         vo2 = sum(
-            (length**2 * rates[a] * rates[b] * relative_cos(a, b) for a in range(k) for b in range(k)),
+            (
+                length**2 * rates[a] * rates[b] * relative_cos(a, b)
+                for a in range(k)
+                for b in range(k)
+            ),
             sp.Integer(0),
         )
         vo_cross = sum((length * rates[a] * relative_cos(a, k) for a in range(k)), sp.Integer(0))
