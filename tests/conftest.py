@@ -10,6 +10,25 @@ from derive import systems
 from derive.derivation import Derivation, derive
 from derive.lagrange import Dynamics, dynamics
 
+# The check names of the derivation.json contract (issue 2), kept independent of derive/.
+CHECK_NAMES = (
+    "M_symmetric",
+    "M_positive_definite",
+    "skew_Mdot_minus_2C",
+    "regressor_M",
+    "regressor_C",
+    "regressor_G",
+    "regressor_M2M1",
+    "regressor_M2M1C1",
+    "regressor_M2M1G1",
+    "proposition_1",
+    "proposition_2",
+    "proposition_2_paper_D2",
+    "theorem_1",
+    "theorem_1_with_injection",
+    "theorem_2",
+)
+
 
 @functools.cache
 def derivation(name: str) -> Derivation:

@@ -3,26 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from conftest import CHECK_NAMES
 
 from derive.derivation import REQUIRED
 
-NAMES = [
-    "M_symmetric",
-    "M_positive_definite",
-    "skew_Mdot_minus_2C",
-    "regressor_M",
-    "regressor_C",
-    "regressor_G",
-    "regressor_M2M1",
-    "regressor_M2M1C1",
-    "regressor_M2M1G1",
-    "proposition_1",
-    "proposition_2",
-    "proposition_2_paper_D2",
-    "theorem_1",
-    "theorem_1_with_injection",
-    "theorem_2",
-]
+NAMES = list(CHECK_NAMES)
 
 
 @pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])

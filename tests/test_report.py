@@ -5,27 +5,12 @@ from __future__ import annotations
 import json
 
 import sympy as sp
+from conftest import CHECK_NAMES
 
 from derive import report
 
 KEYS = {"system", "q", "qd", "parameters", "lagrangian", "M", "C", "G", "regressors", "checks"}
-CHECKS = {
-    "M_symmetric",
-    "M_positive_definite",
-    "skew_Mdot_minus_2C",
-    "regressor_M",
-    "regressor_C",
-    "regressor_G",
-    "regressor_M2M1",
-    "regressor_M2M1C1",
-    "regressor_M2M1G1",
-    "proposition_1",
-    "proposition_2",
-    "proposition_2_paper_D2",
-    "theorem_1",
-    "theorem_1_with_injection",
-    "theorem_2",
-}
+CHECKS = set(CHECK_NAMES)
 
 
 def test_json_contract_and_round_trip(derived) -> None:
