@@ -4,10 +4,14 @@
  *   gcc -std=c99 -Wall -Wextra -Werror -pedantic -fsanitize=address,undefined \
  *       -DSYS=spacecraft -DSYSU=SPACECRAFT -I generated/spacecraft harness_bad_inputs.c \
  *       generated/spacecraft/spacecraft.c generated/spacecraft/spacecraft_kernels.c -lm
- * For every real input entry of every entry point and each of NaN, +Inf, -Inf; for every pointer
- * argument set to NULL; for bad gains, limits and dt: checks the status code, that the estimates
- * are bit-identical afterwards (memcmp) and that the output torque is the safe zero.
+ * For every real input entry of every entry point and each of NaN, -NaN, signalling NaN, +Inf,
+ * -Inf; for every pointer argument of every entry point set to NULL; for bad gains, limits and
+ * dt (0, negative, huge, NaN, Inf): checks the status code, that the estimates are bit-identical
+ * afterwards (memcmp) and that the output torque is the safe zero. Subnormal states, signals and
+ * estimates are accepted (status OK, finite torque). C89 as well as C99 (-std=c89 -pedantic):
+ * no NAN/INFINITY/isfinite macros, the special values are built at run time.
  * Exit status = number of failed checks; one line per failure on stdout. */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -36,6 +40,44 @@ typedef FN(output_t) output_t;
 static int failures = 0;
 static int checks = 0;
 
+/* Special values, built at run time (C89 has no NAN/INFINITY; volatile defeats folding). */
+static real v_inf, v_nan, v_snan, v_subnormal;
+
+static int is_finite_real(real v) {
+  volatile real d = v - v;
+  return d == 0;
+}
+
+static void make_specials(void) {
+  volatile real big = (real)1e30;
+  unsigned char bytes[sizeof(real)];
+  real one = 1;
+  int little, i;
+  v_inf = big * big * big * big * big * big * big * big * big * big * big;
+  v_nan = v_inf - v_inf;
+  /* signalling NaN: exponent all ones, quiet bit clear, payload 1 in the next-lower bit */
+  memcpy(bytes, &one, sizeof one);
+  little = bytes[sizeof(real) - 1] != 0;  /* sign/exponent byte of 1.0 is the last one */
+  memset(bytes, 0, sizeof bytes);
+  if (sizeof(real) == 8) {
+    bytes[7] = 0x7F; bytes[6] = 0xF4;     /* 0x7FF4000000000000 */
+  } else {
+    bytes[3] = 0x7F; bytes[2] = 0xA0;     /* 0x7FA00000 */
+  }
+  if (!little) {
+    for (i = 0; i < (int)sizeof(real) / 2; ++i) {
+      unsigned char t = bytes[i];
+      bytes[i] = bytes[sizeof(real) - 1 - i];
+      bytes[sizeof(real) - 1 - i] = t;
+    }
+  }
+  memcpy(&v_snan, bytes, sizeof v_snan);
+  v_subnormal = (real)(sizeof(real) == 8 ? DBL_MIN : FLT_MIN);
+  for (i = 0; i < 10; ++i) {
+    v_subnormal = v_subnormal / 2;
+  }
+}
+
 static void expect(int ok, const char *what, int index, int got) {
   ++checks;
   if (!ok) {
@@ -47,7 +89,8 @@ static void expect(int ok, const char *what, int index, int got) {
 static int zero_torque(const output_t *o) {
   int i;
   for (i = 0; i < NQ; ++i) {
-    if (o->tau[i] != 0 || o->tau_c[i] != 0 || o->tau_ad[i] != 0 || o->inject[i] != 0) {
+    if (o->tau[i] != 0 || o->tau_c[i] != 0 || o->tau_ad[i] != 0 || o->inject[i] != 0 ||
+        o->dtau_ad[i] != 0) {
       return 0;
     }
   }
@@ -128,9 +171,10 @@ static void poke(int which, real *buf, int len, real v, status_t want, const cha
 }
 
 static void nonfinite(int which) {
-  const real bad[3] = {(real)NAN, (real)INFINITY, (real)-INFINITY};
+  real bad[5];
   int b;
-  for (b = 0; b < 3; ++b) {
+  bad[0] = v_nan; bad[1] = -v_nan; bad[2] = v_snan; bad[3] = v_inf; bad[4] = -v_inf;
+  for (b = 0; b < 5; ++b) {
     real v = bad[b];
     status_t nf = ST(E_NONFINITE);
     char what[96];
@@ -174,49 +218,116 @@ static void bad_values(int which) {
     poke(which, &dt, 1, 0, ST(E_DT), what);
     poke(which, &dt, 1, (real)-1e-3, ST(E_DT), what);
     poke(which, &dt, 1, 10, ST(E_DT_UNSTABLE), what);
+    poke(which, &dt, 1, (real)1e30, ST(E_DT_UNSTABLE), what);
+    poke(which, &dt, 1, (real)(sizeof(real) == 8 ? DBL_MAX : FLT_MAX), ST(E_DT_UNSTABLE), what);
+  }
+}
+
+/* Every pointer argument of every entry point NULL: E_NULL, estimates untouched, zero torque. */
+static output_t n_o;
+static void null_check(status_t st, int out_given, const char *what) {
+  expect(st == ST(E_NULL), what, 0, (int)st);
+  if (out_given) {
+    expect(zero_torque(&n_o) && n_o.dt_max == 0, "NULL: torque not zero", 0, (int)st);
   }
 }
 
 static void nulls(void) {
-  output_t o;
-  leader_t dl;
-  follower_t df;
+  leader_t dl, lead0;
+  follower_t df, foll0;
   state_t dx;
-  real h;
-  leader_t lead0;
-  follower_t foll0;
-  int n0 = failures;
+  real h = 0;
   reset();
   memcpy(&lead0, &lead, sizeof lead);
   memcpy(&foll0, &foll, sizeof foll);
-#define NUL(expr) expect((expr) == ST(E_NULL), #expr, 0, -1)
-  NUL(FN(leader_step)(0, r, &g, &lim, dt, &lead, &o));
-  NUL(FN(leader_step)(&xi, 0, &g, &lim, dt, &lead, &o));
-  NUL(FN(leader_step)(&xi, r, 0, &lim, dt, &lead, &o));
-  NUL(FN(leader_step)(&xi, r, &g, 0, dt, &lead, &o));
-  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, 0, &o));
-  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, &lead, 0));
-  NUL(FN(follower_step)(0, &xi, tau_i, &g, &lim, dt, &foll, &o));
-  NUL(FN(follower_step)(&xj, 0, tau_i, &g, &lim, dt, &foll, &o));
-  NUL(FN(follower_step)(&xj, &xi, 0, &g, &lim, dt, &foll, &o));
-  NUL(FN(follower_step)(&xj, &xi, tau_i, 0, &lim, dt, &foll, &o));
-  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, 0, dt, &foll, &o));
-  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, 0, &o));
-  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, 0));
-  NUL(FN(leader_control)(&xi, r, &g, &lim, 0, &o));
-  NUL(FN(leader_control)(&xi, r, &g, &lim, &lead, 0));
-  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, 0, &o));
-  NUL(FN(leader_rates)(&xi, r, &g, &lim, &lead, 0));
-  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0));
-  NUL(FN(plant)(0, tau_i, p, &dx));
-  NUL(FN(plant)(&xi, tau_i, 0, &dx));
-  NUL(FN(plant)(&xi, tau_i, p, 0));
-  NUL(FN(leader_dt_max)(&g, &lim, 1, 1, 0));
-  NUL(FN(follower_dt_max)(0, &lim, 1, 1, &h));
+#define NUL(expr, out_given) \
+  do { fill(n_o.tau, NQ, 9.0, 0.0); fill(n_o.tau_ad, NQ, 9.0, 0.0); n_o.dt_max = 9; \
+       null_check((expr), (out_given), #expr); } while (0)
+  NUL(FN(leader_step)(0, r, &g, &lim, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, 0, &g, &lim, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, 0, &lim, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, &g, 0, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, 0, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, &lead, 0), 0);
+  NUL(FN(follower_step)(0, &xi, tau_i, &g, &lim, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, 0, tau_i, &g, &lim, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, 0, &g, &lim, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, 0, &lim, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, 0, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, 0, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, 0), 0);
+  NUL(FN(leader_control)(0, r, &g, &lim, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, 0, &g, &lim, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, 0, &lim, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, &g, 0, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, &g, &lim, 0, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, &g, &lim, &lead, 0), 0);
+  NUL(FN(follower_control)(0, &xi, tau_i, &g, &lim, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, 0, tau_i, &g, &lim, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, 0, &g, &lim, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, 0, &lim, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, 0, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, 0, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &foll, 0), 0);
+  NUL(FN(leader_rates)(0, r, &g, &lim, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, 0, &g, &lim, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, 0, &lim, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, 0, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, &lim, 0, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, &lim, &lead, 0), 0);
+  NUL(FN(follower_rates)(0, &xi, tau_i, &g, &lim, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, 0, tau_i, &g, &lim, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, 0, &g, &lim, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, 0, &lim, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, 0, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, 0, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0), 0);
+  NUL(FN(plant)(0, tau_i, p, &dx), 0);
+  NUL(FN(plant)(&xi, 0, p, &dx), 0);
+  NUL(FN(plant)(&xi, tau_i, 0, &dx), 0);
+  NUL(FN(plant)(&xi, tau_i, p, 0), 0);
+  NUL(FN(leader_dt_max)(0, &lim, 1, 1, &h), 0);
+  NUL(FN(leader_dt_max)(&g, 0, 1, 1, &h), 0);
+  NUL(FN(leader_dt_max)(&g, &lim, 1, 1, 0), 0);
+  NUL(FN(follower_dt_max)(0, &lim, 1, 1, &h), 0);
+  NUL(FN(follower_dt_max)(&g, 0, 1, 1, &h), 0);
+  NUL(FN(follower_dt_max)(&g, &lim, 1, 1, 0), 0);
 #undef NUL
   expect(memcmp(&lead0, &lead, sizeof lead) == 0, "NULL: leader estimates changed", 0, 0);
   expect(memcmp(&foll0, &foll, sizeof foll) == 0, "NULL: follower estimates changed", 0, 0);
-  (void)n0; (void)dl; (void)df;
+}
+
+/* Subnormal states, signals and estimates are valid inputs: status OK and finite torque. */
+static void subnormal_one(int which, real *buf, int len, const char *what) {
+  int k, i;
+  for (k = 0; k < len; ++k) {
+    output_t o;
+    status_t st;
+    reset();
+    buf[k] = v_subnormal;
+    st = call(which, &o);
+    expect(st == ST(OK), what, k, (int)st);
+    if (which < 4) {
+      for (i = 0; i < NQ; ++i) {
+        expect(is_finite_real(o.tau[i]), "subnormal: torque not finite", k, (int)st);
+      }
+    }
+  }
+}
+
+static void subnormals(int which) {
+  char what[96];
+  sprintf(what, "%s subnormal accepted", NAMES[which]);
+  if (which == 0 || which == 2 || which == 4) {
+    subnormal_one(which, (real *)&xi, LEN(xi), what);
+    subnormal_one(which, r, NQ, what);
+    subnormal_one(which, (real *)&lead, LEN(lead), what);
+  } else {
+    subnormal_one(which, (real *)&xj, LEN(xj), what);
+    subnormal_one(which, (real *)&xi, LEN(xi), what);
+    subnormal_one(which, tau_i, NQ, what);
+    subnormal_one(which, (real *)&foll, LEN(foll), what);
+  }
 }
 
 static void others(void) {
@@ -225,15 +336,51 @@ static void others(void) {
   int k;
   reset();
   expect(FN(plant)(&xi, tau_i, p, &dx) == ST(OK), "plant ok", 0, 0);
-  for (k = 0; k < NP; ++k) {
-    reset();
-    p[k] = (real)NAN;
-    expect(FN(plant)(&xi, tau_i, p, &dx) == ST(E_NONFINITE), "plant NaN p", k, 0);
+  {
+    real bad[5];
+    int b;
+    bad[0] = v_nan; bad[1] = -v_nan; bad[2] = v_snan; bad[3] = v_inf; bad[4] = -v_inf;
+    for (b = 0; b < 5; ++b) {
+      state_t dx0;
+      for (k = 0; k < NP + NQ + LEN(xi); ++k) {
+        real *slot = k < NP ? &p[k] : k < NP + NQ ? &tau_i[k - NP] : (real *)&xi + (k - NP - NQ);
+        reset();
+        fill((real *)&dx, LEN(dx), 7.0, 0.0);
+        memcpy(&dx0, &dx, sizeof dx);
+        *slot = bad[b];
+        expect(FN(plant)(&xi, tau_i, p, &dx) == ST(E_NONFINITE), "plant non-finite", k, b);
+        expect(memcmp(&dx0, &dx, sizeof dx) == 0, "plant: dx written on error", k, b);
+      }
+      for (k = 0; k < 2; ++k) {
+        real w2 = k == 0 ? bad[b] : 1, dtau2 = k == 1 ? bad[b] : 1;
+        reset();
+        h = 5;
+        expect(FN(leader_dt_max)(&g, &lim, w2, dtau2, &h) == ST(E_NONFINITE) && h == 5,
+               "leader_dt_max non-finite", k, b);
+        expect(FN(follower_dt_max)(&g, &lim, w2, dtau2, &h) == ST(E_NONFINITE) && h == 5,
+               "follower_dt_max non-finite", k, b);
+      }
+      for (k = 0; k < LEN(g) + LEN(lim); ++k) {
+        real *slot = k < LEN(g) ? (real *)&g + k : (real *)&lim + (k - LEN(g));
+        reset();
+        h = 5;
+        *slot = bad[b];
+        expect(FN(leader_dt_max)(&g, &lim, 1, 1, &h) == ST(E_NONFINITE) && h == 5,
+               "leader_dt_max gains/limits non-finite", k, b);
+        reset();
+        *slot = bad[b];
+        expect(FN(follower_dt_max)(&g, &lim, 1, 1, &h) == ST(E_NONFINITE) && h == 5,
+               "follower_dt_max gains/limits non-finite", k, b);
+      }
+    }
   }
   reset();
   expect(FN(leader_dt_max)(&g, &lim, 100, 1, &h) == ST(OK) && h > 0, "leader_dt_max ok", 0, 0);
-  expect(FN(leader_dt_max)(&g, &lim, (real)NAN, 1, &h) == ST(E_NONFINITE), "dt_max NaN", 0, 0);
   expect(FN(follower_dt_max)(&g, &lim, -1, 1, &h) == ST(E_LIMIT), "dt_max w2 < 0", 0, 0);
+  reset();
+  xi.q[0] = v_subnormal;
+  tau_i[0] = v_subnormal;
+  expect(FN(plant)(&xi, tau_i, p, &dx) == ST(OK), "plant subnormal accepted", 0, 0);
 }
 
 static void success(void) {
@@ -247,7 +394,8 @@ static void success(void) {
   expect(call(0, &o) == ST(OK), "leader_step ok", 0, 0);
   expect(o.dt_max > dt, "leader dt_max > dt", 0, 0);
   for (k = 0; k < NQ; ++k) {
-    expect(isfinite(o.tau[k]) && fabs((double)o.tau[k]) <= (double)lim.tau_max[k], "tau", k, 0);
+    expect(is_finite_real(o.tau[k]) && fabs((double)o.tau[k]) <= (double)lim.tau_max[k], "tau",
+           k, 0);
   }
   expect(memcmp(&lead0, &lead, sizeof lead) != 0, "leader estimates advanced", 0, 0);
   expect(call(1, &o) == ST(OK), "follower_step ok", 0, 0);
@@ -260,10 +408,12 @@ static void success(void) {
 
 int main(void) {
   int which;
+  make_specials();
   success();
   for (which = 0; which < 6; ++which) {
     nonfinite(which);
     bad_values(which);
+    subnormals(which);
   }
   nulls();
   others();
