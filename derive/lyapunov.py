@@ -233,7 +233,30 @@ def theorem_1(a: Agent, regs: dict[str, Regressor], injection: bool = False) -> 
     for syms, rates in ((q, qd), (qd, qdd), (qm, qdm), (qdm, qdd_m)):
         loop.flows.update(zip(syms, rates, strict=True))
     loop.weight_states = a.q
-    return _split(loop)
+    result = _split(loop)
+    part = result.parts.get("injection")
+    if part is not None and part.holds is False and part.residual is not None:
+        # Name the injection residual: it is exactly the cross term of eq. (19) the paper drops.
+        cross = 2 * (e.T * loop.P * B * W * u)[0, 0]
+        same = loop.decide(part.residual - cross)
+        if same.holds is True:
+            named = Decision(
+                False,
+                cross,
+                part.witness,
+                "equals the cross term 2 e^T P B_m M^-1 u (proved), u = sum_j K_tau_j Delta_tau_j",
+            )
+            result.parts["injection"] = named
+            result = TheoremResult(
+                Decision(
+                    False,
+                    result.decision.residual,
+                    result.decision.witness,
+                    result.decision.why.replace(part.why, named.why),
+                ),
+                result.parts,
+            )
+    return result
 
 
 def theorem_2(leader: Agent, follower: Agent, regs: dict[str, Regressor]) -> TheoremResult:

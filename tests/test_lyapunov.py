@@ -20,6 +20,7 @@ def test_spacecraft_theorems(derived) -> None:
     assert inj.parts["injection"].holds is False
     assert inj.parts["adaptation"].holds is True
     assert inj.parts["state_dependent_weights"].holds is True
+    assert "2 e^T P B_m M^-1 u (proved)" in inj.parts["injection"].why
     # The residual is the cross term 2 e^T P B_m M^-1 u (u: the injected torques).
     res = inj.decision.residual
     u = sp.symbols("u_1:4", real=True)
