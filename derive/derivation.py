@@ -189,10 +189,16 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
     fregs = der.follower_regressors()
     if all(r.exists and r.phi is not None for r in fregs.values()):
         run("theorem_2", lambda: lyapunov.theorem_2(leader, follower, fregs))
+        run(
+            "theorem_2_with_sibling_injection",
+            lambda: lyapunov.theorem_2(leader, follower, fregs, siblings=True),
+            "the leader has further followers whose deficiencies enter its plant",
+        )
     else:
         absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
-        checks["theorem_2"] = Check(
-            "theorem_2",
-            Decision(None, None, why=f"not formed: regressors {', '.join(absent)} unavailable"),
-        )
+        for name in ("theorem_2", "theorem_2_with_sibling_injection"):
+            checks[name] = Check(
+                name,
+                Decision(None, None, why=f"not formed: regressors {', '.join(absent)} unavailable"),
+            )
     return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0)

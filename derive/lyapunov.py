@@ -200,6 +200,24 @@ def _common(n: int) -> tuple[sp.Symbol, sp.Matrix, sp.Matrix]:
     return gamma, lam, K
 
 
+def _named_injection(
+    result: TheoremResult, loop: _Loop, cross: sp.Expr, label: str
+) -> TheoremResult:
+    """If the injection part equals ``cross`` exactly, say so (it is the term the paper drops)."""
+    part = result.parts.get("injection")
+    if part is None or part.holds is not False or part.residual is None:
+        return result
+    if loop.decide(part.residual - cross).holds is not True:
+        return result
+    why = f"equals the cross term {label} (proved), u = the injected K_tau Delta_tau torques"
+    result.parts["injection"] = Decision(False, cross, part.witness, why)
+    total = result.decision
+    return TheoremResult(
+        Decision(False, total.residual, total.witness, total.why.replace(part.why, why)),
+        result.parts,
+    )
+
+
 def theorem_1(a: Agent, regs: dict[str, Regressor], injection: bool = False) -> TheoremResult:
     """Leader a tracking its hedged reference copy x_m (e = x - x_m), laws (21).
 
@@ -233,38 +251,20 @@ def theorem_1(a: Agent, regs: dict[str, Regressor], injection: bool = False) -> 
     for syms, rates in ((q, qd), (qd, qdd), (qm, qdm), (qdm, qdd_m)):
         loop.flows.update(zip(syms, rates, strict=True))
     loop.weight_states = a.q
-    result = _split(loop)
-    part = result.parts.get("injection")
-    if part is not None and part.holds is False and part.residual is not None:
-        # Name the injection residual: it is exactly the cross term of eq. (19) the paper drops.
-        cross = 2 * (e.T * loop.P * B * W * u)[0, 0]
-        same = loop.decide(part.residual - cross)
-        if same.holds is True:
-            named = Decision(
-                False,
-                cross,
-                part.witness,
-                "equals the cross term 2 e^T P B_m M^-1 u (proved), u = sum_j K_tau_j Delta_tau_j",
-            )
-            result.parts["injection"] = named
-            result = TheoremResult(
-                Decision(
-                    False,
-                    result.decision.residual,
-                    result.decision.witness,
-                    result.decision.why.replace(part.why, named.why),
-                ),
-                result.parts,
-            )
-    return result
+    cross = 2 * (e.T * loop.P * B * W * u)[0, 0]
+    return _named_injection(_split(loop), loop, cross, "2 e^T P B_m M^-1 u")
 
 
-def theorem_2(leader: Agent, follower: Agent, regs: dict[str, Regressor]) -> TheoremResult:
+def theorem_2(
+    leader: Agent, follower: Agent, regs: dict[str, Regressor], siblings: bool = False
+) -> TheoremResult:
     """Follower j tracking leader i (e = x_j - x_i), law (35) with the corrected gravity term, laws
     (39), the follower's deficiency K_tau_j Delta_tau_j fed into the leader's plant (eq. 8).
 
     Args:
         regs: "M", "C", "G" in the follower's symbols; "M2M1", "M2M1C1", "M2M1G1" in both.
+        siblings: the leader has further followers whose injections (a free vector u) also enter
+            its plant, as in a tree where a node has several children.
     """
     n = leader.n
     kp, kv = gains()
@@ -290,11 +290,14 @@ def theorem_2(leader: Agent, follower: Agent, regs: dict[str, Regressor]) -> The
     tau_ad += loop.adaptive("ThetaG", regs["G"], one, Wj, gamma)
     tau_ad += loop.adaptive("ThetaMG", regs["M2M1G1"], -one, Wj, gamma)
     qdd_j = Wj * (tau_ad + dtau - follower.C * qdj - follower.G)
-    qdd_i = Wi * (tau_i + K * dtau - leader.C * qdi - leader.G)
+    u = _vec("u", n) if siblings else sp.zeros(n, 1)
+    loop.injection = list(u) if siblings else []
+    qdd_i = Wi * (tau_i + K * dtau + u - leader.C * qdi - leader.G)
     _tracking_K(loop, K, lam, dtau)
     Kt = K - leader.M * Wj
     loop.Vw += (Kt.T * Wi * lam.inv() * Kt).trace()
     for syms, rates in ((qi, qdi), (qdi, qdd_i), (qj, qdj), (qdj, qdd_j)):
         loop.flows.update(zip(syms, rates, strict=True))
     loop.weight_states = leader.q + follower.q
-    return _split(loop)
+    cross = -2 * (e.T * loop.P * B * Wi * u)[0, 0]
+    return _named_injection(_split(loop), loop, cross, "-2 e^T P B_m M_i^-1 u")

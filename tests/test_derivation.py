@@ -12,20 +12,27 @@ NAMES = list(CHECK_NAMES)
 
 @pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])
 def test_every_check_is_present(name: str, derived) -> None:
-    assert list(derived(name).checks) == NAMES
+    checks = list(derived(name).checks)
+    assert [c for c in checks if c in NAMES] == NAMES
+    assert set(checks) - set(NAMES) == {"theorem_2_with_sibling_injection"}
 
 
 def test_spacecraft_all_hold_except_injection(derived) -> None:
     der = derived("spacecraft")
     for name, check in der.checks.items():
-        assert check.holds is (name != "theorem_1_with_injection"), name
+        injected = name in ("theorem_1_with_injection", "theorem_2_with_sibling_injection")
+        assert check.holds is (not injected), name
     assert der.failed() == []
 
 
 def test_pendulum_outcomes(derived) -> None:
     der = derived("pendulum")
     failing = {n for n, c in der.checks.items() if c.holds is not True}
-    assert failing == {"proposition_2_paper_D2", "theorem_1_with_injection"}
+    assert failing == {
+        "proposition_2_paper_D2",
+        "theorem_1_with_injection",
+        "theorem_2_with_sibling_injection",
+    }
     assert der.failed() == []
 
 

@@ -28,6 +28,15 @@ def test_spacecraft_theorems(derived) -> None:
     assert sp.expand(res.xreplace({ui: 0 for ui in u})) == 0
 
 
+def test_sibling_injection_breaks_theorem_2(derived) -> None:
+    """A leader with several followers: each follower's V sees its siblings' injections."""
+    for name in ("spacecraft", "pendulum"):
+        check = derived(name).checks["theorem_2_with_sibling_injection"]
+        assert check.holds is False
+        assert check.parts["adaptation"].holds is True
+        assert "-2 e^T P B_m M_i^-1 u (proved)" in check.parts["injection"].why
+
+
 def test_pendulum_theorems(derived) -> None:
     der = derived("pendulum")
     assert der.checks["theorem_1"].holds is True
