@@ -1,0 +1,15 @@
+# Runtime and the paper's scenario (issue 4). Included by the main Makefile.
+SCENARIO ?= paper_mu1
+.PHONY: simulate bench-sim scenarios
+
+simulate: $(STAMP)  ## run SCENARIO (default paper_mu1) into out/SCENARIO/ (figures, NPZ, metrics.json)
+	@if [ ! -f scenarios/$(SCENARIO).toml ]; then \
+	  echo "unknown scenario '$(SCENARIO)'; known scenarios:"; \
+	  $(PY) -m runtime scenarios | sed 's/^/  /'; exit 2; fi
+	$(PY) -m runtime simulate $(SCENARIO) $(if $(QUIET),--quiet,)
+
+scenarios: $(STAMP)  ## list the shipped scenarios
+	@$(PY) -m runtime scenarios
+
+bench-sim: $(STAMP)  ## wall time: paper scenario (C runtime vs NumPy oracle), 7/70/700 agents, bare C loop
+	$(PY) benchmarks/bench_sim.py

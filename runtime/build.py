@@ -1,0 +1,100 @@
+"""Compile the runtime (``csrc/elsnet.c``) with a generated library into a cached shared object.
+
+The cache key is the SHA-256 of every source, the compiler and the flags, so editing or
+regenerating ``generated/<system>/`` rebuilds automatically. Binaries go under ``build/runtime/``
+in the repository when it is writable, else under the user's temp folder; never committed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+from .errors import BuildError
+
+ROOT = Path(__file__).resolve().parents[1]
+CSRC = Path(__file__).resolve().parent / "csrc"
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+OPT = os.environ.get("ELSYNC_RUNTIME_CFLAGS", "-O3 -march=native -ffp-contract=off").split() + ["-fPIC"]
+
+
+def generated_dir(system: str, root: Path | None = None) -> Path:
+    """``generated/<system>`` of the repository (or of ``root``)."""
+    return (root or ROOT) / "generated" / system
+
+
+def cache_root() -> Path:
+    """Writable cache folder: ``<repo>/build/runtime`` or ``$TMPDIR/elsync-runtime``."""
+    env = os.environ.get("ELSYNC_RUNTIME_CACHE")
+    if env:
+        return Path(env)
+    cand = ROOT / "build" / "runtime"
+    try:
+        cand.mkdir(parents=True, exist_ok=True)
+        if os.access(cand, os.W_OK):
+            return cand
+    except OSError:
+        pass
+    return Path(tempfile.gettempdir()) / "elsync-runtime"
+
+
+def _sources(system: str, gen: Path) -> list[Path]:
+    files = [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c"]
+    missing = [str(f) for f in files + [gen / f"{system}.h"] if not f.is_file()]
+    if missing:
+        raise BuildError(system, "missing " + ", ".join(missing) +
+                         f" (run `make derive SYSTEM={system}`)")
+    return files
+
+
+def defines(system: str) -> list[str]:
+    """Preprocessor flags that select the system prefix in ``elsnet.c``."""
+    return [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}",
+            f'-DELS_HEADER="{system}.h"']
+
+
+def library_path(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
+    """Path of the compiled runtime for ``system``; compiles it when absent or stale."""
+    gen = gen or generated_dir(system)
+    cc = cc or os.environ.get("CC", "cc")
+    srcs = _sources(system, gen)
+    if shutil.which(cc) is None:
+        raise BuildError(system, f"C compiler {cc!r} not found")
+    # Snapshot every source once: the hash and the compile see the same bytes even if
+    # generated/<system>/ is being rewritten meanwhile.
+    files = srcs + [gen / f"{system}.h", gen / f"{system}_kernels.h"]
+    blobs = {f.name: f.read_bytes() for f in files}
+    h = hashlib.sha256()
+    for name, data in blobs.items():
+        h.update(name.encode() + b"\0" + data)
+    h.update(" ".join([cc, *STRICT, *OPT, *defines(system)]).encode())
+    out_dir = cache_root() / f"{system}-{h.hexdigest()[:16]}"
+    lib = out_dir / f"libelsnet_{system}.so"
+    if lib.is_file():
+        return lib
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out_dir) as work:
+        wd = Path(work)
+        for name, data in blobs.items():
+            (wd / name).write_bytes(data)
+        objs = []
+        for src in srcs:
+            obj = wd / f"{src.stem}.o"
+            extra = ["-Wno-unused-parameter"] if src.stem.endswith("_kernels") else []
+            _run(system, [cc, *STRICT, *extra, *OPT, *defines(system), f"-I{wd}", "-c",
+                          str(wd / src.name), "-o", str(obj)])
+            objs.append(obj)
+        tmp = wd / lib.name
+        _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
+        os.replace(tmp, lib)
+    return lib
+
+
+def _run(system: str, cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise BuildError(system, " ".join(cmd) + "\n" + proc.stderr.strip())

@@ -1,0 +1,58 @@
+"""``python -m runtime``: simulate a scenario, list scenarios."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from . import scenario
+from .errors import RuntimeElsyncError
+from .output import write
+from .simulate import simulate
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m runtime",
+                                description="elsync runtime: simulate leader-follower networks")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("simulate", help="run a scenario and write out/<scenario>/",
+                       description="Run SCENARIO (a name in scenarios/ or a .toml path) and write "
+                       "states.png, inputs_leaders.png, inputs_followers.png, errors.png, "
+                       "trajectories.npz and metrics.json.")
+    s.add_argument("scenario", metavar="SCENARIO")
+    s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    s.add_argument("--out", type=Path, default=None, help="output folder (default out/SCENARIO)")
+    s.add_argument("--no-figures", action="store_true", help="skip the PNGs")
+    s.add_argument("-v", "--verbose", action="store_true", help="log every chunk")
+    sub.add_parser("scenarios", help="list the shipped scenarios")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status (2 on a scenario/runtime error)."""
+    args = _parser().parse_args(argv)
+    if args.cmd == "scenarios":
+        for name in scenario.known():
+            print(name)
+        return 0
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(name)s: %(message)s")
+    try:
+        sc = scenario.load(args.scenario)
+        res = simulate(sc, quiet=args.quiet)
+        out = args.out or Path("out") / sc.name
+        m = write(res, out, figures=not args.no_figures)
+    except RuntimeElsyncError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print(f"{sc.name}: {res.integrator}; {res.stats['accepted']} steps "
+              f"({res.stats['rejected']} rejected), {res.wall_s:.3f} s wall -> {out}/")
+        for aid, a in m["agents"].items():
+            print(f"  agent {aid} ({a['role']}): max|tau_c| {a['max_abs_tau_c']:.4g}, "
+                  f"max|tau| {a['max_abs_tau']:.4g}, max|u| {a['max_abs_plant_input']:.4g}, "
+                  f"sat {a['saturated_fraction']:.3f}, final err {a['final_error']:.3g}, "
+                  f"to ref {a['final_error_to_reference']:.3g}")
+    return 0

@@ -1,0 +1,500 @@
+/* elsync runtime: network right-hand side and integration loop over the generated library.
+ *
+ * Hand-written C99 (not generated). It calls only the public API of the generated library
+ * <system>.h (the same code that flies): <sys>_leader_control, <sys>_leader_rates,
+ * <sys>_follower_control, <sys>_follower_rates and <sys>_plant.
+ * Build with -DELS_SYS=<sys> -DELS_SYS_UP=<SYS> -DELS_HEADER='"<sys>.h"'.
+ *
+ * Network: nodes 0..N; node 0 is the reference model, agents 1..N; pred[a] is the predecessor
+ * of agent a (0 for a leader). order[] lists the agents so that a predecessor precedes its
+ * successors. State vector y (doubles):
+ *   y[0 .. 2n)            unhedged reference x_0 = (q_0, qd_0)
+ *   y[off[a] ..)          agent a: q (n), qd (n), then the estimate struct as doubles
+ *                         (<sys>_leader_t for a leader, <sys>_follower_t for a follower).
+ * Per agent, the flat gain vector g (ELS_NG doubles) is
+ *   kp, kv, q, gamma, lambda[n], tau_max[n], delta[n], mu, m_min.
+ * Reference signal (ref, 1 + 4n doubles): mode (0: r = kp q_d, 1: r = q_d'' + kv q_d' + kp q_d),
+ *   amp[n], omega[n] (rad/s), phase[n] (rad), offset[n]:  q_d = offset + amp sin(omega t + phase).
+ * Signals per sample (ELS_SIG(N) doubles): q_d (n), r (n), then per agent 1..N
+ *   tau_ad (n), tau_c (n), tau (n), u (n) where u is the plant input tau + sum of the children's
+ *   injections K_tau_j dtau_j (eq. 8; only when inject != 0).
+ * Integrators: 0 = Dormand-Prince 5(4) with error control (FSAL), 1 = classical RK4 fixed step.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <stddef.h>
+#include ELS_HEADER
+
+#define ELS_CAT2(a, b) a##b
+#define ELS_CAT(a, b) ELS_CAT2(a, b)
+#define SYM(name) ELS_CAT(ELS_SYS, name)
+#define MAC(name) ELS_CAT(ELS_SYS_UP, name)
+
+#define NQ MAC(_NQ)
+#define NP MAC(_NP)
+typedef SYM(_real) real_t;
+typedef SYM(_gains_t) gains_t;
+typedef SYM(_limits_t) limits_t;
+typedef SYM(_state_t) state_t;
+typedef SYM(_leader_t) leader_t;
+typedef SYM(_follower_t) follower_t;
+typedef SYM(_output_t) output_t;
+
+#define NL ((int)(sizeof(leader_t) / sizeof(real_t)))
+#define NF ((int)(sizeof(follower_t) / sizeof(real_t)))
+#define NG (6 + 3 * NQ)
+#define NSIG_AGENT (4 * NQ)
+
+/* Status codes of this runtime (the generated library's own code is kept in err_status). */
+enum {
+  ELS_OK = 0,
+  ELS_E_ARG = 1,      /* bad argument to els_create / els_run */
+  ELS_E_LIB = 2,      /* the generated library returned a non-OK status (err_agent, err_where) */
+  ELS_E_STEP = 3,     /* step size underflow (adaptive) */
+  ELS_E_MAXSTEPS = 4, /* more than max_steps steps in one els_run call */
+  ELS_E_NONFINITE = 5 /* a state became NaN or Inf (fixed step) */
+};
+
+typedef struct {
+  int N, D, method;
+  int *pred, *order, *off, *is_leader;
+  gains_t *g;
+  limits_t *lim;
+  real_t *p;                 /* NP per agent (index a) */
+  double ref[1 + 4 * NQ];
+  int inject;
+  double rtol, atol, h, hmin, hmax;
+  long max_steps;
+  double *k, *ytmp, *ynew, *yerr; /* 7 stage vectors of D, scratch */
+  double *sig;               /* signals at the last evaluation */
+  double *sig_acc;           /* signals at the last accepted point */
+  double *inj;               /* injection sums, NQ per agent */
+  double *peaks;             /* per agent: max|tau_ad|, max|tau_c|, max|tau|, max|u|, sat time */
+  long n_rhs, n_acc, n_rej;
+  int have_k1;
+  int err_agent, err_status, err_where;
+} els_ctx;
+
+int els_info(int *info, int len) {
+  int v[10];
+  int i;
+  v[0] = NQ;
+  v[1] = NP;
+  v[2] = NL;
+  v[3] = NF;
+  v[4] = NG;
+  v[5] = (int)(offsetof(leader_t, qm) / sizeof(real_t));
+  v[6] = (int)(offsetof(leader_t, qdm) / sizeof(real_t));
+  v[7] = (int)(offsetof(leader_t, K_tau) / sizeof(real_t));
+  v[8] = (int)(offsetof(follower_t, K_tau) / sizeof(real_t));
+  v[9] = (int)sizeof(real_t);
+  for (i = 0; i < len && i < 10; ++i) {
+    info[i] = v[i];
+  }
+  return 10;
+}
+
+void els_destroy(void *vctx) {
+  els_ctx *c = (els_ctx *)vctx;
+  if (c == 0) {
+    return;
+  }
+  free(c->pred);
+  free(c->order);
+  free(c->off);
+  free(c->is_leader);
+  free(c->g);
+  free(c->lim);
+  free(c->p);
+  free(c->k);
+  free(c->sig);
+  free(c->sig_acc);
+  free(c->inj);
+  free(c->peaks);
+  free(c);
+}
+
+static void unpack_gains(const double *v, gains_t *g, limits_t *lim) {
+  int i;
+  g->kp = v[0];
+  g->kv = v[1];
+  g->q = v[2];
+  g->gamma = v[3];
+  for (i = 0; i < NQ; ++i) {
+    g->lambda[i] = v[4 + i];
+    lim->tau_max[i] = v[4 + NQ + i];
+    lim->delta[i] = v[4 + 2 * NQ + i];
+  }
+  lim->mu = v[4 + 3 * NQ];
+  lim->m_min = v[5 + 3 * NQ];
+}
+
+/* Returns a context or NULL. pred and params are indexed by agent id 1..N (entry 0 unused). */
+void *els_create(int N, const int *pred, const int *order, const double *params,
+                 const double *gains, const double *ref, int inject, int method, double rtol,
+                 double atol, double h0, double hmin, double hmax, long max_steps) {
+  els_ctx *c;
+  int a, pos, D;
+  if (N < 1 || pred == 0 || order == 0 || params == 0 || gains == 0 || ref == 0 ||
+      (method != 0 && method != 1) || !(h0 > 0) || max_steps < 1) {
+    return 0;
+  }
+  c = (els_ctx *)calloc(1, sizeof(els_ctx));
+  if (c == 0) {
+    return 0;
+  }
+  c->N = N;
+  c->pred = (int *)calloc((size_t)N + 1, sizeof(int));
+  c->order = (int *)calloc((size_t)N, sizeof(int));
+  c->off = (int *)calloc((size_t)N + 1, sizeof(int));
+  c->is_leader = (int *)calloc((size_t)N + 1, sizeof(int));
+  c->g = (gains_t *)calloc((size_t)N + 1, sizeof(gains_t));
+  c->lim = (limits_t *)calloc((size_t)N + 1, sizeof(limits_t));
+  c->p = (real_t *)calloc(((size_t)N + 1) * NP, sizeof(real_t));
+  c->sig = (double *)calloc(2 * NQ + (size_t)(N + 1) * NSIG_AGENT, sizeof(double));
+  c->sig_acc = (double *)calloc(2 * NQ + (size_t)(N + 1) * NSIG_AGENT, sizeof(double));
+  c->inj = (double *)calloc(((size_t)N + 1) * NQ, sizeof(double));
+  c->peaks = (double *)calloc(((size_t)N + 1) * 5, sizeof(double));
+  if (!c->pred || !c->order || !c->off || !c->is_leader || !c->g || !c->lim || !c->p ||
+      !c->sig || !c->sig_acc || !c->inj || !c->peaks) {
+    els_destroy(c);
+    return 0;
+  }
+  D = 2 * NQ;
+  for (a = 1; a <= N; ++a) {
+    if (pred[a] < 0 || pred[a] > N || pred[a] == a) {
+      els_destroy(c);
+      return 0;
+    }
+    c->pred[a] = pred[a];
+    c->is_leader[a] = pred[a] == 0;
+    c->off[a] = D;
+    D += 2 * NQ + (c->is_leader[a] ? NL : NF);
+    memcpy(&c->p[(size_t)a * NP], &params[(size_t)a * NP], NP * sizeof(real_t));
+    unpack_gains(&gains[(size_t)a * NG], &c->g[a], &c->lim[a]);
+  }
+  for (pos = 0; pos < N; ++pos) {
+    c->order[pos] = order[pos];
+    if (order[pos] < 1 || order[pos] > N) {
+      els_destroy(c);
+      return 0;
+    }
+  }
+  c->D = D;
+  c->k = (double *)calloc(11 * (size_t)D, sizeof(double));
+  if (c->k == 0) {
+    els_destroy(c);
+    return 0;
+  }
+  c->ytmp = c->k + 7 * (size_t)D;
+  c->ynew = c->k + 8 * (size_t)D;
+  c->yerr = c->k + 9 * (size_t)D;
+  memcpy(c->ref, ref, sizeof(c->ref));
+  c->inject = inject;
+  c->method = method;
+  c->rtol = rtol;
+  c->atol = atol;
+  c->h = h0;
+  c->hmin = hmin;
+  c->hmax = hmax > 0 ? hmax : 1e300;
+  c->max_steps = max_steps;
+  return c;
+}
+
+int els_state_size(const void *vctx) { return ((const els_ctx *)vctx)->D; }
+int els_signal_size(const void *vctx) { return 2 * NQ + ((const els_ctx *)vctx)->N * NSIG_AGENT; }
+
+void els_stats(const void *vctx, long *stats, int *err) {
+  const els_ctx *c = (const els_ctx *)vctx;
+  stats[0] = c->n_rhs;
+  stats[1] = c->n_acc;
+  stats[2] = c->n_rej;
+  err[0] = c->err_agent;
+  err[1] = c->err_status;
+  err[2] = c->err_where;
+}
+
+/* peaks: 5 per agent for agents 1..N (N x 5, row-major), see els_ctx. */
+void els_peaks(const void *vctx, double *peaks) {
+  const els_ctx *c = (const els_ctx *)vctx;
+  memcpy(peaks, c->peaks + 5, (size_t)c->N * 5 * sizeof(double));
+}
+
+double els_step_size(const void *vctx) { return ((const els_ctx *)vctx)->h; }
+
+static void reference(const els_ctx *c, double t, double kp, double kv, double *qd_out,
+                      double *r) {
+  int i;
+  for (i = 0; i < NQ; ++i) {
+    double amp = c->ref[1 + i], w = c->ref[1 + NQ + i], ph = c->ref[1 + 2 * NQ + i];
+    double s = sin(w * t + ph), co = cos(w * t + ph);
+    double q = c->ref[1 + 3 * NQ + i] + amp * s;
+    qd_out[i] = q;
+    r[i] = kp * q;
+    if (c->ref[0] != 0) {
+      r[i] += -amp * w * w * s + kv * amp * w * co;
+    }
+  }
+}
+
+static void load_state(const double *y, state_t *x) {
+  int i;
+  for (i = 0; i < NQ; ++i) {
+    x->q[i] = y[i];
+    x->qd[i] = y[NQ + i];
+  }
+}
+
+#define FAIL(where, status)   \
+  do {                         \
+    c->err_agent = a;          \
+    c->err_status = (int)(status); \
+    c->err_where = (where);    \
+    return ELS_E_LIB;          \
+  } while (0)
+
+/* dy = f(t, y); signals into c->sig. Returns ELS_OK or ELS_E_LIB. */
+static int rhs(els_ctx *c, double t, const double *y, double *dy) {
+  int pos, a, i;
+  real_t r[NQ];
+  double qdes[NQ];
+  double *sig = c->sig;
+  const gains_t *g0 = &c->g[c->order[0]];
+  c->n_rhs++;
+  reference(c, t, g0->kp, g0->kv, qdes, r);
+  for (i = 0; i < NQ; ++i) {
+    sig[i] = qdes[i];
+    sig[NQ + i] = r[i];
+    dy[i] = y[NQ + i];
+    dy[NQ + i] = -g0->kp * y[i] - g0->kv * y[NQ + i] + r[i];
+  }
+  memset(c->inj, 0, ((size_t)c->N + 1) * NQ * sizeof(double));
+  for (pos = 0; pos < c->N; ++pos) {
+    state_t x;
+    output_t o;
+    int st;
+    double *sa;
+    a = c->order[pos];
+    sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
+    load_state(y + c->off[a], &x);
+    if (c->is_leader[a]) {
+      leader_t est, rates;
+      memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
+      st = SYM(_leader_control)(&x, r, &c->g[a], &c->lim[a], &est, &o);
+      if (st != 0) FAIL(1, st);
+      st = SYM(_leader_rates)(&x, r, &c->g[a], &c->lim[a], &est, &rates);
+      if (st != 0) FAIL(2, st);
+      memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+    } else {
+      follower_t est, rates;
+      state_t xi;
+      int ip = c->pred[a];
+      real_t tau_i[NQ];
+      const double *si = sig + 2 * NQ + (size_t)(ip - 1) * NSIG_AGENT;
+      load_state(y + c->off[ip], &xi);
+      for (i = 0; i < NQ; ++i) {
+        tau_i[i] = si[2 * NQ + i];
+      }
+      memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
+      st = SYM(_follower_control)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &o);
+      if (st != 0) FAIL(3, st);
+      st = SYM(_follower_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &rates);
+      if (st != 0) FAIL(4, st);
+      memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+      if (c->inject) {
+        for (i = 0; i < NQ; ++i) {
+          c->inj[(size_t)ip * NQ + i] += o.inject[i];
+        }
+      }
+    }
+    for (i = 0; i < NQ; ++i) {
+      sa[i] = o.tau_ad[i];
+      sa[NQ + i] = o.tau_c[i];
+      sa[2 * NQ + i] = o.tau[i];
+    }
+  }
+  for (a = 1; a <= c->N; ++a) {
+    state_t x, dx;
+    real_t u[NQ];
+    int st;
+    double *sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
+    load_state(y + c->off[a], &x);
+    for (i = 0; i < NQ; ++i) {
+      u[i] = sa[2 * NQ + i] + c->inj[(size_t)a * NQ + i];
+      sa[3 * NQ + i] = u[i];
+    }
+    st = SYM(_plant)(&x, u, &c->p[(size_t)a * NP], &dx);
+    if (st != 0) FAIL(5, st);
+    for (i = 0; i < NQ; ++i) {
+      dy[c->off[a] + i] = dx.q[i];
+      dy[c->off[a] + NQ + i] = dx.qd[i];
+    }
+  }
+  return ELS_OK;
+}
+#undef FAIL
+
+/* Evaluate f(t, y) once: dy (D) and signals (els_signal_size) at (t, y). */
+int els_eval(void *vctx, double t, const double *y, double *dy, double *sig) {
+  els_ctx *c = (els_ctx *)vctx;
+  int st = rhs(c, t, y, dy);
+  if (st == ELS_OK && sig != 0) {
+    memcpy(sig, c->sig, (size_t)els_signal_size(c) * sizeof(double));
+  }
+  return st;
+}
+
+static double fmax3(double a, double b) { return a > b ? a : b; }
+
+/* Update peaks from the signals at an accepted point reached with step h. */
+static void accept_point(els_ctx *c, double h) {
+  int a, i;
+  memcpy(c->sig_acc, c->sig, (size_t)els_signal_size(c) * sizeof(double));
+  for (a = 1; a <= c->N; ++a) {
+    const double *sa = c->sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
+    double *pk = c->peaks + (size_t)a * 5;
+    int sat = 0;
+    for (i = 0; i < NQ; ++i) {
+      pk[0] = fmax3(pk[0], fabs(sa[i]));
+      pk[1] = fmax3(pk[1], fabs(sa[NQ + i]));
+      pk[2] = fmax3(pk[2], fabs(sa[2 * NQ + i]));
+      pk[3] = fmax3(pk[3], fabs(sa[3 * NQ + i]));
+      sat = sat || fabs(sa[NQ + i]) > c->lim[a].tau_max[i];
+    }
+    if (sat) {
+      pk[4] += h;
+    }
+  }
+}
+
+/* Dormand-Prince 5(4) coefficients. */
+static const double C2 = 1.0 / 5, C3 = 3.0 / 10, C4 = 4.0 / 5, C5 = 8.0 / 9;
+static const double A21 = 1.0 / 5;
+static const double A31 = 3.0 / 40, A32 = 9.0 / 40;
+static const double A41 = 44.0 / 45, A42 = -56.0 / 15, A43 = 32.0 / 9;
+static const double A51 = 19372.0 / 6561, A52 = -25360.0 / 2187, A53 = 64448.0 / 6561,
+                    A54 = -212.0 / 729;
+static const double A61 = 9017.0 / 3168, A62 = -355.0 / 33, A63 = 46732.0 / 5247,
+                    A64 = 49.0 / 176, A65 = -5103.0 / 18656;
+static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -2187.0 / 6784,
+                    B6 = 11.0 / 84;
+static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
+                    E5 = -17253.0 / 339200, E6 = 22.0 / 525, E7 = -1.0 / 40;
+
+/* One DOPRI5 attempt from (t, y) with step h; k[0] holds f(t, y). Writes ynew, k[6] = f(ynew),
+ * returns the scaled RMS error (or +inf when a stage failed). */
+static double dopri_try(els_ctx *c, double t, const double *y, double h) {
+  int D = c->D, i, s;
+  double *k1 = c->k, *k2 = c->k + D, *k3 = c->k + 2 * D, *k4 = c->k + 3 * D,
+         *k5 = c->k + 4 * D, *k6 = c->k + 5 * D, *k7 = c->k + 6 * D, *yt = c->ytmp;
+  double err = 0;
+  for (i = 0; i < D; ++i) yt[i] = y[i] + h * A21 * k1[i];
+  s = rhs(c, t + C2 * h, yt, k2);
+  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+  if (s == 0) s = rhs(c, t + C3 * h, yt, k3);
+  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+  if (s == 0) s = rhs(c, t + C4 * h, yt, k4);
+  for (i = 0; s == 0 && i < D; ++i)
+    yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+  if (s == 0) s = rhs(c, t + C5 * h, yt, k5);
+  for (i = 0; s == 0 && i < D; ++i)
+    yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+  if (s == 0) s = rhs(c, t + h, yt, k6);
+  for (i = 0; s == 0 && i < D; ++i)
+    c->ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
+  if (s == 0) s = rhs(c, t + h, c->ynew, k7);
+  if (s != 0) {
+    return HUGE_VAL;
+  }
+  for (i = 0; i < D; ++i) {
+    double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+    double sc = c->atol + c->rtol * fmax3(fabs(y[i]), fabs(c->ynew[i]));
+    double q = e / sc;
+    err += q * q;
+  }
+  err = sqrt(err / D);
+  return isfinite(err) ? err : HUGE_VAL;
+}
+
+/* One RK4 step from (t, y) with step h; k[0] holds f(t, y). Writes ynew and k[0] = f(ynew). */
+static int rk4_step(els_ctx *c, double t, const double *y, double h) {
+  int D = c->D, i, s;
+  double *k1 = c->k, *k2 = c->k + D, *k3 = c->k + 2 * D, *k4 = c->k + 3 * D, *yt = c->ytmp;
+  for (i = 0; i < D; ++i) yt[i] = y[i] + 0.5 * h * k1[i];
+  s = rhs(c, t + 0.5 * h, yt, k2);
+  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + 0.5 * h * k2[i];
+  if (s == 0) s = rhs(c, t + 0.5 * h, yt, k3);
+  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * k3[i];
+  if (s == 0) s = rhs(c, t + h, yt, k4);
+  for (i = 0; s == 0 && i < D; ++i) {
+    c->ynew[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    if (!isfinite(c->ynew[i])) return ELS_E_NONFINITE;
+  }
+  return s == 0 ? rhs(c, t + h, c->ynew, k1) : s;
+}
+
+/* Integrate from *t to the last sample time t_s[ns-1], writing y and the signals at every sample
+ * time t_s[k] (increasing, > *t) into y_out (ns x D) and sig_out (ns x els_signal_size).
+ * y (D) and *t are advanced in place. Returns an ELS_* status. */
+int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double *y_out,
+            double *sig_out) {
+  els_ctx *c = (els_ctx *)vctx;
+  int D, S, k = 0, st;
+  long steps = 0;
+  if (c == 0 || y == 0 || t == 0 || t_s == 0 || y_out == 0 || sig_out == 0 || ns < 1) {
+    return ELS_E_ARG;
+  }
+  D = c->D;
+  S = els_signal_size(c);
+  if (!c->have_k1) {
+    st = rhs(c, *t, y, c->k);
+    if (st != ELS_OK) return st;
+    accept_point(c, 0.0);
+    c->have_k1 = 1;
+  }
+  while (k < ns) {
+    double target = t_s[k];
+    double h = c->h, err;
+    int clipped = 0;
+    if (!(target > *t)) {
+      memcpy(y_out + (size_t)k * D, y, (size_t)D * sizeof(double));
+      memcpy(sig_out + (size_t)k * S, c->sig_acc, (size_t)S * sizeof(double));
+      ++k;
+      continue;
+    }
+    if (++steps > c->max_steps) return ELS_E_MAXSTEPS;
+    if (h > c->hmax) h = c->hmax;
+    if (*t + h >= target || target - (*t + h) < 1e-12 * fabs(target)) {
+      h = target - *t;
+      clipped = 1;
+    }
+    if (c->method == 1) {
+      st = rk4_step(c, *t, y, h);
+      if (st != ELS_OK) return st;
+      c->n_acc++;
+    } else {
+      double fac;
+      err = dopri_try(c, *t, y, h);
+      if (err > 1.0) {
+        c->n_rej++;
+        fac = isfinite(err) ? 0.9 * pow(err, -0.2) : 0.1;
+        if (fac < 0.1) fac = 0.1;
+        c->h = h * fac;
+        if (!(c->h > c->hmin) || c->h < 1e-14 * fabs(*t)) return ELS_E_STEP;
+        continue;
+      }
+      c->n_acc++;
+      fac = err > 0 ? 0.9 * pow(err, -0.2) : 5.0;
+      if (fac > 5.0) fac = 5.0;
+      if (fac < 0.2) fac = 0.2;
+      /* a step shortened to hit a sample does not shrink the proposal */
+      if (!clipped || h * fac > c->h) c->h = h * fac;
+      memcpy(c->k, c->k + 6 * (size_t)D, (size_t)D * sizeof(double));
+    }
+    memcpy(y, c->ynew, (size_t)D * sizeof(double));
+    *t = clipped ? target : *t + h;
+    accept_point(c, h);
+  }
+  return ELS_OK;
+}

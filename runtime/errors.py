@@ -1,0 +1,90 @@
+"""Typed errors of the runtime. Each names the offending item (``.item``)."""
+
+from __future__ import annotations
+
+from derive.errors import ElsyncError
+
+
+class RuntimeElsyncError(ElsyncError):
+    """Base class of every error the runtime raises."""
+
+
+class ScenarioError(RuntimeElsyncError):
+    """A scenario file is malformed; ``item`` names the offending key or node."""
+
+    def __init__(self, scenario: str, item: str, why: str) -> None:
+        self.scenario = scenario
+        self.item = item
+        super().__init__(f"scenario {scenario!r}: {item}: {why}")
+
+
+class UnknownScenarioError(RuntimeElsyncError):
+    """No scenario file of that name in the scenarios folder."""
+
+    def __init__(self, name: str, known: list[str]) -> None:
+        self.name = name
+        self.item = name
+        self.known = known
+        super().__init__(f"unknown scenario {name!r}; known scenarios: {', '.join(known)}")
+
+
+class GraphError(ScenarioError):
+    """The communication graph is not a directed tree rooted at node 0."""
+
+
+class CycleError(GraphError):
+    """The edges contain a directed cycle."""
+
+
+class SelfLoopError(GraphError):
+    """An edge goes from a node to itself."""
+
+
+class MultiplePredecessorsError(GraphError):
+    """A node has two predecessors."""
+
+
+class DuplicateEdgeError(GraphError):
+    """The same edge is listed twice."""
+
+
+class OrphanError(GraphError):
+    """An agent is not reachable from node 0 (no predecessor)."""
+
+
+class UnknownNodeError(GraphError):
+    """An edge names a node that has no agent entry (or an agent is never used)."""
+
+
+class ParameterError(ScenarioError):
+    """A numeric parameter is out of range or has the wrong shape."""
+
+
+class VectorLengthError(ParameterError):
+    """A vector has the wrong number of entries."""
+
+
+class InertiaError(ParameterError):
+    """An inertia matrix is not symmetric or not positive definite."""
+
+
+class LimitError(ParameterError):
+    """tau_max, delta or mu out of range (tau_max > 0, 0 < delta < tau_max, mu >= 0)."""
+
+
+class BuildError(RuntimeElsyncError):
+    """The runtime library could not be compiled."""
+
+    def __init__(self, system: str, detail: str) -> None:
+        self.item = system
+        self.detail = detail
+        super().__init__(f"building the runtime for {system!r} failed: {detail}")
+
+
+class SimulationError(RuntimeElsyncError):
+    """The integration stopped (library status, step-size underflow, too many steps)."""
+
+    def __init__(self, item: str, why: str, t: float) -> None:
+        self.item = item
+        self.t = t
+        super().__init__(f"simulation stopped at t = {t:.6g} s: {item}: {why}")

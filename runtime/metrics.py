@@ -1,0 +1,64 @@
+"""metrics.json of a run (keys fixed by the issue; documented in docs/runtime.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .simulate import Result
+
+
+def errors(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Error norms (K,) of agent index k: (synchronization error, error to the unhedged reference).
+
+    Synchronization error: leaders against their own hedged reference copy x_m, followers
+    against their predecessor; Euclidean norm of the 2n-vector (q, qd) difference.
+    """
+    lay = res.layout
+    q, qd = res.agent_q(k)
+    if lay.leader[k]:
+        qm, qdm = res.hedged(k)
+    else:
+        qm, qdm = res.agent_q(lay.ids.index(lay.pred[k]))
+    q0, qd0 = res.reference()
+    sync = np.sqrt(np.sum((q - qm) ** 2, axis=1) + np.sum((qd - qdm) ** 2, axis=1))
+    ref = np.sqrt(np.sum((q - q0) ** 2, axis=1) + np.sum((qd - qd0) ** 2, axis=1))
+    return sync, ref
+
+
+def estimates_bounded(res: Result) -> bool:
+    """Every estimate finite at every sample, and none still growing: the largest |estimate| over
+    the last 10 % of the horizon is at most 1.01 times the largest before it."""
+    K = len(res.t)
+    cut = max(1, int(0.9 * K))
+    for k in range(len(res.layout.ids)):
+        est = np.abs(res.estimates(k))
+        if not np.all(np.isfinite(est)):
+            return False
+        if est[cut:].max(initial=0.0) > 1.01 * est[:cut].max(initial=0.0) + 1e-12:
+            return False
+    return True
+
+
+def metrics(res: Result) -> dict:
+    """The metrics dictionary (JSON-serializable)."""
+    sc, lay = res.scenario, res.layout
+    t_f = float(res.t[-1])
+    last = res.t >= t_f - 10.0
+    agents = {}
+    for k, aid in enumerate(lay.ids):
+        sync, ref = errors(res, k)
+        pk = res.peaks[k]
+        agents[str(aid)] = {
+            "role": "leader" if lay.leader[k] else "follower",
+            "predecessor": int(lay.pred[k]),
+            "max_abs_tau_c": float(pk[1]),
+            "max_abs_tau": float(pk[2]),
+            "max_abs_plant_input": float(pk[3]),
+            "saturated_fraction": float(pk[4] / t_f) if t_f > 0 else 0.0,
+            "final_error": float(sync[-1]),
+            "rms_error_last_10s": float(np.sqrt(np.mean(sync[last] ** 2))),
+            "final_error_to_reference": float(ref[-1]),
+        }
+    return {"scenario": sc.name, "mu": float(sc.mu), "t_final": t_f,
+            "wall_s": float(res.wall_s), "estimates_bounded": bool(estimates_bounded(res)),
+            "agents": agents}

@@ -1,0 +1,154 @@
+"""The only module that touches pointers: ctypes binding of ``csrc/elsnet.c``.
+
+Everything here takes and returns contiguous float64 numpy arrays with documented shapes; the
+rest of the runtime never sees ctypes.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .build import library_path
+from .errors import SimulationError
+
+_D = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+_I = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
+_STATUS = {1: "bad argument", 2: "the generated library returned an error",
+           3: "step size underflow", 4: "too many steps in one chunk", 5: "non-finite state"}
+_WHERE = {1: "leader_control", 2: "leader_rates", 3: "follower_control", 4: "follower_rates",
+          5: "plant"}
+METHODS = {"dopri5": 0, "rk4": 1}
+
+
+@dataclass(frozen=True)
+class LibInfo:
+    """Sizes reported by the compiled runtime (n, params, estimate blocks, gain vector)."""
+
+    n: int
+    n_params: int
+    n_leader: int
+    n_follower: int
+    n_gains: int
+    off_qm: int
+    off_qdm: int
+    off_ktau_leader: int
+    off_ktau_follower: int
+
+
+_LIBS: dict[str, C.CDLL] = {}
+
+
+def load(system: str, gen: Path | None = None) -> C.CDLL:
+    """Compile (cached) and load the runtime of ``system``."""
+    path = str(library_path(system, gen))
+    if path not in _LIBS:
+        lib = C.CDLL(path)
+        lib.els_info.argtypes = [_I, C.c_int]
+        lib.els_create.restype = C.c_void_p
+        lib.els_create.argtypes = [C.c_int, _I, _I, _D, _D, _D, C.c_int, C.c_int, C.c_double,
+                                   C.c_double, C.c_double, C.c_double, C.c_double, C.c_long]
+        lib.els_destroy.argtypes = [C.c_void_p]
+        lib.els_state_size.argtypes = [C.c_void_p]
+        lib.els_signal_size.argtypes = [C.c_void_p]
+        lib.els_stats.argtypes = [C.c_void_p, np.ctypeslib.ndpointer(np.int64), _I]
+        lib.els_peaks.argtypes = [C.c_void_p, _D]
+        lib.els_step_size.argtypes = [C.c_void_p]
+        lib.els_step_size.restype = C.c_double
+        lib.els_eval.argtypes = [C.c_void_p, C.c_double, _D, _D, _D]
+        lib.els_run.argtypes = [C.c_void_p, _D, C.POINTER(C.c_double), C.c_int, _D, _D, _D]
+        _LIBS[path] = lib
+    return _LIBS[path]
+
+
+def info(lib: C.CDLL) -> LibInfo:
+    """Sizes compiled into ``lib``."""
+    buf = np.zeros(10, dtype=np.int32)
+    lib.els_info(buf, 10)
+    return LibInfo(*[int(v) for v in buf[:9]])
+
+
+class Network:
+    """A network integrator living in C.
+
+    Args:
+        pred: (N+1,) int, predecessor of agent a (index a = 1..N; 0 = leader; entry 0 unused).
+        order: (N,) int, agents with every predecessor before its successors.
+        params: (N+1, n_params) true plant parameters per agent.
+        gains: (N+1, n_gains) kp, kv, q, gamma, lambda[n], tau_max[n], delta[n], mu, m_min.
+        ref: (1 + 4n,) mode, amp[n], omega[n] (rad/s), phase[n] (rad), offset[n].
+    """
+
+    def __init__(self, lib: C.CDLL, pred: np.ndarray, order: np.ndarray, params: np.ndarray,
+                 gains: np.ndarray, ref: np.ndarray, inject: bool, method: str, rtol: float,
+                 atol: float, h0: float, hmin: float, hmax: float, max_steps: int) -> None:
+        self._lib = lib
+        n_agents = len(order)
+        self._keep = [np.ascontiguousarray(pred, np.int32), np.ascontiguousarray(order, np.int32),
+                      np.ascontiguousarray(params, np.float64),
+                      np.ascontiguousarray(gains, np.float64), np.ascontiguousarray(ref, np.float64)]
+        ptr = lib.els_create(n_agents, *self._keep, int(inject), METHODS[method], rtol, atol, h0,
+                             hmin, hmax, max_steps)
+        if not ptr:
+            raise SimulationError("els_create", "invalid network arrays", 0.0)
+        self._ctx = C.c_void_p(ptr)
+        self.state_size = int(lib.els_state_size(self._ctx))
+        self.signal_size = int(lib.els_signal_size(self._ctx))
+        self.n_agents = n_agents
+
+    def close(self) -> None:
+        """Free the C context (idempotent)."""
+        if self._ctx is not None:
+            self._lib.els_destroy(self._ctx)
+            self._ctx = None
+
+    def __del__(self) -> None:
+        self.close()
+
+    def eval(self, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(dy/dt (D,), signals (S,)) at (t, y)."""
+        dy, sig = np.zeros(self.state_size), np.zeros(self.signal_size)
+        st = self._lib.els_eval(self._ctx, t, np.ascontiguousarray(y, np.float64), dy, sig)
+        self._check(st, t)
+        return dy, sig
+
+    def run(self, y: np.ndarray, t: float, t_samples: np.ndarray,
+            y_out: np.ndarray, sig_out: np.ndarray) -> float:
+        """Integrate y (D,) in place from t through t_samples (k,), filling y_out (k, D) and
+        sig_out (k, S) at each sample; returns the new time (t_samples[-1])."""
+        tt = C.c_double(t)
+        st = self._lib.els_run(self._ctx, y, C.byref(tt), len(t_samples),
+                               np.ascontiguousarray(t_samples, np.float64), y_out, sig_out)
+        self._check(st, tt.value)
+        return tt.value
+
+    def stats(self) -> dict[str, int]:
+        """Counters: rhs evaluations, accepted and rejected steps."""
+        s, e = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int32)
+        self._lib.els_stats(self._ctx, s, e)
+        return {"rhs": int(s[0]), "accepted": int(s[1]), "rejected": int(s[2])}
+
+    def peaks(self) -> np.ndarray:
+        """(N, 5) per agent (internal order 1..N): max|tau_ad|, max|tau_c|, max|tau|, max|u|
+        over every accepted step, and the time (s) with any |tau_c| > tau_max."""
+        out = np.zeros((self.n_agents, 5))
+        self._lib.els_peaks(self._ctx, out)
+        return out
+
+    def step_size(self) -> float:
+        """Current (proposed) step size, s."""
+        return float(self._lib.els_step_size(self._ctx))
+
+    def _check(self, st: int, t: float) -> None:
+        if st == 0:
+            return
+        s, e = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int32)
+        self._lib.els_stats(self._ctx, s, e)
+        why = _STATUS.get(st, f"status {st}")
+        item = "integrator"
+        if st == 2:
+            item = f"agent #{int(e[0])} {_WHERE.get(int(e[2]), '?')} (library status {int(e[1])})"
+        raise SimulationError(item, why, t)

@@ -1,0 +1,185 @@
+"""Run a scenario through the C runtime, in chunks (cheap progress bar and logging).
+
+Shapes below: K samples, N agents (sorted by id), n dof, D state size.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import native
+from .scenario import Scenario
+
+log = logging.getLogger("runtime")
+
+
+@dataclass
+class Layout:
+    """Where each agent lives in the state vector y (D,) and in the signal vector (S,)."""
+
+    n: int
+    ids: list[int]
+    pred: list[int]
+    leader: list[bool]
+    off: list[int]       # start of agent k's block in y
+    est_len: list[int]
+    state_size: int
+
+    def agent_slice(self, k: int) -> slice:
+        """Slice of agent k (index into ids) in y: q, qd, estimates."""
+        return slice(self.off[k], self.off[k] + 2 * self.n + self.est_len[k])
+
+
+def layout(sc: Scenario) -> Layout:
+    """State layout of a scenario (same in C, in the oracle and in the stored results)."""
+    n = sc.system.n
+    off, lens, pos = [], [], 2 * n
+    for a in sc.agents:
+        off.append(pos)
+        lens.append(sc.system.n_leader if a.leader else sc.system.n_follower)
+        pos += 2 * n + lens[-1]
+    return Layout(n, [a.id for a in sc.agents], [a.pred for a in sc.agents],
+                  [a.leader for a in sc.agents], off, lens, pos)
+
+
+def initial_state(sc: Scenario) -> np.ndarray:
+    """y(0) (D,): reference, then per agent q0, qd0, estimates (zero or a fraction of truth);
+    each leader's hedged reference copy starts at the reference's initial state."""
+    lay = layout(sc)
+    n, y = lay.n, np.zeros(lay.state_size)
+    y[:n], y[n:2 * n] = sc.ref_q0, sc.ref_qd0
+    for k, a in enumerate(sc.agents):
+        o = lay.off[k]
+        y[o:o + n], y[o + n:o + 2 * n] = a.q0, a.qd0
+        blk = y[o + 2 * n:o + 2 * n + lay.est_len[k]]
+        if sc.est_init == "truth_fraction":
+            pp = None if a.leader else sc.agent(a.pred).params
+            blk[:] = sc.fraction * sc.system.true_estimates(a.leader, a.params, a.q0, pp)
+        if a.leader:
+            sl = sc.system.offsets(True)
+            blk[sl["qm"]], blk[sl["qdm"]] = sc.ref_q0, sc.ref_qd0
+    return y
+
+
+def gain_rows(sc: Scenario) -> np.ndarray:
+    """(N+1, 6 + 3n): kp, kv, q, gamma, lambda, tau_max, delta, mu, m_min per agent (row 0 unused)."""
+    n = sc.system.n
+    rows = np.zeros((len(sc.agents) + 1, 6 + 3 * n))
+    for k, a in enumerate(sc.agents, start=1):
+        m_min = float(np.linalg.eigvalsh(sc.system.mass_matrix(a.params, a.q0)).min())
+        rows[k] = np.concatenate([[sc.k_p, sc.k_v, sc.q_lyap, sc.gamma], sc.lam, sc.tau_max,
+                                  sc.delta, [sc.mu, m_min]])
+    return rows
+
+
+def ref_vector(sc: Scenario) -> np.ndarray:
+    """(1 + 4n,): r mode, amplitude, omega, phase, offset."""
+    return np.concatenate([[1.0 if sc.r_mode == "consistent" else 0.0], sc.amplitude, sc.omega,
+                           sc.phase, sc.offset])
+
+
+@dataclass
+class Result:
+    """Sampled trajectories. t (K,); y (K, D); sig (K, 2n + 4nN): q_d, r, then per agent
+    tau_ad, tau_c, tau, u (plant input incl. injection); peaks (N, 5) over every accepted step:
+    max|tau_ad|, max|tau_c|, max|tau|, max|u|, time with any |tau_c| > tau_max (s)."""
+
+    scenario: Scenario
+    layout: Layout
+    t: np.ndarray
+    y: np.ndarray
+    sig: np.ndarray
+    peaks: np.ndarray
+    stats: dict[str, int]
+    wall_s: float
+    integrator: str
+    extra: dict = field(default_factory=dict)
+
+    def agent_q(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd) of agent index k, each (K, n)."""
+        o, n = self.layout.off[k], self.layout.n
+        return self.y[:, o:o + n], self.y[:, o + n:o + 2 * n]
+
+    def estimates(self, k: int) -> np.ndarray:
+        """(K, L) estimate block of agent index k (leaders include the reference copy)."""
+        o, n = self.layout.off[k], self.layout.n
+        return self.y[:, o + 2 * n:o + 2 * n + self.layout.est_len[k]]
+
+    def hedged(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(q_m, qd_m) of leader index k, each (K, n)."""
+        sl = self.scenario.system.offsets(True)
+        est = self.estimates(k)
+        return est[:, sl["qm"]], est[:, sl["qdm"]]
+
+    def reference(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unhedged reference (q_0, qd_0), each (K, n)."""
+        n = self.layout.n
+        return self.y[:, :n], self.y[:, n:2 * n]
+
+    def signal(self, name: str, k: int) -> np.ndarray:
+        """(K, n) signal ``name`` in {tau_ad, tau_c, tau, u} of agent index k."""
+        n = self.layout.n
+        j = ("tau_ad", "tau_c", "tau", "u").index(name)
+        o = 2 * n + 4 * n * k + j * n
+        return self.sig[:, o:o + n]
+
+
+def describe_integrator(sc: Scenario) -> str:
+    """Human-readable integrator name with its settings (printed next to every figure)."""
+    if sc.method == "rk4":
+        return f"RK4 fixed step dt = {sc.dt:g} s"
+    return f"Dormand-Prince 5(4) adaptive, rtol = {sc.rtol:g}, atol = {sc.atol:g}"
+
+
+def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None) -> Result:
+    """Integrate ``sc`` from 0 to t_final in the C runtime; deterministic."""
+    lib = native.load(sc.system.name, sc.system.folder)
+    lay = layout(sc)
+    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
+    pred = np.zeros(len(sc.agents) + 1, dtype=np.int32)
+    params = np.zeros((len(sc.agents) + 1, len(sc.system.params)))
+    for k, a in enumerate(sc.agents, start=1):
+        pred[k] = 0 if a.leader else idx[a.pred]
+        params[k] = a.params
+    order = np.array([idx[a] for a in sc.order], dtype=np.int32)
+    h0 = sc.dt if sc.method == "rk4" else sc.h0
+    hmax = sc.dt if sc.method == "rk4" else sc.hmax
+    net = native.Network(lib, pred, order, params, gain_rows(sc), ref_vector(sc), sc.inject,
+                         sc.method, sc.rtol, sc.atol, h0, sc.hmin, hmax, sc.max_steps)
+    K = int(round(sc.t_final / sc.dt_out)) + 1
+    t_s = np.arange(K) * sc.dt_out
+    y = initial_state(sc)
+    Y = np.empty((K, net.state_size))
+    S = np.empty((K, net.signal_size))
+    t0 = time.perf_counter()
+    Y[0] = y
+    S[0] = net.eval(0.0, y)[1]
+    per = max(1, int(round(sc.chunk / sc.dt_out)))
+    bar = None
+    if progress is None:
+        progress = not quiet and sys.stderr.isatty()
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=K - 1, unit="sample", desc=sc.name, leave=False)
+    t, k = 0.0, 1
+    try:
+        while k < K:
+            j = min(K, k + per)
+            t = net.run(y, t, t_s[k:j], Y[k:j], S[k:j])
+            if bar is not None:
+                bar.update(j - k)
+            log.debug("t = %.3f s, h = %.3g s, %s", t, net.step_size(), net.stats())
+            k = j
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    res = Result(sc, lay, t_s, Y, S, net.peaks(), net.stats(), wall, describe_integrator(sc))
+    net.close()
+    return res
