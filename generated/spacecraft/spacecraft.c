@@ -372,6 +372,7 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
   spacecraft_status_t st;
   spacecraft_output_t o;
   spacecraft_leader_t next;
+  o.dt_max = 0;
   if (out == 0) {
     return SPACECRAFT_E_NULL;
   }
@@ -587,6 +588,7 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
   spacecraft_status_t st;
   spacecraft_output_t o;
   spacecraft_follower_t next;
+  o.dt_max = 0;
   if (out == 0) {
     return SPACECRAFT_E_NULL;
   }
@@ -680,7 +682,7 @@ spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecra
   if (x == 0 || tau == 0 || p == 0 || dx == 0) {
     return SPACECRAFT_E_NULL;
   }
-  if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
+  if (!all_finite(x->q, SPACECRAFT_NQ)) {
     st = SPACECRAFT_E_NONFINITE;
   }
   if (st == SPACECRAFT_OK && !all_finite(x->qd, SPACECRAFT_NQ)) {

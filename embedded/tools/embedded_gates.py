@@ -1,0 +1,598 @@
+"""Embedded gates of a generated elsync library (issue 5): target build, PIL, analysis.
+
+    python embedded/tools/embedded_gates.py target   [--system S] [--out out/target]
+    python embedded/tools/embedded_gates.py pil      [--system S] [--out out/target]
+    python embedded/tools/embedded_gates.py analysis [--system S] [--out out/target]
+
+Each command merges its figures and gates into OUT/report.json and rewrites OUT/report.md; exit
+status 1 when a gate fails. A missing tool skips its gates with a message, except when CI=true,
+where it is a failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+EMB = ROOT / "embedded"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import pil_table  # noqa: E402
+
+ARM = "arm-none-eabi-"
+CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
+TARGET_FLAGS = [*CPU, "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
+                "-pedantic", "-ffunction-sections", "-fdata-sections"]
+HOST_FLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none",
+        "-monitor", "none", "-serial", "none", "-semihosting-config", "enable=on,target=native"]
+LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp",
+        "log", "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf", "cbrt",
+        "hypot", "fmod", "exp2", "log2", "log10", "expm1", "log1p", "round", "trunc")
+FORBIDDEN_MISRA = ("17.2", "21.3", "1.3")
+GREP = re.compile(r"\b(malloc|calloc|realloc|free|alloca|printf)\s*\(|^\s*#\s*error\b", re.M)
+PRECISIONS = ("double", "float")
+
+
+class Missing(Exception):
+    """A tool is not installed."""
+
+
+def in_ci() -> bool:
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+def need(*tools: str) -> None:
+    absent = [t for t in tools if shutil.which(t) is None]
+    if absent:
+        raise Missing(", ".join(absent))
+
+
+def run(cmd: list[str], cwd: Path | None = None, check: bool = True, timeout: float = 600,
+        env: dict | None = None) -> subprocess.CompletedProcess:
+    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, env=env)
+    if check and proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))}\n{proc.stdout[-3000:]}{proc.stderr[-3000:]}")
+    return proc
+
+
+def folder_of(system: str) -> Path:
+    return ROOT / "generated" / system
+
+
+def kernel_source(folder: Path, system: str, precision: str) -> Path:
+    return folder / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
+
+
+def pflags(system: str, precision: str) -> list[str]:
+    return [f"-D{system.upper()}_FLOAT32"] if precision == "float" else []
+
+
+# ------------------------------------------------------------------------------------- target
+
+def build_library(folder: Path, system: str, precision: str, build: Path) -> list[Path]:
+    """Cross-compile wrapper + kernels with stack usage and call-graph info; the objects."""
+    build.mkdir(parents=True, exist_ok=True)
+    objs = []
+    for src in (folder / f"{system}.c", kernel_source(folder, system, precision)):
+        obj = build / (src.stem + ".o")
+        extra = ["-Wno-unused-parameter"] if "_kernels" in src.name else []
+        run([ARM + "gcc", *TARGET_FLAGS, *extra, *pflags(system, precision), "-fstack-usage",
+             "-fcallgraph-info=su", "-I", folder, "-c", src, "-o", obj], cwd=build)
+        objs.append(obj)
+    return objs
+
+
+def exported(objs: list[Path]) -> list[str]:
+    out = run([ARM + "nm", "-g", "--defined-only", *objs]).stdout
+    return sorted({ln.split()[2] for ln in out.splitlines()
+                   if len(ln.split()) == 3 and ln.split()[1] == "T"})
+
+
+def sizes(objs: list[Path]) -> dict:
+    out = run([ARM + "size", "-t", *objs]).stdout.splitlines()[-1].split()
+    return {"text_bytes": int(out[0]), "data_bytes": int(out[1]), "bss_bytes": int(out[2])}
+
+
+def undefined(objs: list[Path]) -> list[str]:
+    out = run([ARM + "nm", "-u", *objs]).stdout
+    return sorted({ln.split()[-1] for ln in out.splitlines() if ln.strip() and ":" not in ln})
+
+
+def double_ops(undef: list[str]) -> list[str]:
+    """Soft-float double helpers and double-precision libm among the undefined symbols."""
+    return [s for s in undef if s.startswith(("__aeabi_d", "__adddf", "__muldf", "__divdf",
+                                              "__subdf", "__extendsfdf", "__truncdfsf"))
+            or s in LIBM]
+
+
+def su_frames(build: Path) -> dict[str, tuple[int, str]]:
+    frames = {}
+    for su in build.glob("*.su"):
+        for line in su.read_text().splitlines():
+            loc, size, kind = line.rsplit("\t", 2)
+            frames[loc.rsplit(":", 1)[-1]] = (int(size), kind)
+    return frames
+
+
+def link_stack_image(objs: list[Path], entries: list[str], out: Path) -> Path:
+    """Link startup + library + libm, keeping every entry point (for the whole call graph)."""
+    main = out.parent / "stack_main.c"
+    main.write_text("int main(void);\nint main(void) { return 0; }\n")
+    keep = [f"-Wl,--undefined={e}" for e in entries]
+    run([ARM + "gcc", *CPU, "-O2", "-nostartfiles", "--specs=nano.specs", "-T",
+         EMB / "mps2_an386.ld", "-Wl,--gc-sections", *keep, "-I", EMB, EMB / "startup.S",
+         EMB / "semihost.c", main, *objs, "-lm", "-o", out])
+    return out
+
+
+_FUNC = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
+_CALL = re.compile(r"\t(bl|blx|b|b\.w|b\.n|beq|bne|bgt|blt|bge|ble|bhi|bls|bcc|bcs|bmi|bpl)"
+                   r"(?:\.w|\.n)?\s+[0-9a-f]+ <([^>+]+)(\+0x[0-9a-f]+)?>")
+_PUSH = re.compile(r"\t(push|stmdb|vpush|vstmdb)(?:\.w)?\s+(?:sp!,\s*)?\{([^}]*)\}")
+_SUB = re.compile(r"\tsub(?:w|\.w)?\s+sp,\s*(?:sp,\s*)?#(\d+)")
+_STR_PRE = re.compile(r"\tstr(?:d)?(?:\.w)?\s+[^\[]*\[sp,\s*#-(\d+)\]!")
+_DYN = re.compile(r"\t(?:sub|add)(?:\.w)?\s+sp,\s*(?:sp,\s*)?r\d+|\tmov\s+sp,\s*r\d+")
+
+
+def _regs(text: str) -> int:
+    n = 0
+    for part in text.split(","):
+        part = part.strip()
+        m = re.match(r"([rsd])(\d+)-[rsd](\d+)$", part)
+        width = 8 if part.startswith("d") else 4
+        n += (int(m.group(3)) - int(m.group(2)) + 1) * width if m else width
+    return n
+
+
+def objdump_graph(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[str]]:
+    """Own frame (bytes pushed + sp decrements) and callees of every function in the image."""
+    text = run([ARM + "objdump", "-d", "--no-show-raw-insn", elf]).stdout
+    frames: dict[str, int] = {}
+    calls: dict[str, set[str]] = {}
+    dynamic: set[str] = set()
+    fn = None
+    for line in text.splitlines():
+        m = _FUNC.match(line)
+        if m:
+            fn = m.group(2)
+            frames.setdefault(fn, 0)
+            calls.setdefault(fn, set())
+            continue
+        if fn is None:
+            continue
+        c = _CALL.search(line)
+        if c and c.group(2) != fn:
+            calls[fn].add(c.group(2))
+        p = _PUSH.search(line)
+        if p:
+            frames[fn] += _regs(p.group(2))
+        s = _SUB.search(line)
+        if s:
+            frames[fn] += int(s.group(1))
+        s = _STR_PRE.search(line)
+        if s:
+            frames[fn] += int(s.group(1))
+        if _DYN.search(line) and not line.rstrip().endswith(("r7", "fp")):
+            dynamic.add(fn)
+    return frames, calls, dynamic
+
+
+def worst_stack(entry: str, frames: dict[str, int], calls: dict[str, set[str]]) -> int:
+    """Own frame + deepest callee chain; raises on a cycle (recursion)."""
+    memo: dict[str, int] = {}
+
+    def visit(f: str, path: tuple[str, ...]) -> int:
+        if f in path:
+            raise RuntimeError(f"call-graph cycle: {' -> '.join(path + (f,))}")
+        if f in memo:
+            return memo[f]
+        deep = max((visit(c, path + (f,)) for c in calls.get(f, ()) if c in frames), default=0)
+        memo[f] = frames.get(f, 0) + deep
+        return memo[f]
+
+    return visit(entry, ())
+
+
+def target(system: str, out: Path) -> dict:
+    need(ARM + "gcc", ARM + "nm", ARM + "size", ARM + "objdump")
+    folder = folder_of(system)
+    res: dict = {"system": system, "gates": {}}
+    budgets = json.loads((EMB / "budgets.json").read_text())
+    margin = float(budgets.get("margin", 0.1))
+    for prec in PRECISIONS:
+        build = out / "build" / prec
+        shutil.rmtree(build, ignore_errors=True)
+        objs = build_library(folder, system, prec, build)
+        entries = exported(objs)
+        su = su_frames(build)
+        elf = link_stack_image(objs, entries, build / "stack.elf")
+        frames, calls, dynamic = objdump_graph(elf)
+        for name, (size, kind) in su.items():      # gcc's own figure where it is larger
+            if name in frames:
+                frames[name] = max(frames[name], size)
+        unbounded = sorted(n for n, (_, kind) in su.items() if kind != "static")
+        stack = {e: worst_stack(e, frames, calls) for e in entries}
+        undef = sorted(set(undefined(objs)) - set(entries))
+        entry = {**sizes(objs), "max_stack_bytes": max(stack.values()), "stack": stack,
+                 "undefined": undef, "dynamic_stack": sorted(set(unbounded) | (dynamic & set(su)))}
+        res[prec] = entry
+        res["gates"][f"target_build_{prec}"] = True
+        res["gates"][f"stack_static_{prec}"] = not entry["dynamic_stack"]
+        if prec == "float":
+            entry["double_ops"] = double_ops(undef)
+            res["gates"]["float_no_double"] = not entry["double_ops"]
+        b = budgets.get(system, {}).get(prec)
+        over = []
+        if b is None:
+            over.append("no budget recorded")
+        else:
+            for key in ("text_bytes", "data_bytes", "bss_bytes", "max_stack_bytes"):
+                if entry[key] > b[key] * (1 + margin):
+                    over.append(f"{key} {entry[key]} > {b[key]} + {margin:.0%}")
+            for e, v in stack.items():
+                if v > b.get("stack", {}).get(e, 0) * (1 + margin):
+                    over.append(f"stack {e} {v} > {b.get('stack', {}).get(e)} + {margin:.0%}")
+        entry["budget_exceeded"] = over
+        res["gates"][f"budget_{prec}"] = not over
+    return res
+
+
+# ---------------------------------------------------------------------------------------- pil
+
+def _parse(text: str) -> dict:
+    m = re.search(r"^pil \S+ (\w+) hash ([0-9a-f]{16}) outputs (\d+) mismatches (\d+) stack (\S+)",
+                  text, re.M)
+    if not m:
+        raise RuntimeError(f"no PIL summary line in:\n{text[-2000:]}")
+    return {"hash": m.group(2), "outputs": int(m.group(3)), "mismatches": int(m.group(4)),
+            "stack": None if m.group(5) == "-" else int(m.group(5))}
+
+
+def pil(system: str, out: Path) -> dict:
+    need(ARM + "gcc", "qemu-system-arm", "gcc")
+    folder = folder_of(system)
+    build = out / "pil"
+    shutil.rmtree(build, ignore_errors=True)
+    build.mkdir(parents=True)
+    pil_table.generate(folder, build)
+    P = EMB / "pil"
+    inc = ["-I", folder, "-I", build, "-I", EMB, "-I", P]
+    res: dict = {"system": system, "gates": {}}
+    for prec in PRECISIONS:
+        kern = kernel_source(folder, system, prec)
+        pf = pflags(system, prec)
+        entry: dict = {}
+        for mode in ("portable", "libm"):
+            forced = ["-include", P / "pil_math.h"] if mode == "portable" else []
+            extra = [P / "pil_math.c"] if mode == "portable" else []
+            host = build / f"host_{prec}_{mode}"
+            # host: same harness, same table, same kernel source, gcc + glibc
+            objs = []
+            for src, flags in ((kern, ["-Wno-unused-parameter", *forced]), (P / "pil_main.c", []),
+                               (P / "host_io.c", []), (build / "pil_table.c", []),
+                               *[(e, []) for e in extra]):
+                o = build / f"h_{prec}_{mode}_{Path(src).stem}.o"
+                run(["gcc", *HOST_FLAGS, *pf, *flags, *inc, "-c", src, "-o", o])
+                objs.append(o)
+            run(["gcc", *objs, "-lm", "-o", host])
+            h = _parse(run([host], check=False).stdout)
+            objs = []
+            for src, flags in ((kern, ["-Wno-unused-parameter", *forced]), (P / "pil_main.c", []),
+                               (P / "target_io.c", []), (build / "pil_table.c", []),
+                               (EMB / "semihost.c", []), *[(e, []) for e in extra]):
+                o = build / f"t_{prec}_{mode}_{Path(src).stem}.o"
+                run([ARM + "gcc", *TARGET_FLAGS, "-DPIL_TARGET", *pf, *flags, *inc, "-c", src,
+                     "-o", o])
+                objs.append(o)
+            elf = build / f"pil_{prec}_{mode}.elf"
+            run([ARM + "gcc", *CPU, "-nostartfiles", "--specs=nano.specs", "-T",
+                 EMB / "mps2_an386.ld", "-Wl,--gc-sections", EMB / "startup.S", *objs, "-lm",
+                 "-o", elf])
+            t0 = time.perf_counter()
+            proc = run([*QEMU, "-kernel", elf], check=False, timeout=60)
+            seconds = time.perf_counter() - t0
+            t = _parse(proc.stdout + proc.stderr)
+            (build / f"qemu_{prec}_{mode}.txt").write_text(proc.stdout + proc.stderr)
+            if mode == "portable":
+                entry.update({"host_hash": h["hash"], "target_hash": t["hash"],
+                              "outputs": t["outputs"], "qemu_seconds": round(seconds, 3),
+                              "target_stack_high_water_bytes": t["stack"]})
+                res["gates"][f"pil_hash_{prec}"] = h["hash"] == t["hash"] and t["outputs"] > 0
+            else:
+                entry.update({"libm_host_hash": h["hash"], "libm_target_hash": t["hash"]})
+                if prec == "double":   # float builds have no golden outputs
+                    entry.update({"libm_host_golden_mismatches": h["mismatches"],
+                                  "libm_target_golden_mismatches": t["mismatches"]})
+                if prec == "double":
+                    res["gates"]["pil_host_golden_0ulp"] = h["mismatches"] == 0
+        res[prec] = entry
+    return res
+
+
+# ----------------------------------------------------------------------------------- analysis
+
+def library_sources(folder: Path, system: str) -> list[Path]:
+    return [folder / f"{system}.c", folder / f"{system}.h", folder / f"{system}_kernels.c",
+            folder / f"{system}_kernels_f32.c", folder / f"{system}_kernels.h"]
+
+
+def grep_gate(folder: Path, system: str) -> list[str]:
+    """Forbidden calls and #error in the generated library sources (example.c, a host demo
+    program that prints, is not part of the library)."""
+    hits = []
+    for path in library_sources(folder, system):
+        for m in GREP.finditer(path.read_text()):
+            hits.append(f"{path.name}: {m.group(0).strip()}")
+    return hits
+
+
+def cppcheck_wrapper(folder: Path, system: str) -> tuple[bool, str]:
+    need("cppcheck")
+    logs = []
+    ok = True
+    for prec in PRECISIONS:
+        proc = run(["cppcheck", "--enable=warning,style,performance,portability",
+                    "--error-exitcode=1", "--std=c99", "--inline-suppr", "--quiet",
+                    *pflags(system, prec), "-I", folder, folder / f"{system}.c"], check=False)
+        ok = ok and proc.returncode == 0
+        logs.append(proc.stdout + proc.stderr)
+    return ok, "".join(logs)
+
+
+def misra_counts(folder: Path, system: str) -> dict[str, int]:
+    need("cppcheck")
+    counts: dict[str, int] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for src, prec in ((f"{system}.c", "double"), (f"{system}.c", "float"),
+                          (f"{system}_kernels.c", "double"), (f"{system}_kernels_f32.c", "float")):
+            dst = Path(tmp) / prec / src
+            dst.parent.mkdir(exist_ok=True)
+            shutil.copy(folder / src, dst)
+            for h in folder.glob("*.h"):
+                shutil.copy(h, dst.parent / h.name)
+            proc = run(["cppcheck", "--addon=misra", "--std=c99", "--quiet", *pflags(system, prec),
+                        "--template={id}", "-I", dst.parent, dst], check=False, timeout=900)
+            for line in (proc.stdout + proc.stderr).splitlines():
+                m = re.match(r"^misra-c2012-(\d+\.\d+)$", line.strip())
+                if m:
+                    counts[m.group(1)] = counts.get(m.group(1), 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: [int(x) for x in kv[0].split(".")]))
+
+
+def harness_build(folder: Path, system: str, prec: str, exe: Path, std: str,
+                  extra: list[str]) -> None:
+    S = system.upper()
+    run(["gcc", f"-std={std}", "-pedantic", "-Wall", "-Wextra", "-Werror", "-g", *extra,
+         *pflags(system, prec), f"-DSYS={system}", f"-DSYSU={S}", "-I", folder,
+         ROOT / "tests" / "c" / "harness_bad_inputs.c", folder / f"{system}.c",
+         kernel_source(folder, system, prec), "-lm", "-o", exe])
+
+
+def harness_run(cmd: list, env: dict | None = None) -> tuple[bool, str]:
+    proc = run(cmd, check=False, env=env)
+    m = re.search(r"(\d+) checks, (\d+) failures", proc.stdout)
+    ok = proc.returncode == 0 and m is not None and m.group(2) == "0" and int(m.group(1)) > 1000
+    return ok, (m.group(0) if m else proc.stdout[-500:] + proc.stderr[-2000:])
+
+
+def flag_hygiene(folder: Path, system: str, tmp: Path) -> dict:
+    """The sources and the Makefile refuse unsafe math; bypassed, -ffast-math breaks 0 ULP."""
+    refused = {}
+    for flag in ("-ffast-math", "-Ofast", "-ffinite-math-only"):
+        for src, prec in ((f"{system}.c", "double"), (f"{system}_kernels.c", "double"),
+                          (f"{system}_kernels_f32.c", "float")):
+            proc = run(["gcc", "-std=c99", flag, *pflags(system, prec), "-I", folder, "-c",
+                        folder / src, "-o", tmp / "x.o"], check=False)
+            refused[f"{src} {flag}"] = proc.returncode != 0 and "refuses_fast_math" in proc.stderr
+        proc = run(["make", "-s", "-C", folder, f"BUILD={tmp / 'mk'}", f"OPT=-O2 {flag}"],
+                   check=False)
+        refused[f"Makefile {flag}"] = proc.returncode != 0 and "IEEE 754" in proc.stderr
+    # tripwire: the bypass compiles, and the 0-ULP back-to-back check must then fail
+    sys.path.insert(0, str(ROOT))
+    from derive.codegen.errors import SelftestError
+    from derive.codegen.selftest import KernelLib, back_to_back, shared_object
+
+    lib = KernelLib(shared_object(folder, tmp / "fast_math.so", False,
+                                  ["-ffast-math", f"-D{system.upper()}_UNSAFE_ALLOW_FAST_MATH"]),
+                    False)
+    try:
+        back_to_back(folder, lib)
+        tripwire = False
+    except SelftestError as exc:
+        tripwire = "golden" in str(exc)
+    return {"refused": refused, "fast_math_breaks_0ulp": tripwire}
+
+
+def analysis(system: str, out: Path) -> dict:
+    folder = folder_of(system)
+    res: dict = {"system": system, "gates": {}, "analysis": {}}
+    A = res["analysis"]
+    G = res["gates"]
+    skipped: list[str] = []
+
+    def gate(name: str, fn):
+        try:
+            return fn()
+        except Missing as exc:
+            if in_ci():
+                raise RuntimeError(f"gate {name}: missing tool {exc} (CI=true: no skipping)")
+            print(f"embedded: SKIP {name}: {exc} not installed", file=sys.stderr)
+            skipped.append(name)
+            return None
+
+    hits = grep_gate(folder, system)
+    A["grep_hits"] = hits
+    G["grep_no_heap_printf_error"] = not hits
+
+    def cpp():
+        ok, log = cppcheck_wrapper(folder, system)
+        A["cppcheck_log"] = log.strip()
+        G["cppcheck_wrapper"] = ok
+    gate("cppcheck_wrapper", cpp)
+
+    def misra():
+        counts = misra_counts(folder, system)
+        base = json.loads((EMB / "misra_baseline.json").read_text()).get(system, {})
+        new = sorted(set(counts) - set(base))
+        forbidden = sorted(r for r in counts if r in FORBIDDEN_MISRA)
+        A["misra_counts"] = counts
+        A["misra_new_rules"] = new
+        A["misra_forbidden_rules"] = forbidden
+        A["misra_increased"] = {r: [base[r], n] for r, n in counts.items() if r in base and n > base[r]}
+        G["misra_baseline"] = not new and not forbidden
+    gate("misra_baseline", misra)
+
+    with tempfile.TemporaryDirectory() as tmpd:
+        tmp = Path(tmpd)
+
+        def sanitizers():
+            need("gcc")
+            ok_all, notes = True, {}
+            for prec in PRECISIONS:
+                exe = tmp / f"asan_{prec}"
+                harness_build(folder, system, prec, exe, "c99",
+                              ["-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                               "-fno-omit-frame-pointer"])
+                ok, note = harness_run([exe], env={**os.environ, "ASAN_OPTIONS": "detect_leaks=1",
+                                                   "UBSAN_OPTIONS": "halt_on_error=1"})
+                ok_all, notes[prec] = ok_all and ok, note
+            A["sanitizers"] = notes
+            G["asan_ubsan"] = ok_all
+        gate("asan_ubsan", sanitizers)
+
+        def valgrind():
+            need("gcc", "valgrind")
+            ok_all, notes = True, {}
+            for prec in PRECISIONS:
+                exe = tmp / f"vg_{prec}"
+                harness_build(folder, system, prec, exe, "c99", ["-O1"])
+                ok, note = harness_run(["valgrind", "-q", "--error-exitcode=99",
+                                        "--leak-check=full", "--track-origins=yes", exe])
+                ok_all, notes[prec] = ok_all and ok, note
+            A["valgrind"] = notes
+            G["valgrind"] = ok_all
+        gate("valgrind", valgrind)
+
+        def matrix():
+            need("gcc")
+            ok_all, notes = True, {}
+            for std in ("c89", "c99"):
+                for prec in PRECISIONS:
+                    exe = tmp / f"m_{std}_{prec}"
+                    harness_build(folder, system, prec, exe, std, ["-O2"])
+                    ok, note = harness_run([exe])
+                    ok_all, notes[f"{std}_{prec}"] = ok_all and ok, note
+            A["bad_input_matrix"] = notes
+            G["bad_input_matrix_c89_c99"] = ok_all
+        gate("bad_input_matrix_c89_c99", matrix)
+
+        def c89_target():
+            need(ARM + "gcc")
+            for prec in PRECISIONS:
+                for src in (folder / f"{system}.c", kernel_source(folder, system, prec)):
+                    run([ARM + "gcc", *CPU, "-std=c89", "-pedantic", "-Wall", "-Wextra", "-Werror",
+                         "-Wno-unused-parameter", "-O2", *pflags(system, prec), "-I", folder,
+                         "-c", src, "-o", tmp / "c89.o"])
+            G["c89_target_compile"] = True
+        gate("c89_target_compile", c89_target)
+
+        def hygiene():
+            need("gcc", "make")
+            h = flag_hygiene(folder, system, tmp)
+            A["flag_hygiene"] = h
+            G["flags_refuse_fast_math"] = all(h["refused"].values())
+            G["fast_math_tripwire"] = h["fast_math_breaks_0ulp"]
+        gate("flags_refuse_fast_math", hygiene)
+    res["skipped"] = skipped
+    return res
+
+
+# ------------------------------------------------------------------------------------- report
+
+def merge(out: Path, part: dict) -> dict:
+    path = out / "report.json"
+    report = json.loads(path.read_text()) if path.exists() else {}
+    if report.get("system") not in (None, part["system"]):
+        report = {}
+    report["system"] = part["system"]
+    for prec in PRECISIONS:
+        if prec in part:
+            report.setdefault(prec, {}).update(part[prec])
+    report.setdefault("gates", {}).update(part.get("gates", {}))
+    if "analysis" in part:
+        report["analysis"] = part["analysis"]
+    skipped = set(report.get("skipped", [])) - set(part.get("gates", {}))
+    report["skipped"] = sorted(skipped | set(part.get("skipped", [])))
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+    (out / "report.md").write_text(markdown(report))
+    return report
+
+
+def markdown(r: dict) -> str:
+    lines = [f"# Embedded gates: {r['system']}", ""]
+    keys = ("host_hash", "target_hash", "text_bytes", "data_bytes", "bss_bytes",
+            "max_stack_bytes", "target_stack_high_water_bytes", "qemu_seconds",
+            "libm_target_golden_mismatches")
+    lines += ["| | double | float |", "|---|---|---|"]
+    for k in keys:
+        lines.append(f"| {k} | {r.get('double', {}).get(k, '-')} | {r.get('float', {}).get(k, '-')} |")
+    lines += ["", "## Gates", ""]
+    for name, ok in sorted(r.get("gates", {}).items()):
+        lines.append(f"- {'PASS' if ok else 'FAIL'} {name}")
+    for name in r.get("skipped", []):
+        lines.append(f"- SKIP {name} (tool missing)")
+    misra = r.get("analysis", {}).get("misra_counts")
+    if misra:
+        lines += ["", "## MISRA C:2012 (cppcheck addon), findings per rule", "",
+                  ", ".join(f"{k}: {v}" for k, v in misra.items())]
+    stack = r.get("double", {}).get("stack")
+    if stack:
+        lines += ["", "## Worst-case stack per entry point (bytes, double / float)", ""]
+        fstack = r.get("float", {}).get("stack", {})
+        for e, v in stack.items():
+            lines.append(f"- {e}: {v} / {fstack.get(e, '-')}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("command", choices=("target", "pil", "analysis"))
+    ap.add_argument("--system", default="spacecraft")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "target")
+    a = ap.parse_args(argv)
+    fn = {"target": target, "pil": pil, "analysis": analysis}[a.command]
+    try:
+        part = fn(a.system, a.out)
+    except Missing as exc:
+        if in_ci():
+            print(f"embedded: {a.command}: missing tool {exc} (CI=true: no skipping)",
+                  file=sys.stderr)
+            return 1
+        print(f"embedded: SKIP {a.command}: {exc} not installed", file=sys.stderr)
+        merge(a.out, {"system": a.system, "skipped": [a.command]})
+        return 0
+    report = merge(a.out, part)
+    failed = sorted(k for k, v in part.get("gates", {}).items() if not v)
+    for k, v in sorted(part.get("gates", {}).items()):
+        print(f"  {'PASS' if v else 'FAIL'} {k}")
+    print(f"embedded {a.command}: {a.out / 'report.json'}")
+    if a.command == "pil":
+        for prec in PRECISIONS:
+            e = report.get(prec, {})
+            print(f"  {prec}: host {e.get('host_hash')} target {e.get('target_hash')}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
