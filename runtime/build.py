@@ -19,7 +19,9 @@ from .errors import BuildError
 ROOT = Path(__file__).resolve().parents[1]
 CSRC = Path(__file__).resolve().parent / "csrc"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
-OPT = os.environ.get("ELSYNC_RUNTIME_CFLAGS", "-O3 -march=native -ffp-contract=off").split() + ["-fPIC"]
+# No -ffast-math and no FMA contraction: results stay bit-reproducible on one machine.
+DEFAULT_OPT = "-O3 -march=native -ffp-contract=off"
+OPT = os.environ.get("ELSYNC_RUNTIME_CFLAGS", DEFAULT_OPT).split() + ["-fPIC"]
 
 
 def generated_dir(system: str, root: Path | None = None) -> Path:

@@ -87,9 +87,10 @@ class Network:
                  atol: float, h0: float, hmin: float, hmax: float, max_steps: int) -> None:
         self._lib = lib
         n_agents = len(order)
+        f64 = np.float64
         self._keep = [np.ascontiguousarray(pred, np.int32), np.ascontiguousarray(order, np.int32),
-                      np.ascontiguousarray(params, np.float64),
-                      np.ascontiguousarray(gains, np.float64), np.ascontiguousarray(ref, np.float64)]
+                      np.ascontiguousarray(params, f64), np.ascontiguousarray(gains, f64),
+                      np.ascontiguousarray(ref, f64)]
         ptr = lib.els_create(n_agents, *self._keep, int(inject), METHODS[method], rtol, atol, h0,
                              hmin, hmax, max_steps)
         if not ptr:

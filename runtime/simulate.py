@@ -67,7 +67,8 @@ def initial_state(sc: Scenario) -> np.ndarray:
 
 
 def gain_rows(sc: Scenario) -> np.ndarray:
-    """(N+1, 6 + 3n): kp, kv, q, gamma, lambda, tau_max, delta, mu, m_min per agent (row 0 unused)."""
+    """(N+1, 6 + 3n): kp, kv, q, gamma, lambda, tau_max, delta, mu, m_min per agent (row 0
+    unused)."""
     n = sc.system.n
     rows = np.zeros((len(sc.agents) + 1, 6 + 3 * n))
     for k, a in enumerate(sc.agents, start=1):

@@ -1,0 +1,54 @@
+"""C runtime (generated library + csrc/elsnet.c) against the independent NumPy oracle."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from runtime.oracle import Oracle, simulate_oracle
+from runtime.scenario import load
+from runtime.simulate import initial_state, simulate
+
+# Fixed-step RK4 at dt = 1e-4 for 0.3 s through the saturated start: the same arithmetic in a
+# different order, so the runs agree to rounding growth. Tolerance on every state entry:
+RK4_TOL = 1e-8
+# C DOPRI5 vs SciPy RK45 (same tableau, different step controllers) at rtol 1e-10, 0.3 s:
+DOPRI_TOL = 1e-6
+
+
+def test_rhs_matches_at_random_states() -> None:
+    sc = load("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}})
+    rng = np.random.default_rng(1)
+    from runtime import native
+    from runtime.simulate import gain_rows, ref_vector
+
+    lib = native.load("spacecraft")
+    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
+    pred = np.array([0] + [0 if a.leader else idx[a.pred] for a in sc.agents], np.int32)
+    params = np.vstack([np.zeros(3)] + [a.params for a in sc.agents])
+    net = native.Network(lib, pred, np.array([idx[a] for a in sc.order], np.int32), params,
+                         gain_rows(sc), ref_vector(sc), True, "dopri5", 1e-6, 1e-9, 1e-5, 1e-12,
+                         0.0, 1000)
+    orc = Oracle(sc)
+    for _ in range(20):
+        y = initial_state(sc) + 0.3 * rng.standard_normal(net.state_size)
+        t = float(rng.uniform(0, 60))
+        dc, _ = net.eval(t, y)
+        do = orc.rhs(t, y)
+        np.testing.assert_allclose(dc, do, rtol=1e-12, atol=1e-11)
+    net.close()
+
+
+def test_rk4_trajectories_agree() -> None:
+    sc = load("paper_mu1", {"output": {"t_final": 0.3},
+                            "integrator": {"method": "rk4", "dt": 1e-4}})
+    res = simulate(sc)
+    _, Y, _, _ = simulate_oracle(sc)
+    assert np.abs(res.y - Y).max() < RK4_TOL
+
+
+def test_dopri_against_scipy() -> None:
+    sc = load("paper_mu100", {"output": {"t_final": 0.3},
+                              "integrator": {"rtol": 1e-10, "atol": 1e-12}})
+    res = simulate(sc)
+    _, Y, _, _ = simulate_oracle(sc)
+    assert np.abs(res.y - Y).max() < DOPRI_TOL
