@@ -203,6 +203,25 @@ def worst_stack(entry: str, frames: dict[str, int], calls: dict[str, set[str]]) 
     return visit(entry, ())
 
 
+def budget_overruns(entry: dict, b: dict | None, margin: float) -> list[str]:
+    """Figures above their recorded budget by more than ``margin`` (a fraction)."""
+    if b is None:
+        return ["no budget recorded"]
+    over = []
+    for key in ("text_bytes", "data_bytes", "bss_bytes", "max_stack_bytes"):
+        if entry[key] > b[key] * (1 + margin):
+            over.append(f"{key} {entry[key]} > {b[key]} + {margin:.0%}")
+    for e, v in entry["stack"].items():
+        if v > b.get("stack", {}).get(e, 0) * (1 + margin):
+            over.append(f"stack {e} {v} > {b.get('stack', {}).get(e)} + {margin:.0%}")
+    return over
+
+
+def misra_verdict(counts: dict[str, int], base: dict[str, int]) -> tuple[list[str], list[str]]:
+    """(rules absent from the baseline, always-forbidden rules present)."""
+    return sorted(set(counts) - set(base)), sorted(r for r in counts if r in FORBIDDEN_MISRA)
+
+
 def target(system: str, out: Path) -> dict:
     need(ARM + "gcc", ARM + "nm", ARM + "size", ARM + "objdump")
     folder = folder_of(system)
@@ -217,7 +236,7 @@ def target(system: str, out: Path) -> dict:
         su = su_frames(build)
         elf = link_stack_image(objs, entries, build / "stack.elf")
         frames, calls, dynamic = objdump_graph(elf)
-        for name, (size, kind) in su.items():      # gcc's own figure where it is larger
+        for name, (size, _kind) in su.items():     # gcc's own figure where it is larger
             if name in frames:
                 frames[name] = max(frames[name], size)
         unbounded = sorted(n for n, (_, kind) in su.items() if kind != "static")
@@ -231,17 +250,7 @@ def target(system: str, out: Path) -> dict:
         if prec == "float":
             entry["double_ops"] = double_ops(undef)
             res["gates"]["float_no_double"] = not entry["double_ops"]
-        b = budgets.get(system, {}).get(prec)
-        over = []
-        if b is None:
-            over.append("no budget recorded")
-        else:
-            for key in ("text_bytes", "data_bytes", "bss_bytes", "max_stack_bytes"):
-                if entry[key] > b[key] * (1 + margin):
-                    over.append(f"{key} {entry[key]} > {b[key]} + {margin:.0%}")
-            for e, v in stack.items():
-                if v > b.get("stack", {}).get(e, 0) * (1 + margin):
-                    over.append(f"stack {e} {v} > {b.get('stack', {}).get(e)} + {margin:.0%}")
+        over = budget_overruns(entry, budgets.get(system, {}).get(prec), margin)
         entry["budget_exceeded"] = over
         res["gates"][f"budget_{prec}"] = not over
     return res
@@ -425,7 +434,8 @@ def analysis(system: str, out: Path) -> dict:
             return fn()
         except Missing as exc:
             if in_ci():
-                raise RuntimeError(f"gate {name}: missing tool {exc} (CI=true: no skipping)")
+                raise RuntimeError(f"gate {name}: missing tool {exc} (CI=true: no skipping)") \
+                    from exc
             print(f"embedded: SKIP {name}: {exc} not installed", file=sys.stderr)
             skipped.append(name)
             return None
@@ -443,12 +453,12 @@ def analysis(system: str, out: Path) -> dict:
     def misra():
         counts = misra_counts(folder, system)
         base = json.loads((EMB / "misra_baseline.json").read_text()).get(system, {})
-        new = sorted(set(counts) - set(base))
-        forbidden = sorted(r for r in counts if r in FORBIDDEN_MISRA)
+        new, forbidden = misra_verdict(counts, base)
         A["misra_counts"] = counts
         A["misra_new_rules"] = new
         A["misra_forbidden_rules"] = forbidden
-        A["misra_increased"] = {r: [base[r], n] for r, n in counts.items() if r in base and n > base[r]}
+        A["misra_increased"] = {r: [base[r], n] for r, n in counts.items()
+                                if r in base and n > base[r]}
         G["misra_baseline"] = not new and not forbidden
     gate("misra_baseline", misra)
 
@@ -546,7 +556,8 @@ def markdown(r: dict) -> str:
             "libm_target_golden_mismatches")
     lines += ["| | double | float |", "|---|---|---|"]
     for k in keys:
-        lines.append(f"| {k} | {r.get('double', {}).get(k, '-')} | {r.get('float', {}).get(k, '-')} |")
+        d, f = r.get("double", {}).get(k, "-"), r.get("float", {}).get(k, "-")
+        lines.append(f"| {k} | {d} | {f} |")
     lines += ["", "## Gates", ""]
     for name, ok in sorted(r.get("gates", {}).items()):
         lines.append(f"- {'PASS' if ok else 'FAIL'} {name}")
