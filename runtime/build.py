@@ -100,3 +100,16 @@ def _run(system: str, cmd: list[str]) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise BuildError(system, " ".join(cmd) + "\n" + proc.stderr.strip())
+
+
+def bench_executable(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
+    """``csrc/bench_main.c`` linked against the cached runtime library (benchmarks only)."""
+    lib = library_path(system, gen, cc)
+    exe = lib.parent / f"bench_main_{system}"
+    if not exe.is_file():
+        cc = cc or os.environ.get("CC", "cc")
+        tmp = lib.parent / f".tmp-{os.getpid()}-{exe.name}"
+        _run(system, [cc, *STRICT, *OPT, str(CSRC / "bench_main.c"), str(lib),
+                      f"-Wl,-rpath,{lib.parent}", "-lm", "-o", str(tmp)])
+        os.replace(tmp, exe)
+    return exe

@@ -1,0 +1,104 @@
+"""Simulation benchmark (``make bench-sim``): wall times, not a test.
+
+1. The paper scenario (paper_mu1, 60 s) through the runtime (Python driving C in 1 s chunks)
+   and through the NumPy/SciPy oracle (SciPy RK45 = the same Dormand-Prince 5(4) tableau, the
+   same tolerances); their ratio.
+2. The same network replicated to 7, 70 and 700 agents (runtime.synthetic.paper_like), 60 s.
+3. The runtime's overhead over a bare C loop (csrc/bench_main.c: one els_run call, no Python).
+Goals on the 2-core machine: paper 60 s <= 0.2 s; 700 agents x 60 s <= 40 s; overhead <= 1.2x.
+"""
+
+from __future__ import annotations
+
+import argparse
+import struct
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from runtime.build import bench_executable
+from runtime.oracle import simulate_oracle
+from runtime.scenario import Scenario, load
+from runtime.simulate import gain_rows, initial_state, ref_vector, simulate
+from runtime.synthetic import paper_like
+
+
+def best(fn, repeat: int) -> tuple[float, object]:
+    """Smallest wall time (s) of ``repeat`` calls and the last result."""
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def bare_c(sc: Scenario, repeat: int) -> float:
+    """Wall time (s, best of ``repeat``) of the bare C loop over the whole horizon."""
+    exe = bench_executable(sc.system.name)
+    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
+    N = len(sc.agents)
+    pred = np.array([0] + [0 if a.leader else idx[a.pred] for a in sc.agents], np.int32)
+    order = np.array([idx[a] for a in sc.order], np.int32)
+    params = np.vstack([np.zeros(len(sc.system.params))] + [a.params for a in sc.agents])
+    gains, ref = gain_rows(sc), ref_vector(sc)
+    K = int(round(sc.t_final / sc.dt_out)) + 1
+    t_s = np.arange(K) * sc.dt_out
+    method = 1 if sc.method == "rk4" else 0
+    h0 = sc.dt if method else sc.h0
+    hmax = sc.dt if method else sc.hmax
+    with tempfile.TemporaryDirectory() as d:
+        dump = Path(d) / "net.bin"
+        with dump.open("wb") as f:
+            f.write(struct.pack("7i", N, params.shape[1], gains.shape[1], ref.size, K, method,
+                                int(sc.inject)))
+            f.write(struct.pack("5d", sc.rtol, sc.atol, h0, sc.hmin, hmax))
+            for arr in (pred, order, params, gains, ref, t_s, initial_state(sc)):
+                f.write(np.ascontiguousarray(arr).tobytes())
+        walls = []
+        for _ in range(repeat):
+            out = subprocess.run([str(exe), str(dump)], capture_output=True, text=True,
+                                 check=True).stdout.split()
+            walls.append(float(out[0]))
+    return min(walls)
+
+
+def main() -> None:
+    """Run the benchmark and print a table."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--oracle-horizon", type=float, default=60.0,  # ~2-3 min
+                    help="seconds simulated by the NumPy oracle (its wall is scaled to 60 s)")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    sc = load("paper_mu1")
+    simulate(sc)  # build + warm-up
+    w_rt, res = best(lambda: simulate(sc), args.repeat)
+    print(f"integrator: {res.integrator}; {res.stats['accepted']} steps, "
+          f"{res.stats['rejected']} rejected, {res.stats['rhs']} network evaluations")
+    print(f"paper_mu1 60 s, runtime (Python + C):      {w_rt:8.3f} s   (goal <= 0.2 s)")
+    osc = load("paper_mu1", {"output": {"t_final": args.oracle_horizon}})
+    _, _, w_or, _ = simulate_oracle(osc)
+    w_or60 = w_or * 60.0 / args.oracle_horizon
+    note = "" if args.oracle_horizon == 60.0 else f" (measured over {args.oracle_horizon:g} s)"
+    print(f"paper_mu1 60 s, NumPy/SciPy oracle:        {w_or60:8.3f} s{note}")
+    print(f"speed-up runtime / oracle:                 {w_or60 / w_rt:8.1f} x")
+    w_bare = bare_c(sc, args.repeat)
+    print(f"paper_mu1 60 s, bare C loop:               {w_bare:8.3f} s")
+    print(f"runtime overhead over bare C:              {w_rt / w_bare:8.3f} x   (goal <= 1.2x)")
+    for n in (7, 70, 700):
+        scn = paper_like(n)
+        rep = args.repeat if n < 700 else 1
+        w, r = best(lambda scn=scn: simulate(scn), rep)
+        extra = ""
+        if n == 70:
+            extra = f"   bare C {bare_c(scn, 1):.3f} s"
+        goal = "   (goal <= 40 s)" if n == 700 else ""
+        print(f"{n:4d} agents x 60 s, runtime:               {w:8.3f} s   "
+              f"{r.stats['accepted']} steps{extra}{goal}")
+
+
+if __name__ == "__main__":
+    main()
