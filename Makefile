@@ -26,7 +26,7 @@ test: $(STAMP)  ## run the test suite
 	$(PY) -m pytest -q
 
 lint: $(STAMP)  ## ruff
-	$(VENV)/bin/ruff check derive runtime tests benchmarks
+	$(VENV)/bin/ruff check derive runtime tests benchmarks embedded/tools
 
 bench-derive: $(STAMP)  ## time derivation + proofs per system and M, C, G of n-link arms
 	$(PY) benchmarks/bench_derive.py
