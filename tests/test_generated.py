@@ -12,10 +12,14 @@ COMMITTED = pipeline.ROOT / "generated" / "spacecraft"
 def test_committed_spacecraft_tree_is_reproduced_byte_for_byte(tmp_path: Path) -> None:
     out = pipeline.run("spacecraft", tmp_path, force=True)
     assert out.failed == [] and out.selftest["max_ulp"] == 0
-    fresh = {p.relative_to(tmp_path / "spacecraft"): p for p in (tmp_path / "spacecraft").rglob("*")}
+    fresh = {
+        p.relative_to(tmp_path / "spacecraft"): p for p in (tmp_path / "spacecraft").rglob("*")
+    }
     old = {p.relative_to(COMMITTED): p for p in COMMITTED.rglob("*")}
     assert sorted(fresh) == sorted(old), "file sets differ: run `make update-generated`"
-    stale = [str(k) for k, p in fresh.items() if p.is_file() and p.read_bytes() != old[k].read_bytes()]
+    stale = [
+        str(k) for k, p in fresh.items() if p.is_file() and p.read_bytes() != old[k].read_bytes()
+    ]
     assert not stale, f"stale generated files (run `make update-generated`): {stale}"
 
 

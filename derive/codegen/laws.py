@@ -11,7 +11,8 @@ lambda (n, Lambda = diag(lambda)). Limits: tau_max (n), delta (n, 0 < delta < ta
 m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step bound only).
 
 Leader (eqs 7, 17, 18, 21) and follower (eqs 35, 39 with the corrected gravity term) laws are those
-of the project equation spec (``shared/spec/equations.md``); the flight steps use forward Euler on the estimates and
+of the project equation spec (``shared/spec/equations.md``); the flight steps use forward
+Euler on the estimates and
 the reference copy with the torque computed from the estimates at the start of the step.
 """
 
