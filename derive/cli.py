@@ -18,11 +18,18 @@ def _parser() -> argparse.ArgumentParser:
         prog="elsync",
         description="Derive, prove and generate code for distributed adaptive synchronization "
         "of uncertain Euler-Lagrange systems.",
+        epilog="See README.md; `python -m runtime --help` simulates networks on the generated C.",
     )
     p.add_argument("--version", action="version", version=f"elsync {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser(
-        "derive", help="derive M, C, G, regressors and proofs; write generated/SYSTEM"
+        "derive",
+        help="derive, prove, generate and self-test the C library of SYSTEM",
+        description="Derive M, C, G and the regressors of SYSTEM, prove the matching conditions "
+        "and Lyapunov theorems, write generated/SYSTEM/derivation.{json,md}, then generate, "
+        "compile and self-test the C library (unless required checks fail).",
+        epilog="exit status: 0 success, 1 required checks failed (report written), 2 bad input. "
+        "Example: elsync derive pendulum --out /tmp/gen",
     )
     d.add_argument(
         "system", nargs="?", default="spacecraft", help="system name (default: spacecraft)"
