@@ -60,3 +60,56 @@ def test_min_over_gain_interval_is_at_an_end():
         h = np.array([float(f(kp, kv, q, g)) for g in gs])
         prefix = np.minimum.accumulate(h)
         assert np.all(prefix >= np.minimum(h[0], h) * (1 - 1e-12)), (kp, kv, q)
+
+
+def _mp_bound(kp, kv, q, g):
+    import mpmath
+
+    with mpmath.workdps(40):
+        p12, p22 = q / (2 * kp), q * (1 + kp) / (2 * kp * kv)
+        roots = mpmath.polyroots([1, kv, kp + g * p22, g * p12], maxsteps=200, extraprec=200)
+        return float(min(2 * -mpmath.re(z) / abs(z) ** 2 for z in roots if abs(z) > 0))
+
+
+def test_euler_bound_accuracy_vs_40_digit_roots():
+    """Stated accuracy of the libm-free bound: relative error <= 1e-8 (docstring)."""
+    f = _bound_fn()
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(1500):
+        kp, kv, q = 10 ** rng.uniform(-2, 4), 10 ** rng.uniform(-2, 3), 10 ** rng.uniform(-2, 2)
+        g = 10 ** rng.uniform(-6, 10)
+        exact = _mp_bound(kp, kv, q, g)
+        worst = max(worst, abs(float(f(kp, kv, q, g)) - exact) / exact)
+    assert worst <= 1e-8, worst
+
+
+def test_euler_bound_near_triple_root():
+    """Cubic close to (s + a)^3 (the slowest case for Newton): still within 1e-8."""
+    f = _bound_fn()
+    rng = np.random.default_rng(8)
+    worst, cases = 0.0, 0
+    for _ in range(1500):
+        kv, q = 10 ** rng.uniform(-2, 3), 10 ** rng.uniform(-2, 2)
+        a = kv / 3 * (1 + rng.uniform(-1e-6, 1e-6))
+        kp = (3 * a * a - a**3 / kv) / (1 + a**3 / kv)
+        if kp <= 0:
+            continue
+        g = 2 * kp * a**3 / q * (1 + rng.uniform(-1e-5, 1e-5))
+        exact = _mp_bound(kp, kv, q, g)
+        worst = max(worst, abs(float(f(kp, kv, q, g)) - exact) / exact)
+        cases += 1
+    assert cases > 500 and worst <= 1e-8, (cases, worst)
+
+
+def test_generated_kernels_use_no_transcendental_libm():
+    """Only correctly rounded operations: sqrt, fabs, fmin, fmax (bit-identical on any libm)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "generated" / "spacecraft"
+    for name in ("spacecraft_kernels.c", "spacecraft_kernels_f32.c"):
+        calls = set(re.findall(r"(?<![\w.])([a-z]\w*)\s*\(", (root / name).read_text()))
+        bad = calls & {"sin", "cos", "tan", "acos", "asin", "atan", "atan2", "pow", "exp", "log",
+                       "cbrt", "sinf", "cosf", "acosf", "powf", "expf", "logf", "cbrtf"}
+        assert not bad, (name, bad)

@@ -82,6 +82,7 @@ def test_pil_hashes_equal_host_and_qemu(pil_part):
         assert e["outputs"] > 10000
         assert e["qemu_seconds"] >= 0
     assert pil_part["gates"]["pil_host_golden_0ulp"]
+    assert pil_part["gates"]["pil_target_golden_0ulp"]  # real newlib, no shim
     assert all(pil_part["gates"].values()), pil_part["gates"]
 
 

@@ -17,7 +17,11 @@ reach y are pure integrators (eigenvalue 0). Per eigenvalue g of G the character
 
 which is Hurwitz for every g >= 0 (k_v p22 > p12). Forward Euler with step h is stable for a root
 lambda iff |1 + h lambda| < 1, i.e. h < 2 Re(-lambda) / |lambda|^2; the bound is the minimum over
-the three roots (Cardano / trigonometric form). G is bounded by
+the three roots, found without libm transcendentals (a fixed number of monotone Newton steps on
+the depressed cubic, then deflation; see :func:`euler_bound`). Accuracy, tested against 40-digit
+mpmath roots: relative error <= 1e-8 (observed 1.4e-9) over random gains and g in
+[1e-6, 1e10]; <= 1e-8 also 1e-6 away from a triple root, where the roots themselves are
+ill-conditioned (observed 1.2e-10). G is bounded by
 g <= gamma W2 / m_min + lambda_max |Delta_tau|^2 / m_K with W2 = sum_k |w_k|^2 and m_K = 1 for a
 leader, m_min for a follower (its K~ enters through M_i^-1). The bound is evaluated at that upper
 g and at g = 0 (the reference model alone: h < k_v / k_p when k_v^2 < 4 k_p) and the minimum is
@@ -29,7 +33,6 @@ saturation's dependence on the estimates.
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import casadi as ca
@@ -55,46 +58,55 @@ def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
     return qq / (2 * kp), qq * (1 + kp) / (2 * kp * kv)
 
 
-def _cbrt(x: ca.SX) -> ca.SX:
-    return ca.sign(x) * ca.power(ca.fabs(x), 1.0 / 3.0)
+NEWTON_STEPS = 32  # fixed count; monotone convergence (see euler_bound), accuracy in the tests
 
 
 def euler_bound(kv: ca.SX, kp: ca.SX, p12: ca.SX, p22: ca.SX, g: ca.SX) -> ca.SX:
-    """Largest forward-Euler step (s) for s^3 + k_v s^2 + (k_p + g p22) s + g p12 (see module)."""
+    """Largest forward-Euler step (s) for s^3 + k_v s^2 + (k_p + g p22) s + g p12 (see module).
+
+    Only +, -, *, /, sqrt, fabs, fmin, fmax (correctly rounded in IEEE 754, so the generated C
+    gives the same bits with any libm). One real root r: with t = s + a2/3 the depressed cubic
+    t^3 + P t + Q, sign-normalized to f(u) = u^3 + P u + |Q| (t = sign(Q) u), has its
+    largest-magnitude root u* < 0 left of its local maximum, where f is concave and increasing.
+    All real roots of the cubic lie in (-B, 0), B = max(2 a2, a0 / a1) (for x >= B,
+    p(-x) < 0), so u0 = -(B + a2/3) <= u*, and Newton from u0 increases monotonically to u*
+    without overshoot. Each of the NEWTON_STEPS steps tries the triple step u - 3 f/f' (exact for
+    a pure cube, the slow near-triple-root case) and keeps it only if it stays in the bracket
+    (u <= -sqrt(max(-P, 0)/3), f(u) <= 0, hence still <= u*), else takes the Newton step. Two
+    Newton steps on the original cubic polish r (P, Q lose digits by cancellation); the other two
+    roots are those of the deflated s^2 + (a2 + r) s - a0 / r.
+    """
     a2, a1, a0 = kv, kp + g * p22, g * p12
-    shift = a2 / 3
     P = a1 - a2 * a2 / 3
     Qc = 2 * a2 * a2 * a2 / 27 - a2 * a1 / 3 + a0
-    D = (Qc / 2) * (Qc / 2) + (P / 3) * (P / 3) * (P / 3)
-    # D > 0: one real root and a complex pair. u from the larger-magnitude branch, v = -P / (3 u).
-    sD = ca.sqrt(ca.fmax(D, 0))
-    big = -Qc / 2 - ca.if_else(Qc >= 0, sD, -sD)
-    u = _cbrt(big)
-    u_safe = ca.if_else(ca.fabs(u) > TINY, u, TINY)
-    v = -P / (3 * u_safe)
-    lam1 = u + v - shift
-    for _ in range(2):  # Newton polish of the real root (Cardano loses digits when D >> 0)
+    sgn = ca.if_else(Qc >= 0, 1, -1)
+    aQ = ca.fabs(Qc)
+    hi = -ca.sqrt(ca.fmax(-P, 0) / 3)
+    u = -(ca.fmax(2 * a2, a0 / ca.fmax(a1, TINY)) + a2 / 3)
+    for _ in range(NEWTON_STEPS):
+        f = (u * u + P) * u + aQ
+        step = f / ca.fmax(3 * u * u + P, TINY)
+        ut = u - 3 * step
+        ft = (ut * ut + P) * ut + aQ
+        u = ca.if_else(ca.logic_and(ut <= hi, ft <= 0), ut, u - step)
+    lam1 = sgn * u - a2 / 3
+    for _ in range(2):  # Newton polish on the original cubic
         dp = (3 * lam1 + 2 * a2) * lam1 + a1
         lam1 = lam1 - ((lam1 + a2) * lam1 * lam1 + a1 * lam1 + a0) / ca.if_else(
             ca.fabs(dp) > TINY, dp, TINY)
-    # pair: sum -a2 - lam1, product -a0 / lam1  =>  2 Re(-l) / |l|^2 = (a2 + lam1)(-lam1) / a0
-    h_pair = ca.fabs((a2 + lam1) * lam1) / ca.fmax(a0, TINY)
-    h_real = 2 / ca.fmax(ca.fabs(lam1), TINY)
-    h_one = ca.fmin(h_real, h_pair)
+    lam1 = ca.fmin(lam1, -TINY)  # real roots are negative (Hurwitz)
+    h_real = 2 / ca.fabs(lam1)
+    # deflated quadratic s^2 + b s + c (b = a2 + r > 0, c = -a0 / r > 0 for a Hurwitz cubic)
+    b = ca.fabs(a2 + lam1)
+    c = ca.fmax(-a0 / lam1, TINY)
+    dq = b * b - 4 * c
+    # complex pair: 2 Re(-l) / |l|^2 = b / c; real pair: 2 / max|l| = 4 / (b + sqrt(dq))
+    h_rest = ca.if_else(dq < 0, b / c, 4 / (b + ca.sqrt(ca.fmax(dq, 0))))
+    h_one = ca.fmin(h_real, h_rest)
     # a0 = 0 (g = 0): s (s^2 + a2 s + a1); complex pair: a2 / a1, real pair: 4 / (a2 + sqrt(.))
     disc = a2 * a2 - 4 * a1
     h_quad = ca.if_else(disc < 0, a2 / a1, 4 / (a2 + ca.sqrt(ca.fmax(disc, 0))))
-    # D <= 0: three real roots t_k = 2 sqrt(-P/3) cos(phi/3 - 2 pi k / 3).
-    mP = ca.fmax(-P, TINY)
-    rad = 2 * ca.sqrt(mP / 3)
-    arg = ca.fmin(ca.fmax(-(Qc / 2) / ca.sqrt(mP * mP * mP / 27), -1), 1)
-    phi = ca.acos(arg)
-    h_three = None
-    for k in range(3):
-        lam = rad * ca.cos(phi / 3 - 2 * math.pi * k / 3) - shift
-        hk = 2 / ca.fmax(ca.fabs(lam), TINY)
-        h_three = hk if h_three is None else ca.fmin(h_three, hk)
-    return ca.if_else(a0 > 0, ca.if_else(D > 0, h_one, h_three), h_quad)
+    return ca.if_else(a0 > 0, h_one, h_quad)
 
 
 def step_bound(kp: ca.SX, kv: ca.SX, qq: ca.SX, gamma: ca.SX, lam: ca.SX, m_min: ca.SX,

@@ -281,49 +281,43 @@ def pil(system: str, out: Path) -> dict:
         kern = kernel_source(folder, system, prec)
         pf = pflags(system, prec)
         entry: dict = {}
-        for mode in ("portable", "libm"):
-            forced = ["-include", P / "pil_math.h"] if mode == "portable" else []
-            extra = [P / "pil_math.c"] if mode == "portable" else []
-            host = build / f"host_{prec}_{mode}"
-            # host: same harness, same table, same kernel source, gcc + glibc
-            objs = []
-            for src, flags in ((kern, ["-Wno-unused-parameter", *forced]), (P / "pil_main.c", []),
-                               (P / "host_io.c", []), (build / "pil_table.c", []),
-                               *[(e, []) for e in extra]):
-                o = build / f"h_{prec}_{mode}_{Path(src).stem}.o"
-                run(["gcc", *HOST_FLAGS, *pf, *flags, *inc, "-c", src, "-o", o])
-                objs.append(o)
-            run(["gcc", *objs, "-lm", "-o", host])
-            h = _parse(run([host], check=False).stdout)
-            objs = []
-            for src, flags in ((kern, ["-Wno-unused-parameter", *forced]), (P / "pil_main.c", []),
-                               (P / "target_io.c", []), (build / "pil_table.c", []),
-                               (EMB / "semihost.c", []), *[(e, []) for e in extra]):
-                o = build / f"t_{prec}_{mode}_{Path(src).stem}.o"
-                run([ARM + "gcc", *TARGET_FLAGS, "-DPIL_TARGET", *pf, *flags, *inc, "-c", src,
-                     "-o", o])
-                objs.append(o)
-            elf = build / f"pil_{prec}_{mode}.elf"
-            run([ARM + "gcc", *CPU, "-nostartfiles", "--specs=nano.specs", "-T",
-                 EMB / "mps2_an386.ld", "-Wl,--gc-sections", EMB / "startup.S", *objs, "-lm",
-                 "-o", elf])
-            t0 = time.perf_counter()
-            proc = run([*QEMU, "-kernel", elf], check=False, timeout=60)
-            seconds = time.perf_counter() - t0
-            t = _parse(proc.stdout + proc.stderr)
-            (build / f"qemu_{prec}_{mode}.txt").write_text(proc.stdout + proc.stderr)
-            if mode == "portable":
-                entry.update({"host_hash": h["hash"], "target_hash": t["hash"],
-                              "outputs": t["outputs"], "qemu_seconds": round(seconds, 3),
-                              "target_stack_high_water_bytes": t["stack"]})
-                res["gates"][f"pil_hash_{prec}"] = h["hash"] == t["hash"] and t["outputs"] > 0
-            else:
-                entry.update({"libm_host_hash": h["hash"], "libm_target_hash": t["hash"]})
-                if prec == "double":   # float builds have no golden outputs
-                    entry.update({"libm_host_golden_mismatches": h["mismatches"],
-                                  "libm_target_golden_mismatches": t["mismatches"]})
-                if prec == "double":
-                    res["gates"]["pil_host_golden_0ulp"] = h["mismatches"] == 0
+        # Real libm on both sides (glibc on the host, newlib on the target): the kernels use
+        # only correctly rounded operations (+ - * / sqrt fabs fmin fmax), so no shim is needed.
+        host = build / f"host_{prec}"
+        objs = []
+        for src, flags in ((kern, ["-Wno-unused-parameter"]), (P / "pil_main.c", []),
+                           (P / "host_io.c", []), (build / "pil_table.c", [])):
+            o = build / f"h_{prec}_{Path(src).stem}.o"
+            run(["gcc", *HOST_FLAGS, *pf, *flags, *inc, "-c", src, "-o", o])
+            objs.append(o)
+        run(["gcc", *objs, "-lm", "-o", host])
+        h = _parse(run([host], check=False).stdout)
+        objs = []
+        for src, flags in ((kern, ["-Wno-unused-parameter"]), (P / "pil_main.c", []),
+                           (P / "target_io.c", []), (build / "pil_table.c", []),
+                           (EMB / "semihost.c", [])):
+            o = build / f"t_{prec}_{Path(src).stem}.o"
+            run([ARM + "gcc", *TARGET_FLAGS, "-DPIL_TARGET", *pf, *flags, *inc, "-c", src,
+                 "-o", o])
+            objs.append(o)
+        elf = build / f"pil_{prec}.elf"
+        run([ARM + "gcc", *CPU, "-nostartfiles", "--specs=nano.specs", "-T",
+             EMB / "mps2_an386.ld", "-Wl,--gc-sections", EMB / "startup.S", *objs, "-lm",
+             "-o", elf])
+        t0 = time.perf_counter()
+        proc = run([*QEMU, "-kernel", elf], check=False, timeout=60)
+        seconds = time.perf_counter() - t0
+        t = _parse(proc.stdout + proc.stderr)
+        (build / f"qemu_{prec}.txt").write_text(proc.stdout + proc.stderr)
+        entry.update({"host_hash": h["hash"], "target_hash": t["hash"],
+                      "outputs": t["outputs"], "qemu_seconds": round(seconds, 3),
+                      "target_stack_high_water_bytes": t["stack"]})
+        res["gates"][f"pil_hash_{prec}"] = h["hash"] == t["hash"] and t["outputs"] > 0
+        if prec == "double":   # float builds have no golden outputs
+            entry.update({"host_golden_mismatches": h["mismatches"],
+                          "target_golden_mismatches": t["mismatches"]})
+            res["gates"]["pil_host_golden_0ulp"] = h["mismatches"] == 0
+            res["gates"]["pil_target_golden_0ulp"] = t["mismatches"] == 0
         res[prec] = entry
     return res
 
@@ -553,7 +547,7 @@ def markdown(r: dict) -> str:
     lines = [f"# Embedded gates: {r['system']}", ""]
     keys = ("host_hash", "target_hash", "text_bytes", "data_bytes", "bss_bytes",
             "max_stack_bytes", "target_stack_high_water_bytes", "qemu_seconds",
-            "libm_target_golden_mismatches")
+            "host_golden_mismatches", "target_golden_mismatches")
     lines += ["| | double | float |", "|---|---|---|"]
     for k in keys:
         d, f = r.get("double", {}).get(k, "-"), r.get("float", {}).get(k, "-")
