@@ -116,7 +116,26 @@ def markdown(der: Derivation, banner: str) -> str:
         "- parameters: " + ", ".join(f"${sp.latex(s)}$" for s in spec.parameters),
         "",
     ]
-    out += ["## Lagrangian", "", _tex(spec.lagrangian), ""]
+    failed = der.failed()
+    verdict = (
+        "every required check holds: code generation is allowed"
+        if not failed
+        else f"required checks that do not hold: {', '.join(f'`{n}`' for n in failed)}"
+    )
+    out += [
+        "## Checks at a glance",
+        "",
+        f"Verdict: {verdict}.",
+        "",
+        "| check | result | required for code generation | note |",
+        "|---|---|---|---|",
+    ]
+    for name, c in der.checks.items():
+        note = (c.note or c.decision.why).replace("|", "/")
+        out.append(
+            f"| `{name}` | {_status(c.holds)} | {'yes' if name in REQUIRED else 'no'} | {note} |"
+        )
+    out += ["", "## Lagrangian", "", _tex(spec.lagrangian), ""]
     for name in ("M", "C", "G"):
         out += [f"## {name}", "", _tex(getattr(dyn, name)), ""]
     out += [
@@ -145,18 +164,7 @@ def markdown(der: Derivation, banner: str) -> str:
             _tex(r.phi),
             "",
         ]
-    out += [
-        "## Checks",
-        "",
-        "| check | result | required for code generation | note |",
-        "|---|---|---|---|",
-    ]
-    for name, c in der.checks.items():
-        out.append(
-            f"| `{name}` | {_status(c.holds)} | {'yes' if name in REQUIRED else 'no'} | "
-            f"{c.note or c.decision.why} |"
-        )
-    out.append("")
+    out += ["## Checks in detail", ""]
     for name, c in der.checks.items():
         out += [f"### `{name}`: {_status(c.holds)}", ""]
         if c.decision.why:
