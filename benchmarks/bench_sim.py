@@ -70,8 +70,10 @@ def main() -> None:
     """Run the benchmark and print a table."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--oracle-horizon", type=float, default=60.0,  # ~2-3 min
-                    help="seconds simulated by the NumPy oracle (its wall is scaled to 60 s)")
+                    help="seconds simulated by the NumPy oracle (wall scaled to 60 s; 0: skip)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--agents", type=int, nargs="*", default=[7, 70, 700],
+                    help="network sizes of part 2")
     args = ap.parse_args()
     sc = load("paper_mu1")
     simulate(sc)  # build + warm-up
@@ -79,16 +81,17 @@ def main() -> None:
     print(f"integrator: {res.integrator}; {res.stats['accepted']} steps, "
           f"{res.stats['rejected']} rejected, {res.stats['rhs']} network evaluations")
     print(f"paper_mu1 60 s, runtime (Python + C):      {w_rt:8.3f} s   (goal <= 0.2 s)")
-    osc = load("paper_mu1", {"output": {"t_final": args.oracle_horizon}})
-    _, _, w_or, _ = simulate_oracle(osc)
-    w_or60 = w_or * 60.0 / args.oracle_horizon
-    note = "" if args.oracle_horizon == 60.0 else f" (measured over {args.oracle_horizon:g} s)"
-    print(f"paper_mu1 60 s, NumPy/SciPy oracle:        {w_or60:8.3f} s{note}")
-    print(f"speed-up runtime / oracle:                 {w_or60 / w_rt:8.1f} x")
+    if args.oracle_horizon > 0:  # 0: skip the (slow) oracle
+        osc = load("paper_mu1", {"output": {"t_final": args.oracle_horizon}})
+        _, _, w_or, _ = simulate_oracle(osc)
+        w_or60 = w_or * 60.0 / args.oracle_horizon
+        note = "" if args.oracle_horizon == 60.0 else f" (measured over {args.oracle_horizon:g} s)"
+        print(f"paper_mu1 60 s, NumPy/SciPy oracle:        {w_or60:8.3f} s{note}")
+        print(f"speed-up runtime / oracle:                 {w_or60 / w_rt:8.1f} x")
     w_bare = bare_c(sc, args.repeat)
     print(f"paper_mu1 60 s, bare C loop:               {w_bare:8.3f} s")
     print(f"runtime overhead over bare C:              {w_rt / w_bare:8.3f} x   (goal <= 1.2x)")
-    for n in (7, 70, 700):
+    for n in args.agents:
         scn = paper_like(n)
         rep = args.repeat if n < 700 else 1
         w, r = best(lambda scn=scn: simulate(scn), rep)

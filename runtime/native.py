@@ -19,8 +19,7 @@ _D = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 _I = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
 _STATUS = {1: "bad argument", 2: "the generated library returned an error",
            3: "step size underflow", 4: "too many steps in one chunk", 5: "non-finite state"}
-_WHERE = {1: "leader_control", 2: "leader_rates", 3: "follower_control", 4: "follower_rates",
-          5: "plant"}
+_WHERE = {1: "leader_control_rates", 3: "follower_control_rates", 5: "plant"}
 METHODS = {"dopri5": 0, "rk4": 1}
 
 

@@ -134,18 +134,51 @@ class Reference:
             return {"dq": d["qd"], "dqd": np.linalg.solve(M, d["tau"] - C @ d["qd"] - G.ravel())}
         if entry.startswith("leader"):
             w, tad, tc, tau, dtau = self.leader(d)
+            ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau}
             if entry == "leader_control":
-                return {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau}
-            return self.rates(d, w, dtau, d["q"] - d["qm"], d["qd"] - d["qdm"])
+                return ctl
+            rates = self.rates(d, w, dtau, d["q"] - d["qm"], d["qd"] - d["qdm"])
+            if entry == "leader_control_rates":
+                K = d["K_tau"].reshape(n, n, order="F")
+                dqdm = -d["kp"] * d["qm"] - d["kv"] * d["qdm"] + d["r"] + K @ dtau
+                return {**ctl, **rates, "dqm": d["qdm"], "dqdm": dqdm}
+            return rates
         w, tad, tc, tau, dtau = self.follower(d)
+        K = d["K_tau"].reshape(n, n, order="F") if "K_tau" in d else None
+        ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau,
+               "inject": None if K is None else K @ dtau}
         if entry == "follower_control":
-            K = d["K_tau"].reshape(n, n, order="F")
-            return {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau, "inject": K @ dtau}
-        return self.rates(d, w, dtau, d["q"] - d["q_i"], d["qd"] - d["qd_i"])
+            return ctl
+        rates = self.rates(d, w, dtau, d["q"] - d["q_i"], d["qd"] - d["qd_i"])
+        if entry == "follower_control_rates":
+            return {**ctl, **rates}
+        return rates
 
 
 ENTRIES = ("refmodel", "plant", "leader_control", "leader_adapt", "follower_control",
-           "follower_adapt")
+           "follower_adapt", "leader_control_rates", "follower_control_rates")
+
+# fused kernel -> the separate kernels it must reproduce bit for bit
+FUSED = {"leader_control_rates": ("leader_control", "leader_adapt", "refmodel"),
+         "follower_control_rates": ("follower_control", "follower_adapt")}
+
+
+def test_fused_kernels_equal_separate_kernels_bit_for_bit(env):
+    """<role>_control_rates == <role>_control + <role>_adapt (+ refmodel on dtau_ad), 0 ULP."""
+    _, laws, lib, _ = env
+    for fused, parts in FUSED.items():
+        f = laws.functions[fused]
+        rng = np.random.default_rng(5)
+        for _ in range(N_VECTORS):
+            ins = golden.sample(f, rng)
+            vals = dict(zip(f.name_in(), ins, strict=True))
+            got = dict(zip(f.name_out(), lib.call(f.name(), ins, _sizes(f)), strict=True))
+            for part in parts:
+                g = laws.functions[part]
+                pin = [got["dtau_ad"] if nm == "dtau_ad" else vals[nm] for nm in g.name_in()]
+                outs = dict(zip(g.name_out(), lib.call(g.name(), pin, _sizes(g)), strict=True))
+                for k, y in outs.items():
+                    assert y.tobytes() == got[k].tobytes(), (fused, part, k)
 
 
 def test_c_matches_lambdify(env):

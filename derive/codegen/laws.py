@@ -262,4 +262,15 @@ def build(der: Derivation) -> Laws:
         h = step_bound(*args, v["w2"], v["dtau2"], follower=foll)
         laws.functions[f"{role}_dt_max"] = _fn(f"{sysname}_kernel_{role}_dt_max", bound_in,
                                                [("dt_max", h)])
+    # Fused control + rates (one kernel: the control law is evaluated once; runtime inner loop).
+    dqdm_h = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(v["K_tau"], dtau)
+    laws.functions["leader_control_rates"] = _fn(
+        f"{sysname}_kernel_leader_control_rates",
+        I("q", "qd", "r", "qm", "qdm") + T(B.lead) + I("K_tau") + gains + act,
+        ctl_out + [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead]
+        + [("dK_tau", dK), ("dqm", v["qdm"]), ("dqdm", dqdm_h)])
+    laws.functions["follower_control_rates"] = _fn(
+        f"{sysname}_kernel_follower_control_rates", fin + I("K_tau") + gains + act,
+        [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf), ("inject", inject)]
+        + [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll] + [("dK_tau", dKf)])
     return laws

@@ -90,6 +90,9 @@ def calls(laws: Laws) -> dict[str, Call]:
         "follower_step": _call(laws, "follower_step", _FOLLOWER_IN, _OUT),
         "plant": _call(laws, "plant", {"q": "x->q", "qd": "x->qd", "tau": "tau", "p": "p"},
                        {"dq": "d.q", "dqd": "d.qd"}),
+        "leader_control_rates": _call(laws, "leader_control_rates", _LEADER_IN,
+                                      {**_OUT, "dqm": "d.qm", "dqdm": "d.qdm"}),
+        "follower_control_rates": _call(laws, "follower_control_rates", _FOLLOWER_IN, _OUT),
         "leader_dt_max": _call(laws, "leader_dt_max", _GAINS, {"dt_max": "&h"}),
         "follower_dt_max": _call(laws, "follower_dt_max", _GAINS, {"dt_max": "&h"}),
     }

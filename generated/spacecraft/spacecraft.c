@@ -204,6 +204,18 @@ static int run_follower_dt_max(const spacecraft_real **arg, spacecraft_real **re
   return spacecraft_kernel_follower_dt_max(arg, res, iw, w, 0);
 }
 
+static int run_leader_control_rates(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_leader_control_rates_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_leader_control_rates_SZ_W + 1];
+  return spacecraft_kernel_leader_control_rates(arg, res, iw, w, 0);
+}
+
+static int run_follower_control_rates(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_follower_control_rates_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_follower_control_rates_SZ_W + 1];
+  return spacecraft_kernel_follower_control_rates(arg, res, iw, w, 0);
+}
+
 /* ---- public API ---- */
 
 spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
@@ -672,6 +684,155 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
   }
   copy_output(out, &o);
   copy_follower(est, &next);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
+    spacecraft_output_t *out, spacecraft_leader_t *rates) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_leader_t d;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (x == 0 || r == 0 || g == 0 || lim == 0 || est == 0 || rates == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = check_common(g, lim);
+  if (st == SPACECRAFT_OK && !leader_finite(est)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(x->qd, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(r, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_leader_control_rates_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_leader_control_rates_SZ_RES] = {0};
+    arg[0] = x->q;
+    arg[1] = x->qd;
+    arg[2] = r;
+    arg[3] = est->qm;
+    arg[4] = est->qdm;
+    arg[5] = est->Theta_M;
+    arg[6] = est->Theta_C;
+    arg[7] = est->K_tau;
+    arg[8] = &g->kp;
+    arg[9] = &g->kv;
+    arg[10] = &g->q;
+    arg[11] = &g->gamma;
+    arg[12] = g->lambda;
+    arg[13] = lim->tau_max;
+    arg[14] = lim->delta;
+    arg[15] = &lim->mu;
+    res[0] = o.tau_ad;
+    res[1] = o.tau_c;
+    res[2] = o.tau;
+    res[3] = o.dtau_ad;
+    res[4] = d.Theta_M;
+    res[5] = d.Theta_C;
+    res[6] = d.K_tau;
+    res[7] = d.qm;
+    res[8] = d.qdm;
+    if (run_leader_control_rates(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
+  set_zero(o.inject, SPACECRAFT_NQ);
+  o.dt_max = 0;
+  copy_output(out, &o);
+  copy_leader(rates, &d);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *xj,
+    const spacecraft_state_t *xi, const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g,
+    const spacecraft_limits_t *lim, const spacecraft_follower_t *est, spacecraft_output_t *out,
+    spacecraft_follower_t *rates) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_follower_t d;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || est == 0 || rates == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = check_common(g, lim);
+  if (st == SPACECRAFT_OK && !follower_finite(est)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(xj->q, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(xj->qd, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(xi->q, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(xi->qd, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(tau_i, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_follower_control_rates_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_follower_control_rates_SZ_RES] = {0};
+    arg[0] = xj->q;
+    arg[1] = xj->qd;
+    arg[2] = xi->q;
+    arg[3] = xi->qd;
+    arg[4] = tau_i;
+    arg[5] = est->Theta_M;
+    arg[6] = est->Theta_C;
+    arg[7] = est->Theta_L;
+    arg[8] = est->Theta_MC;
+    arg[9] = est->K_tau;
+    arg[10] = &g->kp;
+    arg[11] = &g->kv;
+    arg[12] = &g->q;
+    arg[13] = &g->gamma;
+    arg[14] = g->lambda;
+    arg[15] = lim->tau_max;
+    arg[16] = lim->delta;
+    arg[17] = &lim->mu;
+    res[0] = o.tau_ad;
+    res[1] = o.tau_c;
+    res[2] = o.tau;
+    res[3] = o.dtau_ad;
+    res[4] = o.inject;
+    res[5] = d.Theta_M;
+    res[6] = d.Theta_C;
+    res[7] = d.Theta_L;
+    res[8] = d.Theta_MC;
+    res[9] = d.K_tau;
+    if (run_follower_control_rates(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
+  o.dt_max = 0;
+  copy_output(out, &o);
+  copy_follower(rates, &d);
   return SPACECRAFT_OK;
 }
 

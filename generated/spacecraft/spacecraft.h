@@ -171,6 +171,26 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
     spacecraft_real dt, spacecraft_follower_t *est, spacecraft_output_t *out);
 
 /**
+ * @brief Fused leader control law and rates: the torques of spacecraft_leader_control and the
+ * rates of spacecraft_leader_rates from one kernel (the control law is evaluated once; same
+ * bits as the two calls). Same validation: on any status other than SPACECRAFT_OK the torques are
+ * zero (out non-NULL) and rates is not written.
+ * @param out    torques (inject = 0, dt_max = 0)
+ * @param rates  written only on success; same layout as spacecraft_leader_t, per second
+ */
+spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
+    spacecraft_output_t *out, spacecraft_leader_t *rates);
+
+/**
+ * @brief Fused follower control law (35) and rates (39): spacecraft_follower_control and
+ * spacecraft_follower_rates in one kernel, same validation (see spacecraft_leader_control_rates).
+ */
+spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
+    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_follower_t *est, spacecraft_output_t *out, spacecraft_follower_t *rates);
+
+/**
  * @brief Truth plant: dx = (qd, M^-1 (tau - C qd - G)) with true parameters p.
  * @param tau  total torque applied to the plant, NQ, N m
  * @param p    true parameters, SPACECRAFT_NP (J_x, J_y, J_z)

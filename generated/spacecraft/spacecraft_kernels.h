@@ -66,6 +66,16 @@ int spacecraft_kernel_follower_dt_max(const spacecraft_real** arg, spacecraft_re
 #define spacecraft_kernel_follower_dt_max_SZ_RES 1
 #define spacecraft_kernel_follower_dt_max_SZ_IW 0
 #define spacecraft_kernel_follower_dt_max_SZ_W 0
+int spacecraft_kernel_leader_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_leader_control_rates_SZ_ARG 16
+#define spacecraft_kernel_leader_control_rates_SZ_RES 9
+#define spacecraft_kernel_leader_control_rates_SZ_IW 0
+#define spacecraft_kernel_leader_control_rates_SZ_W 0
+int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_follower_control_rates_SZ_ARG 18
+#define spacecraft_kernel_follower_control_rates_SZ_RES 10
+#define spacecraft_kernel_follower_control_rates_SZ_IW 0
+#define spacecraft_kernel_follower_control_rates_SZ_W 0
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

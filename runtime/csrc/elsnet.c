@@ -1,8 +1,8 @@
 /* elsync runtime: network right-hand side and integration loop over the generated library.
  *
  * Hand-written C99 (not generated). It calls only the public API of the generated library
- * <system>.h (the same code that flies): <sys>_leader_control, <sys>_leader_rates,
- * <sys>_follower_control, <sys>_follower_rates and <sys>_plant.
+ * <system>.h (the same code that flies): the fused <sys>_leader_control_rates and
+ * <sys>_follower_control_rates (torques and rates from one kernel call) and <sys>_plant.
  * Build with -DELS_SYS=<sys> -DELS_SYS_UP=<SYS> -DELS_HEADER='"<sys>.h"'.
  *
  * Network: nodes 0..N; node 0 is the reference model, agents 1..N; pred[a] is the predecessor
@@ -281,10 +281,8 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     if (c->is_leader[a]) {
       leader_t est, rates;
       memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-      st = SYM(_leader_control)(&x, r, &c->g[a], &c->lim[a], &est, &o);
+      st = SYM(_leader_control_rates)(&x, r, &c->g[a], &c->lim[a], &est, &o, &rates);
       if (st != 0) FAIL(1, st);
-      st = SYM(_leader_rates)(&x, r, &c->g[a], &c->lim[a], &est, &rates);
-      if (st != 0) FAIL(2, st);
       memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
     } else {
       follower_t est, rates;
@@ -297,10 +295,8 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
         tau_i[i] = si[2 * NQ + i];
       }
       memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-      st = SYM(_follower_control)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &o);
+      st = SYM(_follower_control_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &o, &rates);
       if (st != 0) FAIL(3, st);
-      st = SYM(_follower_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &rates);
-      if (st != 0) FAIL(4, st);
       memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
       if (c->inject) {
         for (i = 0; i < NQ; ++i) {

@@ -133,16 +133,31 @@ static status_t call(int which, output_t *o) {
     case 1: return FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, o);
     case 2: return FN(leader_control)(&xi, r, &g, &lim, &lead, o);
     case 3: return FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &foll, o);
-    default: {
+    case 4: case 5: {
       leader_t dl; follower_t df;
       return which == 4 ? FN(leader_rates)(&xi, r, &g, &lim, &lead, &dl)
                         : FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, &df);
     }
+    default: {
+      /* fused control + rates: on failure the rates must stay unwritten (sentinel 7) */
+      leader_t dl; follower_t df;
+      status_t st;
+      int i, kept = 1;
+      fill((real *)&dl, LEN(dl), 7.0, 0.0);
+      fill((real *)&df, LEN(df), 7.0, 0.0);
+      st = which == 6 ? FN(leader_control_rates)(&xi, r, &g, &lim, &lead, o, &dl)
+                      : FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &foll, o, &df);
+      for (i = 0; i < LEN(dl); ++i) kept = kept && ((real *)&dl)[i] == 7;
+      for (i = 0; i < LEN(df); ++i) kept = kept && ((real *)&df)[i] == 7;
+      if (st != ST(OK)) expect(kept, "fused: rates written on failure", 0, (int)st);
+      return st;
+    }
   }
 }
 
-static const char *NAMES[6] = {"leader_step", "follower_step", "leader_control",
-                               "follower_control", "leader_rates", "follower_rates"};
+static const char *NAMES[8] = {"leader_step", "follower_step", "leader_control",
+                               "follower_control", "leader_rates", "follower_rates",
+                               "leader_control_rates", "follower_control_rates"};
 
 /* Inject v into entry k of buffer buf of length len for entry point `which`; expect `want`. */
 static void poke(int which, real *buf, int len, real v, status_t want, const char *what) {
@@ -163,7 +178,7 @@ static void poke(int which, real *buf, int len, real v, status_t want, const cha
     expect(st == want, what, k, (int)st);
     expect(memcmp(&lead0, &lead, sizeof lead) == 0, "leader estimates changed", k, (int)st);
     expect(memcmp(&foll0, &foll, sizeof foll) == 0, "follower estimates changed", k, (int)st);
-    if (which < 4) {
+    if (which < 4 || which > 5) {
       expect(zero_torque(&o), "torque not zero", k, (int)st);
     }
     buf[k] = saved;
@@ -181,7 +196,7 @@ static void nonfinite(int which) {
     sprintf(what, "%s non-finite %d", NAMES[which], b);
     poke(which, (real *)&g, LEN(g), v, nf, what);
     poke(which, (real *)&lim, LEN(lim), v, nf, what);
-    if (which == 0 || which == 2 || which == 4) {
+    if (which % 2 == 0) {
       poke(which, (real *)&xi, LEN(xi), v, nf, what);
       poke(which, r, NQ, v, nf, what);
       poke(which, (real *)&lead, LEN(lead), v, nf, what);
@@ -282,6 +297,21 @@ static void nulls(void) {
   NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, 0, &foll, &df), 0);
   NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, 0, &df), 0);
   NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0), 0);
+  NUL(FN(leader_control_rates)(0, r, &g, &lim, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, 0, &g, &lim, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, 0, &lim, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, &g, 0, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, 0, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lead, 0, &dl), 0);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lead, &n_o, 0), 1);
+  NUL(FN(follower_control_rates)(0, &xi, tau_i, &g, &lim, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, 0, tau_i, &g, &lim, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, 0, &g, &lim, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, 0, &lim, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, 0, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, 0, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0, &df), 0);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &foll, &n_o, 0), 1);
   NUL(FN(plant)(0, tau_i, p, &dx), 0);
   NUL(FN(plant)(&xi, 0, p, &dx), 0);
   NUL(FN(plant)(&xi, tau_i, 0, &dx), 0);
@@ -307,7 +337,7 @@ static void subnormal_one(int which, real *buf, int len, const char *what) {
     buf[k] = v_subnormal;
     st = call(which, &o);
     expect(st == ST(OK), what, k, (int)st);
-    if (which < 4) {
+    if (which < 4 || which > 5) {
       for (i = 0; i < NQ; ++i) {
         expect(is_finite_real(o.tau[i]), "subnormal: torque not finite", k, (int)st);
       }
@@ -318,7 +348,7 @@ static void subnormal_one(int which, real *buf, int len, const char *what) {
 static void subnormals(int which) {
   char what[96];
   sprintf(what, "%s subnormal accepted", NAMES[which]);
-  if (which == 0 || which == 2 || which == 4) {
+  if (which % 2 == 0) {
     subnormal_one(which, (real *)&xi, LEN(xi), what);
     subnormal_one(which, r, NQ, what);
     subnormal_one(which, (real *)&lead, LEN(lead), what);
@@ -400,7 +430,7 @@ static void success(void) {
   expect(memcmp(&lead0, &lead, sizeof lead) != 0, "leader estimates advanced", 0, 0);
   expect(call(1, &o) == ST(OK), "follower_step ok", 0, 0);
   expect(memcmp(&foll0, &foll, sizeof foll) != 0, "follower estimates advanced", 0, 0);
-  for (k = 2; k < 6; ++k) {
+  for (k = 2; k < 8; ++k) {
     reset();
     expect(call(k, &o) == ST(OK), NAMES[k], 0, 0);
   }
@@ -410,7 +440,7 @@ int main(void) {
   int which;
   make_specials();
   success();
-  for (which = 0; which < 6; ++which) {
+  for (which = 0; which < 8; ++which) {
     nonfinite(which);
     bad_values(which);
     subnormals(which);
