@@ -155,10 +155,12 @@ def decide_zero(
 
 
 def _normal(expr: sp.Expr) -> sp.Expr:
-    """Exact normal form: expand polynomials; rational functions via :func:`rational_normal`."""
-    if _has_symbolic_denominator(expr):
+    """Exact normal form: expand (enough when terms cancel as they stand); rational functions that
+    need cancellation via :func:`rational_normal`."""
+    r = sp.expand(expr)
+    if r != 0 and _has_symbolic_denominator(r):
         return rational_normal(expr)
-    return sp.expand(expr)
+    return r
 
 
 def decide_matrix_zero(E: sp.MatrixBase, **kwargs: object) -> Decision:

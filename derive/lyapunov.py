@@ -205,8 +205,8 @@ def _named_injection(
 ) -> TheoremResult:
     """If the injection part equals ``cross`` exactly, say so (it is the term the paper drops)."""
     part = result.parts.get("injection")
-    if part is None or part.holds is not False or part.residual is None:
-        return result
+    if part is None or part.holds is not False or part.residual is None or loop.placeholders:
+        return result  # with placeholders W(q) the equality could only be sampled, not proved
     if loop.decide(part.residual - cross).holds is not True:
         return result
     why = f"equals the cross term {label} (proved), u = the injected K_tau Delta_tau torques"
