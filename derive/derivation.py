@@ -196,9 +196,12 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         )
     else:
         absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
-        for name in ("theorem_2", "theorem_2_with_sibling_injection"):
-            checks[name] = Check(
-                name,
-                Decision(None, None, why=f"not formed: regressors {', '.join(absent)} unavailable"),
-            )
+        why = f"not formed: regressors {', '.join(absent)} unavailable"
+        if fregs["M"].exists and not dyn.M_constant:
+            run("theorem_2", lambda: lyapunov.theorem_2_weights(follower, fregs["M"]))
+        else:
+            checks["theorem_2"] = Check("theorem_2", Decision(None, None, why=why))
+        checks["theorem_2_with_sibling_injection"] = Check(
+            "theorem_2_with_sibling_injection", Decision(None, None, why=why)
+        )
     return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0)

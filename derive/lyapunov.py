@@ -301,3 +301,44 @@ def theorem_2(
     loop.weight_states = leader.q + follower.q
     cross = -2 * (e.T * loop.P * B * Wi * u)[0, 0]
     return _named_injection(_split(loop), loop, cross, "-2 e^T P B_m M_i^-1 u")
+
+
+def theorem_2_weights(follower: Agent, reg_M: Regressor) -> TheoremResult:
+    """Theorem 2's state-dependent-weight part from the follower's Theta_M block alone.
+
+    Used when the cross-agent regressors are unavailable, so the full V cannot be formed. The
+    Theta_M block contributes tr(Theta~^T S^-1 d/dt(M_j^-1) Theta~); its part quadratic in the
+    Theta_M estimates appears in no other term of Vdot + e^T Q e (every other block has its own
+    estimates, and the e-terms and adaptation terms are linear in them), so if it is non-zero the
+    theorem's identity fails whatever the rest of V is.
+    """
+    gamma = sp.Symbol("gamma", positive=True)
+    n = follower.n
+    loop = _Loop(sp.zeros(2 * n, 1), _lyap_P(2 * n), *_reference(n))
+    Wj, explicit = _inverse(follower, "Minv_j")
+    if not explicit:
+        loop.placeholders.append((follower, Wj))
+    loop.adaptive("ThetaM", reg_M, sp.zeros(n, 1), Wj, gamma)
+    loop.flows.update(zip(follower.q, follower.qd, strict=True))
+    loop.weight_states = follower.q
+    _, Rq = loop.residual()
+    # Keep the part quadratic in the Theta_M estimates: every other term of Vdot + e^T Q e is at
+    # most linear in them (e-terms and adaptation terms) or does not contain them (other blocks).
+    zero = {s: 0 for s in loop.estimates}
+    flip = {s: -s for s in loop.estimates}
+    Rq = (Rq + Rq.xreplace(flip)) / 2 - Rq.xreplace(zero)
+    part = loop.decide(Rq)
+    if part.holds is not False:
+        return TheoremResult(
+            Decision(None, None, why="not formed: cross-agent regressors unavailable"),
+            {"state_dependent_weights": part},
+        )
+    why = (
+        "state_dependent_weights: the follower's Theta_M weight term "
+        "tr(Theta~^T S^-1 d/dt(M_j^-1) Theta~) is non-zero in the Theta_M estimates at a random "
+        "rational point (no other term holds them quadratically); the rest of Vdot was not formed "
+        "(cross-agent regressors unavailable)"
+    )
+    return TheoremResult(
+        Decision(False, part.residual, part.witness, why), {"state_dependent_weights": part}
+    )

@@ -54,7 +54,8 @@ def test_mrp_outcomes(derived) -> None:
     assert der.checks["M_symmetric"].holds is True
     assert der.checks["skew_Mdot_minus_2C"].holds is True
     assert der.checks["proposition_1"].holds is True
-    t1 = der.checks["theorem_1"]
-    assert t1.holds is False and t1.parts["state_dependent_weights"].holds is False
+    for name in ("theorem_1", "theorem_2"):
+        t = der.checks[name]
+        assert t.holds is False and t.parts["state_dependent_weights"].holds is False
     for k in ("M", "C"):
         assert der.checks[f"regressor_{k}"].holds is True

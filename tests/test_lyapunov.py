@@ -50,7 +50,10 @@ def test_arm_theorem_names_state_dependent_weights(derived) -> None:
     assert t1.holds is False
     assert t1.parts["state_dependent_weights"].holds is False
     assert t1.parts["state_dependent_weights"].witness is not None
-    assert der.checks["theorem_2"].holds is None  # cross-agent regressors do not exist
+    # Cross-agent regressors do not exist: only Theorem 2's weight part is formed, and it fails.
+    t2 = der.checks["theorem_2"]
+    assert t2.holds is False and t2.parts["state_dependent_weights"].witness is not None
+    assert der.checks["theorem_2_with_sibling_injection"].holds is None
 
 
 def test_wrong_ideal_parameters_break_theorem_1(derived) -> None:
