@@ -54,9 +54,12 @@ def _sources(system: str, gen: Path) -> list[Path]:
 
 
 def defines(system: str) -> list[str]:
-    """Preprocessor flags that select the system prefix in ``elsnet.c``."""
+    """Preprocessor flags that select the system prefix in ``elsnet.c``. ``elsnet.c`` #includes
+    the generated wrapper source (one translation unit) with ``-D<SYSTEM>_INTERNAL_UNCHECKED``,
+    which compiles the wrapper's static (never exported) unchecked fused entry points."""
     return [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}",
-            f'-DELS_HEADER="{system}.h"']
+            f'-DELS_HEADER="{system}.h"', f'-DELS_SOURCE="{system}.c"',
+            f"-D{system.upper()}_INTERNAL_UNCHECKED"]
 
 
 def library_path(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
@@ -85,6 +88,8 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
             (wd / name).write_bytes(data)
         objs = []
         for src in srcs:
+            if src.name == f"{system}.c":
+                continue  # #included by elsnet.c (single translation unit)
             obj = wd / f"{src.stem}.o"
             extra = ["-Wno-unused-parameter"] if src.stem.endswith("_kernels") else []
             _run(system, [cc, *STRICT, *extra, *OPT, *defines(system), f"-I{wd}", "-c",

@@ -51,6 +51,7 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
         lib.els_create.argtypes = [C.c_int, _I, _I, _D, _D, _D, C.c_int, C.c_int, C.c_double,
                                    C.c_double, C.c_double, C.c_double, C.c_double, C.c_long]
         lib.els_destroy.argtypes = [C.c_void_p]
+        lib.els_set_checked.argtypes = [C.c_void_p, C.c_int]
         lib.els_state_size.argtypes = [C.c_void_p]
         lib.els_signal_size.argtypes = [C.c_void_p]
         lib.els_stats.argtypes = [C.c_void_p, np.ctypeslib.ndpointer(np.int64), _I]
@@ -98,6 +99,10 @@ class Network:
         self.state_size = int(lib.els_state_size(self._ctx))
         self.signal_size = int(lib.els_signal_size(self._ctx))
         self.n_agents = n_agents
+
+    def set_checked(self, checked: bool) -> None:
+        """True: every evaluation through the checked public API (no unchecked fast path)."""
+        self._lib.els_set_checked(self._ctx, int(checked))
 
     def close(self) -> None:
         """Free the C context (idempotent)."""

@@ -137,8 +137,10 @@ def describe_integrator(sc: Scenario) -> str:
     return f"Dormand-Prince 5(4) adaptive, rtol = {sc.rtol:g}, atol = {sc.atol:g}"
 
 
-def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None) -> Result:
-    """Integrate ``sc`` from 0 to t_final in the C runtime; deterministic."""
+def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None,
+             checked: bool = False) -> Result:
+    """Integrate ``sc`` from 0 to t_final in the C runtime; deterministic. ``checked``: take the
+    checked public API at every evaluation (off: the unchecked fast path, same bits)."""
     lib = native.load(sc.system.name, sc.system.folder)
     lay = layout(sc)
     idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
@@ -152,6 +154,8 @@ def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None) -> 
     hmax = sc.dt if sc.method == "rk4" else sc.hmax
     net = native.Network(lib, pred, order, params, gain_rows(sc), ref_vector(sc), sc.inject,
                          sc.method, sc.rtol, sc.atol, h0, sc.hmin, hmax, sc.max_steps)
+    if checked:
+        net.set_checked(True)
     K = int(round(sc.t_final / sc.dt_out)) + 1
     t_s = np.arange(K) * sc.dt_out
     y = initial_state(sc)

@@ -19,3 +19,11 @@ def test_chunk_size_does_not_matter() -> None:
     a = simulate(load("paper_mu1", {"output": {"t_final": 3.0, "chunk": 0.05}}))
     b = simulate(load("paper_mu1", {"output": {"t_final": 3.0, "chunk": 3.0}}))
     assert np.array_equal(a.y, b.y) and np.array_equal(a.peaks, b.peaks)
+
+
+def test_unchecked_fast_path_equals_checked_api_bit_for_bit() -> None:
+    """The inner loop's unchecked fused kernels give the same bits as the checked public API."""
+    sc = load("paper_mu1", {"output": {"t_final": 3.0}})
+    a, b = simulate(sc), simulate(sc, checked=True)
+    assert a.y.tobytes() == b.y.tobytes() and a.sig.tobytes() == b.sig.tobytes()
+    assert a.peaks.tobytes() == b.peaks.tobytes() and a.stats == b.stats

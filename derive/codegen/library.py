@@ -43,6 +43,12 @@ class Call:
     res: list[str]
     finite: list[tuple[str, str]]
 
+    @property
+    def res_direct(self) -> list[str]:
+        """Outputs written straight into the caller's ``out`` / ``rates`` (unchecked path)."""
+        return [f"out->{r[2:]}" if r.startswith("o.") else
+                f"rates->{r[2:]}" if r.startswith("d.") else r for r in self.res]
+
 
 def _length(laws: Laws, expr: str, nnz: int) -> str:
     """Array length as the header's macro where one applies."""

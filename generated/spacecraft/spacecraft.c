@@ -836,6 +836,87 @@ spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *
   return SPACECRAFT_OK;
 }
 
+#ifdef SPACECRAFT_INTERNAL_UNCHECKED
+/* Internal unchecked path of the fused entry points: static, so never exported; compiled only
+ * where this source is #included with -DSPACECRAFT_INTERNAL_UNCHECKED (the simulation runtime's
+ * single translation unit). No validation, no buffer copies. Preconditions, the caller's duty:
+ * every pointer valid, every input finite, check_common(g, lim) == SPACECRAFT_OK. Under them the
+ * checked function returns SPACECRAFT_OK with the same bits (same kernel, same inputs); out and
+ * rates must not alias any input. */
+static void spacecraft_leader_control_rates_unchecked(const spacecraft_state_t *x,
+    const spacecraft_real r[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_leader_t *est, spacecraft_output_t *out, spacecraft_leader_t *rates) {
+  const spacecraft_real *arg[spacecraft_kernel_leader_control_rates_SZ_ARG] = {0};
+  spacecraft_real *res[spacecraft_kernel_leader_control_rates_SZ_RES] = {0};
+  arg[0] = x->q;
+  arg[1] = x->qd;
+  arg[2] = r;
+  arg[3] = est->qm;
+  arg[4] = est->qdm;
+  arg[5] = est->Theta_M;
+  arg[6] = est->Theta_C;
+  arg[7] = est->K_tau;
+  arg[8] = &g->kp;
+  arg[9] = &g->kv;
+  arg[10] = &g->q;
+  arg[11] = &g->gamma;
+  arg[12] = g->lambda;
+  arg[13] = lim->tau_max;
+  arg[14] = lim->delta;
+  arg[15] = &lim->mu;
+  res[0] = out->tau_ad;
+  res[1] = out->tau_c;
+  res[2] = out->tau;
+  res[3] = out->dtau_ad;
+  res[4] = rates->Theta_M;
+  res[5] = rates->Theta_C;
+  res[6] = rates->K_tau;
+  res[7] = rates->qm;
+  res[8] = rates->qdm;
+  (void)run_leader_control_rates(arg, res);
+  set_zero(out->inject, SPACECRAFT_NQ);
+  out->dt_max = 0;
+}
+
+static void spacecraft_follower_control_rates_unchecked(const spacecraft_state_t *xj,
+    const spacecraft_state_t *xi, const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g,
+    const spacecraft_limits_t *lim, const spacecraft_follower_t *est, spacecraft_output_t *out,
+    spacecraft_follower_t *rates) {
+  const spacecraft_real *arg[spacecraft_kernel_follower_control_rates_SZ_ARG] = {0};
+  spacecraft_real *res[spacecraft_kernel_follower_control_rates_SZ_RES] = {0};
+  arg[0] = xj->q;
+  arg[1] = xj->qd;
+  arg[2] = xi->q;
+  arg[3] = xi->qd;
+  arg[4] = tau_i;
+  arg[5] = est->Theta_M;
+  arg[6] = est->Theta_C;
+  arg[7] = est->Theta_L;
+  arg[8] = est->Theta_MC;
+  arg[9] = est->K_tau;
+  arg[10] = &g->kp;
+  arg[11] = &g->kv;
+  arg[12] = &g->q;
+  arg[13] = &g->gamma;
+  arg[14] = g->lambda;
+  arg[15] = lim->tau_max;
+  arg[16] = lim->delta;
+  arg[17] = &lim->mu;
+  res[0] = out->tau_ad;
+  res[1] = out->tau_c;
+  res[2] = out->tau;
+  res[3] = out->dtau_ad;
+  res[4] = out->inject;
+  res[5] = rates->Theta_M;
+  res[6] = rates->Theta_C;
+  res[7] = rates->Theta_L;
+  res[8] = rates->Theta_MC;
+  res[9] = rates->K_tau;
+  (void)run_follower_control_rates(arg, res);
+  out->dt_max = 0;
+}
+#endif
+
 spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecraft_real tau[SPACECRAFT_NQ],
     const spacecraft_real p[SPACECRAFT_NP], spacecraft_state_t *dx) {
   spacecraft_status_t st = SPACECRAFT_OK;

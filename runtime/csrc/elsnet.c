@@ -1,9 +1,10 @@
 /* elsync runtime: network right-hand side and integration loop over the generated library.
  *
- * Hand-written C99 (not generated). It calls only the public API of the generated library
- * <system>.h (the same code that flies): the fused <sys>_leader_control_rates and
- * <sys>_follower_control_rates (torques and rates from one kernel call) and <sys>_plant.
- * Build with -DELS_SYS=<sys> -DELS_SYS_UP=<SYS> -DELS_HEADER='"<sys>.h"'.
+ * Hand-written C99 (not generated). It calls the generated library <system>.h (the same code
+ * that flies): the fused <sys>_leader_control_rates and <sys>_follower_control_rates (torques
+ * and rates from one kernel call), their static unchecked twins (fast path, below) and
+ * <sys>_plant. Build with -DELS_SYS=<sys> -DELS_SYS_UP=<SYS> -DELS_HEADER='"<sys>.h"'
+ * -DELS_SOURCE='"<sys>.c"' -D<SYS>_INTERNAL_UNCHECKED (runtime/build.py).
  *
  * Network: nodes 0..N; node 0 is the reference model, agents 1..N; pred[a] is the predecessor
  * of agent a (0 for a leader). order[] lists the agents so that a predecessor precedes its
@@ -18,6 +19,10 @@
  * Signals per sample (ELS_SIG(N) doubles): q_d (n), r (n), then per agent 1..N
  *   tau_ad (n), tau_c (n), tau (n), u (n) where u is the plant input tau + sum of the children's
  *   injections K_tau_j dtau_j (eq. 8; only when inject != 0).
+ * Fast path: when every gain/limit row passed the library's check_common once (els_create), and
+ * y and r are finite at an evaluation, the preconditions of the unchecked fused kernels hold and
+ * the checked calls would return OK with the same bits, so rhs uses the unchecked ones. Otherwise
+ * (a NaN/Inf appeared) it takes the checked public API, which reports the error as before.
  * Integrators: 0 = Dormand-Prince 5(4) with error control (FSAL), 1 = classical RK4 fixed step.
  */
 #include <math.h>
@@ -25,6 +30,10 @@
 #include <string.h>
 #include <stddef.h>
 #include ELS_HEADER
+/* The generated wrapper source, in this translation unit (build.py does not compile it
+ * separately): with -D<SYS>_INTERNAL_UNCHECKED it adds the static, never exported
+ * <sys>_leader/follower_control_rates_unchecked and makes check_common visible here. */
+#include ELS_SOURCE
 
 #define ELS_CAT2(a, b) a##b
 #define ELS_CAT(a, b) ELS_CAT2(a, b)
@@ -72,6 +81,7 @@ typedef struct {
   double *inj;               /* injection sums, NQ per agent */
   double *peaks;             /* per agent: max|tau_ad|, max|tau_c|, max|tau|, max|u|, sat time */
   long n_rhs, n_acc, n_rej;
+  int lib_ok;                /* every agent's gains/limits pass check_common */
   int have_k1;
   int err_agent, err_status, err_where;
 } els_ctx;
@@ -174,6 +184,10 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
     memcpy(&c->p[(size_t)a * NP], &params[(size_t)a * NP], NP * sizeof(real_t));
     unpack_gains(&gains[(size_t)a * NG], &c->g[a], &c->lim[a]);
   }
+  c->lib_ok = 1;
+  for (a = 1; a <= N; ++a) {
+    c->lib_ok = c->lib_ok && check_common(&c->g[a], &c->lim[a]) == MAC(_OK);
+  }
   for (pos = 0; pos < N; ++pos) {
     c->order[pos] = order[pos];
     if (order[pos] < 1 || order[pos] > N) {
@@ -200,6 +214,16 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
   c->hmax = hmax > 0 ? hmax : 1e300;
   c->max_steps = max_steps;
   return c;
+}
+
+/* checked != 0: always take the checked public API (the fast path off; tests compare the two). */
+void els_set_checked(void *vctx, int checked) {
+  els_ctx *c = (els_ctx *)vctx;
+  int a;
+  c->lib_ok = !checked;
+  for (a = 1; a <= c->N && c->lib_ok; ++a) {
+    c->lib_ok = check_common(&c->g[a], &c->lim[a]) == MAC(_OK);
+  }
 }
 
 int els_state_size(const void *vctx) { return ((const els_ctx *)vctx)->D; }
@@ -254,9 +278,19 @@ static void load_state(const double *y, state_t *x) {
     return ELS_E_LIB;          \
   } while (0)
 
+/* 1 when every entry is finite (x * 0 is 0 for finite x, NaN otherwise; branch-free). */
+static int finite_all(const double *p, int n) {
+  double acc = 0;
+  int i;
+  for (i = 0; i < n; ++i) {
+    acc += p[i] * 0.0;
+  }
+  return acc == 0;
+}
+
 /* dy = f(t, y); signals into c->sig. Returns ELS_OK or ELS_E_LIB. */
 static int rhs(els_ctx *c, double t, const double *y, double *dy) {
-  int pos, a, i;
+  int pos, a, i, fast;
   real_t r[NQ];
   double qdes[NQ];
   double *sig = c->sig;
@@ -270,6 +304,7 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     dy[NQ + i] = -g0->kp * y[i] - g0->kv * y[NQ + i] + r[i];
   }
   memset(c->inj, 0, ((size_t)c->N + 1) * NQ * sizeof(double));
+  fast = c->lib_ok && finite_all(y, c->D) && finite_all(r, NQ);
   for (pos = 0; pos < c->N; ++pos) {
     state_t x;
     output_t o;
@@ -280,10 +315,16 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     load_state(y + c->off[a], &x);
     if (c->is_leader[a]) {
       leader_t est, rates;
-      memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-      st = SYM(_leader_control_rates)(&x, r, &c->g[a], &c->lim[a], &est, &o, &rates);
-      if (st != 0) FAIL(1, st);
-      memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+      if (fast) {
+        SYM(_leader_control_rates_unchecked)(&x, r, &c->g[a], &c->lim[a],
+                                             (const leader_t *)(y + c->off[a] + 2 * NQ), &o,
+                                             (leader_t *)(dy + c->off[a] + 2 * NQ));
+      } else {
+        memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
+        st = SYM(_leader_control_rates)(&x, r, &c->g[a], &c->lim[a], &est, &o, &rates);
+        if (st != 0) FAIL(1, st);
+        memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+      }
     } else {
       follower_t est, rates;
       state_t xi;
@@ -294,10 +335,17 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
       for (i = 0; i < NQ; ++i) {
         tau_i[i] = si[2 * NQ + i];
       }
-      memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-      st = SYM(_follower_control_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &o, &rates);
-      if (st != 0) FAIL(3, st);
-      memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+      if (fast) {
+        SYM(_follower_control_rates_unchecked)(&x, &xi, tau_i, &c->g[a], &c->lim[a],
+                                               (const follower_t *)(y + c->off[a] + 2 * NQ), &o,
+                                               (follower_t *)(dy + c->off[a] + 2 * NQ));
+      } else {
+        memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
+        st = SYM(_follower_control_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &est, &o,
+                                          &rates);
+        if (st != 0) FAIL(3, st);
+        memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+      }
       if (c->inject) {
         for (i = 0; i < NQ; ++i) {
           c->inj[(size_t)ip * NQ + i] += o.inject[i];
