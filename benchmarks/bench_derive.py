@@ -5,7 +5,7 @@ Prints, on this machine:
    (no code generation), against the goal of 10 s for the spacecraft;
 2. for n-link planar arms, n = 1..6, the time of M, C, G and of M, C, G + their regressors,
    against the goal of 2 s for the 4-link arm (M, C, G + regressor).
-Figures are wall-clock seconds, best of ``--repeat`` runs.
+Figures are wall-clock seconds, best of ``--repeat`` runs with SymPy's cache cleared before each.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ import argparse
 import subprocess
 import sys
 import time
+
+from sympy.core.cache import clear_cache
 
 from derive import systems
 from derive.lagrange import dynamics
@@ -52,6 +54,7 @@ def arm(n: int, repeat: int) -> tuple[float, float]:
     )
     best_dyn, best_all = float("inf"), float("inf")
     for _ in range(repeat):
+        clear_cache()  # SymPy memoizes: without this, repeats would time cache hits
         t = time.perf_counter()
         dyn = dynamics(spec)
         t_dyn = time.perf_counter() - t
