@@ -1,5 +1,5 @@
-"""Plain NumPy/SciPy implementation of the spacecraft network, written from the spec
-(/work/shared/spec/equations.md, eqs. 7, 10, 17, 18, 21, 35, 39, 8, 46) without the generated C.
+"""Plain NumPy/SciPy implementation of the spacecraft network, written from the project equation
+spec (shared/spec/equations.md, eqs. 7, 10, 17, 18, 21, 35, 39, 8, 46) without the generated C.
 
 It uses the runtime's state layout (reference, then per agent q, omega, estimates in the member
 order of the C structs, column-major) so results compare entry by entry. Test oracle and
