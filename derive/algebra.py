@@ -20,6 +20,11 @@ def _has_symbolic_denominator(e: sp.Expr) -> bool:
     return any(p.exp.is_negative and p.base.free_symbols for p in e.atoms(sp.Pow))
 
 
+def symbol_vector(prefix: str, n: int) -> sp.Matrix:
+    """Column of n real symbols prefix_1 .. prefix_n."""
+    return sp.Matrix(sp.symbols(f"{prefix}_1:{n + 1}", real=True))
+
+
 def rational_normal(e: sp.Expr) -> sp.Expr:
     """Exact normal form num/den (both expanded, gcd removed) of a rational function, computed in
     a sparse rational-function field over QQ; applied functions (sin, cos, placeholders) are

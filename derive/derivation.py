@@ -77,28 +77,36 @@ class Derivation:
 
     def follower_regressors(self) -> dict[str, Regressor]:
         """M, C, G regressors in the follower's (_j) symbols plus the cross-agent ones."""
-        ren = self.follower.renaming
-        out = {}
-        for name in ("M", "C", "G"):
-            r = self.regressors[name]
-            out[name] = Regressor(
-                r.name,
-                r.exists,
-                tuple(t.xreplace(ren) for t in r.theta),
-                sp.ImmutableMatrix(r.Theta.xreplace(ren)),
-                sp.ImmutableMatrix(r.phi.xreplace(ren)),
-                r.mask,
-                r.reason,
-            )
-        out.update({k: self.regressors[k] for k in ("M2M1", "M2M1C1", "M2M1G1")})
-        return out
+        return follower_regressors(self.regressors, self.follower)
 
     def failed(self, names: tuple[str, ...] | None = None) -> list[str]:
         """Names of the given checks (default: the required ones) that do not hold."""
         return [n for n in (names or REQUIRED) if self.checks[n].holds is not True]
 
 
-def _cross_regressors(leader: Agent, follower: Agent) -> dict[str, Regressor]:
+def follower_regressors(regs: dict[str, Regressor], follower: Agent) -> dict[str, Regressor]:
+    """The system's M, C, G regressors renamed to the follower's (_j) symbols, plus the
+    cross-agent ones (already in leader and follower symbols)."""
+    ren = follower.renaming
+    out = {}
+    for name in ("M", "C", "G"):
+        r = regs[name]
+        out[name] = Regressor(
+            r.name,
+            r.exists,
+            tuple(t.xreplace(ren) for t in r.theta),
+            sp.ImmutableMatrix(r.Theta.xreplace(ren)),
+            sp.ImmutableMatrix(r.phi.xreplace(ren)),
+            r.mask,
+            r.reason,
+        )
+    out.update({k: regs[k] for k in ("M2M1", "M2M1C1", "M2M1G1")})
+    return out
+
+
+def _cross_regressors(
+    leader: Agent, follower: Agent, cross: dict[str, sp.Matrix]
+) -> dict[str, Regressor]:
     params = leader.parameters + follower.parameters
     A, d = leader.inverse()
     size = max(sp.count_ops(follower.M), 1) * max(sp.count_ops(A), 1)
@@ -118,7 +126,7 @@ def _cross_regressors(leader: Agent, follower: Agent) -> dict[str, Regressor]:
             k: Regressor(k, False if mixed else True, reason=why)
             for k in ("M2M1", "M2M1C1", "M2M1G1")
         }
-    return {k: try_factorize(k, E, params) for k, E in cross_terms(leader, follower).items()}
+    return {k: try_factorize(k, E, params) for k, E in cross.items()}
 
 
 def _regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
@@ -159,8 +167,8 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         k: try_factorize(k, E, spec.parameters)
         for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
     }
-    regs.update(_cross_regressors(leader, follower))
     cross = cross_terms(leader, follower)
+    regs.update(_cross_regressors(leader, follower, cross))
     for k in ("M", "C", "G"):
         run(f"regressor_{k}", lambda k=k: _regressor_check(regs[k], getattr(dyn, k)))
     for k in ("M2M1", "M2M1C1", "M2M1G1"):
@@ -185,8 +193,7 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         missing = Decision(None, None, why="regressors of M, C or G do not exist")
         checks["theorem_1"] = Check("theorem_1", missing)
         checks["theorem_1_with_injection"] = Check("theorem_1_with_injection", missing)
-    der = Derivation(spec, dyn, own, leader, follower, regs, checks, 0.0)
-    fregs = der.follower_regressors()
+    fregs = follower_regressors(regs, follower)
     if all(r.exists and r.phi is not None for r in fregs.values()):
         run("theorem_2", lambda: lyapunov.theorem_2(leader, follower, fregs))
         run(

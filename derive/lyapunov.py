@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, Point, angles_of, decide_zero
+from .algebra import Decision, Point, angles_of, decide_zero, symbol_vector
 from .matching import gains
 from .regressor import Regressor
 
@@ -36,10 +36,6 @@ class TheoremResult:
 
     decision: Decision
     parts: dict[str, Decision] = field(default_factory=dict)
-
-
-def _vec(prefix: str, n: int) -> sp.Matrix:
-    return sp.Matrix(sp.symbols(f"{prefix}_1:{n + 1}", real=True))
 
 
 def _estimate(prefix: str, mask: sp.MatrixBase) -> sp.Matrix:
@@ -230,8 +226,13 @@ def theorem_1(a: Agent, regs: dict[str, Regressor], injection: bool = False) -> 
     kp, kv = gains()
     gamma, lam, K = _common(n)
     A, B = _reference(n)
-    q, qd, r, dtau = sp.Matrix(a.q), sp.Matrix(a.qd), _vec("r", n), _vec("Delta_tau", n)
-    qm, qdm = _vec("q_m", n), _vec("qdot_m", n)
+    q, qd, r, dtau = (
+        sp.Matrix(a.q),
+        sp.Matrix(a.qd),
+        symbol_vector("r", n),
+        symbol_vector("Delta_tau", n),
+    )
+    qm, qdm = symbol_vector("q_m", n), symbol_vector("qdot_m", n)
     e = sp.Matrix.vstack(q - qm, qd - qdm)
     loop = _Loop(e, _lyap_P(2 * n), A, B)
     W, explicit = _inverse(a, "Minv")
@@ -241,7 +242,7 @@ def theorem_1(a: Agent, regs: dict[str, Regressor], injection: bool = False) -> 
     tau_ad = loop.adaptive("ThetaM", regs["M"], acc, W, gamma)
     tau_ad += loop.adaptive("ThetaC", regs["C"], qd, W, gamma)
     tau_ad += loop.adaptive("ThetaG", regs["G"], sp.Matrix([1]), W, gamma)
-    u = _vec("u", n) if injection else sp.zeros(n, 1)
+    u = symbol_vector("u", n) if injection else sp.zeros(n, 1)
     loop.injection = list(u) if injection else []
     qdd = W * (tau_ad + dtau + u - a.C * qd - a.G)
     qdd_m = -kp * qm - kv * qdm + r + K * dtau
@@ -280,7 +281,7 @@ def theorem_2(
         loop.placeholders.append((leader, Wi))
     if not explicit_j:
         loop.placeholders.append((follower, Wj))
-    tau_i, dtau = _vec("tau_i", n), _vec("Delta_tau_j", n)
+    tau_i, dtau = symbol_vector("tau_i", n), symbol_vector("Delta_tau_j", n)
     ebar, ebard = e[:n, :], e[n:, :]
     one = sp.Matrix([1])
     tau_ad = loop.adaptive("ThetaM", regs["M"], -(kp * ebar + kv * ebard), Wj, gamma)
@@ -290,7 +291,7 @@ def theorem_2(
     tau_ad += loop.adaptive("ThetaG", regs["G"], one, Wj, gamma)
     tau_ad += loop.adaptive("ThetaMG", regs["M2M1G1"], -one, Wj, gamma)
     qdd_j = Wj * (tau_ad + dtau - follower.C * qdj - follower.G)
-    u = _vec("u", n) if siblings else sp.zeros(n, 1)
+    u = symbol_vector("u", n) if siblings else sp.zeros(n, 1)
     loop.injection = list(u) if siblings else []
     qdd_i = Wi * (tau_i + K * dtau + u - leader.C * qdi - leader.G)
     _tracking_K(loop, K, lam, dtau)

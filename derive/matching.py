@@ -12,11 +12,7 @@ import random
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, Point, angles_of, decide_matrix_zero
-
-
-def _vec(prefix: str, n: int) -> sp.Matrix:
-    return sp.Matrix(sp.symbols(f"{prefix}_1:{n + 1}", real=True))
+from .algebra import Decision, Point, angles_of, decide_matrix_zero, symbol_vector
 
 
 def gains() -> tuple[sp.Symbol, sp.Symbol]:
@@ -88,7 +84,12 @@ def proposition_1(a: Agent) -> Decision:
     Residual (2n x 1): [M (qdd - qdd_m) for the r, state part; (I - M K_tau*) dtau]."""
     n = a.n
     kp, kv = gains()
-    q, qd, r, dtau = sp.Matrix(a.q), sp.Matrix(a.qd), _vec("r", n), _vec("Delta_tau", n)
+    q, qd, r, dtau = (
+        sp.Matrix(a.q),
+        sp.Matrix(a.qd),
+        symbol_vector("r", n),
+        symbol_vector("Delta_tau", n),
+    )
     F1, F2, D, L = -a.M * kp, -a.M * kv + a.C, a.G, a.M
     tau = F1 * q + F2 * qd + D + L * r
     K = _minv(a)
@@ -104,7 +105,7 @@ def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matri
     kp, kv = gains()
     qi, qdi = sp.Matrix(leader.q), sp.Matrix(leader.qd)
     qj, qdj = sp.Matrix(follower.q), sp.Matrix(follower.qd)
-    tau_i = _vec("tau_i", n)
+    tau_i = symbol_vector("tau_i", n)
     Mi_inv, Mj = _minv(leader), follower.M
     L = Mj * Mi_inv
     e, ed = qj - qi, qdj - qdi
@@ -123,7 +124,7 @@ def proposition_2(leader: Agent, follower: Agent) -> Decision:
     Residual (2n x 1): the state part and (M_j^-1 - M_i^-1 K_tau_j*) dtau_j multiplied by M_j."""
     L = follower.M * _minv(leader)
     state = _follower_residual(leader, follower, follower.G - L * leader.G)
-    dtau = _vec("Delta_tau_j", leader.n)
+    dtau = symbol_vector("Delta_tau_j", leader.n)
     K = leader.M * _minv(follower)
     deficiency = dtau - follower.M * _minv(leader) * K * dtau
     return _combine(decide_matrix_zero(state), _deficiency(dtau, deficiency, [leader, follower]))
