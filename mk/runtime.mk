@@ -1,15 +1,19 @@
 # Runtime and the paper's scenario (issue 4). Included by the main Makefile.
+# Every variable reaches the shell single-quoted (rt_q), so SCENARIO='x; echo hi' is a name.
 SCENARIO ?= paper_mu1
-.PHONY: simulate bench-sim scenarios
+FUZZ_EXAMPLES ?= 20000
+rt_q = '$(subst ','\'',$(1))'
+.PHONY: simulate bench-sim scenarios fuzz
 
-simulate: $(STAMP)  ## run SCENARIO (default paper_mu1) into out/SCENARIO/ (figures, NPZ, metrics.json)
-	@if [ ! -f scenarios/$(SCENARIO).toml ]; then \
-	  echo "unknown scenario '$(SCENARIO)'; known scenarios:"; \
-	  $(PY) -m runtime scenarios | sed 's/^/  /'; exit 2; fi
-	$(PY) -m runtime simulate $(SCENARIO) $(if $(QUIET),--quiet,)
+simulate: $(STAMP)  ## run SCENARIO (default paper_mu1; OUT=dir, GENERATED=dir optional) into out/SCENARIO/
+	$(PY) -m runtime simulate $(call rt_q,$(SCENARIO)) $(if $(QUIET),--quiet,) \
+	  $(if $(OUT),--out $(call rt_q,$(OUT)),) $(if $(GENERATED),--generated $(call rt_q,$(GENERATED)),)
 
 scenarios: $(STAMP)  ## list the shipped scenarios
 	@$(PY) -m runtime scenarios
 
-bench-sim: $(STAMP)  ## wall time: paper scenario (C runtime vs NumPy oracle), 7/70/700 agents, bare C loop
+bench-sim: $(STAMP)  ## wall time: paper scenario full vs masked (C runtime vs NumPy oracle), 7/70/700 agents, bare C loop
 	$(PY) benchmarks/bench_sim.py
+
+fuzz: $(STAMP)  ## property-based fuzz of the scenario loader, FUZZ_EXAMPLES inputs (default 20000)
+	ELSYNC_FUZZ_EXAMPLES=$(call rt_q,$(FUZZ_EXAMPLES)) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py

@@ -7,10 +7,12 @@ import logging
 import sys
 from pathlib import Path
 
-from . import scenario
-from .errors import RuntimeElsyncError
+from . import publish, scenario
+from .errors import OutputError, RuntimeElsyncError
 from .output import write
 from .simulate import simulate
+
+OUT_ROOT = Path("out")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -23,7 +25,12 @@ def _parser() -> argparse.ArgumentParser:
                        "trajectories.npz and metrics.json.")
     s.add_argument("scenario", metavar="SCENARIO")
     s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    s.add_argument("--out", type=Path, default=None, help="output folder (default out/SCENARIO)")
+    s.add_argument("--out", type=Path, default=None,
+                   help="output folder (default out/SCENARIO); must be new, empty or a folder "
+                   "elsync wrote (it is replaced whole)")
+    s.add_argument("--generated", type=Path, default=None, metavar="DIR",
+                   help="generated system folder (holding layout.json) instead of the "
+                   "scenario's system")
     s.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     s.add_argument("-v", "--verbose", action="store_true", help="log every chunk")
     sub.add_parser("scenarios", help="list the shipped scenarios")
@@ -40,15 +47,29 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(name)s: %(message)s")
     try:
-        sc = scenario.load(args.scenario)
+        sc = scenario.load(args.scenario, generated=args.generated)
+        root = None if args.out else OUT_ROOT
+        out = publish.check_target(args.out or publish.inside(OUT_ROOT / sc.name, OUT_ROOT))
+        try:
+            with publish.locked(out):
+                publish.recover(out)
+        except OSError as exc:
+            raise publish.os_error(out, exc) from None
         res = simulate(sc, quiet=args.quiet)
-        out = args.out or Path("out") / sc.name
-        m = write(res, out, figures=not args.no_figures)
+        m = write(res, out, figures=not args.no_figures, root=root)
     except RuntimeElsyncError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"error: {OutputError(exc.filename or '?', exc.strerror or str(exc))}",
+              file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("error: out of memory (raise output.dt or shorten t_final)", file=sys.stderr)
+        return 2
     if not args.quiet:
-        print(f"{sc.name}: {res.integrator}; {res.stats['accepted']} steps "
+        print(f"{sc.name}: structure {sc.structure}; {res.integrator}; "
+              f"{res.stats['accepted']} steps "
               f"({res.stats['rejected']} rejected), {res.wall_s:.3f} s wall -> {out}/")
         for aid, a in m["agents"].items():
             print(f"  agent {aid} ({a['role']}): max|tau_c| {a['max_abs_tau_c']:.4g}, "

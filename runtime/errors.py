@@ -88,3 +88,34 @@ class SimulationError(RuntimeElsyncError):
         self.item = item
         self.t = t
         super().__init__(f"simulation stopped at t = {t:.6g} s: {item}: {why}")
+
+
+class SizeLimitError(ScenarioError):
+    """A scenario exceeds a size bound (file size, agents, stored samples); names the bound."""
+
+
+class StructureError(ScenarioError):
+    """``[estimates] structure`` is not one of the system's structures (``known`` lists them)."""
+
+    def __init__(self, scenario: str, name: object, known: list[str]) -> None:
+        self.known = known
+        super().__init__(scenario, "estimates.structure",
+                         f"unknown structure {name!r}; known structures: {', '.join(known)}")
+
+
+class SystemNotFoundError(RuntimeElsyncError):
+    """A scenario's ``system`` is neither a registered system nor a folder holding an elsync
+    layout; or the registered system's generated folder is missing (names the make command)."""
+
+    def __init__(self, system: str, why: str) -> None:
+        self.item = system
+        super().__init__(f"system {system!r}: {why}")
+
+
+class OutputError(RuntimeElsyncError):
+    """An output folder cannot be (re)placed: not elsync's, outside the output root, or an OS
+    error (read-only, disk full). ``item`` is the path."""
+
+    def __init__(self, path: object, why: str) -> None:
+        self.item = str(path)
+        super().__init__(f"output {str(path)!r}: {why}")

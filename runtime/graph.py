@@ -50,24 +50,31 @@ def tree(scenario: str, edges: Sequence[Sequence[int]], agents: Sequence[int]
     for a in agents:
         if a not in pred:
             raise OrphanError(scenario, f"node {a}", "no predecessor (not reachable from node 0)")
-    for a in agents:
-        path, v = [a], a
-        while v != 0:
-            v = pred[v]
-            if v == a:
-                raise CycleError(scenario, f"node {a}",
-                                 "on a cycle: " + " -> ".join(map(str, path[::-1] + [a])))
-            if len(path) > len(agents):
-                break
-            path.append(v)
+    # Every agent has exactly one predecessor, so an agent not reached from node 0 lies on a
+    # cycle or below one: one breadth-first pass (O(N)) decides, a walk names the cycle.
     children: dict[int, list[int]] = {0: []}
     for b in sorted(pred):
         children.setdefault(pred[b], []).append(b)
-    order, frontier = [], [0]
+    order: list[int] = []
+    frontier = [0]
     while frontier:
         nxt = []
         for v in frontier:
             nxt.extend(children.get(v, []))
         order.extend(nxt)
         frontier = nxt
+    if len(order) != len(pred):
+        reached = set(order)
+        start = min(a for a in agents if a not in reached)
+        walk, pos, v = [], {}, start
+        while v not in pos:
+            pos[v] = len(walk)
+            walk.append(v)
+            v = pred[v]
+        cyc = walk[pos[v]:]
+        head = min(cyc)
+        k = cyc.index(head)
+        cyc = cyc[k:] + cyc[:k]
+        raise CycleError(scenario, f"node {head}",
+                         "on a cycle: " + " -> ".join(map(str, [head, *cyc[:0:-1], head])))
     return pred, order

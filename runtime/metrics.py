@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .publish import TOOL
 from .simulate import Result
 
 
@@ -44,6 +45,7 @@ def metrics(res: Result) -> dict:
     sc, lay = res.scenario, res.layout
     t_f = float(res.t[-1])
     last = res.t >= t_f - 10.0
+    win = res.t >= t_f - sc.window
     agents = {}
     for k, aid in enumerate(lay.ids):
         sync, ref = errors(res, k)
@@ -57,8 +59,11 @@ def metrics(res: Result) -> dict:
             "saturated_fraction": float(pk[4] / t_f) if t_f > 0 else 0.0,
             "final_error": float(sync[-1]),
             "rms_error_last_10s": float(np.sqrt(np.mean(sync[last] ** 2))),
+            "rms_error_window": float(np.sqrt(np.mean(sync[win] ** 2))),
             "final_error_to_reference": float(ref[-1]),
         }
-    return {"scenario": sc.name, "mu": float(sc.mu), "t_final": t_f,
+    return {"tool": TOOL, "scenario": sc.name, "system": sc.system.name,
+            "structure": sc.structure, "integrator": res.integrator, "mu": float(sc.mu),
+            "t_final": t_f, "window_s": float(sc.window),
             "wall_s": float(res.wall_s), "estimates_bounded": bool(estimates_bounded(res)),
             "agents": agents}

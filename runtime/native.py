@@ -7,7 +7,6 @@ rest of the runtime never sees ctypes.
 from __future__ import annotations
 
 import ctypes as C
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,21 +22,6 @@ _WHERE = {1: "leader_control_rates", 3: "follower_control_rates", 5: "plant"}
 METHODS = {"dopri5": 0, "rk4": 1}
 
 
-@dataclass(frozen=True)
-class LibInfo:
-    """Sizes reported by the compiled runtime (n, params, estimate blocks, gain vector)."""
-
-    n: int
-    n_params: int
-    n_leader: int
-    n_follower: int
-    n_gains: int
-    off_qm: int
-    off_qdm: int
-    off_ktau_leader: int
-    off_ktau_follower: int
-
-
 _LIBS: dict[str, C.CDLL] = {}
 
 
@@ -46,7 +30,6 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
     path = str(library_path(system, gen))
     if path not in _LIBS:
         lib = C.CDLL(path)
-        lib.els_info.argtypes = [_I, C.c_int]
         lib.els_create.restype = C.c_void_p
         lib.els_create.argtypes = [C.c_int, _I, _I, _D, _D, _D, C.c_int, C.c_int, C.c_double,
                                    C.c_double, C.c_double, C.c_double, C.c_double, C.c_long]
@@ -64,13 +47,6 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
     return _LIBS[path]
 
 
-def info(lib: C.CDLL) -> LibInfo:
-    """Sizes compiled into ``lib``."""
-    buf = np.zeros(10, dtype=np.int32)
-    lib.els_info(buf, 10)
-    return LibInfo(*[int(v) for v in buf[:9]])
-
-
 class Network:
     """A network integrator living in C.
 
@@ -85,6 +61,7 @@ class Network:
     def __init__(self, lib: C.CDLL, pred: np.ndarray, order: np.ndarray, params: np.ndarray,
                  gains: np.ndarray, ref: np.ndarray, inject: bool, method: str, rtol: float,
                  atol: float, h0: float, hmin: float, hmax: float, max_steps: int) -> None:
+        self._ctx = None  # set first: __del__ stays quiet when els_create fails
         self._lib = lib
         n_agents = len(order)
         f64 = np.float64

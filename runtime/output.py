@@ -1,17 +1,22 @@
-"""Write a run into out/<scenario>/ atomically (a temp folder renamed at the end)."""
+"""Write a run into out/<scenario>/: whole or not at all, only over elsync's own folders."""
 
 from __future__ import annotations
 
 import json
+import logging
+import os
 import shutil
-import tempfile
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
-from . import plots
+from . import plots, publish
 from .metrics import metrics
 from .simulate import Result
+
+log = logging.getLogger("runtime")
 
 
 def arrays(res: Result) -> dict[str, np.ndarray]:
@@ -34,24 +39,51 @@ def arrays(res: Result) -> dict[str, np.ndarray]:
     return out
 
 
-def write(res: Result, out_dir: Path, figures: bool = True) -> dict:
-    """Write metrics.json, trajectories.npz and the PNGs into ``out_dir``; returns the metrics."""
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
+def _pause_hook():
+    """Fault-injection hook for the kill tests: ELSYNC_TEST_PAUSE=<stage> makes the process print
+    ``PAUSE <stage>`` on stderr and sleep at that stage (a test then SIGKILLs it)."""
+    want = os.environ.get("ELSYNC_TEST_PAUSE")
+    if not want:
+        return None
+
+    def pause(stage: str) -> None:
+        if stage == want:
+            print(f"PAUSE {stage}", file=sys.stderr, flush=True)
+            time.sleep(60)
+
+    return pause
+
+
+def write(res: Result, out_dir: Path, figures: bool = True, root: Path | None = None) -> dict:
+    """Write metrics.json, trajectories.npz and the PNGs as the folder ``out_dir``; returns the
+    metrics. ``out_dir`` must be new, empty or elsync's (publish.check_target) and, with
+    ``root``, inside ``root``. Built in a temp folder and swapped in whole (runtime.publish);
+    on any error the previous tree is left as it was. OS errors become OutputError."""
+    target = publish.inside(out_dir, root) if root is not None else Path(out_dir)
+    target = publish.check_target(target)
     m = metrics(res)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=out_dir.parent))
+    pause = _pause_hook()
     try:
-        (tmp / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
-        np.savez_compressed(tmp / "trajectories.npz", **arrays(res))
-        if figures:
-            plots.states(res, tmp / "states.png")
-            plots.inputs(res, True, tmp / "inputs_leaders.png")
-            plots.inputs(res, False, tmp / "inputs_followers.png")
-            plots.error_plot(res, tmp / "errors.png")
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        tmp.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with publish.locked(target):
+            for line in publish.recover(target):
+                log.info("%s", line)
+            tmp = publish.new_tree(target)
+            try:
+                if pause:
+                    pause("tmp-created")
+                np.savez_compressed(tmp / "trajectories.npz", **arrays(res))
+                if figures:
+                    plots.states(res, tmp / "states.png")
+                    if pause:
+                        pause("figures")
+                    plots.inputs(res, True, tmp / "inputs_leaders.png")
+                    plots.inputs(res, False, tmp / "inputs_followers.png")
+                    plots.error_plot(res, tmp / "errors.png")
+                (tmp / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+                publish.swap_in(tmp, target, pause)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
+    except OSError as exc:
+        raise publish.os_error(target, exc) from None
     return m

@@ -10,7 +10,6 @@ from .metrics import errors
 from .simulate import Result
 
 MAX_AGENTS = 12  # figures show at most this many agents (large synthetic networks)
-LABELS = ("φ (rad)", "θ (rad)", "ψ (rad)", "ω_x (rad/s)", "ω_y (rad/s)", "ω_z (rad/s)")
 
 
 def _plt():
@@ -20,6 +19,14 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def label(res: Result, velocity: bool, i: int) -> str:
+    """Axis label of coordinate (or velocity) i from the system's layout: "name (unit)"."""
+    s = res.scenario.system
+    name = (s.qd_labels if velocity else s.q_labels)[i]
+    unit = (s.qd_units if velocity else s.q_units)[i]
+    return f"{name} ({unit})" if unit else name
 
 
 def states(res: Result, path: Path) -> None:
@@ -36,8 +43,8 @@ def states(res: Result, path: Path) -> None:
     for i in range(n):
         axes[0, i].plot(res.t, q0[:, i], "k--", lw=1.2, label="reference")
         axes[1, i].plot(res.t, qd0[:, i], "k--", lw=1.2)
-        axes[0, i].set_ylabel(LABELS[i] if n == 3 else f"q{i}")
-        axes[1, i].set_ylabel(LABELS[3 + i] if n == 3 else f"qd{i}")
+        axes[0, i].set_ylabel(label(res, False, i))
+        axes[1, i].set_ylabel(label(res, True, i))
         axes[1, i].set_xlabel("t (s)")
     axes[0, 0].legend(fontsize=7, ncol=2)
     _finish(fig, res, "states", path)
@@ -68,7 +75,7 @@ def inputs(res: Result, leaders: bool, path: Path) -> None:
                 ax.set_ylim(-lim, lim)
                 ax.text(0.99, 0.02, f"|τ_c| peak {np.abs(tc[:, i]).max():.3g} (clipped)",
                         transform=ax.transAxes, ha="right", fontsize=7)
-            ax.set_ylabel(f"agent {lay.ids[k]} τ_{i + 1} (N m)", fontsize=8)
+            ax.set_ylabel(f"agent {lay.ids[k]} τ[{sc.system.q_labels[i]}]", fontsize=8)
     for i in range(n):
         axes[-1, i].set_xlabel("t (s)")
     axes[0, 0].legend(fontsize=7)
@@ -86,14 +93,15 @@ def error_plot(res: Result, path: Path) -> None:
                             label=f"agent {aid} vs {tgt}")
         ax.semilogy(res.t, np.maximum(ref, 1e-16), ":", color=line.get_color(), lw=0.8)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("|e| (6-vector norm)")
+    ax.set_ylabel(f"|e| ({2 * res.layout.n}-vector norm)")
     ax.legend(fontsize=7, ncol=2, title="dotted: vs unhedged reference", title_fontsize=7)
     _finish(fig, res, "synchronization errors", path)
 
 
 def _finish(fig, res: Result, what: str, path: Path) -> None:
     sc = res.scenario
-    fig.suptitle(f"{sc.name} (μ = {sc.mu:g}): {what} — integrator: {res.integrator}", fontsize=10)
+    fig.suptitle(f"{sc.name} ({sc.system.name}, {sc.structure} estimates, μ = {sc.mu:g}): "
+                 f"{what}\nintegrator: {res.integrator}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     _plt().close(fig)

@@ -1,12 +1,12 @@
 """Scenario files (TOML, ``scenarios/*.toml``): parsing and complete validation.
 
 Nothing is simulated or written until :func:`load` has checked every item; each problem raises a
-typed :mod:`runtime.errors` exception naming the item. Keys are documented in docs/runtime.md.
+typed :mod:`runtime.errors` exception naming the item (never a traceback: non-UTF-8 bytes, deep
+nesting, huge sizes, wrong types all get a typed error). Keys are documented in docs/runtime.md.
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,27 +14,36 @@ from typing import Any
 
 import numpy as np
 
+from . import fields as F
 from .errors import (
     InertiaError,
     LimitError,
     ParameterError,
     ScenarioError,
+    SizeLimitError,
+    StructureError,
     UnknownScenarioError,
     VectorLengthError,
 )
 from .graph import tree
-from .system import SystemInfo, load_system
+from .system import SystemInfo, load_system, resolve
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+MAX_FILE_BYTES = 4 << 20          # a scenario file (a 100 000-agent tree fits)
+MAX_AGENTS = 100_000
+MAX_SAMPLES = 10_000_000          # stored samples t_final / output.dt + 1
+MAX_STORED = 500_000_000          # stored doubles: samples x (state + signals), ~4 GB
+MAX_STEPS = 10 ** 12
 TOP = {"name", "description", "system", "edges", "inject", "gains", "limits", "reference",
-       "estimates", "integrator", "output", "agents"}
+       "estimates", "integrator", "output", "metrics", "agents"}
 SECTIONS = {
     "gains": {"k_p", "k_v", "Q", "S", "Lambda"},
     "limits": {"tau_max", "delta", "mu"},
     "reference": {"amplitude", "omega", "phase", "offset", "r_mode", "q0", "qd0"},
-    "estimates": {"init", "fraction"},
+    "estimates": {"init", "fraction", "structure"},
     "integrator": {"method", "rtol", "atol", "h0", "dt", "hmin", "hmax", "max_steps"},
     "output": {"t_final", "dt", "chunk"},
+    "metrics": {"window"},
 }
 AGENT_KEYS = {"id", "inertia", "params", "q0", "qd0"}
 
@@ -81,17 +90,19 @@ class Scenario:
     ref_qd0: np.ndarray
     est_init: str
     fraction: float
+    structure: str
     method: str
     rtol: float
     atol: float
     h0: float
     dt: float
     hmin: float
-    hmax: float
+    hmax: float                      # 0: unbounded
     max_steps: int
     t_final: float
     dt_out: float
     chunk: float
+    window: float = 10.0             # s, metrics window at the end of the run
     description: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
 
@@ -99,93 +110,96 @@ class Scenario:
         """The agent with id ``aid``."""
         return next(a for a in self.agents if a.id == aid)
 
+    @property
+    def n_samples(self) -> int:
+        """Stored samples K = t_final / output.dt + 1."""
+        return int(round(self.t_final / self.dt_out)) + 1
+
 
 def known() -> list[str]:
     """Names of the shipped scenarios (file stems in ``scenarios/``)."""
     return sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 
 
-def resolve(name_or_path: str) -> Path:
+def resolve_file(name_or_path: str) -> Path:
     """A scenario name (``paper_mu1``) or a path to a TOML file."""
     p = Path(name_or_path)
     if p.suffix == ".toml" and p.is_file():
         return p
+    if F.NAME.fullmatch(name_or_path) is None:
+        raise UnknownScenarioError(name_or_path, known())
     cand = SCENARIOS / f"{name_or_path}.toml"
     if not cand.is_file():
         raise UnknownScenarioError(name_or_path, known())
     return cand
 
 
-def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
-    """Read and validate a scenario; ``overrides`` are merged per section (tests, benchmarks)."""
-    path = resolve(name_or_path)
+def parse(path: Path, sc: str) -> dict[str, Any]:
+    """Bytes -> TOML table; typed errors for unreadable, oversized, non-UTF-8, deep, bad TOML."""
     try:
-        raw = tomllib.loads(path.read_text())
+        with path.open("rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(sc, "file", f"cannot read {str(path)!r}: {exc.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise SizeLimitError(sc, "file", f"larger than {MAX_FILE_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(sc, "file", f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(path.stem, "file", f"not valid TOML: {exc}") from exc
+        raise ScenarioError(sc, "file", f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SizeLimitError(sc, "file", "nested too deeply") from None
+
+
+def load(name_or_path: str, overrides: dict[str, Any] | None = None,
+         generated: Path | None = None) -> Scenario:
+    """Read and validate a scenario; ``overrides`` are merged per section (tests, benchmarks);
+    ``generated``: the system folder (else resolved from the scenario's ``system``)."""
+    path = resolve_file(name_or_path)
+    raw = parse(path, path.stem)
     for k, v in (overrides or {}).items():
         if isinstance(v, dict) and isinstance(raw.get(k), dict):
             raw[k] = {**raw[k], **v}
         else:
             raw[k] = v
-    return from_dict(raw, raw.get("name", path.stem))
-
-
-def _num(sc: str, item: str, v: Any, default: float | None = None) -> float:
-    if v is None:
-        if default is None:
-            raise ParameterError(sc, item, "required")
-        return default
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ParameterError(sc, item, f"expected a number, got {v!r}")
-    return float(v)
-
-
-def _vec(sc: str, item: str, v: Any, n: int, default: float | None = None) -> np.ndarray:
-    if isinstance(v, list):
-        if len(v) != n:
-            raise VectorLengthError(sc, item, f"expected {n} entries, got {len(v)}")
-        return np.array([_num(sc, f"{item}[{i}]", x) for i, x in enumerate(v)])
-    return np.full(n, _num(sc, item, v, default))
-
-
-def _finite_pos(sc: str, item: str, x: float) -> float:
-    if not (math.isfinite(x) and x > 0):
-        raise ParameterError(sc, item, f"must be finite and > 0, got {x}")
-    return x
-
-
-def _check_keys(sc: str, where: str, d: Any, allowed: set[str]) -> dict:
-    if not isinstance(d, dict):
-        raise ScenarioError(sc, where, "expected a table")
-    extra = sorted(set(d) - allowed)
-    if extra:
-        raise ScenarioError(sc, f"{where}.{extra[0]}" if where else extra[0],
-                            f"unknown key (allowed: {', '.join(sorted(allowed))})")
-    return d
+    return from_dict(raw, raw.get("name", path.stem), generated=generated,
+                     base=path.resolve().parent)
 
 
 def _params(sc: str, sysi: SystemInfo, a: dict, item: str) -> np.ndarray:
-    n = sysi.n
+    n, names = sysi.n, sysi.params
     if ("inertia" in a) == ("params" in a):
         raise ParameterError(sc, item, "give exactly one of 'inertia' or 'params'")
     if "params" in a:
-        return _vec(sc, f"{item}.params", a["params"], len(sysi.params))
+        v = a["params"]
+        if isinstance(v, dict):
+            F.table(sc, f"{item}.params", v, set(names))
+            missing = [k for k in names if k not in v]
+            if missing:
+                raise ParameterError(sc, f"{item}.params.{missing[0]}",
+                                     f"required (parameters: {', '.join(names)})")
+            return np.array([F.num(sc, f"{item}.params.{k}", v[k]) for k in names])
+        if not isinstance(v, list):
+            raise ParameterError(sc, f"{item}.params", f"a table {{{', '.join(names)}}} or a "
+                                 f"list in that order, got {F.short(v)}")
+        return F.vec(sc, f"{item}.params", v, len(names))
     if not sysi.diag_inertia:
-        raise ParameterError(sc, f"{item}.inertia",
-                             f"system {sysi.name!r} has M != diag(params); use 'params'")
+        raise ParameterError(sc, f"{item}.inertia", f"system {sysi.name!r} has M != diag(p); "
+                             f"use 'params' ({', '.join(names)})")
     J = a["inertia"]
     if isinstance(J, list) and J and all(isinstance(r, list) for r in J):
         if len(J) != n or any(len(r) != n for r in J):
             raise VectorLengthError(sc, f"{item}.inertia", f"expected a {n} x {n} matrix")
-        M = np.array([[_num(sc, f"{item}.inertia", x) for x in r] for r in J])
+        M = np.array([[F.num(sc, f"{item}.inertia", x) for x in r] for r in J])
     else:
-        M = np.diag(_vec(sc, f"{item}.inertia", J, n))
-    if not np.all(np.isfinite(M)):
-        raise InertiaError(sc, f"{item}.inertia", "not finite")
+        M = np.diag(F.vec(sc, f"{item}.inertia", J, n))
     if not np.array_equal(M, M.T):
         raise InertiaError(sc, f"{item}.inertia", "not symmetric")
-    if np.linalg.eigvalsh(M).min() <= 0:
+    if not _pd(M):
         raise InertiaError(sc, f"{item}.inertia", "not positive definite")
     if np.count_nonzero(M - np.diag(np.diag(M))):
         raise InertiaError(sc, f"{item}.inertia",
@@ -193,98 +207,137 @@ def _params(sc: str, sysi: SystemInfo, a: dict, item: str) -> np.ndarray:
     return np.diag(M).copy()
 
 
-def from_dict(raw: dict[str, Any], name: str) -> Scenario:
-    """Validate a parsed scenario table (see :func:`load`)."""
-    sc = str(name)
-    _check_keys(sc, "", raw, TOP)
-    for sec, keys in SECTIONS.items():
-        raw.setdefault(sec, {})
-        _check_keys(sc, sec, raw[sec], keys)
-    sysname = raw.get("system")
-    if not isinstance(sysname, str):
-        raise ScenarioError(sc, "system", "required (a generated system name)")
-    sysi = load_system(sysname)
-    n = sysi.n
-    g, lim, ref = raw["gains"], raw["limits"], raw["reference"]
-    est, integ, out = raw["estimates"], raw["integrator"], raw["output"]
+def _pd(M: np.ndarray) -> bool:
+    if not np.all(np.isfinite(M)):
+        return False
+    try:
+        ev = np.linalg.eigvalsh(M)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(np.all(np.isfinite(ev)) and ev.min() > 0)
+
+
+def _agents(sc: str, raw: dict) -> tuple[list[dict], list[int]]:
     agents_raw = raw.get("agents")
     if not isinstance(agents_raw, list) or not agents_raw:
         raise ScenarioError(sc, "agents", "at least one [[agents]] entry is required")
+    if len(agents_raw) > MAX_AGENTS:
+        raise SizeLimitError(sc, "agents", f"{len(agents_raw)} agents; at most {MAX_AGENTS}")
     ids: list[int] = []
+    seen: set[int] = set()
     for k, a in enumerate(agents_raw):
-        _check_keys(sc, f"agents[{k}]", a, AGENT_KEYS)
+        F.table(sc, f"agents[{k}]", a, AGENT_KEYS)
         aid = a.get("id")
-        if isinstance(aid, bool) or not isinstance(aid, int) or aid <= 0:
+        if isinstance(aid, bool) or not isinstance(aid, int) or not 0 < aid < 2 ** 62:
             raise ScenarioError(sc, f"agents[{k}].id", "a positive integer is required")
-        if aid in ids:
+        if aid in seen:
             raise ScenarioError(sc, f"agents[{k}].id", f"duplicate agent id {aid}")
+        seen.add(aid)
         ids.append(aid)
+    return agents_raw, ids
+
+
+def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
+              base: Path | None = None) -> Scenario:
+    """Validate a parsed scenario table (see :func:`load`). ``name``: a plain name
+    ``[A-Za-z0-9_-]+``; ``generated``: the system folder (else from ``system``)."""
+    sc = F.plain_name("scenario", "name", name)
+    F.table(sc, "", raw, TOP)
+    raw = dict(raw)
+    for sec, keys in SECTIONS.items():
+        raw[sec] = F.table(sc, sec, raw.get(sec, {}), keys)
+    sysi = load_system(resolve(raw.get("system"), generated, base))
+    n = sysi.n
+    g, lim, ref = raw["gains"], raw["limits"], raw["reference"]
+    est, integ, out = raw["estimates"], raw["integrator"], raw["output"]
+    agents_raw, ids = _agents(sc, raw)
     edges = raw.get("edges")
     if not isinstance(edges, list):
         raise ScenarioError(sc, "edges", "required: a list of [from, to] pairs")
+    if len(edges) > MAX_AGENTS:
+        raise SizeLimitError(sc, "edges", f"{len(edges)} edges; at most {MAX_AGENTS}")
     pred, order = tree(sc, edges, ids)
-    k_p = _finite_pos(sc, "gains.k_p", _num(sc, "gains.k_p", g.get("k_p")))
-    k_v = _finite_pos(sc, "gains.k_v", _num(sc, "gains.k_v", g.get("k_v")))
-    q_l = _finite_pos(sc, "gains.Q", _num(sc, "gains.Q", g.get("Q")))
-    gamma = _finite_pos(sc, "gains.S", _num(sc, "gains.S", g.get("S")))
-    lam = _vec(sc, "gains.Lambda", g.get("Lambda"), n, 1.0)
+    lam = F.vec(sc, "gains.Lambda", g.get("Lambda"), n, 1.0)
     for i, x in enumerate(lam):
-        _finite_pos(sc, f"gains.Lambda[{i}]", x)
-    tau_max = _vec(sc, "limits.tau_max", lim.get("tau_max"), n)
-    delta = _vec(sc, "limits.delta", lim.get("delta"), n)
-    mu = _num(sc, "limits.mu", lim.get("mu"))
+        F.positive(sc, f"gains.Lambda[{i}]", x)
+    tau_max = F.vec(sc, "limits.tau_max", lim.get("tau_max"), n, cls=LimitError)
+    delta = F.vec(sc, "limits.delta", lim.get("delta"), n, cls=LimitError)
+    mu = F.num(sc, "limits.mu", lim.get("mu"), cls=LimitError)
     for i in range(n):
-        if not (math.isfinite(tau_max[i]) and tau_max[i] > 0):
+        if not tau_max[i] > 0:
             raise LimitError(sc, "limits.tau_max", f"must be > 0, got {tau_max[i]}")
-        if not (delta[i] > 0):
+        if not delta[i] > 0:
             raise LimitError(sc, "limits.delta", f"must be > 0, got {delta[i]}")
-        if not (delta[i] < tau_max[i]):
+        if not delta[i] < tau_max[i]:
             raise LimitError(sc, "limits.delta", f"must be < tau_max ({tau_max[i]}), "
                              f"got {delta[i]}")
-    if not (math.isfinite(mu) and mu >= 0):
+    if not mu >= 0:
         raise LimitError(sc, "limits.mu", f"must be finite and >= 0, got {mu}")
-    r_mode = ref.get("r_mode", "paper")
-    if r_mode not in ("paper", "consistent"):
-        raise ScenarioError(sc, "reference.r_mode", "'paper' (r = K_p q_d) or 'consistent'")
-    init = est.get("init", "zero")
-    if init not in ("zero", "truth_fraction"):
-        raise ScenarioError(sc, "estimates.init", "'zero' or 'truth_fraction'")
-    method = integ.get("method", "dopri5")
-    if method not in ("dopri5", "rk4"):
-        raise ScenarioError(sc, "integrator.method", "'dopri5' or 'rk4'")
+    structure = est.get("structure", sysi.default_structure)
+    if not isinstance(structure, str) or structure not in sysi.structures:
+        raise StructureError(sc, F.short(structure), list(sysi.structures))
     agents = []
     for a in agents_raw:
         item = f"agent {a['id']}"
         p = _params(sc, sysi, a, item)
-        q0 = _vec(sc, f"{item}.q0", a.get("q0"), n, 0.0)
-        qd0 = _vec(sc, f"{item}.qd0", a.get("qd0"), n, 0.0)
-        if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(qd0))):
-            raise ParameterError(sc, f"{item}.q0", "initial conditions must be finite")
-        ev = np.linalg.eigvalsh(sysi.mass_matrix(p, q0))
-        if not np.all(np.isfinite(ev)) or ev.min() <= 0:
-            raise InertiaError(sc, item, f"M(q0) is not positive definite (eigenvalues {ev})")
+        q0 = F.vec(sc, f"{item}.q0", a.get("q0"), n, 0.0)
+        qd0 = F.vec(sc, f"{item}.qd0", a.get("qd0"), n, 0.0)
+        if not _pd(sysi.mass_matrix(p, q0)):
+            raise InertiaError(sc, item, "M(p, q0) is not positive definite at these "
+                               "parameters")
         agents.append(Agent(a["id"], pred[a["id"]], p, q0, qd0))
     agents.sort(key=lambda x: x.id)
-    t_final = _finite_pos(sc, "output.t_final", _num(sc, "output.t_final", out.get("t_final")))
-    dt_out = _finite_pos(sc, "output.dt", _num(sc, "output.dt", out.get("dt"), 0.01))
+    t_final = F.positive(sc, "output.t_final", out.get("t_final"))
+    dt_out = F.positive(sc, "output.dt", out.get("dt"), 0.01)
+    if dt_out > t_final:
+        raise ParameterError(sc, "output.dt", f"must be <= t_final ({t_final}), got {dt_out}")
+    k_samples = t_final / dt_out + 1
+    if k_samples > MAX_SAMPLES:
+        raise SizeLimitError(sc, "output.dt", f"t_final / dt = {t_final / dt_out:.3g} samples; "
+                             f"at most {MAX_SAMPLES} (raise output.dt)")
+    state = 2 * n + sum(2 * n + (sysi.n_leader if a.leader else sysi.n_follower)
+                        for a in agents)
+    stored = k_samples * (state + 2 * n + 4 * n * len(agents))
+    if stored > MAX_STORED:
+        raise SizeLimitError(sc, "output.dt", f"{stored:.3g} stored values (samples x state); "
+                             f"at most {MAX_STORED:.3g} (raise output.dt or shorten t_final)")
+    hmin = F.positive(sc, "integrator.hmin", integ.get("hmin"), 1e-12)
+    hmax = F.positive(sc, "integrator.hmax", integ.get("hmax"), t_final)
+    if not hmin < hmax:
+        raise ParameterError(sc, "integrator.hmin", f"must be < hmax ({hmax}), got {hmin}")
+    h0 = F.positive(sc, "integrator.h0", integ.get("h0"), min(1e-5, hmax))
+    dt = F.positive(sc, "integrator.dt", integ.get("dt"), 1e-4)
+    method = F.choice(sc, "integrator.method", integ.get("method"), "dopri5", ("dopri5", "rk4"))
+    if method == "rk4" and t_final / dt > MAX_STEPS:
+        raise SizeLimitError(sc, "integrator.dt", f"t_final / dt above {MAX_STEPS:.0e} steps")
+    window = F.positive(sc, "metrics.window", raw["metrics"].get("window"), min(10.0, t_final))
+    if window > t_final:
+        raise ParameterError(sc, "metrics.window", f"must be <= t_final ({t_final})")
     return Scenario(
-        name=sc, system=sysi, agents=agents, order=order, inject=bool(raw.get("inject", True)),
-        k_p=k_p, k_v=k_v, q_lyap=q_l, gamma=gamma, lam=lam, tau_max=tau_max, delta=delta, mu=mu,
-        amplitude=_vec(sc, "reference.amplitude", ref.get("amplitude"), n, 0.0),
-        omega=_vec(sc, "reference.omega", ref.get("omega"), n, 0.0),
-        phase=_vec(sc, "reference.phase", ref.get("phase"), n, 0.0),
-        offset=_vec(sc, "reference.offset", ref.get("offset"), n, 0.0), r_mode=r_mode,
-        ref_q0=_vec(sc, "reference.q0", ref.get("q0"), n, 0.0),
-        ref_qd0=_vec(sc, "reference.qd0", ref.get("qd0"), n, 0.0),
-        est_init=init, fraction=_num(sc, "estimates.fraction", est.get("fraction"), 0.0),
-        method=method,
-        rtol=_finite_pos(sc, "integrator.rtol", _num(sc, "rtol", integ.get("rtol"), 1e-6)),
-        atol=_finite_pos(sc, "integrator.atol", _num(sc, "atol", integ.get("atol"), 1e-9)),
-        h0=_finite_pos(sc, "integrator.h0", _num(sc, "h0", integ.get("h0"), 1e-5)),
-        dt=_finite_pos(sc, "integrator.dt", _num(sc, "dt", integ.get("dt"), 1e-4)),
-        hmin=_num(sc, "integrator.hmin", integ.get("hmin"), 1e-12),
-        hmax=_num(sc, "integrator.hmax", integ.get("hmax"), 0.0),
-        max_steps=int(_num(sc, "integrator.max_steps", integ.get("max_steps"), 10_000_000)),
+        name=sc, system=sysi, agents=agents, order=order,
+        inject=F.boolean(sc, "inject", raw.get("inject"), True),
+        k_p=F.positive(sc, "gains.k_p", g.get("k_p")),
+        k_v=F.positive(sc, "gains.k_v", g.get("k_v")),
+        q_lyap=F.positive(sc, "gains.Q", g.get("Q")),
+        gamma=F.positive(sc, "gains.S", g.get("S")),
+        lam=lam, tau_max=tau_max, delta=delta, mu=mu,
+        amplitude=F.vec(sc, "reference.amplitude", ref.get("amplitude"), n, 0.0),
+        omega=F.vec(sc, "reference.omega", ref.get("omega"), n, 0.0),
+        phase=F.vec(sc, "reference.phase", ref.get("phase"), n, 0.0),
+        offset=F.vec(sc, "reference.offset", ref.get("offset"), n, 0.0),
+        r_mode=F.choice(sc, "reference.r_mode", ref.get("r_mode"), "paper",
+                        ("paper", "consistent")),
+        ref_q0=F.vec(sc, "reference.q0", ref.get("q0"), n, 0.0),
+        ref_qd0=F.vec(sc, "reference.qd0", ref.get("qd0"), n, 0.0),
+        est_init=F.choice(sc, "estimates.init", est.get("init"), "zero",
+                          ("zero", "truth_fraction")),
+        fraction=F.num(sc, "estimates.fraction", est.get("fraction"), 0.0),
+        structure=structure, method=method,
+        rtol=F.positive(sc, "integrator.rtol", integ.get("rtol"), 1e-6),
+        atol=F.positive(sc, "integrator.atol", integ.get("atol"), 1e-9),
+        h0=h0, dt=dt, hmin=hmin, hmax=hmax if "hmax" in integ else 0.0,
+        max_steps=F.integer(sc, "integrator.max_steps", integ.get("max_steps"), 10_000_000, 1,
+                            MAX_STEPS),
         t_final=t_final, dt_out=dt_out,
-        chunk=_finite_pos(sc, "output.chunk", _num(sc, "output.chunk", out.get("chunk"), 1.0)),
-        description=str(raw.get("description", "")), raw=raw)
+        chunk=F.positive(sc, "output.chunk", out.get("chunk"), 1.0), window=window,
+        description=F.string(sc, "description", raw.get("description"), ""), raw=raw)

@@ -1,151 +1,286 @@
-"""What the runtime needs to know about a generated system, read from ``generated/<system>/``.
+"""What the runtime knows about a generated system: ``generated/<system>/layout.json`` (the
+contract written by code generation, docs/runtime.md) plus the numeric C kernels of its library.
 
-* ``derivation.json``: n, parameter names, M (for the inertia checks) and the regressor
-  factorizations Theta* (for initial estimates as a fraction of the truth).
-* ``<system>.h``: member order and lengths of ``<system>_leader_t`` / ``<system>_follower_t``,
-  i.e. the layout of an agent's estimate block in the runtime's state vector.
+A scenario's ``system`` resolves only to a registered system (``derive/systems/<name>.py``, read
+from ``generated/<name>/``) or to a folder holding an elsync ``layout.json``. Nothing in a system
+folder is evaluated: layout.json is plain JSON whose every field is type-checked here, and every
+number (M(p, q), the ideal estimates) comes from the compiled C kernels through runtime.native.
 """
 
 from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .build import generated_dir
-from .errors import BuildError
+from .build import ROOT, generated_dir
+from .errors import SystemNotFoundError
 
-LEADER_REGRESSORS = {"Theta_M": "M", "Theta_C": "C", "Theta_G": "G"}
-FOLLOWER_REGRESSORS = {"Theta_M": "M", "Theta_C": "C", "Theta_L": "M2M1", "Theta_MC": "M2M1C1",
-                       "Theta_G": "G", "Theta_MG": "M2M1G1"}
+SCHEMA = "elsync.layout/1"
+C_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}")
+MAX_N = 64          # degrees of freedom accepted from a layout
+MAX_BLOCK = 1 << 20  # reals in one estimate struct
+
+
+@dataclass(frozen=True)
+class Member:
+    """One member of an estimate struct: ``size`` reals at ``offset`` (column-major
+    ``rows`` x ``cols``); ``mask`` per structure name (Theta blocks only, entries 0/1)."""
+
+    name: str
+    offset: int
+    size: int
+    rows: int = 0
+    cols: int = 0
+    regressor: str | None = None
+    mask: dict[str, tuple[int, ...]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class SystemInfo:
-    """Static description of one generated system.
+    """Static description of one generated system (from its layout.json).
 
     Attributes:
-        name: system name (C prefix).
-        n: degrees of freedom.
-        params: parameter names, in the plant's ``p`` order.
-        leader_layout / follower_layout: (member, length) in struct order.
-        diag_inertia: True when M = diag(params) (then scenarios may give ``inertia``).
+        name: system name (C prefix). n: degrees of freedom. params: parameter names, in the
+        plant's ``p`` order. q / qd: coordinate names; labels and units for figures.
+        structures: estimate structures the library implements; default_structure.
+        leader / follower: members of the estimate structs, in struct order.
+        folder: the generated folder (sources of the C library).
     """
 
     name: str
     n: int
     params: tuple[str, ...]
-    leader_layout: tuple[tuple[str, int], ...]
-    follower_layout: tuple[tuple[str, int], ...]
-    diag_inertia: bool
+    q: tuple[str, ...]
+    qd: tuple[str, ...]
+    q_labels: tuple[str, ...]
+    qd_labels: tuple[str, ...]
+    q_units: tuple[str, ...]
+    qd_units: tuple[str, ...]
+    structures: tuple[str, ...]
+    default_structure: str
+    leader: tuple[Member, ...]
+    follower: tuple[Member, ...]
+    n_leader: int
+    n_follower: int
     folder: Path
+    backend: Any = None  # INTERIM (runtime._legacy) until layout.json; None: the C kernels
 
-    @property
-    def n_leader(self) -> int:
-        """Doubles in a leader's estimate block."""
-        return sum(k for _, k in self.leader_layout)
-
-    @property
-    def n_follower(self) -> int:
-        """Doubles in a follower's estimate block."""
-        return sum(k for _, k in self.follower_layout)
+    def members(self, leader: bool) -> tuple[Member, ...]:
+        """Members of the leader or follower estimate struct."""
+        return self.leader if leader else self.follower
 
     def offsets(self, leader: bool) -> dict[str, slice]:
         """Member name -> slice inside the estimate block."""
-        out, pos = {}, 0
-        for name, k in self.leader_layout if leader else self.follower_layout:
-            out[name] = slice(pos, pos + k)
-            pos += k
+        return {m.name: slice(m.offset, m.offset + m.size) for m in self.members(leader)}
+
+    def mask_vector(self, leader: bool, structure: str) -> np.ndarray:
+        """(L,) mask of one estimate block: 0/1 per Theta entry under ``structure``, 1 for
+        every non-Theta member (K_tau, qm, qdm)."""
+        out = np.ones(self.n_leader if leader else self.n_follower)
+        for m in self.members(leader):
+            if m.mask:
+                out[m.offset:m.offset + m.size] = m.mask[structure]
         return out
 
+    def _kernels(self) -> Any:
+        if self.backend is not None:
+            return self.backend
+        from . import native
+
+        return native.kernels(self)
+
+    @cached_property
+    def diag_inertia(self) -> bool:
+        """True when M(p, q) = diag(p) (probed through the C kernel): scenarios may give the
+        spacecraft's ``inertia`` key."""
+        return _diag_probe(self)
+
     def mass_matrix(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """M(q) (n x n) at parameters p (len(params))."""
-        return _lambdas(str(self.folder))[0](p, q)
+        """M(q) (n x n) at parameters p (len(params)), from the C kernel."""
+        return self._kernels().mass_matrix(p, q)
 
     def true_estimates(self, leader: bool, p: np.ndarray, q: np.ndarray,
-                       p_pred: np.ndarray | None = None) -> np.ndarray:
-        """The ideal estimate block (Theta*, K_tau*; zero reference copy), column-major."""
-        return _true_block(self, leader, p, q, p_pred)
+                       p_pred: np.ndarray | None = None, q_pred: np.ndarray | None = None
+                       ) -> np.ndarray:
+        """The ideal estimate block (Theta*, K_tau*; zero reference copy), from the C kernels."""
+        k = self._kernels()
+        if leader:
+            return k.ideal_leader(p, q)
+        return k.ideal_follower(p, p_pred, q, q if q_pred is None else q_pred)
 
 
-def _structs(header: str, system: str) -> dict[str, tuple[tuple[str, int], ...]]:
-    macros = {m.group(1): m.group(2) for m in re.finditer(r"#define\s+(\w+)\s+(\d+)", header)}
-    out = {}
-    for m in re.finditer(r"typedef struct \{(.*?)\}\s*(\w+);", header, re.S):
-        members = []
-        for mm in re.finditer(rf"{system}_real\s+(\w+)\[([^\]]+)\];", m.group(1)):
-            expr = re.sub(r"[A-Z_][A-Z0-9_]*", lambda x: macros.get(x.group(0), "x"), mm.group(2))
-            if not re.fullmatch(r"[\d\s*+]+", expr):
-                raise BuildError(system, f"cannot size {mm.group(1)}[{mm.group(2)}]")
-            length = eval(expr)  # noqa: S307 - digits, '*', '+' only (checked above)
-            if length:
-                members.append((mm.group(1), length))
-        out[m.group(2)] = tuple(members)
-    return out
+def registered() -> list[str]:
+    """Systems registered in ``derive/systems/`` (module names; nothing is imported)."""
+    from derive import systems
+
+    return systems.names()
 
 
-@lru_cache(maxsize=8)
-def load_system(system: str, folder: str | None = None) -> SystemInfo:
-    """Read ``generated/<system>`` (or ``folder``); raises BuildError when it is missing."""
-    gen = Path(folder) if folder else generated_dir(system)
+def resolve(system: Any, generated: Path | None = None, base: Path | None = None) -> Path:
+    """The generated folder of a scenario's ``system``.
+
+    ``generated`` (the CLI's ``--generated DIR``) wins. Else a registered system name maps to
+    ``generated/<name>``; a path (absolute, or relative to ``base``) must be a folder holding an
+    elsync layout.json. Raises SystemNotFoundError naming what to do.
+    """
+    if generated is not None:
+        folder = Path(generated)
+        if not (folder / "layout.json").is_file():
+            raise SystemNotFoundError(str(generated), "--generated: no elsync layout.json in "
+                                      "this folder (derive a system into it first)")
+        return folder
+    if not isinstance(system, str) or not system:
+        raise SystemNotFoundError(str(system), "expected a system name or a folder")
+    known = registered()
+    if system in known:
+        folder = generated_dir(system)
+        if _legacy_ok(folder):
+            return folder
+        if not (folder / "layout.json").is_file():
+            raise SystemNotFoundError(system, f"not generated yet: run `make derive "
+                                      f"SYSTEM={system}` (or pass --generated DIR)")
+        return folder
+    if "/" in system or system.startswith("."):
+        folder = Path(system) if Path(system).is_absolute() else (base or Path.cwd()) / system
+        if (folder / "layout.json").is_file():
+            return folder
+        raise SystemNotFoundError(system, "not a folder holding an elsync layout.json")
+    raise SystemNotFoundError(system, f"not a registered system (known: {', '.join(known)}) "
+                              "nor a folder holding an elsync layout.json")
+
+
+def _legacy_ok(folder: Path) -> bool:
+    """INTERIM until code generation writes layout.json: the repository's own committed
+    generated/<registered system>/ (never a scenario-supplied folder) may be read the old way."""
+    return (not (folder / "layout.json").is_file() and folder.parent == ROOT / "generated"
+            and folder.name in registered() and (folder / "derivation.json").is_file())
+
+
+def load_system(folder: Path | str) -> SystemInfo:
+    """Read and check ``folder/layout.json`` (cached on the file's bytes)."""
+    path = Path(folder) / "layout.json"
+    if not path.is_file() and _legacy_ok(Path(folder)):
+        from ._legacy import load_system as legacy
+
+        return legacy(Path(folder).name, str(folder))
     try:
-        der = json.loads((gen / "derivation.json").read_text())
-        header = (gen / f"{system}.h").read_text()
+        data = path.read_bytes()
     except OSError as exc:
-        raise BuildError(system, f"{exc} (run `make derive SYSTEM={system}`)") from exc
-    import sympy as sp
-
-    params = tuple(str(sp.sympify(s)) for s in der["parameters"])
-    M = sp.sympify(der["M"])
-    n = M.shape[0]
-    psyms = [sp.sympify(s) for s in der["parameters"]]
-    diag = all(M[i, j] == (psyms[i] if i == j else 0) for i in range(n) for j in range(n)) \
-        and len(psyms) == n
-    st = _structs(header, system)
-    return SystemInfo(system, n, params, st[f"{system}_leader_t"], st[f"{system}_follower_t"],
-                      diag, gen)
+        raise SystemNotFoundError(str(folder), f"cannot read layout.json: {exc}") from None
+    return _parse(data, str(Path(folder).resolve()))
 
 
-@lru_cache(maxsize=8)
-def _lambdas(folder: str):
-    import sympy as sp
-
-    der = json.loads((Path(folder) / "derivation.json").read_text())
-    p = [sp.sympify(s) for s in der["parameters"]]
-    q = [sp.sympify(s) for s in der["q"]]
-    qd = [sp.sympify(s) for s in der["qd"]]
-    fM = sp.lambdify([p, q], sp.sympify(der["M"]), "numpy")
-    regs = {}
-    for name, reg in der["regressors"].items():
-        if reg["exists"] and reg["Theta"] is not None:
-            th = sp.sympify(reg["Theta"])
-            syms = sorted(th.free_symbols, key=str)
-            regs[name] = (th.shape, [str(s) for s in syms], sp.lambdify(syms, th, "numpy"))
-    del qd
-    return (lambda pp, qq: np.array(fM(list(pp), list(qq)), dtype=float)), regs
+@lru_cache(maxsize=16)
+def _parse(data: bytes, folder: str) -> SystemInfo:
+    try:
+        lay = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise SystemNotFoundError(folder, f"layout.json is not valid JSON: {exc}") from None
+    return _from_layout(lay, Path(folder))
 
 
-def _true_block(info: SystemInfo, leader: bool, p, q, p_pred) -> np.ndarray:
-    fM, regs = _lambdas(str(info.folder))
-    n = info.n
-    values = {name: float(v) for name, v in zip(info.params, p, strict=True)}
-    if not leader:
-        values.update({f"{k}_j": v for k, v in values.items()})
-        values.update({f"{k}_i": float(v) for k, v in zip(info.params, p_pred, strict=True)})
-    block = np.zeros(info.n_leader if leader else info.n_follower)
-    sl = info.offsets(leader)
-    table = LEADER_REGRESSORS if leader else FOLLOWER_REGRESSORS
-    for member, reg in table.items():
-        if member in sl and reg in regs:
-            shape, names, f = regs[reg]
-            th = np.array(f(*[values[s] for s in names]), dtype=float).reshape(shape)
-            block[sl[member]] = th.flatten(order="F")
-    Mj = fM(p, q)
-    K = np.linalg.inv(Mj) if leader else fM(p_pred, q) @ np.linalg.inv(Mj)
-    block[sl["K_tau"]] = K.flatten(order="F")
-    del n
-    return block
+def _bad(folder: Path, item: str, why: str) -> SystemNotFoundError:
+    return SystemNotFoundError(str(folder), f"layout.json: {item}: {why}")
+
+
+def _strs(folder: Path, item: str, v: Any, n: int | None) -> tuple[str, ...]:
+    if not isinstance(v, list) or not all(isinstance(s, str) and len(s) < 200 for s in v) \
+            or (n is not None and len(v) != n):
+        raise _bad(folder, item, f"expected a list of {n if n is not None else ''} strings")
+    return tuple(v)
+
+
+def _int(folder: Path, item: str, v: Any, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= hi:
+        raise _bad(folder, item, f"expected an integer in [0, {hi}]")
+    return v
+
+
+def _members(folder: Path, role: str, d: Any, structures: tuple[str, ...]
+             ) -> tuple[tuple[Member, ...], int]:
+    if not isinstance(d, dict) or not isinstance(d.get("members"), list):
+        raise _bad(folder, role, "expected {members: [...], size: ...}")
+    size = _int(folder, f"{role}.size", d.get("size"), MAX_BLOCK)
+    out, pos = [], 0
+    for k, m in enumerate(d["members"]):
+        item = f"{role}.members[{k}]"
+        if not isinstance(m, dict) or not isinstance(m.get("name"), str) \
+                or C_NAME.fullmatch(m["name"]) is None:
+            raise _bad(folder, item, "expected a member with a C identifier name")
+        off = _int(folder, f"{item}.offset", m.get("offset"), MAX_BLOCK)
+        sz = _int(folder, f"{item}.size", m.get("size"), MAX_BLOCK)
+        if off != pos:
+            raise _bad(folder, f"{item}.offset", f"expected {pos} (members are contiguous)")
+        pos += sz
+        masks: dict[str, tuple[int, ...]] = {}
+        if "mask" in m:
+            if not isinstance(m["mask"], dict) or set(m["mask"]) != set(structures):
+                raise _bad(folder, f"{item}.mask", f"expected one mask per structure "
+                           f"{list(structures)}")
+            for s, v in m["mask"].items():
+                if not isinstance(v, list) or len(v) != sz or any(
+                        isinstance(x, bool) or x not in (0, 1) for x in v):
+                    raise _bad(folder, f"{item}.mask.{s}", f"expected {sz} entries 0 or 1")
+                masks[s] = tuple(int(x) for x in v)
+        reg = m.get("regressor")
+        out.append(Member(m["name"], off, sz, _int(folder, f"{item}.rows", m.get("rows", 0),
+                                                   MAX_BLOCK),
+                          _int(folder, f"{item}.cols", m.get("cols", 0), MAX_BLOCK),
+                          reg if isinstance(reg, str) else None, masks))
+    if pos != size:
+        raise _bad(folder, f"{role}.size", f"{size} != sum of member sizes {pos}")
+    return tuple(out), size
+
+
+def _from_layout(lay: Any, folder: Path) -> SystemInfo:
+    if not isinstance(lay, dict) or lay.get("schema") != SCHEMA:
+        raise _bad(folder, "schema", f"expected {SCHEMA!r}")
+    name = lay.get("system")
+    if not isinstance(name, str) or C_NAME.fullmatch(name) is None:
+        raise _bad(folder, "system", "expected a C identifier")
+    n = _int(folder, "n", lay.get("n"), MAX_N)
+    if n < 1:
+        raise _bad(folder, "n", "must be >= 1")
+    params = _strs(folder, "parameters", lay.get("parameters"), None)
+    q = _strs(folder, "q", lay.get("q"), n)
+    qd = _strs(folder, "qd", lay.get("qd"), n)
+    labels = lay.get("labels") if isinstance(lay.get("labels"), dict) else {}
+    units = lay.get("units") if isinstance(lay.get("units"), dict) else {}
+    ql = _strs(folder, "labels.q", labels.get("q", [f"q_{k + 1}" for k in range(n)]), n)
+    qdl = _strs(folder, "labels.qd", labels.get("qd", [f"qd_{k + 1}" for k in range(n)]), n)
+    qu = _strs(folder, "units.q", units.get("q", [""] * n), n)
+    qdu = _strs(folder, "units.qd", units.get("qd", [""] * n), n)
+    structures = _strs(folder, "structures", lay.get("structures"), None)
+    default = lay.get("default_structure")
+    if not structures or default not in structures:
+        raise _bad(folder, "default_structure", f"must be one of {list(structures)}")
+    leader, nl = _members(folder, "leader", lay.get("leader"), structures)
+    follower, nf = _members(folder, "follower", lay.get("follower"), structures)
+    for role, mem in (("leader", leader), ("follower", follower)):
+        names = {m.name for m in mem}
+        need = {"K_tau", "qm", "qdm"} if role == "leader" else {"K_tau"}
+        if not need <= names:
+            raise _bad(folder, role, f"missing members {sorted(need - names)}")
+    return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
+                      follower, nl, nf, folder)
+
+
+def _diag_probe(info: SystemInfo) -> bool:
+    if len(info.params) != info.n:
+        return False
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        p = rng.uniform(0.5, 2.0, info.n)
+        q = rng.uniform(-1.0, 1.0, info.n)
+        if not np.allclose(info.mass_matrix(p, q), np.diag(p), rtol=0, atol=1e-14):
+            return False
+    return True
+
+
+__all__ = ["Member", "SystemInfo", "load_system", "registered", "resolve", "ROOT"]

@@ -20,7 +20,7 @@ def scen(**changes) -> dict:
     for key, value in changes.items():
         if "." in key:
             sec, k = key.split(".")
-            raw[sec][k] = value
+            raw.setdefault(sec, {})[k] = value
         else:
             raw[key] = value
     return raw
@@ -104,3 +104,97 @@ def test_cli_rejection_writes_nothing(tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert main(["simulate", str(bad), "--quiet", "--out", str(out)]) == 2
     assert not out.exists() and list(tmp_path.iterdir()) == [bad]
+
+
+@pytest.mark.parametrize("raw, err, item", [
+    (scen(inject="false"), E.ScenarioError, "inject"),
+    (scen(inject=1), E.ScenarioError, "inject"),
+    (scen(description=42), E.ScenarioError, "description"),
+    (scen(**{"output.dt": 100.0}), E.ParameterError, "output.dt"),
+    (scen(**{"output.t_final": float("inf")}), E.ParameterError, "output.t_final"),
+    (scen(**{"output.t_final": 1e300}), E.SizeLimitError, "output.dt"),
+    (scen(**{"output.dt": 1e-9}), E.SizeLimitError, "output.dt"),
+    (scen(**{"integrator.hmin": -1.0}), E.ParameterError, "integrator.hmin"),
+    (scen(**{"integrator.hmin": 0.0}), E.ParameterError, "integrator.hmin"),
+    (scen(**{"integrator.hmax": 0.0}), E.ParameterError, "integrator.hmax"),
+    (scen(**{"integrator.hmax": -1.0}), E.ParameterError, "integrator.hmax"),
+    (scen(**{"integrator.hmin": 1e-3, "integrator.hmax": 1e-4}), E.ParameterError,
+     "integrator.hmin"),
+    (scen(**{"integrator.max_steps": float("inf")}), E.ParameterError, "integrator.max_steps"),
+    (scen(**{"integrator.max_steps": float("nan")}), E.ParameterError, "integrator.max_steps"),
+    (scen(**{"integrator.max_steps": 10.5}), E.ParameterError, "integrator.max_steps"),
+    (scen(**{"integrator.max_steps": 0}), E.ParameterError, "integrator.max_steps"),
+    (scen(**{"integrator.max_steps": True}), E.ParameterError, "integrator.max_steps"),
+    (scen(**{"integrator.rtol": float("nan")}), E.ParameterError, "integrator.rtol"),
+    (scen(**{"reference.amplitude": float("inf")}), E.ParameterError, "reference.amplitude"),
+    (scen(**{"estimates.structure": "diagonal"}), E.StructureError, "estimates.structure"),
+    (scen(**{"estimates.structure": 3}), E.StructureError, "estimates.structure"),
+    (scen(**{"metrics.window": 1e9}), E.ParameterError, "metrics.window"),
+    (scen(gains=[1, 2]), E.ScenarioError, "gains"),
+    (scen(agents=[{"id": 1}] * 1_000_001), E.SizeLimitError, "agents"),
+])
+def test_nonsense_refused(raw, err, item) -> None:
+    with pytest.raises(err) as exc:
+        from_dict(raw, "bad")
+    assert exc.value.item == item, str(exc.value)
+
+
+def test_structure_error_lists_known() -> None:
+    with pytest.raises(E.StructureError) as exc:
+        from_dict(scen(**{"estimates.structure": "diagonal"}), "bad")
+    assert exc.value.known and all(k in str(exc.value) for k in exc.value.known)
+
+
+def test_max_steps_integral_float_accepted() -> None:
+    assert from_dict(scen(**{"integrator.max_steps": 1e6}), "ok").max_steps == 1_000_000
+
+
+@pytest.mark.parametrize("content, what", [
+    (b"name = \"x\"\n\xff\xfe = 1\n", "not UTF-8"),
+    (b"a = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply"),
+    (b"x = " + b"{ y = " * 3000 + b"1" + b" }" * 3000, "nested too deeply"),
+    (b"[[agents]]\nid = 1\n" * 300_000, "larger than"),
+    (b"system = \n", "not valid TOML"),
+])
+def test_bad_files_typed(tmp_path: Path, content: bytes, what: str) -> None:
+    from runtime.cli import main
+
+    f = tmp_path / "bad.toml"
+    f.write_bytes(content)
+    with pytest.raises(E.ScenarioError, match=what):
+        load(str(f))
+    assert main(["simulate", str(f), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_long_chain_and_wide_star_trees() -> None:
+    """O(N) tree validation: a 16 000-agent chain (and a deep cycle is still named)."""
+    from runtime.graph import tree
+
+    n = 16_000
+    edges = [[0, 1]] + [[k, k + 1] for k in range(1, n)]
+    pred, order = tree("chain", edges, list(range(1, n + 1)))
+    assert order == list(range(1, n + 1)) and pred[n] == n - 1
+    cyc = [[0, 1]] + [[k, k + 1] for k in range(2, n)] + [[n, 2]]
+    with pytest.raises(E.CycleError, match="node 2"):
+        tree("cycle", cyc, list(range(1, n + 1)))
+    star = [[0, k] for k in range(1, n + 1)]
+    assert len(tree("star", star, list(range(1, n + 1)))[1]) == n
+
+
+def test_network_del_quiet_after_failed_create(monkeypatch) -> None:
+    import gc
+
+    import numpy as np
+
+    from runtime import native
+
+    seen = []
+    monkeypatch.setattr("sys.unraisablehook", lambda u: seen.append(u))
+    lib = native.load("spacecraft", SCENARIOS.parent / "generated" / "spacecraft")
+    with pytest.raises(E.SimulationError):
+        native.Network(lib, np.zeros(1, np.int32), np.zeros(0, np.int32), np.zeros((1, 3)),
+                       np.zeros((1, 15)), np.zeros(13), True, "dopri5", 1e-6, 1e-9, 1e-5,
+                       1e-12, 0.0, 100)
+    gc.collect()
+    assert seen == []

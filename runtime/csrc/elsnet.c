@@ -86,25 +86,6 @@ typedef struct {
   int err_agent, err_status, err_where;
 } els_ctx;
 
-int els_info(int *info, int len) {
-  int v[10];
-  int i;
-  v[0] = NQ;
-  v[1] = NP;
-  v[2] = NL;
-  v[3] = NF;
-  v[4] = NG;
-  v[5] = (int)(offsetof(leader_t, qm) / sizeof(real_t));
-  v[6] = (int)(offsetof(leader_t, qdm) / sizeof(real_t));
-  v[7] = (int)(offsetof(leader_t, K_tau) / sizeof(real_t));
-  v[8] = (int)(offsetof(follower_t, K_tau) / sizeof(real_t));
-  v[9] = (int)sizeof(real_t);
-  for (i = 0; i < len && i < 10; ++i) {
-    info[i] = v[i];
-  }
-  return 10;
-}
-
 void els_destroy(void *vctx) {
   els_ctx *c = (els_ctx *)vctx;
   if (c == 0) {

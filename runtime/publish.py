@@ -1,0 +1,180 @@
+"""Own what you delete, publish whole or not at all: elsync's output folders.
+
+Every folder the runtime writes carries a marker file (:data:`MARKER`, JSON with a ``tool``
+field). A folder is (re)placed only when it does not exist, is empty, or carries the marker;
+anything else is refused with an OutputError naming the path. A new tree is built next to its
+target in ``.<name>.new-<id>`` and published in one step: the old tree is renamed aside to
+``.<name>.old-<id>``, the new one renamed in, then the old one deleted. A lock file
+``.<name>.lock`` (flock) serializes two runs on one folder; :func:`recover` (run under the lock
+before every write and at CLI start-up) restores an old tree left aside by a killed run and
+removes stale temp folders (only marked or empty ones whose names match).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from .errors import OutputError
+
+MARKER = ".elsync-output"
+TOOL = "elsync.runtime"
+
+
+def marker_text(kind: str = "run") -> str:
+    """Contents of the marker file."""
+    return json.dumps({"tool": TOOL, "kind": kind}) + "\n"
+
+
+def is_marked(folder: Path) -> bool:
+    """True when ``folder`` carries an elsync marker (or is a run with an elsync metrics.json)."""
+    for name, key in ((MARKER, "tool"), ("metrics.json", "tool")):
+        p = folder / name
+        try:
+            if p.is_file() and not p.is_symlink() and p.stat().st_size < (1 << 20):
+                tool = json.loads(p.read_text(encoding="utf-8")).get(key, "")
+                if isinstance(tool, str) and tool.startswith("elsync"):
+                    return True
+        except (OSError, ValueError, AttributeError):
+            continue
+    return False
+
+
+def _empty(folder: Path) -> bool:
+    try:
+        return folder.is_dir() and not any(folder.iterdir())
+    except OSError:
+        return False
+
+
+def check_target(target: Path) -> Path:
+    """The absolute target folder if elsync may (re)place it; else OutputError naming it.
+
+    Allowed: a new path (its parent may be created), an empty folder, or an elsync-marked
+    folder. Refused: a symlink, a file, a non-empty folder without the marker, a folder that
+    contains the current directory, and the filesystem root.
+    """
+    raw = Path(os.path.abspath(target))
+    if raw.is_symlink():
+        raise OutputError(raw, "is a symbolic link; give the real folder")
+    parent = raw.parent.resolve()
+    path = parent / raw.name
+    if path == Path(path.anchor) or not raw.name or raw.name in (".", ".."):
+        raise OutputError(path, "not a folder elsync can replace")
+    cwd = Path.cwd().resolve()
+    if path == cwd or path in cwd.parents:
+        raise OutputError(path, "contains the current directory; refusing to replace it")
+    if path.exists() or path.is_symlink():
+        if not path.is_dir():
+            raise OutputError(path, "exists and is not a folder")
+        if not (_empty(path) or is_marked(path)):
+            raise OutputError(path, f"exists and was not written by elsync (no {MARKER} "
+                              "marker); move it away or choose another --out")
+    return path
+
+
+def inside(path: Path, root: Path) -> Path:
+    """``path`` resolved; OutputError unless it lies strictly inside ``root`` (resolved)."""
+    r = Path(os.path.abspath(root)).resolve()
+    p = Path(os.path.abspath(path))
+    p = p.parent.resolve() / p.name
+    if r not in p.parents:
+        raise OutputError(p, f"outside the output root {str(r)!r}")
+    return p
+
+
+@contextlib.contextmanager
+def locked(target: Path) -> Iterator[None]:
+    """Exclusive flock on ``.<name>.lock`` next to ``target`` (blocks while another run holds
+    it). The lock file is left in place (deleting it would race with a waiting run)."""
+    lock = target.parent / f".{target.name}.lock"
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise OutputError(target, f"cannot create {lock.name}: {exc.strerror}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _leftovers(target: Path, kind: str) -> list[Path]:
+    pre = f".{target.name}.{kind}-"
+    try:
+        return sorted(p for p in target.parent.iterdir()
+                      if p.name.startswith(pre) and p.is_dir() and not p.is_symlink())
+    except OSError:
+        return []
+
+
+def recover(target: Path) -> list[str]:
+    """Call with the lock held. Restore a complete old tree a killed publish left aside (when
+    the target is missing), delete stale ``.new-*`` / ``.old-*`` folders that are elsync's
+    (marked or empty). Returns what was done (for the log)."""
+    done = []
+    olds = [p for p in _leftovers(target, "old") if is_marked(p)]
+    if not target.exists() and olds:
+        os.rename(olds[-1], target)
+        done.append(f"restored {target.name} from {olds[-1].name}")
+    for p in _leftovers(target, "new") + _leftovers(target, "old"):
+        if p.exists() and (is_marked(p) or _empty(p)):
+            shutil.rmtree(p, ignore_errors=True)
+            done.append(f"removed stale {p.name}")
+    return done
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def new_tree(target: Path, kind: str = "run") -> Path:
+    """Call with the lock held: a fresh marked temp folder next to ``target``."""
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=target.parent))
+    (tmp / MARKER).write_text(marker_text(kind))
+    return tmp
+
+
+def swap_in(tmp: Path, target: Path, pause=None) -> None:
+    """Call with the lock held: publish the complete tree ``tmp`` as ``target`` (rename the old
+    tree aside, rename the new one in, delete the old one). ``pause(stage)`` is a test hook."""
+    for f in tmp.iterdir():
+        if f.is_file():
+            with contextlib.suppress(OSError), f.open("rb") as fh:
+                os.fsync(fh.fileno())
+    _fsync_dir(tmp)
+    check_target(target)  # re-checked under the lock: still new, empty or ours
+    old = None
+    if target.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
+        os.rmdir(old)
+        os.rename(target, old)
+        if pause:
+            pause("old-aside")
+    os.rename(tmp, target)
+    _fsync_dir(target.parent)
+    if pause:
+        pause("new-in")
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def os_error(target: Path, exc: OSError) -> OutputError:
+    """An OutputError for an OS failure while writing ``target`` (disk full, read-only...)."""
+    why = {errno.ENOSPC: "disk full", errno.EROFS: "read-only file system",
+           errno.EACCES: "permission denied", errno.EDQUOT: "quota exceeded"}.get(
+        exc.errno or 0, exc.strerror or str(exc))
+    return OutputError(target, f"{why} (the previous output, if any, is unchanged)")

@@ -1,0 +1,179 @@
+"""Own what you delete, publish whole or not at all (issue 9): hostile names, --out rules,
+markers, the atomic swap, recovery of killed runs, the lock, OS errors."""
+
+from __future__ import annotations
+
+import copy
+import errno
+import json
+import os
+import threading
+import time
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from runtime import publish
+from runtime.cli import main
+from runtime.errors import OutputError, ScenarioError
+from runtime.output import write
+from runtime.scenario import SCENARIOS, from_dict
+from runtime.simulate import simulate
+
+BASE = tomllib.loads((SCENARIOS / "paper_mu1.toml").read_text())
+FILES = {publish.MARKER, "metrics.json", "trajectories.npz"}
+
+
+def short_raw(t_final: float = 0.2, **top) -> dict:
+    raw = copy.deepcopy(BASE)
+    raw["output"]["t_final"] = t_final
+    raw.update(top)
+    return raw
+
+
+@pytest.fixture(scope="module")
+def result():
+    return simulate(from_dict(short_raw(), "short"))
+
+
+def write_toml(path: Path, raw: dict) -> Path:
+    """A minimal TOML writer for the scenario shapes used here."""
+    def val(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return repr(v)
+
+    lines = [f"{k} = {val(v)}" for k, v in raw.items() if not isinstance(v, (dict, list))
+             or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
+    for k, v in raw.items():
+        if isinstance(v, dict):
+            lines.append(f"[{k}]")
+            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+    for a in raw.get("agents", []):
+        lines.append("[[agents]]")
+        lines += [f"{kk} = {val(vv)}" for kk, vv in a.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("name", ["..", "", "/abs/dir", "a/b", ".", "x y", "a;b", "ü"])
+def test_hostile_names_refused(name: str) -> None:
+    with pytest.raises(ScenarioError) as exc:
+        from_dict(short_raw(name=name), name)
+    assert exc.value.item == "name"
+
+
+@pytest.mark.parametrize("name", ["..", "", "/abs/dir", "."])
+def test_hostile_name_in_file_touches_nothing(tmp_path: Path, monkeypatch, name: str) -> None:
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    (proj / "keep.txt").write_text("user data")
+    f = write_toml(proj / "s.toml", short_raw(name=name))
+    monkeypatch.chdir(proj)
+    assert main(["simulate", str(f), "--quiet", "--no-figures"]) == 2
+    assert sorted(p.name for p in proj.iterdir()) == ["keep.txt", "s.toml"]
+    assert (proj / "keep.txt").read_text() == "user data"
+
+
+def test_out_dot_and_user_folder_refused(tmp_path: Path, monkeypatch) -> None:
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("mine")
+    monkeypatch.chdir(user)
+    assert main(["simulate", "paper_mu1", "--quiet", "--no-figures", "--out", "."]) == 2
+    assert main(["simulate", "paper_mu1", "--quiet", "--no-figures", "--out", str(user)]) == 2
+    assert main(["simulate", "paper_mu1", "--quiet", "--no-figures", "--out",
+                 str(tmp_path)]) == 2
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "paper_mu1", "--quiet", "--no-figures", "--out", "user"]) == 2
+    assert [p.name for p in user.iterdir()] == ["notes.txt"]
+    with pytest.raises(OutputError, match="not written by elsync"):
+        publish.check_target(tmp_path / "user")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(OutputError, match="not a folder"):
+        publish.check_target(tmp_path / "afile")
+    os.symlink(tmp_path / "elsewhere", tmp_path / "link")
+    with pytest.raises(OutputError, match="symbolic link"):
+        publish.check_target(tmp_path / "link")
+    with pytest.raises(OutputError, match="outside the output root"):
+        publish.inside(tmp_path / "root" / ".." / "x", tmp_path / "root")
+
+
+def test_write_marks_and_replaces_only_its_own(tmp_path: Path, result) -> None:
+    out = tmp_path / "run"
+    m = write(result, out, figures=False)
+    assert FILES <= {p.name for p in out.iterdir()} and m["tool"] == publish.TOOL
+    assert publish.is_marked(out)
+    (out / "extra.txt").write_text("replaced with the tree")
+    write(result, out, figures=False)
+    assert not (out / "extra.txt").exists() and FILES <= {p.name for p in out.iterdir()}
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", "run"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    write(result, empty, figures=False)
+    assert publish.is_marked(empty)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "data.csv").write_text("1,2")
+    with pytest.raises(OutputError) as exc:
+        write(result, foreign, figures=False)
+    assert str(foreign) in exc.value.item and (foreign / "data.csv").read_text() == "1,2"
+
+
+def test_os_error_is_typed_and_keeps_old_tree(tmp_path: Path, result, monkeypatch) -> None:
+    out = tmp_path / "run"
+    write(result, out, figures=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    import numpy as np
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", full)
+    with pytest.raises(OutputError, match="disk full"):
+        write(result, out, figures=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", "run"]
+
+
+def test_recover_restores_old_and_cleans_temps(tmp_path: Path, result) -> None:
+    out = tmp_path / "run"
+    write(result, out, figures=False)
+    good = (out / "metrics.json").read_bytes()
+    # a killed publish: old tree aside, target missing, a half-built new tree, an empty temp
+    os.rename(out, tmp_path / ".run.old-abc")
+    half = tmp_path / ".run.new-def"
+    half.mkdir()
+    (half / publish.MARKER).write_text(publish.marker_text())
+    (tmp_path / ".run.new-ghi").mkdir()
+    foreign = tmp_path / ".run.new-user"
+    foreign.mkdir()
+    (foreign / "mine.txt").write_text("not elsync's: left alone")
+    with publish.locked(out):
+        done = publish.recover(out)
+    assert (out / "metrics.json").read_bytes() == good and len(done) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", ".run.new-user", "run"]
+
+
+def test_lock_serializes_two_writers(tmp_path: Path, result) -> None:
+    out = tmp_path / "run"
+    order = []
+
+    def hold():
+        with publish.locked(out):
+            order.append("a-in")
+            time.sleep(0.5)
+            order.append("a-out")
+
+    th = threading.Thread(target=hold)
+    th.start()
+    time.sleep(0.1)
+    write(result, out, figures=False)
+    order.append("b-done")
+    th.join()
+    assert order == ["a-in", "a-out", "b-done"]
