@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from runtime.build import bench_executable
+from runtime.native import STRUCTURES
 from runtime.oracle import simulate_oracle
 from runtime.scenario import Scenario, load
 from runtime.simulate import gain_rows, initial_state, ref_vector, simulate
@@ -53,8 +54,8 @@ def bare_c(sc: Scenario, repeat: int) -> float:
     with tempfile.TemporaryDirectory() as d:
         dump = Path(d) / "net.bin"
         with dump.open("wb") as f:
-            f.write(struct.pack("7i", N, params.shape[1], gains.shape[1], ref.size, K, method,
-                                int(sc.inject)))
+            f.write(struct.pack("8i", N, params.shape[1], gains.shape[1], ref.size, K, method,
+                                int(sc.inject), STRUCTURES[sc.structure]))
             f.write(struct.pack("5d", sc.rtol, sc.atol, h0, sc.hmin, hmax))
             for arr in (pred, order, params, gains, ref, t_s, initial_state(sc)):
                 f.write(np.ascontiguousarray(arr).tobytes())

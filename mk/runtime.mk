@@ -17,3 +17,7 @@ bench-sim: $(STAMP)  ## wall time: paper scenario full vs masked (C runtime vs N
 
 fuzz: $(STAMP)  ## property-based fuzz of the scenario loader, FUZZ_EXAMPLES inputs (default 20000)
 	ELSYNC_FUZZ_EXAMPLES=$(call rt_q,$(FUZZ_EXAMPLES)) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py
+
+.PHONY: ensemble
+ensemble: $(STAMP)  ## mu = 100 claim over 9 integrator settings per estimate structure (markdown table)
+	$(PY) benchmarks/ensemble.py

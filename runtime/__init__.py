@@ -1,6 +1,12 @@
 """elsync runtime: simulate leader-follower networks of a generated system.
 
-``scenario.load`` validates a TOML scenario, ``simulate.simulate`` integrates it in C (the
-generated library plus ``csrc/elsnet.c``), ``output.write`` stores figures, NPZ and metrics;
+``simulate(scenario)`` (runtime.api) runs a scenario and returns an ``xarray.Dataset``.
+Underneath: ``scenario.load`` / ``scenario.from_dict`` validate a scenario,
+``simulate.simulate`` integrates it in C (the generated library plus ``csrc/elsnet.c``) and
+returns a ``simulate.Result``, ``output.write`` stores figures, NPZ and metrics;
 ``oracle`` is an independent NumPy/SciPy implementation of the spacecraft network.
 """
+
+from .api import simulate, to_dataset
+
+__all__ = ["simulate", "to_dataset"]

@@ -53,13 +53,16 @@ def _sources(system: str, gen: Path) -> list[Path]:
     return files
 
 
-def defines(system: str) -> list[str]:
+def defines(system: str, gen: Path | None = None) -> list[str]:
     """Preprocessor flags that select the system prefix in ``elsnet.c``. ``elsnet.c`` #includes
     the generated wrapper source (one translation unit) with ``-D<SYSTEM>_INTERNAL_UNCHECKED``,
     which compiles the wrapper's static (never exported) unchecked fused entry points."""
-    return [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}",
-            f'-DELS_HEADER="{system}.h"', f'-DELS_SOURCE="{system}.c"',
-            f"-D{system.upper()}_INTERNAL_UNCHECKED"]
+    out = [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}",
+           f'-DELS_HEADER="{system}.h"', f'-DELS_SOURCE="{system}.c"',
+           f"-D{system.upper()}_INTERNAL_UNCHECKED"]
+    if gen is not None and (gen / "layout.json").is_file():
+        out.append("-DELS_HAVE_MASK")  # the library has the structure-mask C API
+    return out
 
 
 def library_path(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
@@ -76,7 +79,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     h = hashlib.sha256()
     for name, data in blobs.items():
         h.update(name.encode() + b"\0" + data)
-    h.update(" ".join([cc, *STRICT, *OPT, *defines(system)]).encode())
+    h.update(" ".join([cc, *STRICT, *OPT, *defines(system, gen)]).encode())
     out_dir = cache_root() / f"{system}-{h.hexdigest()[:16]}"
     lib = out_dir / f"libelsnet_{system}.so"
     if lib.is_file():
@@ -92,7 +95,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
                 continue  # #included by elsnet.c (single translation unit)
             obj = wd / f"{src.stem}.o"
             extra = ["-Wno-unused-parameter"] if src.stem.endswith("_kernels") else []
-            _run(system, [cc, *STRICT, *extra, *OPT, *defines(system), f"-I{wd}", "-c",
+            _run(system, [cc, *STRICT, *extra, *OPT, *defines(system, gen), f"-I{wd}", "-c",
                           str(wd / src.name), "-o", str(obj)])
             objs.append(obj)
         tmp = wd / lib.name
@@ -110,7 +113,8 @@ def _run(system: str, cmd: list[str]) -> None:
 def bench_executable(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
     """``csrc/bench_main.c`` linked against the cached runtime library (benchmarks only)."""
     lib = library_path(system, gen, cc)
-    exe = lib.parent / f"bench_main_{system}"
+    tag = hashlib.sha256((CSRC / "bench_main.c").read_bytes()).hexdigest()[:8]
+    exe = lib.parent / f"bench_main_{system}_{tag}"
     if not exe.is_file():
         cc = cc or os.environ.get("CC", "cc")
         tmp = lib.parent / f".tmp-{os.getpid()}-{exe.name}"

@@ -20,6 +20,7 @@ _STATUS = {1: "bad argument", 2: "the generated library returned an error",
            3: "step size underflow", 4: "too many steps in one chunk", 5: "non-finite state"}
 _WHERE = {1: "leader_control_rates", 3: "follower_control_rates", 5: "plant"}
 METHODS = {"dopri5": 0, "rk4": 1}
+STRUCTURES = {"full": 0, "masked": 1}  # els_create's structure code (csrc/elsnet.c)
 
 
 _LIBS: dict[str, C.CDLL] = {}
@@ -32,7 +33,8 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
         lib = C.CDLL(path)
         lib.els_create.restype = C.c_void_p
         lib.els_create.argtypes = [C.c_int, _I, _I, _D, _D, _D, C.c_int, C.c_int, C.c_double,
-                                   C.c_double, C.c_double, C.c_double, C.c_double, C.c_long]
+                                   C.c_double, C.c_double, C.c_double, C.c_double, C.c_long,
+                                   C.c_int]
         lib.els_destroy.argtypes = [C.c_void_p]
         lib.els_set_checked.argtypes = [C.c_void_p, C.c_int]
         lib.els_state_size.argtypes = [C.c_void_p]
@@ -60,7 +62,8 @@ class Network:
 
     def __init__(self, lib: C.CDLL, pred: np.ndarray, order: np.ndarray, params: np.ndarray,
                  gains: np.ndarray, ref: np.ndarray, inject: bool, method: str, rtol: float,
-                 atol: float, h0: float, hmin: float, hmax: float, max_steps: int) -> None:
+                 atol: float, h0: float, hmin: float, hmax: float, max_steps: int,
+                 structure: str = "full") -> None:
         self._ctx = None  # set first: __del__ stays quiet when els_create fails
         self._lib = lib
         n_agents = len(order)
@@ -68,10 +71,13 @@ class Network:
         self._keep = [np.ascontiguousarray(pred, np.int32), np.ascontiguousarray(order, np.int32),
                       np.ascontiguousarray(params, f64), np.ascontiguousarray(gains, f64),
                       np.ascontiguousarray(ref, f64)]
+        if structure not in STRUCTURES:
+            raise SimulationError("els_create", f"unknown structure {structure!r}", 0.0)
         ptr = lib.els_create(n_agents, *self._keep, int(inject), METHODS[method], rtol, atol, h0,
-                             hmin, hmax, max_steps)
+                             hmin, hmax, max_steps, STRUCTURES[structure])
         if not ptr:
-            raise SimulationError("els_create", "invalid network arrays", 0.0)
+            raise SimulationError("els_create", "invalid network arrays (or a structure the "
+                                  "library does not implement)", 0.0)
         self._ctx = C.c_void_p(ptr)
         self.state_size = int(lib.els_state_size(self._ctx))
         self.signal_size = int(lib.els_signal_size(self._ctx))
@@ -134,3 +140,63 @@ class Network:
         if st == 2:
             item = f"agent #{int(e[0])} {_WHERE.get(int(e[2]), '?')} (library status {int(e[1])})"
         raise SimulationError(item, why, t)
+
+
+class Kernels:
+    """The generated library's numeric kernels (layout.json "kernels"): M(p, q) and the ideal
+    estimates. Arrays: p (n_params,), q (n,); results float64, column-major matrices.
+    A non-OK status (e.g. M not positive definite) gives NaN entries, which every caller's
+    positive-definiteness / finiteness check turns into its typed error."""
+
+    def __init__(self, lib: C.CDLL, info) -> None:
+        s = info.name
+        self.n, self.np_, self.nl, self.nf = info.n, len(info.params), info.n_leader, \
+            info.n_follower
+        self._M = lib[f"{s}_mass_matrix"]
+        self._M.argtypes = [_D, _D, _D]
+        self._L = lib[f"{s}_ideal_leader"]
+        self._L.argtypes = [_D, _D, _D]
+        self._F = lib[f"{s}_ideal_follower"]
+        self._F.argtypes = [_D, _D, _D, _D, _D]
+        for f in (self._M, self._L, self._F):
+            f.restype = C.c_int
+
+    def _vec(self, v, k: int) -> np.ndarray:
+        a = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
+        if a.size != k:
+            raise ValueError(f"expected {k} entries, got {a.size}")
+        return a
+
+    def mass_matrix(self, p, q) -> np.ndarray:
+        """M(p, q) (n, n)."""
+        out = np.zeros(self.n * self.n)
+        if self._M(self._vec(p, self.np_), self._vec(q, self.n), out) != 0:
+            out[:] = np.nan
+        return out.reshape(self.n, self.n, order="F")
+
+    def ideal_leader(self, p, q) -> np.ndarray:
+        """(n_leader,) leader estimate block at the truth (Theta*, K_tau* = M^-1, qm = qdm = 0)."""
+        out = np.zeros(self.nl)
+        if self._L(self._vec(p, self.np_), self._vec(q, self.n), out) != 0:
+            out[:] = np.nan
+        return out
+
+    def ideal_follower(self, p_j, p_i, q_j, q_i) -> np.ndarray:
+        """(n_follower,) follower block at the truth of the pair (K_tau* = M_i M_j^-1)."""
+        out = np.zeros(self.nf)
+        if self._F(self._vec(p_j, self.np_), self._vec(p_i, self.np_), self._vec(q_j, self.n),
+                   self._vec(q_i, self.n), out) != 0:
+            out[:] = np.nan
+        return out
+
+
+_KERNELS: dict[str, Kernels] = {}
+
+
+def kernels(info) -> Kernels:
+    """The numeric kernels of the system ``info`` (runtime.system.SystemInfo), compiled on first
+    use into the cached runtime library."""
+    key = str(library_path(info.name, info.folder))
+    if key not in _KERNELS:
+        _KERNELS[key] = Kernels(load(info.name, info.folder), info)
+    return _KERNELS[key]

@@ -31,9 +31,15 @@ def w_MC(wi: np.ndarray) -> np.ndarray:
     return np.array([y * z, -y * z, -x * z, x * y, x * z, -x * y])
 
 
-MASK_M = np.eye(3)
-MASK_C = np.array([[0, 0, 1, 0, 1, 0], [1, 0, 0, 0, 0, 1], [0, 1, 0, 1, 0, 0]], float)
-MASK_MC = np.array([[1, 1, 0, 0, 0, 0], [0, 0, 1, 0, 1, 0], [0, 0, 0, 1, 0, 1]], float)
+# Remark 7's structure ("masked"): the entries of Theta_k that are nonzero at the truth for a
+# diagonal inertia. "full" adapts every entry (the Theorems; eqs. 47-50).
+MASKS = {
+    "masked": {"M": np.eye(3),
+               "C": np.array([[0, 0, 1, 0, 1, 0], [1, 0, 0, 0, 0, 1], [0, 1, 0, 1, 0, 0]], float),
+               "MC": np.array([[1, 1, 0, 0, 0, 0], [0, 0, 1, 0, 1, 0], [0, 0, 0, 1, 0, 1]],
+                              float)},
+    "full": {"M": np.ones((3, 3)), "C": np.ones((3, 6)), "MC": np.ones((3, 6))},
+}
 
 
 class Oracle:
@@ -48,6 +54,10 @@ class Oracle:
         self.tmd = sc.tau_max - sc.delta
         self.children = {a.id: [b.id for b in sc.agents if b.pred == a.id] for a in sc.agents}
         self.k = {a.id: i for i, a in enumerate(sc.agents)}
+        if sc.structure not in MASKS:
+            raise ValueError(f"unknown structure {sc.structure!r}")
+        m = MASKS[sc.structure]
+        self.mask_M, self.mask_C, self.mask_MC = m["M"], m["C"], m["MC"]
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q_d, r) (3,) each."""
@@ -85,6 +95,7 @@ class Oracle:
             o = lay.off[kk] + 2 * n
             e = y[o:o + lay.est_len[kk]]
             q, w = X[aid]
+            MASK_M, MASK_C, MASK_MC = self.mask_M, self.mask_C, self.mask_MC
             th_M = e[0:9].reshape(3, 3, order="F")
             th_C = e[9:27].reshape(3, 6, order="F")
             de = np.zeros_like(e)

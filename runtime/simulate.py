@@ -153,7 +153,8 @@ def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None,
     h0 = sc.dt if sc.method == "rk4" else sc.h0
     hmax = sc.dt if sc.method == "rk4" else sc.hmax
     net = native.Network(lib, pred, order, params, gain_rows(sc), ref_vector(sc), sc.inject,
-                         sc.method, sc.rtol, sc.atol, h0, sc.hmin, hmax, sc.max_steps)
+                         sc.method, sc.rtol, sc.atol, h0, sc.hmin, hmax, sc.max_steps,
+                         sc.structure)
     if checked:
         net.set_checked(True)
     K = int(round(sc.t_final / sc.dt_out)) + 1

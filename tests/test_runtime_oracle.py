@@ -27,7 +27,7 @@ def test_rhs_matches_at_random_states() -> None:
     params = np.vstack([np.zeros(3)] + [a.params for a in sc.agents])
     net = native.Network(lib, pred, np.array([idx[a] for a in sc.order], np.int32), params,
                          gain_rows(sc), ref_vector(sc), True, "dopri5", 1e-6, 1e-9, 1e-5, 1e-12,
-                         0.0, 1000)
+                         0.0, 1000, sc.structure)
     orc = Oracle(sc)
     for _ in range(20):
         y = initial_state(sc) + 0.3 * rng.standard_normal(net.state_size)

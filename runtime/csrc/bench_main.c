@@ -1,7 +1,7 @@
 /* Bare C driver of elsnet.c for the benchmark: reads a network dump written by
  * benchmarks/bench_sim.py, integrates the whole horizon in one els_run call, prints the wall
  * time in seconds. Layout of the dump (native endianness):
- *   int32 N, n_params, n_gains, n_ref, K, method, inject; float64 rtol, atol, h0, hmin, hmax;
+ *   int32 N, n_params, n_gains, n_ref, K, method, inject, structure; float64 rtol, atol, h0, hmin, hmax;
  *   int32 pred[N+1], order[N]; float64 params[(N+1) n_params], gains[(N+1) n_gains],
  *   ref[n_ref], t_s[K], y0[D]. */
 #define _POSIX_C_SOURCE 199309L
@@ -11,7 +11,8 @@
 
 void *els_create(int N, const int *pred, const int *order, const double *params,
                  const double *gains, const double *ref, int inject, int method, double rtol,
-                 double atol, double h0, double hmin, double hmax, long max_steps);
+                 double atol, double h0, double hmin, double hmax, long max_steps,
+                 int structure);
 int els_state_size(const void *ctx);
 int els_signal_size(const void *ctx);
 int els_run(void *ctx, double *y, double *t, int ns, const double *t_s, double *y_out,
@@ -29,7 +30,7 @@ static void *grab(FILE *f, size_t size, size_t count) {
 
 int main(int argc, char **argv) {
   FILE *f;
-  int hdr[7], *pred, *order, D, S, st;
+  int hdr[8], *pred, *order, D, S, st;
   double tol[5], *params, *gains, *ref, *t_s, *y, *y_out, *sig_out, t = 0.0;
   struct timespec a, b;
   void *ctx;
@@ -37,7 +38,7 @@ int main(int argc, char **argv) {
     fprintf(stderr, "usage: bench_main DUMP\n");
     return 2;
   }
-  if (fread(hdr, sizeof(int), 7, f) != 7 || fread(tol, sizeof(double), 5, f) != 5) return 2;
+  if (fread(hdr, sizeof(int), 8, f) != 8 || fread(tol, sizeof(double), 5, f) != 5) return 2;
   pred = (int *)grab(f, sizeof(int), (size_t)hdr[0] + 1);
   order = (int *)grab(f, sizeof(int), (size_t)hdr[0]);
   params = (double *)grab(f, sizeof(double), ((size_t)hdr[0] + 1) * hdr[1]);
@@ -45,7 +46,7 @@ int main(int argc, char **argv) {
   ref = (double *)grab(f, sizeof(double), (size_t)hdr[3]);
   t_s = (double *)grab(f, sizeof(double), (size_t)hdr[4]);
   ctx = els_create(hdr[0], pred, order, params, gains, ref, hdr[6], hdr[5], tol[0], tol[1],
-                   tol[2], tol[3], tol[4], 100000000L);
+                   tol[2], tol[3], tol[4], 100000000L, hdr[7]);
   if (ctx == 0) return 3;
   D = els_state_size(ctx);
   S = els_signal_size(ctx);
