@@ -131,7 +131,9 @@ class Reference:
         if entry == "plant":
             x = np.concatenate([d["q"], d["qd"]])
             M, C, G = (np.asarray(f(x, d["p"]), float) for f in (self.M, self.C, self.G))
-            return {"dq": d["qd"], "dqd": np.linalg.solve(M, d["tau"] - C @ d["qd"] - G.ravel())}
+            piv = np.diag(np.linalg.cholesky(M)) ** 2  # LDL^T pivots
+            return {"dq": d["qd"], "dqd": np.linalg.solve(M, d["tau"] - C @ d["qd"] - G.ravel()),
+                    "piv": piv}
         if entry.startswith("leader"):
             w, tad, tc, tau, dtau = self.leader(d)
             ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau}

@@ -3,7 +3,8 @@
 Entry points (the pipeline wires them):
 
 - :func:`generate` writes ``<system>_kernels.c/.h`` (double), ``<system>_kernels_f32.c`` (float),
-  the wrapper ``<system>.h/.c``, ``Makefile``, ``example.c`` and ``golden/*.txt`` into a folder.
+  the wrapper ``<system>.h/.c``, ``Makefile``, ``example.c``, ``golden/*.txt`` and ``layout.json``
+  (the estimate layout for the runtime, :mod:`derive.codegen.layout`) into a folder.
 - :func:`derive.codegen.selftest.selftest` compiles them (strict flags, double and float), checks
   the symbols, runs the example and compares the C kernels with the golden vectors bit for bit.
 """
@@ -16,7 +17,7 @@ import numpy as np
 
 from ..derivation import Derivation
 from ..errors import ChecksFailedError
-from . import emit, golden, library
+from . import emit, golden, layout, library
 from .errors import CodegenError, SelftestError
 from .laws import Laws, build
 from .selftest import selftest  # the function shadows the submodule name on purpose
@@ -93,6 +94,8 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
         b += _override_note(override, style)
         ctx = library.context(laws, info, b, override)
         files[out] = library.render(template, ctx)
+    lb = _banner("derive.codegen.layout", "make").lstrip("# ") + _override_note(override, "make")
+    files["layout.json"] = layout.text(laws, spec, lb.replace("\n# ", " "))
     gb = _banner("derive.codegen.golden", "make") + _override_note(override, "make")
     for entry, f in laws.functions.items():
         files[f"golden/{entry}.txt"] = golden.text(f, gb)

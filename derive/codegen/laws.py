@@ -165,8 +165,45 @@ class _Builder:
         dK = ca.mtimes(lam_s, dtau.T)
         return dth, dK
 
-    def plant(self) -> tuple[ca.SX, ca.SX]:
-        """(q', qd') = (qd, M^-1 (tau - C qd - G)) with true parameters p."""
+    def walker(self, *pairs: tuple[tuple[sp.Symbol, ...], ca.SX]) -> Walker:
+        """Walker over (SymPy symbols, SX vector) pairs."""
+        syms: dict[sp.Symbol, ca.SX] = {}
+        for names, vec in pairs:
+            syms.update(zip(names, ca.vertsplit(vec), strict=True))
+        return Walker(syms)
+
+    def numeric(self) -> dict[str, tuple[list, list]]:
+        """(inputs, outputs) of mass_matrix, ideal_leader and ideal_follower (layout contract):
+        M(p, q) with its LDL^T pivots; Theta* of every leader block and K_tau* = M^-1(q);
+        Theta* of the pair and K_tau_j* = M_i(q_i) M_j(q_j)^-1 with the pivots of M_i, M_j."""
+        der, v = self.der, self.v
+        spec = der.spec
+        pj, pi = ca.SX.sym("p_j", len(spec.parameters)), ca.SX.sym("p_i", len(spec.parameters))
+        own = self.walker((spec.q, v["q"]), (spec.parameters, v["p"]))
+        M = own.matrix(der.dynamics.M)
+        A, d = der.own.inverse()
+        lead_out = [(f"Theta_{b.key}", own.matrix(der.regressors[b.regressor].Theta))
+                    for b in self.lead if b.size]
+        lead_out.append(("K_tau", own.matrix(A) / own.scalar(d)))
+        pair = self.walker((der.follower.q, v["q"]), (der.leader.q, v["q_i"]),
+                           (der.follower.parameters, pj), (der.leader.parameters, pi))
+        Mi, Mj = pair.matrix(der.leader.M), pair.matrix(der.follower.M)
+        Aj, dj = der.follower.inverse()
+        foll_out = [(f"Theta_{b.key}", pair.matrix(self.fregs[b.regressor].Theta))
+                    for b in self.foll if b.size]
+        foll_out.append(("K_tau", ca.mtimes(Mi, pair.matrix(Aj)) / pair.scalar(dj)))
+        return {
+            "mass_matrix": ([("p", v["p"]), ("q", v["q"])], [("M", M), ("piv", ldl_pivots(M))]),
+            "ideal_leader": ([("p", v["p"]), ("q", v["q"])],
+                             lead_out + [("piv", ldl_pivots(M))]),
+            "ideal_follower": ([("p_j", pj), ("p_i", pi), ("q", v["q"]), ("q_i", v["q_i"])],
+                               foll_out + [("piv_i", ldl_pivots(Mi)),
+                                           ("piv_j", ldl_pivots(Mj))]),
+        }
+
+    def plant(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(q', qd', pivots) = (qd, M^-1 (tau - C qd - G), LDL^T pivots of M) with true
+        parameters p (the wrapper refuses a non-positive-definite M by its pivots)."""
         der, v = self.der, self.v
         syms = {**dict(zip(der.spec.q, ca.vertsplit(v["q"]), strict=True)),
                 **dict(zip(der.spec.qd, ca.vertsplit(v["qd"]), strict=True)),
@@ -174,7 +211,27 @@ class _Builder:
         w = Walker(syms)
         A, d = der.own.inverse()
         rhs = v["tau"] - ca.mtimes(w.matrix(der.dynamics.C), v["qd"]) - w.matrix(der.dynamics.G)
-        return v["qd"], ca.mtimes(w.matrix(A), rhs) / w.scalar(d)
+        return v["qd"], ca.mtimes(w.matrix(A), rhs) / w.scalar(d), \
+            ldl_pivots(w.matrix(der.dynamics.M))
+
+
+def ldl_pivots(M: ca.SX) -> ca.SX:
+    """The n pivots d_k of M = L D L^T (no square roots): M is positive definite iff every
+    d_k > 0 (a pivot <= 0 or NaN refutes it; later pivots may then be garbage, never needed)."""
+    n = M.size1()
+    L = [[ca.SX(0)] * n for _ in range(n)]
+    d: list[ca.SX] = []
+    for j in range(n):
+        dj = M[j, j]
+        for k in range(j):
+            dj = dj - L[j][k] * L[j][k] * d[k]
+        d.append(dj)
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc = acc - L[i][k] * L[j][k] * d[k]
+            L[i][j] = acc / dj
+    return ca.vertcat(*d)
 
 
 def _fn(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) -> ca.Function:
@@ -254,9 +311,9 @@ def build(der: Derivation) -> Laws:
         + [(f"Theta_{b.key}_next", th[b.key] + dt * dthf[b.key]) for b in B.foll]
         + [("K_tau_next", v["K_tau"] + dt * dKf), ("dt_max", hf)])
     # Truth plant and offline step bounds.
-    dq, dqd = B.plant()
+    dq, dqd, piv = B.plant()
     laws.functions["plant"] = _fn(f"{sysname}_kernel_plant", I("q", "qd", "tau", "p"),
-                                  [("dq", dq), ("dqd", dqd)])
+                                  [("dq", dq), ("dqd", dqd), ("piv", piv)])
     bound_in = gains + I("m_min", "w2", "dtau2")
     for role, foll in (("leader", False), ("follower", True)):
         h = step_bound(*args, v["w2"], v["dtau2"], follower=foll)
@@ -273,4 +330,6 @@ def build(der: Derivation) -> Laws:
         f"{sysname}_kernel_follower_control_rates", fin + I("K_tau") + gains + act,
         [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf), ("inject", inject)]
         + [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll] + [("dK_tau", dKf)])
+    for entry, (ins, outs) in B.numeric().items():
+        laws.functions[entry] = _fn(f"{sysname}_kernel_{entry}", ins, outs)
     return laws

@@ -53,7 +53,7 @@ class Call:
 def _length(laws: Laws, expr: str, nnz: int) -> str:
     """Array length as the header's macro where one applies."""
     S = laws.system.upper()
-    if expr == "p":
+    if expr in ("p", "p_i", "p_j"):
         return f"{S}_NP"
     if nnz == laws.n and not expr.startswith("&"):
         return f"{S}_NQ"
@@ -81,6 +81,11 @@ def _call(laws: Laws, entry: str, ins: dict[str, str], outs: dict[str, str]) -> 
     return Call(entry, f.name(), args, res, finite)
 
 
+def _ideal(blocks: list[Block]) -> dict[str, str]:
+    out = {f"Theta_{b.key}": f"e.Theta_{b.key}" for b in blocks if b.size}
+    return {**out, "K_tau": "e.K_tau"}
+
+
 def calls(laws: Laws) -> dict[str, Call]:
     """Every kernel call of the wrapper, keyed by the template's name for it."""
     refm_in = {**_LEADER_IN, "dtau_ad": "o.dtau_ad"}
@@ -95,7 +100,15 @@ def calls(laws: Laws) -> dict[str, Call]:
         "follower_rates": _call(laws, "follower_adapt", _FOLLOWER_IN, {}),
         "follower_step": _call(laws, "follower_step", _FOLLOWER_IN, _OUT),
         "plant": _call(laws, "plant", {"q": "x->q", "qd": "x->qd", "tau": "tau", "p": "p"},
-                       {"dq": "d.q", "dqd": "d.qd"}),
+                       {"dq": "d.q", "dqd": "d.qd", "piv": "piv"}),
+        "mass_matrix": _call(laws, "mass_matrix", {"p": "p", "q": "q"},
+                             {"M": "m", "piv": "piv"}),
+        "ideal_leader": _call(laws, "ideal_leader", {"p": "p", "q": "q"},
+                              {**_ideal(laws.leader_blocks), "piv": "piv"}),
+        "ideal_follower": _call(laws, "ideal_follower",
+                                {"p_j": "p_j", "p_i": "p_i", "q": "q_j", "q_i": "q_i"},
+                                {**_ideal(laws.follower_blocks), "piv_i": "piv_i",
+                                 "piv_j": "piv_j"}),
         "leader_control_rates": _call(laws, "leader_control_rates", _LEADER_IN,
                                       {**_OUT, "dqm": "d.qm", "dqdm": "d.qdm"}),
         "follower_control_rates": _call(laws, "follower_control_rates", _FOLLOWER_IN, _OUT),

@@ -216,6 +216,24 @@ static int run_follower_control_rates(const spacecraft_real **arg, spacecraft_re
   return spacecraft_kernel_follower_control_rates(arg, res, iw, w, 0);
 }
 
+static int run_mass_matrix(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_mass_matrix_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_mass_matrix_SZ_W + 1];
+  return spacecraft_kernel_mass_matrix(arg, res, iw, w, 0);
+}
+
+static int run_ideal_leader(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_ideal_leader_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_ideal_leader_SZ_W + 1];
+  return spacecraft_kernel_ideal_leader(arg, res, iw, w, 0);
+}
+
+static int run_ideal_follower(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_ideal_follower_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_ideal_follower_SZ_W + 1];
+  return spacecraft_kernel_ideal_follower(arg, res, iw, w, 0);
+}
+
 /* ---- public API ---- */
 
 spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
@@ -921,6 +939,7 @@ spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecra
     const spacecraft_real p[SPACECRAFT_NP], spacecraft_state_t *dx) {
   spacecraft_status_t st = SPACECRAFT_OK;
   spacecraft_state_t d;
+  spacecraft_real piv[SPACECRAFT_NQ];
   if (x == 0 || tau == 0 || p == 0 || dx == 0) {
     return SPACECRAFT_E_NULL;
   }
@@ -945,14 +964,155 @@ spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecra
     arg[3] = p;
     res[0] = d.q;
     res[1] = d.qd;
+    res[2] = piv;
     if (run_plant(arg, res) != 0) {
       st = SPACECRAFT_E_KERNEL;
     }
   }
 
+  if (st == SPACECRAFT_OK && !all_positive(piv, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_PARAM;
+  }
+  if (st == SPACECRAFT_OK && (!all_finite(d.q, SPACECRAFT_NQ) || !all_finite(d.qd, SPACECRAFT_NQ))) {
+    st = SPACECRAFT_E_RESULT;
+  }
   if (st == SPACECRAFT_OK) {
     copy_to(dx->q, d.q, SPACECRAFT_NQ);
     copy_to(dx->qd, d.qd, SPACECRAFT_NQ);
+  }
+  return st;
+}
+
+spacecraft_status_t spacecraft_mass_matrix(const spacecraft_real p[SPACECRAFT_NP], const spacecraft_real q[SPACECRAFT_NQ],
+    spacecraft_real M[SPACECRAFT_NQ * SPACECRAFT_NQ]) {
+  spacecraft_status_t st = SPACECRAFT_OK;
+  spacecraft_real m[SPACECRAFT_NQ * SPACECRAFT_NQ];
+  spacecraft_real piv[SPACECRAFT_NQ];
+  if (p == 0 || q == 0 || M == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (!all_finite(p, SPACECRAFT_NP)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(q, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_mass_matrix_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_mass_matrix_SZ_RES] = {0};
+    arg[0] = p;
+    arg[1] = q;
+    res[0] = m;
+    res[1] = piv;
+    if (run_mass_matrix(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  if (st == SPACECRAFT_OK && !all_positive(piv, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_PARAM;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(m, SPACECRAFT_NQ * SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_RESULT;
+  }
+  if (st == SPACECRAFT_OK) {
+    copy_to(M, m, SPACECRAFT_NQ * SPACECRAFT_NQ);
+  }
+  return st;
+}
+
+spacecraft_status_t spacecraft_ideal_leader(const spacecraft_real p[SPACECRAFT_NP], const spacecraft_real q[SPACECRAFT_NQ],
+    spacecraft_leader_t *est) {
+  spacecraft_status_t st = SPACECRAFT_OK;
+  spacecraft_leader_t e;
+  spacecraft_real piv[SPACECRAFT_NQ];
+  if (p == 0 || q == 0 || est == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (!all_finite(p, SPACECRAFT_NP)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(q, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_ideal_leader_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_ideal_leader_SZ_RES] = {0};
+    arg[0] = p;
+    arg[1] = q;
+    res[0] = e.Theta_M;
+    res[1] = e.Theta_C;
+    res[2] = e.K_tau;
+    res[3] = piv;
+    if (run_ideal_leader(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  if (st == SPACECRAFT_OK && !all_positive(piv, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_PARAM;
+  }
+  if (st == SPACECRAFT_OK) {
+    set_zero(e.qm, SPACECRAFT_NQ);
+    set_zero(e.qdm, SPACECRAFT_NQ);
+    if (!leader_finite(&e)) {
+      st = SPACECRAFT_E_RESULT;
+    }
+  }
+  if (st == SPACECRAFT_OK) {
+    copy_leader(est, &e);
+  }
+  return st;
+}
+
+spacecraft_status_t spacecraft_ideal_follower(const spacecraft_real p_j[SPACECRAFT_NP], const spacecraft_real p_i[SPACECRAFT_NP],
+    const spacecraft_real q_j[SPACECRAFT_NQ], const spacecraft_real q_i[SPACECRAFT_NQ], spacecraft_follower_t *est) {
+  spacecraft_status_t st = SPACECRAFT_OK;
+  spacecraft_follower_t e;
+  spacecraft_real piv_i[SPACECRAFT_NQ];
+  spacecraft_real piv_j[SPACECRAFT_NQ];
+  if (p_j == 0 || p_i == 0 || q_j == 0 || q_i == 0 || est == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (!all_finite(p_j, SPACECRAFT_NP)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(p_i, SPACECRAFT_NP)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(q_j, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !all_finite(q_i, SPACECRAFT_NQ)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_ideal_follower_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_ideal_follower_SZ_RES] = {0};
+    arg[0] = p_j;
+    arg[1] = p_i;
+    arg[2] = q_j;
+    arg[3] = q_i;
+    res[0] = e.Theta_M;
+    res[1] = e.Theta_C;
+    res[2] = e.Theta_L;
+    res[3] = e.Theta_MC;
+    res[4] = e.K_tau;
+    res[5] = piv_i;
+    res[6] = piv_j;
+    if (run_ideal_follower(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  if (st == SPACECRAFT_OK && (!all_positive(piv_i, SPACECRAFT_NQ) || !all_positive(piv_j, SPACECRAFT_NQ))) {
+    st = SPACECRAFT_E_PARAM;
+  }
+  if (st == SPACECRAFT_OK && !follower_finite(&e)) {
+    st = SPACECRAFT_E_RESULT;
+  }
+  if (st == SPACECRAFT_OK) {
+    copy_follower(est, &e);
   }
   return st;
 }

@@ -67,7 +67,9 @@ typedef enum {
   SPACECRAFT_E_LIMIT = 4,         /**< tau_max <= 0, delta not in (0, tau_max), mu < 0 or m_min <= 0 */
   SPACECRAFT_E_DT = 5,            /**< dt is not > 0 */
   SPACECRAFT_E_DT_UNSTABLE = 6,   /**< dt exceeds the forward-Euler bound dt_max of this step */
-  SPACECRAFT_E_KERNEL = 7         /**< a generated kernel reported an error */
+  SPACECRAFT_E_KERNEL = 7,        /**< a generated kernel reported an error */
+  SPACECRAFT_E_PARAM = 8,         /**< the parameters give an M(p, q) that is not positive definite (an LDL^T pivot is not > 0) */
+  SPACECRAFT_E_RESULT = 9         /**< finite inputs, but a result (output, rate or new estimate) would be NaN or +-Inf (overflow): safe outputs, estimates unchanged */
 } spacecraft_status_t;
 
 /** Controller gains (same for leaders and followers). */
@@ -195,9 +197,38 @@ spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *
  * @param tau  total torque applied to the plant, NQ, N m
  * @param p    true parameters, SPACECRAFT_NP (J_x, J_y, J_z)
  * @param dx   written only on success: dx->q = q', dx->qd = qd''
+ * @return SPACECRAFT_E_PARAM when M(p, q) is not positive definite (e.g. an inertia <= 0),
+ *         SPACECRAFT_E_RESULT when dx would not be finite
  */
 spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecraft_real tau[SPACECRAFT_NQ],
     const spacecraft_real p[SPACECRAFT_NP], spacecraft_state_t *dx);
+
+/**
+ * @brief Mass matrix M(p, q) (numeric, for the runtime; see layout.json "kernels").
+ * @param p  parameters, SPACECRAFT_NP (J_x, J_y, J_z)
+ * @param q  coordinates, SPACECRAFT_NQ
+ * @param M  written only on success: NQ x NQ, column-major
+ * @return SPACECRAFT_E_PARAM when M(p, q) is not positive definite (M not written)
+ */
+spacecraft_status_t spacecraft_mass_matrix(const spacecraft_real p[SPACECRAFT_NP], const spacecraft_real q[SPACECRAFT_NQ],
+    spacecraft_real M[SPACECRAFT_NQ * SPACECRAFT_NQ]);
+
+/**
+ * @brief Ideal leader estimates: Theta* in every Theta member, K_tau* = M^-1(q), qm = qdm = 0.
+ * @param est  written only on success
+ * @return SPACECRAFT_E_PARAM when M(p, q) is not positive definite
+ */
+spacecraft_status_t spacecraft_ideal_leader(const spacecraft_real p[SPACECRAFT_NP], const spacecraft_real q[SPACECRAFT_NQ],
+    spacecraft_leader_t *est);
+
+/**
+ * @brief Ideal estimates of follower j of leader i: Theta* of the pair in every Theta member,
+ * K_tau_j* = M_i(q_i) M_j(q_j)^-1.
+ * @param est  written only on success
+ * @return SPACECRAFT_E_PARAM when M_i(q_i) or M_j(q_j) is not positive definite
+ */
+spacecraft_status_t spacecraft_ideal_follower(const spacecraft_real p_j[SPACECRAFT_NP], const spacecraft_real p_i[SPACECRAFT_NP],
+    const spacecraft_real q_j[SPACECRAFT_NQ], const spacecraft_real q_i[SPACECRAFT_NQ], spacecraft_follower_t *est);
 
 /**
  * @brief Offline forward-Euler step bound for a leader (follower: spacecraft_follower_dt_max)

@@ -53,7 +53,7 @@ int spacecraft_kernel_follower_step(const spacecraft_real** arg, spacecraft_real
 #define spacecraft_kernel_follower_step_SZ_W 0
 int spacecraft_kernel_plant(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
 #define spacecraft_kernel_plant_SZ_ARG 4
-#define spacecraft_kernel_plant_SZ_RES 2
+#define spacecraft_kernel_plant_SZ_RES 3
 #define spacecraft_kernel_plant_SZ_IW 0
 #define spacecraft_kernel_plant_SZ_W 0
 int spacecraft_kernel_leader_dt_max(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
@@ -76,6 +76,21 @@ int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacec
 #define spacecraft_kernel_follower_control_rates_SZ_RES 10
 #define spacecraft_kernel_follower_control_rates_SZ_IW 0
 #define spacecraft_kernel_follower_control_rates_SZ_W 0
+int spacecraft_kernel_mass_matrix(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_mass_matrix_SZ_ARG 2
+#define spacecraft_kernel_mass_matrix_SZ_RES 2
+#define spacecraft_kernel_mass_matrix_SZ_IW 0
+#define spacecraft_kernel_mass_matrix_SZ_W 0
+int spacecraft_kernel_ideal_leader(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_ideal_leader_SZ_ARG 2
+#define spacecraft_kernel_ideal_leader_SZ_RES 4
+#define spacecraft_kernel_ideal_leader_SZ_IW 0
+#define spacecraft_kernel_ideal_leader_SZ_W 0
+int spacecraft_kernel_ideal_follower(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_ideal_follower_SZ_ARG 4
+#define spacecraft_kernel_ideal_follower_SZ_RES 7
+#define spacecraft_kernel_ideal_follower_SZ_IW 0
+#define spacecraft_kernel_ideal_follower_SZ_W 0
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

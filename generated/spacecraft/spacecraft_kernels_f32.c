@@ -42,6 +42,9 @@ extern float sqrtf(float);
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -3562,7 +3565,7 @@ int spacecraft_kernel_follower_step(const spacecraft_real** arg, spacecraft_real
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-/* spacecraft_kernel_plant:(q[3],qd[3],tau[3],p[3])->(dq[3],dqd[3]) */
+/* spacecraft_kernel_plant:(q[3],qd[3],tau[3],p[3])->(dq[3],dqd[3],piv[3]) */
 static int casadi_f7(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
   spacecraft_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[1]? arg[1][0] : 0;
@@ -3600,15 +3603,18 @@ static int casadi_f7(const spacecraft_real** arg, spacecraft_real** res, spacecr
   if (res[1]!=0) res[1][1]=a5;
   a5=(a6*a3);
   a8=arg[2]? arg[2][2] : 0;
-  a3=(a1*a3);
-  a3=(a3*a0);
+  a9=(a1*a3);
+  a9=(a9*a0);
   a0=(a0*a6);
   a0=(a0*a1);
-  a3=(a3-a0);
-  a8=(a8-a3);
+  a9=(a9-a0);
+  a8=(a8-a9);
   a5=(a5*a8);
   a5=(a5/a7);
   if (res[1]!=0) res[1][2]=a5;
+  if (res[2]!=0) res[2][0]=a6;
+  if (res[2]!=0) res[2][1]=a3;
+  if (res[2]!=0) res[2][2]=a4;
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return 0;
 }
@@ -6043,6 +6049,208 @@ static int casadi_f11(const spacecraft_real** arg, spacecraft_real** res, spacec
 
 int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem){
   return casadi_f11(arg, res, iw, w, mem);
+}
+
+/* spacecraft_kernel_mass_matrix:(p[3],q[3])->(M[3x3],piv[3]) */
+static int casadi_f12(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
+  spacecraft_real a0, a1, a2;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.f;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  a2=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][4]=a2;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  a1=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[1]!=0) res[1][0]=a0;
+  if (res[1]!=0) res[1][1]=a2;
+  if (res[1]!=0) res[1][2]=a1;
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return 0;
+}
+
+int spacecraft_kernel_mass_matrix(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+/* spacecraft_kernel_ideal_leader:(p[3],q[3])->(Theta_M[3x3],Theta_C[3x6],K_tau[3x3],piv[3]) */
+static int casadi_f13(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
+  spacecraft_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.f;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  a2=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][4]=a2;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  a3=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][8]=a3;
+  if (res[1]!=0) res[1][0]=a1;
+  if (res[1]!=0) res[1][1]=a0;
+  if (res[1]!=0) res[1][2]=a1;
+  if (res[1]!=0) res[1][3]=a1;
+  if (res[1]!=0) res[1][4]=a1;
+  if (res[1]!=0) res[1][5]=a0;
+  if (res[1]!=0) res[1][6]=a2;
+  if (res[1]!=0) res[1][7]=a1;
+  if (res[1]!=0) res[1][8]=a1;
+  if (res[1]!=0) res[1][9]=a1;
+  if (res[1]!=0) res[1][10]=a1;
+  if (res[1]!=0) res[1][11]=a2;
+  if (res[1]!=0) res[1][12]=a3;
+  if (res[1]!=0) res[1][13]=a1;
+  if (res[1]!=0) res[1][14]=a1;
+  if (res[1]!=0) res[1][15]=a1;
+  if (res[1]!=0) res[1][16]=a3;
+  if (res[1]!=0) res[1][17]=a1;
+  a4=(a2*a3);
+  a5=(a0*a2);
+  a5=(a5*a3);
+  a4=(a4/a5);
+  if (res[2]!=0) res[2][0]=a4;
+  if (res[2]!=0) res[2][1]=a1;
+  if (res[2]!=0) res[2][2]=a1;
+  if (res[2]!=0) res[2][3]=a1;
+  a4=(a0*a3);
+  a4=(a4/a5);
+  if (res[2]!=0) res[2][4]=a4;
+  if (res[2]!=0) res[2][5]=a1;
+  if (res[2]!=0) res[2][6]=a1;
+  if (res[2]!=0) res[2][7]=a1;
+  a1=(a0*a2);
+  a1=(a1/a5);
+  if (res[2]!=0) res[2][8]=a1;
+  if (res[3]!=0) res[3][0]=a0;
+  if (res[3]!=0) res[3][1]=a2;
+  if (res[3]!=0) res[3][2]=a3;
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return 0;
+}
+
+int spacecraft_kernel_ideal_leader(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+/* spacecraft_kernel_ideal_follower:(p_j[3],p_i[3],q[3],q_i[3])->(Theta_M[3x3],Theta_C[3x6],Theta_L[3x3],Theta_MC[3x6],K_tau[3x3],piv_i[3],piv_j[3]) */
+static int casadi_f14(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
+  spacecraft_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.f;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  a2=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][4]=a2;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  a3=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][8]=a3;
+  if (res[1]!=0) res[1][0]=a1;
+  if (res[1]!=0) res[1][1]=a0;
+  if (res[1]!=0) res[1][2]=a1;
+  if (res[1]!=0) res[1][3]=a1;
+  if (res[1]!=0) res[1][4]=a1;
+  if (res[1]!=0) res[1][5]=a0;
+  if (res[1]!=0) res[1][6]=a2;
+  if (res[1]!=0) res[1][7]=a1;
+  if (res[1]!=0) res[1][8]=a1;
+  if (res[1]!=0) res[1][9]=a1;
+  if (res[1]!=0) res[1][10]=a1;
+  if (res[1]!=0) res[1][11]=a2;
+  if (res[1]!=0) res[1][12]=a3;
+  if (res[1]!=0) res[1][13]=a1;
+  if (res[1]!=0) res[1][14]=a1;
+  if (res[1]!=0) res[1][15]=a1;
+  if (res[1]!=0) res[1][16]=a3;
+  if (res[1]!=0) res[1][17]=a1;
+  a4=arg[1]? arg[1][0] : 0;
+  a5=(a0/a4);
+  if (res[2]!=0) res[2][0]=a5;
+  if (res[2]!=0) res[2][1]=a1;
+  if (res[2]!=0) res[2][2]=a1;
+  if (res[2]!=0) res[2][3]=a1;
+  a5=arg[1]? arg[1][1] : 0;
+  a6=(a2/a5);
+  if (res[2]!=0) res[2][4]=a6;
+  if (res[2]!=0) res[2][5]=a1;
+  if (res[2]!=0) res[2][6]=a1;
+  if (res[2]!=0) res[2][7]=a1;
+  a6=arg[1]? arg[1][2] : 0;
+  a7=(a3/a6);
+  if (res[2]!=0) res[2][8]=a7;
+  a7=(a0*a5);
+  a7=(a7/a4);
+  if (res[3]!=0) res[3][0]=a7;
+  if (res[3]!=0) res[3][1]=a1;
+  if (res[3]!=0) res[3][2]=a1;
+  a7=(a0*a6);
+  a7=(a7/a4);
+  if (res[3]!=0) res[3][3]=a7;
+  if (res[3]!=0) res[3][4]=a1;
+  if (res[3]!=0) res[3][5]=a1;
+  if (res[3]!=0) res[3][6]=a1;
+  a7=(a4*a2);
+  a7=(a7/a5);
+  if (res[3]!=0) res[3][7]=a7;
+  if (res[3]!=0) res[3][8]=a1;
+  if (res[3]!=0) res[3][9]=a1;
+  if (res[3]!=0) res[3][10]=a1;
+  a7=(a4*a3);
+  a7=(a7/a6);
+  if (res[3]!=0) res[3][11]=a7;
+  if (res[3]!=0) res[3][12]=a1;
+  a7=(a2*a6);
+  a7=(a7/a5);
+  if (res[3]!=0) res[3][13]=a7;
+  if (res[3]!=0) res[3][14]=a1;
+  if (res[3]!=0) res[3][15]=a1;
+  if (res[3]!=0) res[3][16]=a1;
+  a7=(a5*a3);
+  a7=(a7/a6);
+  if (res[3]!=0) res[3][17]=a7;
+  a7=(a2*a3);
+  a7=(a4*a7);
+  a8=(a0*a2);
+  a8=(a8*a3);
+  a7=(a7/a8);
+  if (res[4]!=0) res[4][0]=a7;
+  if (res[4]!=0) res[4][1]=a1;
+  if (res[4]!=0) res[4][2]=a1;
+  if (res[4]!=0) res[4][3]=a1;
+  a7=(a0*a3);
+  a7=(a5*a7);
+  a7=(a7/a8);
+  if (res[4]!=0) res[4][4]=a7;
+  if (res[4]!=0) res[4][5]=a1;
+  if (res[4]!=0) res[4][6]=a1;
+  if (res[4]!=0) res[4][7]=a1;
+  a1=(a0*a2);
+  a1=(a6*a1);
+  a1=(a1/a8);
+  if (res[4]!=0) res[4][8]=a1;
+  if (res[5]!=0) res[5][0]=a4;
+  if (res[5]!=0) res[5][1]=a5;
+  if (res[5]!=0) res[5][2]=a6;
+  if (res[6]!=0) res[6][0]=a0;
+  if (res[6]!=0) res[6][1]=a2;
+  if (res[6]!=0) res[6][2]=a3;
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return 0;
+}
+
+int spacecraft_kernel_ideal_follower(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 #ifdef __cplusplus

@@ -1,0 +1,91 @@
+"""``layout.json``: the estimate layout, gain/limit order and kernel names, as data next to the C.
+
+The one channel from code generation to the runtime besides the C library itself (contract
+``elsync.layout/1``): the runtime reads member order, sizes, offsets and structure masks from
+here instead of parsing ``<system>.h``. Offsets and sizes count reals inside the C struct
+(``<sys>_leader_t`` / ``<sys>_follower_t`` are exactly these members in this order, no padding).
+Masks are column-major (entry (row, col) of an n x m block at index row + n col), one list per
+structure: "full" (every entry adapted, the paper's theorems) and "masked" (Remark 7: only the
+entries that are structurally non-zero in Theta*).
+"""
+
+from __future__ import annotations
+
+import json
+
+from ..model import SystemSpec
+from .laws import Block, Laws
+
+SCHEMA = "elsync.layout/1"
+STRUCTURES = ("full", "masked")
+DEFAULT_STRUCTURE = "full"
+GAINS = (("kp", 1), ("kv", 1), ("q", 1), ("gamma", 1), ("lambda", None))
+LIMITS = (("tau_max", None), ("delta", None), ("mu", 1), ("m_min", 1))
+
+
+def masks(b: Block) -> dict[str, list[int]]:
+    """Column-major 0/1 list of ``b`` per structure name."""
+    masked = [b.mask[r][c] for c in range(b.cols) for r in range(b.rows)]
+    return {"full": [1] * b.size, "masked": masked}
+
+
+def _members(blocks: list[Block], n: int, tail: tuple[str, ...]) -> tuple[list[dict], int]:
+    out, off = [], 0
+    for b in blocks:
+        if not b.size:
+            continue
+        out.append({"name": f"Theta_{b.key}", "regressor": b.regressor, "rows": b.rows,
+                    "cols": b.cols, "offset": off, "size": b.size, "mask": masks(b)})
+        off += b.size
+    out.append({"name": "K_tau", "rows": n, "cols": n, "offset": off, "size": n * n})
+    off += n * n
+    for name in tail:
+        out.append({"name": name, "offset": off, "size": n})
+        off += n
+    return out, off
+
+
+def _names(spec: SystemSpec, attr: str, default: str) -> dict[str, list[str]]:
+    """labels/units of q and qd from the spec when it has them, else the defaults."""
+    given = getattr(spec, attr, None) or {}
+    out = {}
+    for key in ("q", "qd"):
+        vals = list(given.get(key, ())) if isinstance(given, dict) else []
+        out[key] = [str(v) for v in vals] if len(vals) == spec.n else \
+            [default.format(key=key, k=k + 1) for k in range(spec.n)]
+    return out
+
+
+def layout(laws: Laws, spec: SystemSpec, banner: str = "") -> dict:
+    """The layout document of ``laws`` (see module docstring and the team contract); ``banner``
+    (JSON has no comments) goes into the extra key "banner"."""
+    n = laws.n
+    leader, lsize = _members(laws.leader_blocks, n, ("qm", "qdm"))
+    follower, fsize = _members(laws.follower_blocks, n, ())
+    phys = getattr(spec, "physical_parameters", None)
+    s = laws.system
+    return {
+        "schema": SCHEMA,
+        "system": s,
+        "n": n,
+        "parameters": [p.name for p in spec.parameters],
+        "physical_parameters": phys if isinstance(phys, dict) else None,
+        "q": [x.name for x in spec.q],
+        "qd": [x.name for x in spec.qd],
+        "labels": _names(spec, "labels", "{key}_{k}"),
+        "units": _names(spec, "units", ""),
+        "default_structure": DEFAULT_STRUCTURE,
+        "structures": list(STRUCTURES),
+        "leader": {"members": leader, "size": lsize},
+        "follower": {"members": follower, "size": fsize},
+        "gains": [{"name": k, "size": m or n} for k, m in GAINS],
+        "limits": [{"name": k, "size": m or n} for k, m in LIMITS],
+        "kernels": {"mass_matrix": f"{s}_mass_matrix", "ideal_leader": f"{s}_ideal_leader",
+                    "ideal_follower": f"{s}_ideal_follower"},
+        "banner": banner,
+    }
+
+
+def text(laws: Laws, spec: SystemSpec, banner: str = "") -> str:
+    """``layout.json`` content (sorted keys would scramble the member order: kept as built)."""
+    return json.dumps(layout(laws, spec, banner), indent=2) + "\n"
