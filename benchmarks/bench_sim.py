@@ -1,8 +1,9 @@
 """Simulation benchmark (``make bench-sim``): wall times, not a test.
 
 1. The paper scenario (paper_mu1, 60 s) through the runtime (Python driving C in 1 s chunks)
-   and through the NumPy/SciPy oracle (SciPy RK45 = the same Dormand-Prince 5(4) tableau, the
-   same tolerances); their ratio.
+   for every estimate structure the library implements (full: the paper's, more adapted
+   parameters; masked: Remark 7), and through the NumPy/SciPy oracle (SciPy RK45 = the same
+   Dormand-Prince 5(4) tableau, the same tolerances); their ratio.
 2. The same network replicated to 7, 70 and 700 agents (runtime.synthetic.paper_like), 60 s.
 3. The runtime's overhead over a bare C loop (csrc/bench_main.c: one els_run call, no Python).
 Goals on the 2-core machine: paper 60 s <= 0.2 s; 700 agents x 60 s <= 40 s; overhead <= 1.2x.
@@ -79,9 +80,15 @@ def main() -> None:
     sc = load("paper_mu1")
     simulate(sc)  # build + warm-up
     w_rt, res = best(lambda: simulate(sc), args.repeat)
-    print(f"integrator: {res.integrator}; {res.stats['accepted']} steps, "
-          f"{res.stats['rejected']} rejected, {res.stats['rhs']} network evaluations")
-    print(f"paper_mu1 60 s, runtime (Python + C):      {w_rt:8.3f} s   (goal <= 0.2 s)")
+    print(f"integrator: {res.integrator}")
+    for structure in sc.system.structures:
+        s2 = load("paper_mu1", {"estimates": {"structure": structure}})
+        w, r = best(lambda s2=s2: simulate(s2), args.repeat)
+        goal = "   (goal <= 0.2 s)" if structure == "full" else ""
+        print(f"paper_mu1 60 s, {structure:6s} structure, runtime: {w:8.3f} s   "
+              f"{r.stats['accepted']} steps, {r.stats['rejected']} rejected, "
+              f"{r.stats['rhs']} evaluations{goal}")
+    print(f"paper_mu1 60 s, default ({sc.structure}), runtime:  {w_rt:8.3f} s")
     if args.oracle_horizon > 0:  # 0: skip the (slow) oracle
         osc = load("paper_mu1", {"output": {"t_final": args.oracle_horizon}})
         _, _, w_or, _ = simulate_oracle(osc)

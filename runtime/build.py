@@ -60,8 +60,10 @@ def defines(system: str, gen: Path | None = None) -> list[str]:
     out = [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}",
            f'-DELS_HEADER="{system}.h"', f'-DELS_SOURCE="{system}.c"',
            f"-D{system.upper()}_INTERNAL_UNCHECKED"]
-    if gen is not None and (gen / "layout.json").is_file():
-        out.append("-DELS_HAVE_MASK")  # the library has the structure-mask C API
+    header = gen / f"{system}.h" if gen is not None else None
+    if header is not None and header.is_file() and \
+            f"{system}_leader_mask_t".encode() in header.read_bytes():
+        out.append("-DELS_HAVE_MASK")  # INTERIM: until every library has the mask C API
     return out
 
 

@@ -69,7 +69,6 @@ class SystemInfo:
     n_leader: int
     n_follower: int
     folder: Path
-    backend: Any = None  # INTERIM (runtime._legacy) until layout.json; None: the C kernels
 
     def members(self, leader: bool) -> tuple[Member, ...]:
         """Members of the leader or follower estimate struct."""
@@ -89,8 +88,6 @@ class SystemInfo:
         return out
 
     def _kernels(self) -> Any:
-        if self.backend is not None:
-            return self.backend
         from . import native
 
         return native.kernels(self)
@@ -140,8 +137,6 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
     known = registered()
     if system in known:
         folder = generated_dir(system)
-        if _legacy_ok(folder):
-            return folder
         if not (folder / "layout.json").is_file():
             raise SystemNotFoundError(system, f"not generated yet: run `make derive "
                                       f"SYSTEM={system}` (or pass --generated DIR)")
@@ -155,20 +150,9 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
                               "nor a folder holding an elsync layout.json")
 
 
-def _legacy_ok(folder: Path) -> bool:
-    """INTERIM until code generation writes layout.json: the repository's own committed
-    generated/<registered system>/ (never a scenario-supplied folder) may be read the old way."""
-    return (not (folder / "layout.json").is_file() and folder.parent == ROOT / "generated"
-            and folder.name in registered() and (folder / "derivation.json").is_file())
-
-
 def load_system(folder: Path | str) -> SystemInfo:
     """Read and check ``folder/layout.json`` (cached on the file's bytes)."""
     path = Path(folder) / "layout.json"
-    if not path.is_file() and _legacy_ok(Path(folder)):
-        from ._legacy import load_system as legacy
-
-        return legacy(Path(folder).name, str(folder))
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -262,6 +246,10 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
         raise _bad(folder, "default_structure", f"must be one of {list(structures)}")
     leader, nl = _members(folder, "leader", lay.get("leader"), structures)
     follower, nf = _members(folder, "follower", lay.get("follower"), structures)
+    if not _has_mask_api(folder, name):
+        # INTERIM until code generation lands the structure-mask C API: such a library
+        # implements Remark 7's masked estimates only.
+        structures, default = tuple(s for s in structures if s == "masked"), "masked"
     for role, mem in (("leader", leader), ("follower", follower)):
         names = {m.name for m in mem}
         need = {"K_tau", "qm", "qdm"} if role == "leader" else {"K_tau"}
@@ -269,6 +257,13 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
             raise _bad(folder, role, f"missing members {sorted(need - names)}")
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
                       follower, nl, nf, folder)
+
+
+def _has_mask_api(folder: Path, name: str) -> bool:
+    try:
+        return f"{name}_leader_mask_t".encode() in (folder / f"{name}.h").read_bytes()
+    except OSError:
+        return False
 
 
 def _diag_probe(info: SystemInfo) -> bool:
