@@ -82,8 +82,8 @@ def test_cli_generated_dir_and_labels(pendulum: Path, tmp_path: Path) -> None:
     assert (out / "states.png").is_file() and (out / "inputs_followers.png").is_file()
     from runtime import plots
 
-    res = simulate(load("pendulum_network", {"output": {"t_final": 0.1}},
-                        generated=pendulum))
+    short = {"output": {"t_final": 0.1}, "metrics": {"window": 0.1}}
+    res = simulate(load("pendulum_network", short, generated=pendulum))
     lay = json.loads((pendulum / "layout.json").read_text())
     unit = lay["units"]["q"][0]
     want = lay["labels"]["q"][0] + (f" ({unit})" if unit else "")
