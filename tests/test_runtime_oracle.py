@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from runtime.oracle import Oracle, simulate_oracle
 from runtime.scenario import load
@@ -15,8 +16,18 @@ RK4_TOL = 1e-8
 DOPRI_TOL = 1e-6
 
 
-def test_rhs_matches_at_random_states() -> None:
-    sc = load("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}})
+def _structure(name: str, overrides: dict, structure: str):
+    sc = load(name, overrides)
+    if structure not in sc.system.structures:
+        pytest.skip(f"the generated library does not implement {structure!r} yet")
+    return load(name, {**overrides, "estimates": {**overrides.get("estimates", {}),
+                                                  "structure": structure}})
+
+
+@pytest.mark.parametrize("structure", ["full", "masked"])
+def test_rhs_matches_at_random_states(structure: str) -> None:
+    sc = _structure("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}},
+                    structure)
     rng = np.random.default_rng(1)
     from runtime import native
     from runtime.simulate import gain_rows, ref_vector
@@ -38,9 +49,10 @@ def test_rhs_matches_at_random_states() -> None:
     net.close()
 
 
-def test_rk4_trajectories_agree() -> None:
-    sc = load("paper_mu1", {"output": {"t_final": 0.3},
-                            "integrator": {"method": "rk4", "dt": 1e-4}})
+@pytest.mark.parametrize("structure", ["full", "masked"])
+def test_rk4_trajectories_agree(structure: str) -> None:
+    sc = _structure("paper_mu1", {"output": {"t_final": 0.3},
+                                  "integrator": {"method": "rk4", "dt": 1e-4}}, structure)
     res = simulate(sc)
     _, Y, _, _ = simulate_oracle(sc)
     assert np.abs(res.y - Y).max() < RK4_TOL
