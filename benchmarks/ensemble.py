@@ -29,12 +29,54 @@ def label(method: str, opts: dict) -> str:
     return f"DOPRI5 rtol {opts['rtol']:g}, atol {opts['atol']:g}"
 
 
+def side_by_side() -> None:
+    """paper_mu1 / paper_mu100 with the shipped integrator, one column per (mu, structure)."""
+    cols = []
+    for name in ("paper_mu1", "paper_mu100"):
+        base = load(name)
+        for structure in base.system.structures:
+            sc = load(name, {"estimates": {"structure": structure}})
+            cols.append((f"μ = {sc.mu:g}, {structure}", sc, metrics(simulate(sc))))
+    rows = [
+        ("peak \\|τ_c\\|/τ_max, all agents", lambda sc, m: max(
+            a["max_abs_tau_c"] for a in m["agents"].values()) / sc.tau_max.max(), "{:.3g}"),
+        ("peak \\|τ_c\\| agent 2 / agent 5 (N m)", lambda sc, m: (
+            m["agents"]["2"]["max_abs_tau_c"], m["agents"]["5"]["max_abs_tau_c"]),
+         "{:.3g} / {:.3g}"),
+        ("peak \\|τ\\| (all agents)", lambda sc, m: max(
+            a["max_abs_tau"] for a in m["agents"].values()), "{:.3f}"),
+        ("peak plant input of leader 2", lambda sc, m: m["agents"]["2"]["max_abs_plant_input"],
+         "{:.3g}"),
+        ("time fraction saturated, agent 2 / 5", lambda sc, m: (
+            m["agents"]["2"]["saturated_fraction"], m["agents"]["5"]["saturated_fraction"]),
+         "{:.3f} / {:.3f}"),
+        ("max RMS sync error, last 10 s", lambda sc, m: max(
+            a["rms_error_last_10s"] for a in m["agents"].values()), "{:.2g}"),
+        ("max final error to the unhedged reference", lambda sc, m: max(
+            a["final_error_to_reference"] for a in m["agents"].values()), "{:.2g}"),
+        ("estimates bounded", lambda sc, m: m["estimates_bounded"], "{}"),
+    ]
+    print("| | " + " | ".join(c[0] for c in cols) + " |")
+    print("|---" * (len(cols) + 1) + "|")
+    for label_, f, fmt in rows:
+        vals = []
+        for _, sc, m in cols:
+            v = f(sc, m)
+            vals.append(fmt.format(*v) if isinstance(v, tuple) else fmt.format(v))
+        print(f"| {label_} | " + " | ".join(vals) + " |")
+
+
 def main() -> None:
     """Run the ensemble and print one markdown table per structure plus a summary."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", default="paper_mu100")
     ap.add_argument("--t-final", type=float, default=60.0)
+    ap.add_argument("--side-by-side", action="store_true",
+                    help="only the paper scenarios per structure, shipped integrator")
     args = ap.parse_args()
+    if args.side_by_side:
+        side_by_side()
+        return
     base = load(args.scenario)
     summary = []
     for structure in base.system.structures:
