@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from runtime.metrics import metrics
 from runtime.scenario import load
@@ -29,13 +30,13 @@ def label(method: str, opts: dict) -> str:
     return f"DOPRI5 rtol {opts['rtol']:g}, atol {opts['atol']:g}"
 
 
-def side_by_side() -> None:
+def side_by_side(generated: Path | None = None) -> None:
     """paper_mu1 / paper_mu100 with the shipped integrator, one column per (mu, structure)."""
     cols = []
     for name in ("paper_mu1", "paper_mu100"):
-        base = load(name)
+        base = load(name, generated=generated)
         for structure in base.system.structures:
-            sc = load(name, {"estimates": {"structure": structure}})
+            sc = load(name, {"estimates": {"structure": structure}}, generated=generated)
             cols.append((f"μ = {sc.mu:g}, {structure}", sc, metrics(simulate(sc))))
     rows = [
         ("peak \\|τ_c\\|/τ_max, all agents", lambda sc, m: max(
@@ -71,15 +72,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", default="paper_mu100")
     ap.add_argument("--t-final", type=float, default=60.0)
+    ap.add_argument("--generated", type=Path, default=None, metavar="DIR",
+                    help="generated system folder (default: the scenario's system)")
+    ap.add_argument("--structures", nargs="*", default=None,
+                    help="structures to run (default: every one the library implements)")
     ap.add_argument("--side-by-side", action="store_true",
                     help="only the paper scenarios per structure, shipped integrator")
     args = ap.parse_args()
     if args.side_by_side:
-        side_by_side()
+        side_by_side(args.generated)
         return
-    base = load(args.scenario)
+    base = load(args.scenario, generated=args.generated)
     summary = []
-    for structure in base.system.structures:
+    for structure in args.structures or base.system.structures:
         print(f"\n### structure = {structure} ({args.scenario}, {args.t_final:g} s)\n")
         print("| integrator | peak τ_c/τ_max (all) | agent 2 | agent 5 | sat. agent 2 | "
               "max RMS last 10 s | wall s |")
@@ -88,7 +93,8 @@ def main() -> None:
         for method, opts in SETTINGS:
             sc = load(args.scenario, {"integrator": {"method": method, **opts},
                                       "estimates": {"structure": structure},
-                                      "output": {"t_final": args.t_final}})
+                                      "output": {"t_final": args.t_final}},
+                      generated=args.generated)
             t0 = time.perf_counter()
             try:
                 m = metrics(simulate(sc))

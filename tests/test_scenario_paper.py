@@ -1,4 +1,5 @@
-"""The paper's Section 5 claims on the shipped scenarios, full 60 s (about 0.4 s each).
+"""The paper's Section 5 claims on the shipped scenarios, full 60 s (about 0.4 s each):
+paper_mu1 / paper_mu100 use the paper's full estimates, paper_mu100_masked Remark 7's masks.
 
 Synchronization threshold: every agent's RMS synchronization error over the last 10 s and its
 final error to the unhedged reference are below SYNC = 1e-2 (the initial errors are 0.2-0.7).
@@ -28,7 +29,8 @@ AGENT_KEYS = {"role", "predecessor", "max_abs_tau_c", "max_abs_tau", "max_abs_pl
 
 @pytest.fixture(scope="module")
 def runs() -> dict[str, dict]:
-    return {name: metrics(simulate(load(name))) for name in ("paper_mu1", "paper_mu100")}
+    return {name: metrics(simulate(load(name)))
+            for name in ("paper_mu1", "paper_mu100", "paper_mu100_masked")}
 
 
 def _synchronized(m: dict) -> None:
@@ -50,10 +52,10 @@ def test_mu1_commanded_exceeds_applied_stays_within(runs) -> None:
 def test_mu100_commanded_close_to_limit(runs) -> None:
     m1, m100 = runs["paper_mu1"], runs["paper_mu100"]
     assert all(a["max_abs_tau"] <= 1.0 + 1e-12 for a in m100["agents"].values())
-    # The paper says the inputs stay within the limit. They do not, all the time: during the
-    # first seconds tau_ad reaches ~1e3 and (18) gives tau_c = (tau_ad + 100 * 0.9) / 101,
-    # ~19 N m for agent 2 (docs/runtime.md). What holds: a much smaller overshoot than mu = 1,
-    # and less time saturated.
+    # The paper says the inputs stay within the limit. With its full estimates they nearly do
+    # (peak 1.3 tau_max, docs/runtime.md); (18) keeps tau_c <= tau_max only while
+    # |tau_ad| <= tau_max + mu delta = 11. What holds in every case: a much smaller overshoot
+    # than mu = 1, and less time saturated.
     peak1 = max(a["max_abs_tau_c"] for a in m1["agents"].values())
     peak100 = max(a["max_abs_tau_c"] for a in m100["agents"].values())
     assert peak100 < peak1 / 10
@@ -62,10 +64,24 @@ def test_mu100_commanded_close_to_limit(runs) -> None:
     _synchronized(m100)
 
 
+def test_structures_named_and_mu100_claim_per_structure(runs) -> None:
+    """Full estimates (the paper's): the mu = 100 command stays within 2 tau_max (1.3x with the
+    shipped integrator); Remark 7's masks: leader 2's command reaches > 10 tau_max. Both
+    synchronize. (docs/runtime.md: the integrator ensemble behind these numbers.)"""
+    assert runs["paper_mu1"]["structure"] == runs["paper_mu100"]["structure"] == "full"
+    assert runs["paper_mu100_masked"]["structure"] == "masked"
+    full = max(a["max_abs_tau_c"] for a in runs["paper_mu100"]["agents"].values())
+    masked = max(a["max_abs_tau_c"] for a in runs["paper_mu100_masked"]["agents"].values())
+    assert full <= 2.0 and masked > 10.0
+    _synchronized(runs["paper_mu100_masked"])
+
+
 def test_metrics_keys(runs) -> None:
     for m in runs.values():
         assert set(m) == KEYS
         assert set(m["agents"]) == {"1", "2", "3", "4", "5", "6"}
+        assert m["tool"] == "elsync.runtime" and m["system"] == "spacecraft"
+        assert m["integrator"].startswith("Dormand-Prince")
         for a in m["agents"].values():
             assert set(a) == AGENT_KEYS
         assert {a["role"] for a in m["agents"].values()} == {"leader", "follower"}
