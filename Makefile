@@ -1,32 +1,50 @@
 # elsync front door. The first target used creates .venv and installs the project into it.
+# `make help` lists the targets. Variables: SYSTEM (a registered name or a system module file,
+# default spacecraft), OUT (output root, default generated), ALLOW_FAILED_CHECKS=1 (generate C
+# even when required checks fail; recorded), SCENARIO (runtime targets).
 SYSTEM ?= spacecraft
+OUT ?=
+ALLOW_FAILED_CHECKS ?=
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
+# Quoting convention for every make variable a user can set: it reaches the shell only through
+# $(call q,$(value VAR)) -- the unexpanded text (no $(shell ...) smuggled through a recursive
+# variable), in single quotes with embedded quotes escaped -- so `make derive SYSTEM='x; echo
+# INJECTED'` passes one argument and runs nothing. The programs then validate the value.
+q = '$(subst ','\'',$(1))'
+SYSTEM_ARG := $(call q,$(value SYSTEM))
+ifneq ($(filter-out 0 1,$(value ALLOW_FAILED_CHECKS)),)
+$(error ALLOW_FAILED_CHECKS must be 0 or 1)
+endif
+DERIVE_FLAGS := $(if $(filter 1,$(value ALLOW_FAILED_CHECKS)),--allow-failed-checks,) \
+	$(if $(value OUT),--out $(call q,$(value OUT)),)
+
 .PHONY: help derive test lint clean bench-derive systems
 
-help:  ## list the targets
-	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
+help:  ## list the targets, one line each
+	@awk -F ':.*## ' '/^[a-zA-Z0-9_.-]+:.*## / {printf "  %-20s %s\n", $$1, $$2}' \
+	  $(MAKEFILE_LIST)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-derive: $(STAMP)  ## derive, prove and generate SYSTEM (default spacecraft) into generated/SYSTEM
-	$(PY) -m derive derive $(SYSTEM)
+derive: $(STAMP)  ## derive, prove and generate SYSTEM (name or my_arm.py; default spacecraft) into generated/SYSTEM
+	$(PY) -m derive derive $(DERIVE_FLAGS) -- $(SYSTEM_ARG)
 
-systems: $(STAMP)  ## list the known systems
+systems: $(STAMP)  ## list the known systems (broken modules marked)
 	$(PY) -m derive systems
 
 test: $(STAMP)  ## run the test suite
 	$(PY) -m pytest -q
 
 lint: $(STAMP)  ## ruff
-	$(VENV)/bin/ruff check derive runtime tests benchmarks embedded/tools
+	$(VENV)/bin/ruff check derive runtime tests benchmarks embedded/tools setup.py
 
 bench-derive: $(STAMP)  ## time derivation + proofs per system and M, C, G of n-link arms
 	$(PY) benchmarks/bench_derive.py
@@ -38,9 +56,9 @@ clean:  ## remove the virtual environment, caches and build outputs
 .PHONY: check-generated update-generated bench-c
 check-generated: $(STAMP)  ## regenerate generated/spacecraft into a temp folder and diff with the committed tree
 	@tmp=$$(mktemp -d); \
-	$(PY) -m derive derive spacecraft --out $$tmp --force -q >/dev/null && \
-	diff -r generated/spacecraft $$tmp/spacecraft && echo "generated/spacecraft is up to date"; \
-	status=$$?; rm -rf $$tmp; exit $$status
+	$(PY) -m derive derive spacecraft --out "$$tmp" --force -q >/dev/null && \
+	diff -r generated/spacecraft "$$tmp/spacecraft" && echo "generated/spacecraft is up to date"; \
+	status=$$?; rm -rf "$$tmp"; exit $$status
 
 update-generated: $(STAMP)  ## rewrite the committed generated/spacecraft
 	$(PY) -m derive derive spacecraft --force

@@ -1,3 +1,107 @@
-"""elsync derivation: from a system's Lagrangian to M, C, G, regressors and symbolic proofs."""
+"""elsync derivation: from a system's Lagrangian to M, C, G, regressors, symbolic proofs and a
+self-tested C library.
+
+The Python API (for scripts and notebooks; the command line ``elsync`` does the same)::
+
+    import sympy as sp
+    from derive import System, derive, generate
+
+    th, w = sp.Symbol("th", real=True), sp.Symbol("w", real=True)
+    a, b = sp.symbols("a b", positive=True)
+    pend = System("my_pendulum", q=[th], qd=[w], parameters=[a, b],
+                  lagrangian=a * w**2 / 2 + b * sp.Rational(981, 100) * sp.cos(th),
+                  nominal={a: 0.25, b: 0.5}, labels={"q": ["angle"], "qd": ["rate"]},
+                  units={"q": ["rad"], "qd": ["rad/s"]})
+    der = derive(pend)                  # dynamics, regressors, every named check
+    folder = generate(der, "my_out")    # my_out/my_pendulum/: report, C library, manifest
+
+``derive`` also takes a registered name ("spacecraft") or a system module file ("my_arm.py").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
+__all__ = ["System", "derive", "generate", "__version__"]
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .derivation import Derivation
+    from .model import SystemSpec
+
+
+def System(  # noqa: N802 - a constructor-like factory
+    name: str,
+    q: list,
+    qd: list,
+    parameters: list,
+    lagrangian: object,
+    nominal: dict,
+    *,
+    kind: str = "lagrangian",
+    description: str = "",
+    labels: dict | None = None,
+    units: dict | None = None,
+) -> SystemSpec:
+    """A validated system from keywords, the same contract as a ``derive/systems/*.py`` module.
+
+    Args:
+        name: lower-case C identifier (prefixes every C symbol, names the output folder).
+        q, qd: n SymPy symbols each (coordinates; velocities, body rates for euler_poincare).
+        parameters: the unknown constant parameters (SymPy symbols).
+        lagrangian: L(q, qd; p), a SymPy expression linear in the parameters.
+        nominal: a valid value for every parameter (SI units).
+        kind: "lagrangian" or "euler_poincare".
+        description: one line.
+        labels, units: ``{"q": [n strings], "qd": [n strings]}`` (defaults q_k / qd_k and "").
+
+    Raises:
+        SystemNameError, SystemDefinitionError: naming the offending field.
+    """
+    from .model import spec_from_fields
+
+    return spec_from_fields(
+        name, DESCRIPTION=description or name, KIND=kind, q=q, qd=qd, parameters=parameters,
+        lagrangian=lagrangian, nominal=nominal, LABELS=labels, UNITS=units,
+    )
+
+
+def derive(
+    system: SystemSpec | str, progress: Callable[[str], None] | None = None
+) -> Derivation:
+    """Derive M, C, G, the regressors and every named check of ``system`` (a :func:`System`, a
+    registered name or a system module file). Pure: writes nothing."""
+    from .derivation import derive as _derive
+    from .model import SystemSpec
+    from .systems import load
+
+    spec = system if isinstance(system, SystemSpec) else load(system)
+    return _derive(spec, progress)
+
+
+def generate(
+    derivation: Derivation,
+    out: str | Path,
+    *,
+    allow_failed_checks: bool = False,
+    codegen: bool = True,
+    force: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
+    """Publish ``out/<system>/``: derivation report, C library (compiled and self-tested),
+    manifest; in one atomic step, replacing only a folder elsync wrote. Returns the folder.
+
+    Raises:
+        ChecksFailedError: required checks failed and ``allow_failed_checks`` is False (the
+            report is published, no C).
+        OutputError, RunFailedError: see :func:`derive.pipeline.run`.
+    """
+    from . import pipeline
+
+    spec = derivation.spec
+    outcome = pipeline.run(spec, Path(out), allow_failed=allow_failed_checks, force=force,
+                           codegen=codegen, progress=progress, derivation=derivation)
+    return outcome.folder

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -28,14 +29,23 @@ def _parser() -> argparse.ArgumentParser:
         description="Derive M, C, G and the regressors of SYSTEM, prove the matching conditions "
         "and Lyapunov theorems, write generated/SYSTEM/derivation.{json,md}, then generate, "
         "compile and self-test the C library (unless required checks fail).",
-        epilog="exit status: 0 success, 1 required checks failed (report written), 2 bad input. "
-        "Example: elsync derive pendulum --out /tmp/gen",
+        epilog="exit status: 0 success, 1 required checks failed (report published, no C), "
+        "2 bad input or a failed run (the published tree is unchanged; the failed run's outputs "
+        "are in OUT/SYSTEM.failed). Examples: elsync derive pendulum --out gen; "
+        "elsync derive path/to/my_arm.py --out gen",
     )
     d.add_argument(
-        "system", nargs="?", default="spacecraft", help="system name (default: spacecraft)"
+        "system",
+        nargs="?",
+        default="spacecraft",
+        help="a registered system name (`elsync systems`) or the path of a system module file "
+        "(e.g. path/to/my_arm.py; the file name is the system name). Default: spacecraft",
     )
     d.add_argument(
-        "--out", type=Path, default=Path("generated"), help="output root (default: generated)"
+        "--out",
+        type=Path,
+        default=Path("generated"),
+        help="output root (default: generated); OUT/SYSTEM is replaced only if elsync wrote it",
     )
     d.add_argument(
         "--allow-failed-checks",
@@ -45,22 +55,32 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--force", action="store_true", help="ignore the input-hash cache")
     d.add_argument("--no-codegen", action="store_true", help="stop after the derivation report")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress output")
-    sub.add_parser("systems", help="list the known systems")
+    sub.add_parser("systems", help="list the known systems (broken modules are marked)")
     return p
+
+
+def _table(outcome: pipeline.Outcome) -> None:
+    """The check table, with a one-line reason under every failed required check."""
+    for row in outcome.checks:
+        took = f"{row.seconds:6.2f} s" if row.seconds is not None else "  cached"
+        need = "required" if row.required else "        "
+        print(f"  {MARK[row.holds]} {row.name:<34} {need} {took}  {row.note}".rstrip())
+        if row.required and row.holds is not True and row.reason:
+            print(f"       reason: {row.reason}")
 
 
 def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
     if outcome.cached:
-        print(f"{outcome.system}: up to date ({outcome.folder}), {seconds:.2f} s")
-        return
+        print(f"{outcome.system}: up to date ({outcome.folder}), {seconds:.2f} s; checks as "
+              "recorded:")
+    else:
+        print(f"{outcome.system}: derived and checked in {seconds:.2f} s -> {outcome.folder}")
+    _table(outcome)
     der = outcome.derivation
-    assert der is not None
-    print(f"{outcome.system}: derived and checked in {seconds:.2f} s -> {outcome.folder}")
-    for name, check in der.checks.items():
-        print(f"  {MARK[check.holds]} {name:<28} {check.seconds:6.2f} s  {check.note}")
-    for name, reg in der.regressors.items():
-        size = f"{len(reg.theta)} parameters, {reg.m} rows" if reg.phi is not None else "-"
-        print(f"  regressor {name:<8} {'exists' if reg.exists else 'absent'}  {size}")
+    if der is not None:
+        for name, reg in der.regressors.items():
+            size = f"{len(reg.theta)} parameters, {reg.m} rows" if reg.phi is not None else "-"
+            print(f"  regressor {name:<8} {'exists' if reg.exists else 'absent'}  {size}")
     if outcome.selftest:
         f = outcome.selftest
         keys = ("kernels", "golden_vectors", "max_ulp", "float_max_rel", "exported", "seconds")
@@ -72,19 +92,44 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
         print(
             f"  C library: generated, compiled (strict, double + float) and self-tested: {figures}"
         )
+    elif outcome.library == "generated":
+        print("  C library: generated, compiled and self-tested (recorded in the manifest)")
+    elif outcome.library == "refused":
+        print("  C library: not generated (required checks failed)")
     else:
-        print("  C library: not generated")
+        print("  C library: not generated (--no-codegen)")
+
+
+def _systems() -> int:
+    """List the registered systems; a module that fails to load is marked, not fatal."""
+    broken = 0
+    for name, spec in systems.scan():
+        if isinstance(spec, ElsyncError):
+            broken += 1
+            print(f"{name:<16} BROKEN: {spec}")
+        else:
+            print(f"{name:<16} {spec.description}")
+    if broken:
+        print(f"({broken} broken system module(s); `elsync derive NAME` shows the error)",
+              file=sys.stderr)
+    return 0
+
+
+def _terminate(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the process exit code (0 ok, 1 checks failed, 2 bad input)."""
+    """Entry point; returns the process exit code (0 ok, 1 checks failed, 2 bad input or a
+    failed run)."""
     args = _parser().parse_args(argv)
     if args.command == "systems":
-        for name in systems.names():
-            print(f"{name:<16} {systems.load(name).description}")
-        return 0
+        return _systems()
+    pipeline.isolate_from_make()
+    # SIGTERM unwinds like Ctrl-C: the staging folder is removed, the published tree untouched.
+    signal.signal(signal.SIGTERM, _terminate)
     t0 = time.perf_counter()
-    progress = None if args.quiet or not sys.stderr.isatty() else pipeline.say
+    progress = None if args.quiet else pipeline.Progress()
     try:
         outcome = pipeline.run(
             args.system,
@@ -95,15 +140,23 @@ def main(argv: list[str] | None = None) -> int:
             progress=progress,
         )
     except ChecksFailedError as err:
+        if isinstance(err.outcome, pipeline.Outcome):
+            _summary(err.outcome, time.perf_counter() - t0)
+            where = err.outcome.folder / "derivation.md"
+        else:
+            where = args.out / args.system / "derivation.md"
         print(f"elsync: {err}", file=sys.stderr)
-        print(
-            f"elsync: the derivation report was written to {args.out / args.system}/derivation.md",
-            file=sys.stderr,
-        )
+        print(f"elsync: the derivation report is in {where}", file=sys.stderr)
         return 1
     except ElsyncError as err:
         print(f"elsync: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # safety net: the pipeline turns OS errors into OutputError
+        print(f"elsync: error: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("elsync: interrupted; the published tree is unchanged", file=sys.stderr)
+        return 130
     _summary(outcome, time.perf_counter() - t0)
     if outcome.failed:
         print(f"  override: required checks failed and were allowed: {', '.join(outcome.failed)}")

@@ -64,7 +64,56 @@ class ChecksFailedError(ElsyncError):
     def __init__(self, system: str, failed: list[str]) -> None:
         self.system = system
         self.failed = failed
+        self.outcome: object | None = None  # the pipeline's Outcome (report published)
         super().__init__(
             f"system {system!r}: required checks did not hold: {', '.join(failed)} "
             "(pass --allow-failed-checks to generate anyway; the override is recorded)"
+        )
+
+
+class SystemNameError(ElsyncError):
+    """A system name cannot be used: it prefixes every C symbol and names the output folder."""
+
+    def __init__(self, name: str, why: str) -> None:
+        self.name = name
+        super().__init__(f"system name {name!r} {why}")
+
+
+class SystemFileError(ElsyncError):
+    """A system module file cannot be used: not a Python file, or it fails to import.
+
+    Attributes:
+        path: the offending file; line: the line of the error in it (None when unknown).
+    """
+
+    def __init__(self, path: object, why: str, line: int | None = None) -> None:
+        self.path = path
+        self.line = line
+        where = f"{path}:{line}" if line is not None else f"{path}"
+        super().__init__(f"system module {where}: {why}")
+
+
+class OutputError(ElsyncError):
+    """An output folder cannot be written or replaced (not elsync's, not a folder, read-only,
+    disk full, ...). Nothing published was changed."""
+
+    def __init__(self, path: object, why: str) -> None:
+        self.path = path
+        super().__init__(f"output {path}: {why}")
+
+
+class RunFailedError(ElsyncError):
+    """Generation, compilation or self-test failed; the previously published tree is unchanged.
+
+    Attributes:
+        report: where the failed run's outputs (its derivation report) were put, or None.
+    """
+
+    def __init__(self, system: str, cause: BaseException, report: object | None) -> None:
+        self.system = system
+        self.cause = cause
+        self.report = report
+        kept = f"; its outputs are in {report}" if report is not None else ""
+        super().__init__(
+            f"system {system!r}: {cause}\n(the previously published tree is unchanged{kept})"
         )

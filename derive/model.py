@@ -10,20 +10,49 @@ A system module defines plain SymPy objects at module level:
 - ``lagrangian``: L, a SymPy expression, linear in ``parameters`` (J).
 - ``nominal``: dict parameter -> number, a physically valid parameter set (SI units) used for
   numeric cross-checks and as the default truth in simulation.
+- ``LABELS`` (optional): ``{"q": [n strings], "qd": [n strings]}``, display names of the
+  coordinates and velocities (defaults ``q_1 ... q_n`` and ``qd_1 ... qd_n``; either key may be
+  left out).
+- ``UNITS`` (optional): ``{"q": [n strings], "qd": [n strings]}``, their units (default ``""``).
+
+The system name (the module's file name) prefixes every generated C symbol and names the output
+folder: it must be a lower-case C identifier ``[a-z][a-z0-9_]*`` of at most 40 characters that is
+neither a C keyword nor reserved by the C standard for the library (``str``/``mem``/``wcs``/
+``is``/``to`` followed by a lower-case letter, a ``_t`` suffix).
+
+A system module is Python by design: it is the user's own code and runs when it is loaded.
+Scenarios, by contrast, are data and never execute.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import re
 from dataclasses import dataclass
-from types import ModuleType
+from pathlib import Path
+from types import ModuleType, SimpleNamespace
 from typing import Literal
 
 import sympy as sp
 
-from .errors import SystemDefinitionError
+from .errors import SystemDefinitionError, SystemNameError
 
 Kind = Literal["lagrangian", "euler_poincare"]
 REQUIRED_FIELDS = ("DESCRIPTION", "q", "qd", "parameters", "lagrangian", "nominal")
+NAME = re.compile(r"[a-z][a-z0-9_]*")
+MAX_NAME = 40
+# C89 ... C23 keywords (the ones not starting with an underscore) and common keyword macros.
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if "
+    "inline int long register restrict return short signed sizeof static struct switch typedef "
+    "union unsigned void volatile while alignas alignof bool constexpr false nullptr "
+    "static_assert thread_local true typeof typeof_unqual complex imaginary noreturn asm "
+    "fortran".split()
+)
+# Identifiers the C library reserves for future use with external linkage (C99 7.26).
+RESERVED = re.compile(r"(str|mem|wcs|is|to)[a-z].*|.*_t")
+MAX_LABEL = 64
+_TEXT = re.compile(r"[^\x00-\x1f\x7f\\]*")
 
 
 @dataclass(frozen=True)
@@ -39,6 +68,9 @@ class SystemSpec:
         parameters: p unknown constant parameters.
         lagrangian: L(q, qd; p).
         nominal: a valid numeric value for every parameter (SI units).
+        labels: {"q": [n display names], "qd": [n display names]}.
+        units: {"q": [n units], "qd": [n units]}.
+        origin: the system module file it was loaded from (None: built in Python).
     """
 
     name: str
@@ -49,6 +81,9 @@ class SystemSpec:
     parameters: tuple[sp.Symbol, ...]
     lagrangian: sp.Expr
     nominal: dict[sp.Symbol, sp.Rational]
+    labels: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    units: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    origin: Path | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -67,14 +102,85 @@ def _symbols(name: str, field: str, value: object) -> tuple[sp.Symbol, ...]:
     return tuple(value)
 
 
+def check_name(name: object) -> str:
+    """Return ``name`` if it can name a system (C prefix, folder name).
+
+    Raises:
+        SystemNameError: saying which rule it breaks.
+    """
+    if not isinstance(name, str):
+        raise SystemNameError(repr(name), "must be a string")
+    if not NAME.fullmatch(name):
+        raise SystemNameError(
+            name,
+            "must be a lower-case C identifier [a-z][a-z0-9_]* (it prefixes every generated C "
+            "symbol and names the output folder)",
+        )
+    if len(name) > MAX_NAME:
+        raise SystemNameError(name, f"is longer than {MAX_NAME} characters")
+    if name in C_KEYWORDS:
+        raise SystemNameError(name, "is a C keyword")
+    if RESERVED.fullmatch(name):
+        raise SystemNameError(
+            name,
+            "is reserved by the C standard library (str/mem/wcs/is/to + lower-case letter, or "
+            "a _t suffix)",
+        )
+    return name
+
+
+def _texts(name: str, field: str, value: object, n: int, default: str) -> dict[str, tuple]:
+    """Validate LABELS / UNITS: {"q": [n str], "qd": [n str]}, filling defaults."""
+    if value is None:
+        value = {}
+    if not isinstance(value, dict) or set(value) - {"q", "qd"}:
+        raise SystemDefinitionError(name, field, 'must be a dict with keys "q" and/or "qd"')
+    out = {}
+    for key in ("q", "qd"):
+        items = value.get(key)
+        if items is None:
+            out[key] = tuple(default.format(key=key, k=k + 1) for k in range(n))
+            continue
+        if not isinstance(items, (list, tuple)) or len(items) != n:
+            raise SystemDefinitionError(name, field, f'["{key}"] must be a list of {n} strings')
+        for item in items:
+            bad = (
+                not isinstance(item, str)
+                or len(item) > MAX_LABEL
+                or not _TEXT.fullmatch(item)
+                or "*/" in item
+                or (field == "LABELS" and not item.strip())
+            )
+            if bad:
+                raise SystemDefinitionError(
+                    name,
+                    field,
+                    f'["{key}"] holds {item!r}: want a string of at most {MAX_LABEL} characters '
+                    'without control characters, backslashes or "*/"'
+                    + (", not blank" if field == "LABELS" else ""),
+                )
+        out[key] = tuple(items)
+    return out
+
+
+def spec_from_fields(name: str, **fields: object) -> SystemSpec:
+    """Validate system fields given as keywords (DESCRIPTION, KIND, q, qd, parameters,
+    lagrangian, nominal, LABELS, UNITS) and return the :class:`SystemSpec`.
+
+    Raises:
+        SystemNameError, SystemDefinitionError.
+    """
+    return spec_from_module(name, SimpleNamespace(**fields))  # type: ignore[arg-type]
+
+
 def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
     """Validate a system module and return its :class:`SystemSpec`.
 
     Raises:
+        SystemNameError: the name cannot prefix C symbols or name a folder.
         SystemDefinitionError: naming the first missing or malformed field.
     """
-    if not name.isidentifier() or name != name.lower():
-        raise SystemDefinitionError(name, "name", "must be a lower-case C identifier")
+    check_name(name)
     for field in REQUIRED_FIELDS:
         if not hasattr(module, field):
             raise SystemDefinitionError(name, field, "is missing")
@@ -120,4 +226,6 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
     description = module.DESCRIPTION
     if not isinstance(description, str):
         raise SystemDefinitionError(name, "DESCRIPTION", "must be a string")
-    return SystemSpec(name, description, kind, q, qd, params, lag, values)
+    labels = _texts(name, "LABELS", getattr(module, "LABELS", None), len(q), "{key}_{k}")
+    units = _texts(name, "UNITS", getattr(module, "UNITS", None), len(q), "")
+    return SystemSpec(name, description, kind, q, qd, params, lag, values, labels, units)

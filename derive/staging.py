@@ -1,43 +1,225 @@
-"""Nothing half-written: outputs are staged in a temporary sibling folder and swapped into place
-only when every step succeeded."""
+"""Publish whole or not at all, and replace only what elsync owns.
+
+Layout inside an output root ``OUT`` for system ``s`` (all siblings, so renames are atomic):
+
+- ``OUT/s/``                 the published tree; its ``manifest.json`` (``"tool": "elsync"``)
+                             marks it as elsync's;
+- ``OUT/.s.lock``            an advisory lock held for the whole run (two runs on one folder
+                             are serialized);
+- ``OUT/.s.staging-XXXX/``   the tree being built;
+- ``OUT/.s.old-XXXX/``       the previous tree, renamed aside while the new one is renamed in;
+- ``OUT/s.failed/``          the outputs of the last failed run (its report), for the user.
+
+Publishing: rename the old tree aside, rename the new one in, delete the old one. A run that is
+killed at any moment leaves either the old or the new complete tree; :func:`recover` (run under
+the lock at start-up) puts a tree aside back when the published one is missing and removes every
+leftover staging or old folder.
+"""
 
 from __future__ import annotations
 
-import contextlib
+import errno
+import fcntl
+import os
+import secrets
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
+from .errors import OutputError
+from .provenance import read_manifest
 
-@contextlib.contextmanager
-def staged(target: Path, carry_over: bool = True) -> Iterator[Path]:
-    """Yield an empty temporary folder beside ``target``; on normal exit it replaces ``target``.
+LEFTOVER_KINDS = ("staging", "old", "trash")
 
-    Args:
-        target: the folder to (re)write, e.g. ``generated/spacecraft``.
-        carry_over: keep files of the old ``target`` that the new content does not rewrite.
-    On an exception the temporary folder is removed and ``target`` is left untouched.
+
+def _leftovers(root: Path, name: str) -> list[Path]:
+    if not root.is_dir():
+        return []
+    out = []
+    for kind in LEFTOVER_KINDS:
+        out += [p for p in root.glob(f".{name}.{kind}-*") if p.is_dir() and not p.is_symlink()]
+    return sorted(out)
+
+
+def check_root(root: Path) -> None:
+    """``root`` is a folder (or can be created as one) and is writable.
+
+    Raises:
+        OutputError: naming ``root``.
+    """
+    root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise OutputError(root, "is not a folder")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(root, f"cannot be created: {err.strerror or err}") from err
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise OutputError(root, "is not writable")
+
+
+def check_owned(target: Path) -> None:
+    """``target`` is absent or a folder elsync wrote (its manifest says so).
+
+    Raises:
+        OutputError: ``target`` is a file, a symbolic link or a folder without an elsync manifest.
     """
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.staging-", dir=target.parent))
+    if target.is_symlink():
+        raise OutputError(target, "is a symbolic link; elsync replaces only folders it wrote")
+    if not target.exists():
+        return
+    if not target.is_dir():
+        raise OutputError(target, "exists and is not a folder; elsync replaces only folders it "
+                          "wrote")
+    if read_manifest(target) is None:
+        raise OutputError(
+            target,
+            "exists and was not written by elsync (no manifest.json with \"tool\": \"elsync\"); "
+            "move it away or choose another --out",
+        )
+
+
+@contextmanager
+def lock(root: Path, name: str, waiting: Callable[[str], None] | None = None) -> Iterator[None]:
+    """Hold ``root/.name.lock`` exclusively for the duration (blocks while another run holds it).
+
+    The lock file is removed on release; a killed holder's lock is released by the kernel.
+    """
+    path = Path(root) / f".{name}.lock"
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if waiting:
+                waiting(f"waiting for another elsync run on {Path(root) / name}")
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # the previous holder removed the file: lock the new one
     try:
-        yield tmp
-        if carry_over and target.is_dir():
-            for old in target.rglob("*"):
-                new = tmp / old.relative_to(target)
-                if old.is_file() and not new.exists():
-                    new.parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copy2(old, new)
-        backup = target.with_name(f".{target.name}.old")
-        if backup.exists():
-            shutil.rmtree(backup)
-        if target.exists():
-            target.rename(backup)
-        tmp.rename(target)
-        if backup.exists():
-            shutil.rmtree(backup)
+        yield
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp)
+        try:
+            os.unlink(path)
+        finally:
+            os.close(fd)
+
+
+def recover(root: Path, name: str) -> list[str]:
+    """Undo what an interrupted run left (call under :func:`lock`); returns what was done.
+
+    A missing published tree with a complete tree aside (an interrupted publish) gets it back;
+    every other staging or old folder of ``name`` is removed.
+    """
+    root, done = Path(root), []
+    target = root / name
+    leftovers = _leftovers(root, name)
+    if not target.exists():
+        for old in (p for p in leftovers if p.name.startswith(f".{name}.old-")):
+            data = read_manifest(old)
+            if data is not None and data.get("complete", True) is True:
+                old.rename(target)
+                leftovers.remove(old)
+                done.append(f"restored {target} from an interrupted publish")
+                break
+    for p in leftovers:
+        shutil.rmtree(p, ignore_errors=True)
+        done.append(f"removed stale {p.name}")
+    return done
+
+
+def new_staging(root: Path, name: str) -> Path:
+    """An empty staging folder beside ``root/name`` (mode as for a plain new folder)."""
+    tmp = Path(tempfile.mkdtemp(prefix=f".{name}.staging-", dir=root))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)
+    return tmp
+
+
+def user_files(target: Path) -> list[Path]:
+    """Files and folders of the published ``target`` that its manifest does not list (the
+    user's: notes, the generated Makefile's build folder), relative to ``target``."""
+    data = read_manifest(target)
+    if data is None:
+        return []
+    ours = set(data.get("files", {})) | {"manifest.json"}
+    out = []
+    for p in sorted(target.rglob("*")):
+        rel = p.relative_to(target)
+        if p.is_dir() and not p.is_symlink():
+            if not any(o.startswith(f"{rel.as_posix()}/") for o in ours):
+                if not any(parent in out for parent in rel.parents):
+                    out.append(rel)
+        elif rel.as_posix() not in ours and not any(parent in out for parent in rel.parents):
+            out.append(rel)
+    return out
+
+
+def carry_over(target: Path, staging: Path) -> list[Path]:
+    """Copy the user's files of ``target`` into ``staging`` (the old tree stays untouched, so a
+    kill at any moment loses nothing).
+
+    Raises:
+        OutputError: a user file has the name of a file the new tree writes.
+    """
+    if not target.is_dir():
+        return []
+    kept = user_files(target)
+    for rel in kept:
+        src, dst = target / rel, staging / rel
+        if dst.exists():
+            raise OutputError(src, "is not elsync's but the new outputs write a file of this name; "
+                              "move it away")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir() and not src.is_symlink():
+            shutil.copytree(src, dst, symlinks=True)
+        else:
+            shutil.copy2(src, dst, follow_symlinks=False)
+    return kept
+
+
+def publish(staging: Path, target: Path) -> None:
+    """Replace ``target`` by the complete tree ``staging`` in one step (rename aside, rename in,
+    delete the old tree)."""
+    staging, target = Path(staging), Path(target)
+    old = None
+    if target.exists():
+        old = target.with_name(f".{target.name}.old-{secrets.token_hex(4)}")
+        target.rename(old)
+    try:
+        staging.rename(target)
+    except OSError:
+        if old is not None:
+            old.rename(target)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def set_aside_failed(staging: Path, root: Path, name: str) -> Path | None:
+    """Move a failed run's staging tree to ``root/name.failed`` (replacing an older one elsync
+    wrote); returns it, or None (staging removed) when that is not possible."""
+    dest = Path(root) / f"{name}.failed"
+    try:
+        if dest.is_symlink() or (dest.exists() and read_manifest(dest) is None):
+            raise OSError(errno.EEXIST, "not elsync's")
+        trash = None
+        if dest.exists():
+            trash = dest.with_name(f".{name}.trash-{secrets.token_hex(4)}")
+            dest.rename(trash)
+        Path(staging).rename(dest)
+        if trash is not None:
+            shutil.rmtree(trash, ignore_errors=True)
+        return dest
+    except OSError:
+        shutil.rmtree(staging, ignore_errors=True)
+        return None

@@ -2,16 +2,23 @@
 # analysis gates. Figures and gates go to out/target/report.json and report.md.
 # Tools: gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm, cppcheck, valgrind
 # (.ci/apt/embedded.txt); without them the gates skip locally and fail when CI=true.
+# SYSTEM reaches the shell quoted (see the quoting convention in the Makefile) and must be a
+# system name: these gates read generated/SYSTEM.
 EMBEDDED := $(PY) embedded/tools/embedded_gates.py
+EMBEDDED_SYSTEM = @case $(SYSTEM_ARG) in ''|*[!a-z0-9_]*|[!a-z]*) \
+	echo "SYSTEM must be a system name [a-z][a-z0-9_]* (generated/SYSTEM)" >&2; exit 2;; esac
 
 .PHONY: target pil embedded-analysis embedded
 target: $(STAMP)  ## cross-compile SYSTEM for Cortex-M4F (double, float): sizes, stack, no-double, budgets
-	$(EMBEDDED) target --system $(SYSTEM)
+	$(EMBEDDED_SYSTEM)
+	$(EMBEDDED) target --system $(SYSTEM_ARG)
 
 pil: $(STAMP)  ## run the golden vectors on QEMU mps2-an386 and on the host: hashes must be equal
-	$(EMBEDDED) pil --system $(SYSTEM)
+	$(EMBEDDED_SYSTEM)
+	$(EMBEDDED) pil --system $(SYSTEM_ARG)
 
 embedded-analysis: $(STAMP)  ## ASan/UBSan, valgrind, cppcheck, MISRA baseline, grep, flag hygiene, C89/C99 bad inputs
-	$(EMBEDDED) analysis --system $(SYSTEM)
+	$(EMBEDDED_SYSTEM)
+	$(EMBEDDED) analysis --system $(SYSTEM_ARG)
 
 embedded: target pil embedded-analysis  ## every embedded gate

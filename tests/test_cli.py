@@ -38,27 +38,41 @@ def test_derive_writes_and_caches(tmp_path: Path, capsys) -> None:
     assert manifest["override"] is None and "derivation.json" in manifest["files"]
     first = (folder / "derivation.json").read_bytes()
     capsys.readouterr()
+    assert manifest["tool"] == "elsync" and manifest["complete"] is True
+    assert manifest["library"] == "generated"
     assert main(["derive", "pendulum", "--out", str(tmp_path), "-q"]) == 0
-    assert "up to date" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    # Up to date: the check table is printed from the cache, in the derivation's order.
+    assert "up to date" in out and "theorem_2" in out and "cached" in out
+    assert out.index("M_symmetric") < out.index("theorem_1")
     assert main(["derive", "pendulum", "--out", str(tmp_path), "-q", "--force"]) == 0
     assert (folder / "derivation.json").read_bytes() == first  # deterministic
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging, no lock
 
 
 def test_failed_checks_refuse_but_write_report(tmp_path: Path, capsys) -> None:
     assert main(["derive", "planar_arm2", "--out", str(tmp_path), "-q"]) == 1
-    err = capsys.readouterr().err
-    assert "theorem_1" in err and "--allow-failed-checks" in err
+    captured = capsys.readouterr()
+    assert "theorem_1" in captured.err and "--allow-failed-checks" in captured.err
+    # The table names a one-line reason under each failed required check.
+    assert "FAIL theorem_1" in captured.out and "reason:" in captured.out
     assert (tmp_path / "planar_arm2" / "derivation.md").is_file()
     assert not list((tmp_path / "planar_arm2").glob("*.c"))
-    # Even with the override the arm has no cross-agent regressors: a typed error names them,
-    # and the report (with the override recorded) is still there.
+    published = {p: p.read_bytes() for p in (tmp_path / "planar_arm2").rglob("*")}
+    # Cached: the same verdict (exit 1) and the table again, without re-deriving.
+    assert main(["derive", "planar_arm2", "--out", str(tmp_path), "-q"]) == 1
+    assert "up to date" in capsys.readouterr().out
+    # Even with the override the arm has no cross-agent regressors: a typed error names them;
+    # the failed run leaves the published tree as it was and keeps its outputs aside.
     assert (
         main(["derive", "planar_arm2", "--out", str(tmp_path), "-q", "--allow-failed-checks"]) == 2
     )
-    assert "M2M1" in capsys.readouterr().err
-    manifest = json.loads((tmp_path / "planar_arm2" / "manifest.json").read_text())
+    err = capsys.readouterr().err
+    assert "M2M1" in err and "planar_arm2.failed" in err
+    assert {p: p.read_bytes() for p in (tmp_path / "planar_arm2").rglob("*")} == published
+    manifest = json.loads((tmp_path / "planar_arm2.failed" / "manifest.json").read_text())
     assert "theorem_1" in manifest["override"]["allow_failed_checks"]
+    assert manifest["complete"] is False and manifest["library"] == "failed"
     assert not list((tmp_path / "planar_arm2").glob("*.c"))
 
 
@@ -79,8 +93,58 @@ def test_override_is_recorded_in_manifest_and_banners(tmp_path: Path, monkeypatc
     assert "C library: generated" in capsys.readouterr().out
 
 
+def test_broken_module_is_marked_by_systems(monkeypatch, capsys) -> None:
+    from derive import systems
+    from derive.errors import SystemFileError
+
+    real = systems.load
+
+    def load(name: str):
+        if name == "pendulum":
+            raise SystemFileError("pendulum.py", "syntax error: invalid syntax", 3)
+        return real(name)
+
+    monkeypatch.setattr(systems, "load", load)
+    assert main(["systems"]) == 0
+    out = capsys.readouterr().out
+    assert "pendulum         BROKEN: system module pendulum.py:3" in out
+    assert "spacecraft" in out and "rigid" in out.lower()
+
+
 def test_python_dash_m_derive() -> None:
     out = subprocess.run(
         [sys.executable, "-m", "derive", "systems"], capture_output=True, text=True, check=True
     )
     assert "pendulum" in out.stdout
+
+
+def _make(*args: str) -> subprocess.CompletedProcess:
+    """Run make in the checkout without rebuilding the venv (the test runs inside it)."""
+    root = Path(__file__).resolve().parents[1]
+    return subprocess.run(["make", "-s", "-o", ".venv/.installed-stamp", *args], cwd=root,
+                          capture_output=True, text=True, timeout=300,
+                          env={k: v for k, v in __import__("os").environ.items()
+                               if not k.startswith("MAKE")})
+
+
+def test_make_variables_are_quoted_and_validated(tmp_path: Path) -> None:
+    marker = tmp_path / "pwned"
+    for value in (f"x; touch {marker}", f"$(shell touch {marker})", f"x`touch {marker}`",
+                  f"x$$(touch {marker})", "it's"):
+        res = _make("derive", f"SYSTEM={value}")
+        assert res.returncode == 2, (value, res.stdout, res.stderr)
+        assert "system name" in res.stderr and "Traceback" not in res.stderr
+        res = _make("pil", f"SYSTEM={value}")
+        assert res.returncode == 2 and "SYSTEM must be a system name" in res.stderr
+    assert not marker.exists()
+    res = _make("derive", "ALLOW_FAILED_CHECKS=yes")
+    assert res.returncode == 2 and "ALLOW_FAILED_CHECKS must be 0 or 1" in res.stderr
+
+
+def test_make_help_names_every_target() -> None:
+    res = _make("help")
+    assert res.returncode == 0
+    names = [line.split()[0] for line in res.stdout.splitlines() if line.strip()]
+    for target in ("derive", "test", "systems", "check-generated", "simulate", "embedded"):
+        assert target in names
+    assert "Makefile" not in names

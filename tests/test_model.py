@@ -1,17 +1,15 @@
-"""System modules: registry, validation errors naming the field, atomic staging."""
+"""System modules: registry, validation errors naming the field, names, labels and units."""
 
 from __future__ import annotations
 
 import types
-from pathlib import Path
 
 import pytest
 import sympy as sp
 
 from derive import systems
-from derive.errors import SystemDefinitionError, UnknownSystemError
-from derive.model import REQUIRED_FIELDS, spec_from_module
-from derive.staging import staged
+from derive.errors import SystemDefinitionError, SystemNameError, UnknownSystemError
+from derive.model import REQUIRED_FIELDS, check_name, spec_from_module
 
 
 def _module(**fields) -> types.ModuleType:
@@ -59,16 +57,49 @@ def test_malformed_fields() -> None:
         spec_from_module("fake", _module(KIND="hamiltonian"))
 
 
-def test_staging_leaves_nothing_on_failure(tmp_path: Path) -> None:
-    target = tmp_path / "sys"
-    target.mkdir()
-    (target / "keep.txt").write_text("old")
-    with pytest.raises(RuntimeError):
-        with staged(target) as tmp:
-            (tmp / "keep.txt").write_text("new")
-            raise RuntimeError("boom")
-    assert (target / "keep.txt").read_text() == "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["sys"]
-    with staged(target) as tmp:
-        (tmp / "keep.txt").write_text("new")
-    assert (target / "keep.txt").read_text() == "new"
+def test_labels_and_units_default_and_validate() -> None:
+    spec = spec_from_module("fake", _module())
+    assert spec.labels == {"q": ("q_1",), "qd": ("qd_1",)}
+    assert spec.units == {"q": ("",), "qd": ("",)}
+    spec = spec_from_module(
+        "fake", _module(LABELS={"q": ["angle"]}, UNITS={"q": ["rad"], "qd": ["rad/s"]})
+    )
+    assert spec.labels == {"q": ("angle",), "qd": ("qd_1",)}
+    assert spec.units == {"q": ("rad",), "qd": ("rad/s",)}
+    for bad in ({"q": ["a", "b"]}, {"x": ["a"]}, {"q": [3]}, {"q": ["*/"]}, {"q": [" "]},
+                {"q": ["a\nb"]}, ["a"]):
+        with pytest.raises(SystemDefinitionError, match="LABELS"):
+            spec_from_module("fake", _module(LABELS=bad))
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["", "9lives", "my-arm", "my arm", "Arm", "x;echo", "../x", "_hidden", "a" * 41, "int",
+     "while", "bool", "static_assert", "strut", "memo", "isolator", "tolerant", "wcsx", "pair_t",
+     "\u00e9t\u00e9"],
+)
+def test_bad_system_names_are_refused(name: str) -> None:
+    with pytest.raises(SystemNameError) as err:
+        check_name(name)
+    assert repr(name) in str(err.value)
+    with pytest.raises(SystemNameError):
+        spec_from_module(name, _module())
+
+
+@pytest.mark.parametrize("name", ["spacecraft", "arm3", "my_arm_2", "str", "is_", "e", "int8"])
+def test_good_system_names(name: str) -> None:
+    assert check_name(name) == name
+
+
+def test_system_from_keywords_matches_module_contract() -> None:
+    from derive import System
+
+    q, v, a = sp.Symbol("q", real=True), sp.Symbol("v", real=True), sp.Symbol("a", positive=True)
+    spec = System("fake", q=[q], qd=[v], parameters=[a], lagrangian=a * v**2 / 2,
+                  nominal={a: 1}, labels={"q": ["x"], "qd": ["xdot"]})
+    assert spec == spec_from_module("fake", _module(DESCRIPTION="fake", LABELS={
+        "q": ["x"], "qd": ["xdot"]}))
+    with pytest.raises(SystemDefinitionError, match="'nominal'"):
+        System("fake", q=[q], qd=[v], parameters=[a], lagrangian=a * v**2 / 2, nominal={})
+    with pytest.raises(SystemNameError):
+        System("bad name", q=[q], qd=[v], parameters=[a], lagrangian=a, nominal={a: 1})

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..derivation import Derivation
 from ..errors import ChecksFailedError
+from ..provenance import banner
 from . import emit, golden, library
 from .errors import CodegenError, SelftestError
 from .laws import Laws, build
@@ -25,8 +26,6 @@ __all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestErr
 
 
 def _banner(producer: str, style: str = "c") -> str:
-    from ..pipeline import banner  # late import: the pipeline imports this package
-
     if style == "c":
         return banner(producer, comment=("/*", "*/"))
     return banner(producer, comment=("#", "")).rstrip()

@@ -8,15 +8,14 @@ kernel's argument order, so a change of a Function's signature re-wires the wrap
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import jinja2
 
+from ..resources import TEMPLATES
 from .emit import C99, fast_math_refusal
 from .laws import Block, Laws
 
-TEMPLATES = Path(__file__).resolve().parent.parent.parent / "templates"
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
 # Checked as a whole before any kernel call (check_gains/check_limits, leader/follower_finite).
 CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->")

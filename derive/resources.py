@@ -1,0 +1,25 @@
+"""Where the shipped data live: the C templates and the scenarios.
+
+In a checkout they are the top-level ``templates/`` and ``scenarios/`` folders. A built wheel
+(``pip install .``) carries them inside the package as ``derive/_data/templates`` and
+``derive/_data/scenarios`` (``setup.py`` copies them there at build time), so an installed elsync
+works outside the checkout. The packaged copy is preferred when both exist.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def data_dir(name: str) -> Path:
+    """The folder of shipped data ``name`` ("templates" or "scenarios")."""
+    packaged = _PACKAGE / "_data" / name
+    if packaged.is_dir():
+        return packaged
+    return _PACKAGE.parent / name
+
+
+TEMPLATES = data_dir("templates")
+SCENARIOS = data_dir("scenarios")

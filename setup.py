@@ -1,0 +1,36 @@
+"""Packaging hook: ship the top-level ``templates/`` and ``scenarios/`` inside the package.
+
+The checkout keeps them at the top level (the project's layout); a built wheel carries copies as
+``derive/_data/templates`` and ``derive/_data/scenarios``, which ``derive.resources`` finds first.
+Everything else is declared in pyproject.toml.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from setuptools import setup
+from setuptools.command.build_py import build_py
+
+DATA = {"templates": "*.jinja", "scenarios": "*.toml"}
+
+
+class BuildPyWithData(build_py):
+    """build_py that also copies the shipped data folders into ``derive/_data``."""
+
+    def run(self) -> None:
+        super().run()
+        if getattr(self, "editable_mode", False):
+            return  # an editable install reads the checkout's folders
+        here = Path(__file__).resolve().parent
+        for folder, pattern in DATA.items():
+            dest = Path(self.build_lib) / "derive" / "_data" / folder
+            if dest.exists():
+                shutil.rmtree(dest)
+            dest.mkdir(parents=True)
+            for f in sorted((here / folder).glob(pattern)):
+                shutil.copy2(f, dest / f.name)
+
+
+setup(cmdclass={"build_py": BuildPyWithData})

@@ -1,0 +1,107 @@
+"""A non-editable ``pip install .`` into a fresh venv outside the checkout derives and generates a
+user's system in a user's folder: templates and scenarios ship as package data.
+
+Bounded: the venv reuses this environment's installed dependencies through a ``.pth`` file and
+installs elsync with ``--no-deps --no-build-isolation`` (no index needed).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import site
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ("derive", "runtime", "templates", "scenarios", "pyproject.toml", "setup.py",
+           "MANIFEST.in", "README.md")
+
+USER_SYSTEM = """
+import sympy as sp
+DESCRIPTION = "a user's cart on a spring, unknown mass and stiffness"
+q = (sp.Symbol("x", real=True),)
+qd = (sp.Symbol("v", real=True),)
+parameters = sp.symbols("m k", positive=True)
+lagrangian = parameters[0] * qd[0] ** 2 / 2 - parameters[1] * q[0] ** 2 / 2
+nominal = {parameters[0]: 2, parameters[1]: 5}
+LABELS = {"q": ["position"], "qd": ["velocity"]}
+UNITS = {"q": ["m"], "qd": ["m/s"]}
+"""
+
+NOTEBOOK = """
+import sympy as sp
+import derive
+from derive import System, derive as derive_system, generate
+from derive.resources import SCENARIOS, TEMPLATES
+
+th, w = sp.Symbol("th", real=True), sp.Symbol("w", real=True)
+a, b = sp.symbols("a b", positive=True)
+pend = System("nb_pendulum", q=[th], qd=[w], parameters=[a, b],
+              lagrangian=a * w**2 / 2 + b * sp.Rational(981, 100) * sp.cos(th),
+              nominal={a: 0.25, b: 0.5}, labels={"q": ["angle"], "qd": ["rate"]},
+              units={"q": ["rad"], "qd": ["rad/s"]})
+der = derive_system(pend)
+folder = generate(der, "nb_out")
+print(derive.__file__)
+print(TEMPLATES)
+print(SCENARIOS)
+print(folder)
+"""
+
+
+def _run(cmd: list, cwd: Path, env: dict) -> subprocess.CompletedProcess:
+    res = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True,
+                         timeout=900)
+    assert res.returncode == 0, f"{cmd}\n{res.stdout}\n{res.stderr}"
+    return res
+
+
+def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -> None:
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in SHIPPED:
+        item = ROOT / name
+        if item.is_dir():
+            shutil.copytree(item, src / name,
+                            ignore=shutil.ignore_patterns("__pycache__", "_data", "*.egg-info"))
+        else:
+            shutil.copy2(item, src / name)
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    purelib = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()"
+                                   "['purelib'])"], capture_output=True, text=True,
+                                  check=True).stdout.strip())
+    (purelib / "_elsync_test_deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    env["PIP_DISABLE_PIP_VERSION_CHECK"] = "1"
+    _run([sys.executable, "-m", "pip", "--python", py, "install", "--quiet", "--no-deps",
+          "--no-build-isolation", "--no-index", src], tmp_path, env)
+    shutil.rmtree(src)  # nothing may be read from the source tree any more
+
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "my_cart.py").write_text(USER_SYSTEM)
+    res = _run([venv / "bin" / "elsync", "derive", "my_cart.py", "--out", "gen", "--no-codegen"],
+               user, env)
+    assert "my_cart: derived and checked" in res.stdout
+    data = json.loads((user / "gen" / "my_cart" / "manifest.json").read_text())
+    assert data["complete"] is True and "system:my_cart.py" in data["inputs"]
+    assert any(k.startswith("templates/") for k in data["inputs"])
+
+    (user / "notebook.py").write_text(NOTEBOOK)
+    res = _run([py, "notebook.py"], user, env)
+    package, templates, scenarios, folder = res.stdout.split()[-4:]
+    assert package.startswith(str(purelib)), package  # the installed copy, not the checkout
+    assert Path(templates) == Path(purelib) / "derive" / "_data" / "templates"
+    assert (Path(scenarios) / "paper_mu1.toml").is_file()
+    assert (Path(templates) / "system.c.jinja").is_file()
+    out = user / "nb_out" / "nb_pendulum"
+    assert Path(folder) == Path("nb_out") / "nb_pendulum"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["library"] == "generated" and manifest["complete"] is True
+    assert "system:definition" in manifest["inputs"]
+    assert (out / "nb_pendulum.c").is_file() and (out / "nb_pendulum.h").is_file()
