@@ -59,8 +59,9 @@ def test_sigkill_at_spread_moments_keeps_a_complete_tree(tmp_path: Path) -> None
     out = tmp_path / "gen"
     out.mkdir()
     shutil.copytree(COMMITTED, out / "spacecraft")  # an old complete tree
-    # A complete forced run: its tree is the reference every kill must leave.
-    fresh = subprocess.run([*CMD, "--out", str(out), "--force", "-q"], cwd=ROOT,
+    # A complete run (from the cache when the committed tree is current): the reference every
+    # kill must leave.
+    fresh = subprocess.run([*CMD, "--out", str(out), "-q"], cwd=ROOT,
                            capture_output=True, text=True, timeout=600)
     assert fresh.returncode == 0, fresh.stderr
     reference = _tree(out / "spacecraft")
@@ -73,6 +74,8 @@ def test_sigkill_at_spread_moments_keeps_a_complete_tree(tmp_path: Path) -> None
         assert "Traceback" not in again.stderr
         assert _tree(out / "spacecraft") == reference, f"tree changed after a kill at {line}"
         assert sorted(p.name for p in out.iterdir()) == ["spacecraft"], f"leftover at {line}"
+    print(f"SIGKILL: {killed} of {len(KILL_POINTS)} runs killed before their end; every one "
+          "left the complete tree")
     assert killed >= 8, f"only {killed} of {len(KILL_POINTS)} runs were killed before the end"
     # Regenerate and diff: the survivor equals the committed tree (`make update-generated` if
     # this alone fails after a change of the derive code).
