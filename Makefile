@@ -15,6 +15,11 @@ STAMP := $(VENV)/.installed-stamp
 # variable), in single quotes with embedded quotes escaped -- so `make derive SYSTEM='x; echo
 # INJECTED'` passes one argument and runs nothing. The programs then validate the value.
 q = '$(subst ','\'',$(1))'
+# Variables a user sets (command line or environment) become simple variables holding their raw
+# text: make otherwise expands them (a `$(shell ...)` inside runs) when it exports them to recipes.
+USER_VARS := SYSTEM OUT ALLOW_FAILED_CHECKS SCENARIO GENERATED QUIET CAMPAIGN FUZZ_EXAMPLES
+$(foreach v,$(USER_VARS),$(if $(filter command line environment,$(origin $(v))),\
+  $(eval override $(v) := $$(value $(v)))))
 SYSTEM_ARG := $(call q,$(value SYSTEM))
 ifneq ($(filter-out 0 1,$(value ALLOW_FAILED_CHECKS)),)
 $(error ALLOW_FAILED_CHECKS must be 0 or 1)

@@ -133,12 +133,19 @@ def test_make_variables_are_quoted_and_validated(tmp_path: Path) -> None:
                   f"x$$(touch {marker})", "it's"):
         res = _make("derive", f"SYSTEM={value}")
         assert res.returncode == 2, (value, res.stdout, res.stderr)
-        assert "system name" in res.stderr and "Traceback" not in res.stderr
+        assert "elsync: error: system " in res.stderr and "Traceback" not in res.stderr
         res = _make("pil", f"SYSTEM={value}")
         assert res.returncode == 2 and "SYSTEM must be a system name" in res.stderr
     assert not marker.exists()
     res = _make("derive", "ALLOW_FAILED_CHECKS=yes")
     assert res.returncode == 2 and "ALLOW_FAILED_CHECKS must be 0 or 1" in res.stderr
+
+
+def test_make_derive_passes_a_file_and_the_options_quoted() -> None:
+    res = _make("-n", "derive", "SYSTEM=/some where/my_arm.py", "OUT=/a b", "ALLOW_FAILED_CHECKS=1")
+    assert res.returncode == 0, res.stderr
+    assert "--allow-failed-checks" in res.stdout and "--out '/a b'" in res.stdout
+    assert res.stdout.rstrip().endswith("-- '/some where/my_arm.py'")
 
 
 def test_make_help_names_every_target() -> None:

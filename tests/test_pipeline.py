@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -26,9 +27,20 @@ def _tree(folder: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module")
 def pendulum_tree(tmp_path_factory) -> Path:
-    """One complete pendulum tree (report + self-tested C), derived once for this module."""
+    """One complete pendulum tree (report + self-tested C), derived once for this module.
+
+    It runs as if started by `make derive SYSTEM=`: the caller's MAKEFLAGS would empty the
+    generated Makefile's SYSTEM in the self-test's sub-make; the CLI must isolate it.
+    """
     out = tmp_path_factory.mktemp("pend")
-    assert main(["derive", "pendulum", "--out", str(out), "-q"]) == 0
+    saved = os.environ.get("MAKEFLAGS")
+    os.environ["MAKEFLAGS"] = "-- SYSTEM="
+    try:
+        assert main(["derive", "pendulum", "--out", str(out), "-q"]) == 0
+    finally:
+        os.environ.pop("MAKEFLAGS", None)
+        if saved is not None:
+            os.environ["MAKEFLAGS"] = saved
     return out / "pendulum"
 
 
@@ -91,13 +103,13 @@ def test_os_errors_are_typed_and_keep_the_old_tree(out: Path, monkeypatch, capsy
 
     def failing(folder: Path, data: dict) -> None:
         if data.get("complete"):
-            raise OSError(code, __import__("os").strerror(code), str(folder / "manifest.json"))
+            raise OSError(code, os.strerror(code), str(folder / "manifest.json"))
         real(folder, data)
 
     monkeypatch.setattr(pipeline, "write_manifest", failing)
     assert main(["derive", "pendulum", "--out", str(out), "-q", "--no-codegen", "--force"]) == 2
     err = capsys.readouterr().err
-    assert __import__("os").strerror(code) in err and "Traceback" not in err
+    assert os.strerror(code) in err and "Traceback" not in err
     assert _tree(out / "pendulum") == before
     assert _dots(out) == []
 
@@ -166,7 +178,7 @@ UNITS = {"q": ["rad"], "qd": ["rad/s"]}
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "derive", *args], cwd=cwd, capture_output=True,
-                          text=True, timeout=600, env={**__import__("os").environ,
+                          text=True, timeout=600, env={**os.environ,
                                                        "PYTHONPATH": str(ROOT)})
 
 
