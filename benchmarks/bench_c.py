@@ -6,6 +6,7 @@ Generates the library into a temporary folder, writes a C timing program (inputs
 golden vector of each kernel), builds it with -O2 (double and float) and prints ns/call,
 ``f.n_instructions()`` (includes input/output instructions) and ns per instruction. Products in the
 laws are bracketed vectors-first (Theta (phi v)), so n_instructions is the straight-line op count.
+Wrapper entry points are timed for both estimate structures (full, masked) with their ratio.
 """
 
 from __future__ import annotations
@@ -54,28 +55,47 @@ STEP = r"""  {
     %(system)s_gains_t g = {50, 10, 10, 10, {0}};
     %(system)s_limits_t lim;
     %(system)s_state_t xi, xj;
-    %(system)s_leader_t lead = {0};
-    %(system)s_follower_t foll = {0};
+    %(system)s_leader_t lead = {0}, dl;
+    %(system)s_follower_t foll = {0}, df;
     %(system)s_output_t o;
+    %(system)s_leader_mask_t lm;
+    %(system)s_follower_mask_t fm;
     %(system)s_real r[%(S)s_NQ] = {0};
-    int k;
+    int k, s;
     for (k = 0; k < %(S)s_NQ; ++k) {
       g.lambda[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1f;
       xi.q[k] = 0.1f; xi.qd[k] = 0.1f; xj.q[k] = 0.2f; xj.qd[k] = -0.1f;
     }
     lim.mu = 1; lim.m_min = 0.01f;
-    t0 = now();
-    for (i = 0; i < n; ++i) {
-      %(system)s_leader_step(&xi, r, &g, &lim, 1e-7f, &lead, &o);
-      sink = o.tau[0];
+    for (s = 0; s < 2; ++s) {
+      const char *tag = s == 0 ? "full" : "masked";
+      %(system)s_leader_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &lm);
+      %(system)s_follower_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &fm);
+      t0 = now();
+      for (i = 0; i < n; ++i) {
+        %(system)s_leader_step(&xi, r, &g, &lim, &lm, 1e-7f, &lead, &o);
+        sink = o.tau[0];
+      }
+      printf("wrapper:leader_step:%%s %%.1f\n", tag, (now() - t0) / n);
+      t0 = now();
+      for (i = 0; i < n; ++i) {
+        %(system)s_follower_step(&xj, &xi, o.tau, &g, &lim, &fm, 1e-7f, &foll, &o);
+        sink = o.tau[0];
+      }
+      printf("wrapper:follower_step:%%s %%.1f\n", tag, (now() - t0) / n);
+      t0 = now();
+      for (i = 0; i < n; ++i) {
+        %(system)s_leader_control_rates(&xi, r, &g, &lim, &lm, &lead, &o, &dl);
+        sink = o.tau[0];
+      }
+      printf("wrapper:leader_control_rates:%%s %%.1f\n", tag, (now() - t0) / n);
+      t0 = now();
+      for (i = 0; i < n; ++i) {
+        %(system)s_follower_control_rates(&xj, &xi, o.tau, &g, &lim, &fm, &foll, &o, &df);
+        sink = o.tau[0];
+      }
+      printf("wrapper:follower_control_rates:%%s %%.1f\n", tag, (now() - t0) / n);
     }
-    printf("wrapper:leader_step %%.1f\n", (now() - t0) / n);
-    t0 = now();
-    for (i = 0; i < n; ++i) {
-      %(system)s_follower_step(&xj, &xi, o.tau, &g, &lim, 1e-7f, &foll, &o);
-      sink = o.tau[0];
-    }
-    printf("wrapper:follower_step %%.1f\n", (now() - t0) / n);
   }
 """
 
@@ -119,14 +139,18 @@ def run(system: str, calls: int) -> None:
             out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
             results[tag] = dict(line.split() for line in out.splitlines())
     print(f"\n{system}: {calls} calls each, gcc -O2 (ns/call; instr = f.n_instructions())")
-    print(f"{'entry point':28s} {'instr':>6s} {'f64 ns':>8s} {'f32 ns':>8s} {'ns/instr':>9s}")
+    print(f"{'entry point':40s} {'instr':>6s} {'f64 ns':>8s} {'f32 ns':>8s} {'ns/instr':>9s}")
     for entry in results["f64"]:
-        key = entry.split(":")[-1]
-        f = laws.functions.get(key) if not entry.startswith("wrapper:") else None
+        f = laws.functions.get(entry) if not entry.startswith("wrapper:") else None
         instr = f.n_instructions() if f is not None else None
         t64, t32 = float(results["f64"][entry]), float(results["f32"][entry])
         ratio = f"{t64 / instr:9.3f}" if instr else f"{'-':>9s}"
-        print(f"{entry:28s} {instr if instr else '-':>6} {t64:8.1f} {t32:8.1f} {ratio}")
+        print(f"{entry:40s} {instr if instr else '-':>6} {t64:8.1f} {t32:8.1f} {ratio}")
+    for role in ("leader_step", "follower_step", "leader_control_rates",
+                 "follower_control_rates"):
+        full = float(results["f64"][f"wrapper:{role}:full"])
+        masked = float(results["f64"][f"wrapper:{role}:masked"])
+        print(f"ratio full / masked {role:24s} {full / masked:6.2f} (f64)")
 
 
 def main(argv: list[str] | None = None) -> int:

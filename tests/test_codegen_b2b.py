@@ -81,7 +81,6 @@ class Reference:
         fr = der.follower_regressors()
         self.foll_phi = {b.key: sp.lambdify([pair], sp.Matrix(fr[b.regressor].phi))
                          for b in laws.follower_blocks if b.size}
-        self.masks = {b.key: np.array(b.mask, dtype=float) for b in laws.follower_blocks}
         args = [own, spec.parameters]
         self.M = sp.lambdify(args, der.dynamics.M)
         self.C = sp.lambdify(args, der.dynamics.C)
@@ -89,7 +88,10 @@ class Reference:
 
     def theta(self, d, key):
         n = self.laws.n
-        return d[f"Theta_{key}"].reshape(n, -1, order="F") * self.masks[key]
+        return d[f"Theta_{key}"].reshape(n, -1, order="F") * self.mask(d, key)
+
+    def mask(self, d, key):
+        return d[f"mask_{key}"].reshape(self.laws.n, -1, order="F")
 
     @staticmethod
     def actuator(tad, d):
@@ -118,8 +120,10 @@ class Reference:
 
     def rates(self, d, w, dtau, e_q, e_qd):
         s = _lyap_s(d["kp"], d["kv"], d["qlyap"], e_q, e_qd)
-        out = {f"dTheta_{k}": -d["gamma"] * np.outer(s, w[k]) * self.masks[k] for k in w}
+        out = {f"dTheta_{k}": -d["gamma"] * np.outer(s, w[k]) * self.mask(d, k) for k in w}
         out["dK_tau"] = np.outer(d["lambda"] * s, dtau)
+        out["w2"] = sum(float(np.sum(x ** 2)) for x in w.values())
+        out["dtau2"] = float(np.sum(dtau ** 2))
         return out
 
     def expected(self, entry, d):
@@ -134,53 +138,20 @@ class Reference:
             piv = np.diag(np.linalg.cholesky(M)) ** 2  # LDL^T pivots
             return {"dq": d["qd"], "dqd": np.linalg.solve(M, d["tau"] - C @ d["qd"] - G.ravel()),
                     "piv": piv}
-        if entry.startswith("leader"):
+        K = d["K_tau"].reshape(n, n, order="F")
+        if entry == "leader_control_rates":
             w, tad, tc, tau, dtau = self.leader(d)
             ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau}
-            if entry == "leader_control":
-                return ctl
             rates = self.rates(d, w, dtau, d["q"] - d["qm"], d["qd"] - d["qdm"])
-            if entry == "leader_control_rates":
-                K = d["K_tau"].reshape(n, n, order="F")
-                dqdm = -d["kp"] * d["qm"] - d["kv"] * d["qdm"] + d["r"] + K @ dtau
-                return {**ctl, **rates, "dqm": d["qdm"], "dqdm": dqdm}
-            return rates
+            dqdm = -d["kp"] * d["qm"] - d["kv"] * d["qdm"] + d["r"] + K @ dtau
+            return {**ctl, **rates, "dqm": d["qdm"], "dqdm": dqdm}
         w, tad, tc, tau, dtau = self.follower(d)
-        K = d["K_tau"].reshape(n, n, order="F") if "K_tau" in d else None
-        ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau,
-               "inject": None if K is None else K @ dtau}
-        if entry == "follower_control":
-            return ctl
+        ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau, "inject": K @ dtau}
         rates = self.rates(d, w, dtau, d["q"] - d["q_i"], d["qd"] - d["qd_i"])
-        if entry == "follower_control_rates":
-            return {**ctl, **rates}
-        return rates
+        return {**ctl, **rates}
 
 
-ENTRIES = ("refmodel", "plant", "leader_control", "leader_adapt", "follower_control",
-           "follower_adapt", "leader_control_rates", "follower_control_rates")
-
-# fused kernel -> the separate kernels it must reproduce bit for bit
-FUSED = {"leader_control_rates": ("leader_control", "leader_adapt", "refmodel"),
-         "follower_control_rates": ("follower_control", "follower_adapt")}
-
-
-def test_fused_kernels_equal_separate_kernels_bit_for_bit(env):
-    """<role>_control_rates == <role>_control + <role>_adapt (+ refmodel on dtau_ad), 0 ULP."""
-    _, laws, lib, _ = env
-    for fused, parts in FUSED.items():
-        f = laws.functions[fused]
-        rng = np.random.default_rng(5)
-        for _ in range(N_VECTORS):
-            ins = golden.sample(f, rng)
-            vals = dict(zip(f.name_in(), ins, strict=True))
-            got = dict(zip(f.name_out(), lib.call(f.name(), ins, _sizes(f)), strict=True))
-            for part in parts:
-                g = laws.functions[part]
-                pin = [got["dtau_ad"] if nm == "dtau_ad" else vals[nm] for nm in g.name_in()]
-                outs = dict(zip(g.name_out(), lib.call(g.name(), pin, _sizes(g)), strict=True))
-                for k, y in outs.items():
-                    assert y.tobytes() == got[k].tobytes(), (fused, part, k)
+ENTRIES = ("plant", "leader_control_rates", "follower_control_rates")
 
 
 def test_c_matches_lambdify(env):
@@ -200,6 +171,8 @@ def test_c_matches_lambdify(env):
             exp = ref.expected(entry, d)
             for k, y in got.items():
                 e = np.asarray(exp[k], float).ravel(order="F")
-                scale = max(float(np.max(np.abs(e))), 1e-300) if e.size else 1.0
-                worst = max(worst, float(np.max(np.abs(y - e))) / scale if e.size else 0.0)
-        assert worst <= 1e-12, (entry, worst)
+                # floor 1: dtau_ad = tau - tau_ad cancels to ~1e-17 where the torques are O(1)
+                scale = max(float(np.max(np.abs(e))), 1.0) if e.size else 1.0
+                err = float(np.max(np.abs(y - e))) / scale if e.size else 0.0
+                assert err <= 1e-12, (entry, k, y, e)
+                worst = max(worst, err)

@@ -53,7 +53,8 @@ def test_target_build_sizes_stack_budgets(target_part):
         assert set(e["stack"]) >= {f"{SYSTEM}_leader_step", f"{SYSTEM}_follower_step"}
         assert e["max_stack_bytes"] == max(e["stack"].values())
         # an entry point's worst case covers the kernel it calls
-        assert e["stack"][f"{SYSTEM}_leader_step"] > e["stack"][f"{SYSTEM}_kernel_leader_step"]
+        assert e["stack"][f"{SYSTEM}_leader_step"] > \
+            e["stack"][f"{SYSTEM}_kernel_leader_control_rates"]
     assert target_part["float"]["double_ops"] == []
     assert any(s.startswith("__aeabi_d") for s in target_part["double"]["undefined"])
 

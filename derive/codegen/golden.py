@@ -30,7 +30,9 @@ def sample(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
 
     Ranges: q +-1.5 rad, qd +-2 rad/s, r +-50, torques +-1, Theta +-0.5, K_tau +-1; gains,
     tau_max, m_min, dt, p log-uniform (see ``_LOG``); delta = tau_max * U(0.01, 0.9);
-    mu = 0 with probability 0.1, else 10^U(-2, 2).
+    mu = 0 with probability 0.1, else 10^U(-2, 2); masks all ones with probability 0.3, else
+    0/1 entries; m_k = 1 (leader) or 10^U(-3, 0); a step-bound state from sampled gains after a
+    random number of Newton steps.
     """
     vals: dict[str, np.ndarray] = {}
     for i, name in enumerate(f.name_in()):
@@ -46,6 +48,12 @@ def sample(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
             x = rng.uniform(0.01, 0.9, k)  # scaled by tau_max below
         elif name == "mu":
             x = np.zeros(k) if rng.random() < 0.1 else 10.0 ** rng.uniform(-2, 2, k)
+        elif name.startswith("mask_"):
+            x = np.ones(k) if rng.random() < 0.3 else rng.integers(0, 2, k).astype(float)
+        elif name == "m_k":
+            x = np.ones(k) if rng.random() < 0.5 else 10.0 ** rng.uniform(-3.0, 0.0, k)
+        elif name == "bound":
+            x = _bound(rng)
         else:
             raise KeyError(f"{f.name()}: no sampling rule for input {name}")
         vals[name] = x
@@ -59,6 +67,19 @@ def evaluate(f: ca.Function, inputs: list[np.ndarray]) -> list[np.ndarray]:
     outs = f.call([ca.DM(ca.Sparsity.dense(f.size1_in(i), f.size2_in(i)),
                          x.tolist()) for i, x in enumerate(inputs)])
     return [np.asarray(o.full()).ravel(order="F") for o in outs]
+
+
+def _bound(rng: np.random.Generator) -> np.ndarray:
+    """A step-bound state: bound_start of sampled gains, then 0..NEWTON_STEPS Newton steps."""
+    from .laws import bound_functions
+    from .stability import NEWTON_STEPS
+
+    fs = bound_functions("golden")
+    start, newton = fs["bound_start"], fs["bound_newton"]
+    b = evaluate(start, sample(start, rng))[0]
+    for _ in range(int(rng.integers(0, NEWTON_STEPS + 1))):
+        b[7] = evaluate(newton, [b])[0][0]
+    return b
 
 
 Vector = tuple[list[np.ndarray], list[np.ndarray]]

@@ -26,7 +26,17 @@ import sympy as sp
 from ..derivation import Derivation
 from .casadi_expr import Walker
 from .errors import CodegenError
-from .stability import p_blocks, step_bound
+from .stability import (
+    bound_finish,
+    bound_newton,
+    bound_start,
+    g_upper,
+    p_blocks,
+    quadratic_bound,
+)
+
+# Entries of the bound vector (then E(0), the g = 0 bound); "u" is the Newton iterate.
+BOUND = ("a2", "a1", "a0", "P", "aQ", "sgn", "hi", "u")
 
 # (block key, regressor name, signal) of the leader (17) and the follower (35) laws.
 LEADER_BLOCKS = (("M", "M"), ("C", "C"), ("G", "G"))
@@ -71,23 +81,9 @@ def _block(key: str, reg_name: str, der: Derivation, regs: dict) -> Block:
     return Block(key, reg_name, n, m, mask)
 
 
-def _masked(theta: ca.SX, b: Block) -> ca.SX:
-    out = ca.SX.zeros(b.rows, b.cols)
-    for r in range(b.rows):
-        for c in range(b.cols):
-            if b.mask[r][c]:
-                out[r, c] = theta[r, c]
-    return out
-
-
-def _law(s: ca.SX, w: ca.SX, gamma: ca.SX, b: Block) -> ca.SX:
-    """Theta_hat' = -(gamma s w^T) o mask (n x m); s = B_m^T P e (n), w (m)."""
-    out = ca.SX.zeros(b.rows, b.cols)
-    for r in range(b.rows):
-        for c in range(b.cols):
-            if b.mask[r][c]:
-                out[r, c] = -gamma * s[r] * w[c]
-    return out
+def _law(s: ca.SX, w: ca.SX, gamma: ca.SX, mask: ca.SX) -> ca.SX:
+    """Theta_hat' = -(gamma s w^T) o mask (n x m); s = B_m^T P e (n), w (m), mask (n x m)."""
+    return (-gamma * ca.mtimes(s, w.T)) * mask
 
 
 class _Builder:
@@ -100,7 +96,7 @@ class _Builder:
                   ("q", "qd", "r", "qm", "qdm", "q_i", "qd_i", "tau_i", "tau_max", "delta",
                    "lambda", "tau")}
         self.v.update({name: sym(name) for name in
-                       ("kp", "kv", "qlyap", "gamma", "mu", "m_min", "dt", "w2", "dtau2")})
+                       ("kp", "kv", "qlyap", "gamma", "mu", "m_min", "m_k", "dt", "w2", "dtau2")})
         self.v["K_tau"] = sym("K_tau", n, n)
         self.v["p"] = sym("p", len(der.spec.parameters))
         self.lead = [_block(k, r, der, der.regressors) for k, r in LEADER_BLOCKS]
@@ -108,6 +104,7 @@ class _Builder:
         self.foll = [_block(k, r, der, fregs) for k, r in FOLLOWER_BLOCKS]
         self.fregs = fregs
         self.theta = {b.key: sym(f"Theta_{b.key}", b.rows, b.cols) for b in self.foll}
+        self.mask = {b.key: sym(f"mask_{b.key}", b.rows, b.cols) for b in self.foll}
         own = {**dict(zip(der.spec.q, ca.vertsplit(self.v["q"]), strict=True)),
                **dict(zip(der.spec.qd, ca.vertsplit(self.v["qd"]), strict=True))}
         self.own = Walker(own)
@@ -150,7 +147,7 @@ class _Builder:
         out = ca.SX.zeros(self.n, 1)
         for b in blocks:
             if b.size:
-                out = out + ca.mtimes(_masked(self.theta[b.key], b), w[b.key])
+                out = out + ca.mtimes(self.theta[b.key] * self.mask[b.key], w[b.key])
         return out
 
     def s(self, e_q: ca.SX, e_qd: ca.SX) -> ca.SX:
@@ -160,7 +157,7 @@ class _Builder:
 
     def rates(self, blocks: list[Block], w: dict[str, ca.SX], s: ca.SX, dtau: ca.SX):
         v = self.v
-        dth = {b.key: _law(s, w[b.key], v["gamma"], b) for b in blocks}
+        dth = {b.key: _law(s, w[b.key], v["gamma"], self.mask[b.key]) for b in blocks}
         lam_s = v["lambda"] * s
         dK = ca.mtimes(lam_s, dtau.T)
         return dth, dK
@@ -242,94 +239,89 @@ def _fn(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) 
                        [k for k, _ in ins], [k for k, _ in outs])
 
 
+def bound_functions(prefix: str, n: int = 3) -> dict[str, ca.Function]:
+    """The step-bound kernels ``<prefix>_kernel_bound_{start,newton,finish}`` (n: length of
+    lambda). The bound vector is BOUND, then E(0) (the g = 0 bound, closed form)."""
+    sym = ca.SX.sym
+    v = {k: sym(k) for k in ("kp", "kv", "qlyap", "gamma", "m_min", "m_k", "w2", "dtau2")}
+    v["lambda"] = sym("lambda", n)
+    p12, p22 = p_blocks(v["kp"], v["kv"], v["qlyap"])
+    g = g_upper(v["gamma"], v["lambda"], v["m_min"], v["m_k"], v["w2"], v["dtau2"])
+    st = bound_start(v["kv"], v["kp"], p12, p22, g)
+    bvec = ca.vertcat(*[st[k] for k in BOUND], quadratic_bound(v["kv"], v["kp"]))
+    names = ("kp", "kv", "qlyap", "gamma", "lambda", "m_min", "m_k", "w2", "dtau2")
+    bsym = sym("bound", len(BOUND) + 1)
+    bd = dict(zip(BOUND, ca.vertsplit(bsym), strict=False))
+    return {
+        "bound_start": _fn(f"{prefix}_kernel_bound_start", [(k, v[k]) for k in names],
+                           [("bound", bvec)]),
+        "bound_newton": _fn(f"{prefix}_kernel_bound_newton", [("bound", bsym)],
+                            [("u", bound_newton(bd["u"], bd["P"], bd["aQ"], bd["hi"]))]),
+        "bound_finish": _fn(f"{prefix}_kernel_bound_finish", [("bound", bsym)],
+                            [("dt_max", ca.fmin(bound_finish(bd, bd["u"]), bsym[len(BOUND)]))]),
+    }
+
+
 def build(der: Derivation) -> Laws:
-    """Every Function of ``der``'s system, named ``<system>_<entry>``."""
+    """Every Function of ``der``'s system, named ``<system>_kernel_<entry>``.
+
+    One kernel per role serves every leader (follower) entry point: ``<role>_control_rates``
+    (torques, every rate, and W2 = sum_k |w_k|^2, |Delta_tau_ad|^2 for the step bound), with the
+    structure masks as inputs (``mask_<key>``, same shape as ``Theta_<key>``). The step bound is
+    three kernels (``bound_start``, ``bound_newton``, ``bound_finish``; the wrapper loops the
+    Newton step), the forward-Euler update is the wrapper's; then ``plant`` and the numeric
+    kernels of the layout contract.
+    """
     B = _Builder(der)
     v, sysname = B.v, der.spec.name
     laws = Laws(sysname, B.n, len(der.spec.parameters), B.lead, B.foll)
-    th = B.theta
+    th, mk = B.theta, B.mask
 
     def I(*names: str) -> list[tuple[str, ca.SX]]:  # noqa: E743
         return [(k, v[k]) for k in names]
 
     def T(blocks: list[Block]) -> list[tuple[str, ca.SX]]:
-        return [(f"Theta_{b.key}", th[b.key]) for b in blocks]
+        return ([(f"Theta_{b.key}", th[b.key]) for b in blocks]
+                + [(f"mask_{b.key}", mk[b.key]) for b in blocks])
+
+    def energy(w: dict[str, ca.SX], blocks: list[Block]) -> ca.SX:
+        return sum((ca.sumsqr(w[b.key]) for b in blocks if b.size), ca.SX(0))
 
     act = I("tau_max", "delta", "mu")
-    # Reference model (7).
-    refm = v["K_tau"]
-    dqdm = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(refm, v["tau"])
-    laws.functions["refmodel"] = _fn(
-        f"{sysname}_kernel_refmodel", I("qm", "qdm", "r", "K_tau") + [("dtau_ad", v["tau"])] +
-        I("kp", "kv"), [("dqm", v["qdm"]), ("dqdm", dqdm)])
-    # Leader control and laws.
+    gains = I("kp", "kv", "qlyap", "gamma", "lambda")
+    # Leader (7), (17), (18), (21).
     wl = B.leader_signals()
     tad = B.tau_ad(B.lead, wl)
     tc, tau, dtau = B.actuator(tad)
-    ctl_out = [("tau_ad", tad), ("tau_c", tc), ("tau", tau), ("dtau_ad", dtau)]
-    laws.functions["leader_control"] = _fn(
-        f"{sysname}_kernel_leader_control", I("q", "qd", "r") + T(B.lead) + I("kp", "kv") + act,
-        ctl_out)
     sl = B.s(v["q"] - v["qm"], v["qd"] - v["qdm"])
     dth, dK = B.rates(B.lead, wl, sl, dtau)
-    gains = I("kp", "kv", "qlyap", "gamma", "lambda")
-    laws.functions["leader_adapt"] = _fn(
-        f"{sysname}_kernel_leader_adapt", I("q", "qd", "qm", "qdm", "r") + T(B.lead) + gains + act,
-        [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead] + [("dK_tau", dK)])
-    w2 = sum((ca.sumsqr(wl[b.key]) for b in B.lead if b.size), ca.SX(0))
-    args = (v["kp"], v["kv"], v["qlyap"], v["gamma"], v["lambda"], v["m_min"])
-    hl = step_bound(*args, w2, ca.sumsqr(dtau), follower=False)
-    dt = v["dt"]
-    ref_next = [("qm_next", v["qm"] + dt * v["qdm"]),
-                ("qdm_next", v["qdm"] + dt * (-v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"]
-                                              + ca.mtimes(v["K_tau"], dtau)))]
-    laws.functions["leader_step"] = _fn(
-        f"{sysname}_kernel_leader_step",
-        I("q", "qd", "r", "qm", "qdm") + T(B.lead) + I("K_tau") + gains + act + I("m_min", "dt"),
-        [("tau", tau), ("tau_ad", tad), ("tau_c", tc), ("dtau_ad", dtau)] + ref_next
-        + [(f"Theta_{b.key}_next", th[b.key] + dt * dth[b.key]) for b in B.lead]
-        + [("K_tau_next", v["K_tau"] + dt * dK), ("dt_max", hl)])
-    # Follower control and laws.
-    wf = B.follower_signals()
-    tadf = B.tau_ad(B.foll, wf)
-    tcf, tauf, dtauf = B.actuator(tadf)
-    inject = ca.mtimes(v["K_tau"], dtauf)
-    fin = I("q", "qd", "q_i", "qd_i", "tau_i") + T(B.foll)
-    laws.functions["follower_control"] = _fn(
-        f"{sysname}_kernel_follower_control", fin + I("K_tau", "kp", "kv") + act,
-        [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf), ("inject", inject)])
-    sf = B.s(v["q"] - v["q_i"], v["qd"] - v["qd_i"])
-    dthf, dKf = B.rates(B.foll, wf, sf, dtauf)
-    laws.functions["follower_adapt"] = _fn(
-        f"{sysname}_kernel_follower_adapt", fin + gains + act,
-        [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll] + [("dK_tau", dKf)])
-    w2f = sum((ca.sumsqr(wf[b.key]) for b in B.foll if b.size), ca.SX(0))
-    hf = step_bound(*args, w2f, ca.sumsqr(dtauf), follower=True)
-    laws.functions["follower_step"] = _fn(
-        f"{sysname}_kernel_follower_step", fin + I("K_tau") + gains + act + I("m_min", "dt"),
-        [("tau", tauf), ("tau_ad", tadf), ("tau_c", tcf), ("dtau_ad", dtauf), ("inject", inject)]
-        + [(f"Theta_{b.key}_next", th[b.key] + dt * dthf[b.key]) for b in B.foll]
-        + [("K_tau_next", v["K_tau"] + dt * dKf), ("dt_max", hf)])
-    # Truth plant and offline step bounds.
-    dq, dqd, piv = B.plant()
-    laws.functions["plant"] = _fn(f"{sysname}_kernel_plant", I("q", "qd", "tau", "p"),
-                                  [("dq", dq), ("dqd", dqd), ("piv", piv)])
-    bound_in = gains + I("m_min", "w2", "dtau2")
-    for role, foll in (("leader", False), ("follower", True)):
-        h = step_bound(*args, v["w2"], v["dtau2"], follower=foll)
-        laws.functions[f"{role}_dt_max"] = _fn(f"{sysname}_kernel_{role}_dt_max", bound_in,
-                                               [("dt_max", h)])
-    # Fused control + rates (one kernel: the control law is evaluated once; runtime inner loop).
-    dqdm_h = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(v["K_tau"], dtau)
+    dqdm = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(v["K_tau"], dtau)
     laws.functions["leader_control_rates"] = _fn(
         f"{sysname}_kernel_leader_control_rates",
         I("q", "qd", "r", "qm", "qdm") + T(B.lead) + I("K_tau") + gains + act,
-        ctl_out + [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead]
-        + [("dK_tau", dK), ("dqm", v["qdm"]), ("dqdm", dqdm_h)])
+        [("tau_ad", tad), ("tau_c", tc), ("tau", tau), ("dtau_ad", dtau)]
+        + [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead]
+        + [("dK_tau", dK), ("dqm", v["qdm"]), ("dqdm", dqdm),
+           ("w2", energy(wl, B.lead)), ("dtau2", ca.sumsqr(dtau))])
+    # Follower (35), (39), and the injection K_tau dtau into its leader's plant (8).
+    wf = B.follower_signals()
+    tadf = B.tau_ad(B.foll, wf)
+    tcf, tauf, dtauf = B.actuator(tadf)
+    sf = B.s(v["q"] - v["q_i"], v["qd"] - v["qd_i"])
+    dthf, dKf = B.rates(B.foll, wf, sf, dtauf)
     laws.functions["follower_control_rates"] = _fn(
-        f"{sysname}_kernel_follower_control_rates", fin + I("K_tau") + gains + act,
-        [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf), ("inject", inject)]
-        + [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll] + [("dK_tau", dKf)])
+        f"{sysname}_kernel_follower_control_rates",
+        I("q", "qd", "q_i", "qd_i", "tau_i") + T(B.foll) + I("K_tau") + gains + act,
+        [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf),
+         ("inject", ca.mtimes(v["K_tau"], dtauf))]
+        + [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll]
+        + [("dK_tau", dKf), ("w2", energy(wf, B.foll)), ("dtau2", ca.sumsqr(dtauf))])
+    # Step bound: start, one Newton step (looped by the wrapper), finish.
+    laws.functions.update(bound_functions(sysname, B.n))
+    # Truth plant.
+    dq, dqd, piv = B.plant()
+    laws.functions["plant"] = _fn(f"{sysname}_kernel_plant", I("q", "qd", "tau", "p"),
+                                  [("dq", dq), ("dqd", dqd), ("piv", piv)])
     for entry, (ins, outs) in B.numeric().items():
         laws.functions[entry] = _fn(f"{sysname}_kernel_{entry}", ins, outs)
     return laws

@@ -14,17 +14,20 @@ import casadi as ca
 import jinja2
 
 from .emit import C99, fast_math_refusal
-from .laws import Block, Laws
+from .laws import BOUND, Block, Laws
+from .layout import DEFAULT_STRUCTURE, STRUCTURES, masks
+from .stability import NEWTON_STEPS
 
 TEMPLATES = Path(__file__).resolve().parent.parent.parent / "templates"
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
 # Checked as a whole before any kernel call (check_gains/check_limits, leader/follower_finite).
-CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->")
+CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->", "mask->")
 
 # Kernel input name -> C expression, per wrapper context.
 _GAINS = {"kp": "&g->kp", "kv": "&g->kv", "qlyap": "&g->q", "gamma": "&g->gamma",
           "lambda": "g->lambda", "tau_max": "lim->tau_max", "delta": "lim->delta",
-          "mu": "&lim->mu", "m_min": "&lim->m_min", "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2"}
+          "mu": "&lim->mu", "m_min": "&lim->m_min", "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2",
+          "m_k": "&m_k"}
 _LEADER_IN = {"q": "x->q", "qd": "x->qd", "r": "r", "qm": "est->qm", "qdm": "est->qdm",
               "K_tau": "est->K_tau", **_GAINS}
 _FOLLOWER_IN = {"q": "xj->q", "qd": "xj->qd", "q_i": "xi->q", "qd_i": "xi->qd",
@@ -42,6 +45,21 @@ class Call:
     args: list[str]
     res: list[str]
     finite: list[tuple[str, str]]
+
+    @property
+    def res_ptr(self) -> list[str]:
+        """Outputs through pointer parameters ``o``, ``d``, ``w2``, ``dtau2`` (the kernel
+        writes straight into the caller's buffers)."""
+        out = []
+        for r in self.res:
+            if r.startswith(("o.", "d.")):
+                r = r[0] + "->" + r[2:]
+            elif r.startswith(("&o.", "&d.")):
+                r = "&" + r[1] + "->" + r[3:]
+            elif r in ("&w2", "&dtau2"):
+                r = r[1:]
+            out.append(r)
+        return out
 
     @property
     def res_direct(self) -> list[str]:
@@ -86,19 +104,21 @@ def _ideal(blocks: list[Block]) -> dict[str, str]:
     return {**out, "K_tau": "e.K_tau"}
 
 
+def _masks(blocks: list[Block]) -> dict[str, str]:
+    return {f"mask_{b.key}": f"mask->Theta_{b.key}" for b in blocks if b.size}
+
+
 def calls(laws: Laws) -> dict[str, Call]:
     """Every kernel call of the wrapper, keyed by the template's name for it."""
-    refm_in = {**_LEADER_IN, "dtau_ad": "o.dtau_ad"}
+    energy = {"w2": "&w2", "dtau2": "&dtau2"}
     return {
-        "leader_control": _call(laws, "leader_control", _LEADER_IN, _OUT),
-        "leader_rates_control": _call(laws, "leader_control", _LEADER_IN, _OUT),
-        "leader_rates_adapt": _call(laws, "leader_adapt", _LEADER_IN, {}),
-        "leader_rates_refmodel": _call(laws, "refmodel", refm_in,
-                                       {"dqm": "d.qm", "dqdm": "d.qdm"}),
-        "leader_step": _call(laws, "leader_step", _LEADER_IN, _OUT),
-        "follower_control": _call(laws, "follower_control", _FOLLOWER_IN, _OUT),
-        "follower_rates": _call(laws, "follower_adapt", _FOLLOWER_IN, {}),
-        "follower_step": _call(laws, "follower_step", _FOLLOWER_IN, _OUT),
+        "leader": _call(laws, "leader_control_rates", {**_LEADER_IN, **_masks(laws.leader_blocks)},
+                        {**_OUT, **energy}),
+        "follower": _call(laws, "follower_control_rates",
+                          {**_FOLLOWER_IN, **_masks(laws.follower_blocks)}, {**_OUT, **energy}),
+        "bound_start": _call(laws, "bound_start", _GAINS, {"bound": "b"}),
+        "bound_newton": _call(laws, "bound_newton", {"bound": "b"}, {"u": "&u"}),
+        "bound_finish": _call(laws, "bound_finish", {"bound": "b"}, {"dt_max": "h"}),
         "plant": _call(laws, "plant", {"q": "x->q", "qd": "x->qd", "tau": "tau", "p": "p"},
                        {"dq": "d.q", "dqd": "d.qd", "piv": "piv"}),
         "mass_matrix": _call(laws, "mass_matrix", {"p": "p", "q": "q"},
@@ -109,11 +129,6 @@ def calls(laws: Laws) -> dict[str, Call]:
                                 {"p_j": "p_j", "p_i": "p_i", "q": "q_j", "q_i": "q_i"},
                                 {**_ideal(laws.follower_blocks), "piv_i": "piv_i",
                                  "piv_j": "piv_j"}),
-        "leader_control_rates": _call(laws, "leader_control_rates", _LEADER_IN,
-                                      {**_OUT, "dqm": "d.qm", "dqdm": "d.qdm"}),
-        "follower_control_rates": _call(laws, "follower_control_rates", _FOLLOWER_IN, _OUT),
-        "leader_dt_max": _call(laws, "leader_dt_max", _GAINS, {"dt_max": "&h"}),
-        "follower_dt_max": _call(laws, "follower_dt_max", _GAINS, {"dt_max": "&h"}),
     }
 
 
@@ -121,7 +136,7 @@ def _block(b: Block) -> dict:
     rows = "; ".join(" ".join(str(x) for x in row) for row in b.mask)
     text = f"[{rows}]" if b.cols else "[]"
     return {"key": b.key, "regressor": b.regressor, "rows": b.rows, "cols": b.cols,
-            "size": b.size, "mask_text": text}
+            "size": b.size, "mask_text": text, "masked": masks(b)["masked"]}
 
 
 def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dict:
@@ -142,6 +157,11 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "kernels": [{"entry": k, "name": f.name()} for k, f in laws.functions.items()],
         "calls": calls(laws),
         "c99": C99,
+        "newton_steps": NEWTON_STEPS,
+        "bound_len": len(BOUND) + 1,
+        "bound_u": BOUND.index("u"),
+        "structures": STRUCTURES,
+        "default_structure": DEFAULT_STRUCTURE,
         "fast_math_refusal": fast_math_refusal(laws.system),
         **der_info,
     }

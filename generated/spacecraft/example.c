@@ -31,6 +31,8 @@ int main(void) {
   spacecraft_real r[SPACECRAFT_NQ];
   spacecraft_real dt = (spacecraft_real)1e-4;
   spacecraft_status_t st;
+  spacecraft_leader_mask_t lmask;
+  spacecraft_follower_mask_t fmask;
   g.kp = 50; g.kv = 10; g.q = 10; g.gamma = 10;
   fill(g.lambda, SPACECRAFT_NQ, 1.0);
   fill(lim.tau_max, SPACECRAFT_NQ, 1.0);
@@ -42,14 +44,19 @@ int main(void) {
   fill(xj.q, SPACECRAFT_NQ, 0.2);
   fill(xj.qd, SPACECRAFT_NQ, -0.1);
   fill(r, SPACECRAFT_NQ, 0.0);  /* r = K_p q_d with q_d(0) = 0 */
-  st = spacecraft_leader_step(&xi, r, &g, &lim, dt, &lead, &out_i);
+  /* the default structure "full"; SPACECRAFT_STRUCTURE_MASKED selects Remark 7 */
+  if (spacecraft_leader_mask_init(SPACECRAFT_STRUCTURE_FULL, &lmask) != SPACECRAFT_OK ||
+      spacecraft_follower_mask_init(SPACECRAFT_STRUCTURE_FULL, &fmask) != SPACECRAFT_OK) {
+    return 1;
+  }
+  st = spacecraft_leader_step(&xi, r, &g, &lim, &lmask, dt, &lead, &out_i);
   printf("leader_step status %d, dt %g, dt_max %g\n", (int)st, (double)dt, (double)out_i.dt_max);
   if (st != SPACECRAFT_OK) {
     return 1;
   }
   show("leader tau   ", out_i.tau, SPACECRAFT_NQ);
   show("leader tau_c ", out_i.tau_c, SPACECRAFT_NQ);
-  st = spacecraft_follower_step(&xj, &xi, out_i.tau, &g, &lim, dt, &foll, &out_j);
+  st = spacecraft_follower_step(&xj, &xi, out_i.tau, &g, &lim, &fmask, dt, &foll, &out_j);
   printf("follower_step status %d, dt_max %g\n", (int)st, (double)out_j.dt_max);
   if (st != SPACECRAFT_OK) {
     return 1;

@@ -144,66 +144,6 @@ static spacecraft_status_t check_common(const spacecraft_gains_t *g, const space
 
 /* ---- kernel calls with caller-side (stack) work arrays ---- */
 
-static int run_refmodel(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_refmodel_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_refmodel_SZ_W + 1];
-  return spacecraft_kernel_refmodel(arg, res, iw, w, 0);
-}
-
-static int run_leader_control(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_leader_control_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_leader_control_SZ_W + 1];
-  return spacecraft_kernel_leader_control(arg, res, iw, w, 0);
-}
-
-static int run_leader_adapt(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_leader_adapt_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_leader_adapt_SZ_W + 1];
-  return spacecraft_kernel_leader_adapt(arg, res, iw, w, 0);
-}
-
-static int run_leader_step(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_leader_step_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_leader_step_SZ_W + 1];
-  return spacecraft_kernel_leader_step(arg, res, iw, w, 0);
-}
-
-static int run_follower_control(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_follower_control_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_follower_control_SZ_W + 1];
-  return spacecraft_kernel_follower_control(arg, res, iw, w, 0);
-}
-
-static int run_follower_adapt(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_follower_adapt_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_follower_adapt_SZ_W + 1];
-  return spacecraft_kernel_follower_adapt(arg, res, iw, w, 0);
-}
-
-static int run_follower_step(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_follower_step_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_follower_step_SZ_W + 1];
-  return spacecraft_kernel_follower_step(arg, res, iw, w, 0);
-}
-
-static int run_plant(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_plant_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_plant_SZ_W + 1];
-  return spacecraft_kernel_plant(arg, res, iw, w, 0);
-}
-
-static int run_leader_dt_max(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_leader_dt_max_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_leader_dt_max_SZ_W + 1];
-  return spacecraft_kernel_leader_dt_max(arg, res, iw, w, 0);
-}
-
-static int run_follower_dt_max(const spacecraft_real **arg, spacecraft_real **res) {
-  spacecraft_int iw[spacecraft_kernel_follower_dt_max_SZ_IW + 1];
-  spacecraft_real w[spacecraft_kernel_follower_dt_max_SZ_W + 1];
-  return spacecraft_kernel_follower_dt_max(arg, res, iw, w, 0);
-}
-
 static int run_leader_control_rates(const spacecraft_real **arg, spacecraft_real **res) {
   spacecraft_int iw[spacecraft_kernel_leader_control_rates_SZ_IW + 1];
   spacecraft_real w[spacecraft_kernel_leader_control_rates_SZ_W + 1];
@@ -214,6 +154,30 @@ static int run_follower_control_rates(const spacecraft_real **arg, spacecraft_re
   spacecraft_int iw[spacecraft_kernel_follower_control_rates_SZ_IW + 1];
   spacecraft_real w[spacecraft_kernel_follower_control_rates_SZ_W + 1];
   return spacecraft_kernel_follower_control_rates(arg, res, iw, w, 0);
+}
+
+static int run_bound_start(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_bound_start_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_bound_start_SZ_W + 1];
+  return spacecraft_kernel_bound_start(arg, res, iw, w, 0);
+}
+
+static int run_bound_newton(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_bound_newton_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_bound_newton_SZ_W + 1];
+  return spacecraft_kernel_bound_newton(arg, res, iw, w, 0);
+}
+
+static int run_bound_finish(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_bound_finish_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_bound_finish_SZ_W + 1];
+  return spacecraft_kernel_bound_finish(arg, res, iw, w, 0);
+}
+
+static int run_plant(const spacecraft_real **arg, spacecraft_real **res) {
+  spacecraft_int iw[spacecraft_kernel_plant_SZ_IW + 1];
+  spacecraft_real w[spacecraft_kernel_plant_SZ_W + 1];
+  return spacecraft_kernel_plant(arg, res, iw, w, 0);
 }
 
 static int run_mass_matrix(const spacecraft_real **arg, spacecraft_real **res) {
@@ -234,489 +198,180 @@ static int run_ideal_follower(const spacecraft_real **arg, spacecraft_real **res
   return spacecraft_kernel_ideal_follower(arg, res, iw, w, 0);
 }
 
+/* ---- structure masks ---- */
+
+/* Every mask entry exactly 0 or 1 (NaN fails both comparisons). */
+static int mask_ok(const spacecraft_real *m, int len) {
+  int i;
+  for (i = 0; i < len; ++i) {
+    if (!(m[i] == 0 || m[i] == 1)) {
+      return 0;
+    }
+  }
+  return 1;
+}
+
+static int leader_mask_ok(const spacecraft_leader_mask_t *m) {
+  int ok = 1;
+  ok = ok && mask_ok(m->Theta_M, SPACECRAFT_THETA_M_LEN);
+  ok = ok && mask_ok(m->Theta_C, SPACECRAFT_THETA_C_LEN);
+  return ok;
+}
+
+static int follower_mask_ok(const spacecraft_follower_mask_t *m) {
+  int ok = 1;
+  ok = ok && mask_ok(m->Theta_M, SPACECRAFT_THETA_M_LEN);
+  ok = ok && mask_ok(m->Theta_C, SPACECRAFT_THETA_C_LEN);
+  ok = ok && mask_ok(m->Theta_L, SPACECRAFT_THETA_L_LEN);
+  ok = ok && mask_ok(m->Theta_MC, SPACECRAFT_THETA_MC_LEN);
+  return ok;
+}
+
+/* Masked structure (Remark 7), column-major, per block. */
+static const signed char MASKED_M[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+static const signed char MASKED_C[18] = { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 };
+static const signed char MASKED_L[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+static const signed char MASKED_MC[18] = { 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0, 0, 1 };
+
+static void fill_mask(spacecraft_real *m, const signed char *pattern, int len, int full) {
+  int i;
+  for (i = 0; i < len; ++i) {
+    m[i] = full ? (spacecraft_real)1 : (spacecraft_real)pattern[i];
+  }
+}
+
+spacecraft_status_t spacecraft_leader_mask_init(spacecraft_structure_t s, spacecraft_leader_mask_t *m) {
+  int full;
+  if (m == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (s != SPACECRAFT_STRUCTURE_FULL && s != SPACECRAFT_STRUCTURE_MASKED) {
+    return SPACECRAFT_E_MASK;
+  }
+  full = s == SPACECRAFT_STRUCTURE_FULL;
+  fill_mask(m->Theta_M, MASKED_M, SPACECRAFT_THETA_M_LEN, full);
+  fill_mask(m->Theta_C, MASKED_C, SPACECRAFT_THETA_C_LEN, full);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spacecraft_follower_mask_t *m) {
+  int full;
+  if (m == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (s != SPACECRAFT_STRUCTURE_FULL && s != SPACECRAFT_STRUCTURE_MASKED) {
+    return SPACECRAFT_E_MASK;
+  }
+  full = s == SPACECRAFT_STRUCTURE_FULL;
+  fill_mask(m->Theta_M, MASKED_M, SPACECRAFT_THETA_M_LEN, full);
+  fill_mask(m->Theta_C, MASKED_C, SPACECRAFT_THETA_C_LEN, full);
+  fill_mask(m->Theta_L, MASKED_L, SPACECRAFT_THETA_L_LEN, full);
+  fill_mask(m->Theta_MC, MASKED_MC, SPACECRAFT_THETA_MC_LEN, full);
+  return SPACECRAFT_OK;
+}
+
+/* Forward Euler x + dt dx of the adapted entries (mask 1); masked-out entries keep their bits.
+ * next may be dx (in place). */
+static void euler_masked(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, const spacecraft_real *mask,
+                         spacecraft_real dt, int len) {
+  int i;
+  for (i = 0; i < len; ++i) {
+    next[i] = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+  }
+}
+
+static void euler(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, spacecraft_real dt, int len) {
+  int i;
+  for (i = 0; i < len; ++i) {
+    next[i] = x[i] + dt * dx[i];
+  }
+}
+
+static int output_finite(const spacecraft_output_t *o) {
+  return all_finite(o->tau, SPACECRAFT_NQ) && all_finite(o->tau_ad, SPACECRAFT_NQ) &&
+         all_finite(o->tau_c, SPACECRAFT_NQ) && all_finite(o->dtau_ad, SPACECRAFT_NQ) &&
+         all_finite(o->inject, SPACECRAFT_NQ) && is_finite(o->dt_max);
+}
+
+/* ---- forward-Euler step bound: start, Newton steps as a loop, finish ----
+ * Same bits as 32 unrolled steps: the loop stops when the iterate repeats one of
+ * the last 4 (a fixed point or a cycle; every further step is then known) and picks the
+ * iterate that step 32 would give. */
+#define SPACECRAFT_NEWTON_STEPS 32
+#define SPACECRAFT_BOUND_LEN 9
+#define SPACECRAFT_BOUND_U 7
+static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *lim, spacecraft_real m_k,
+                      spacecraft_real w2, spacecraft_real dtau2, spacecraft_real *h) {
+  spacecraft_status_t st = SPACECRAFT_OK;
+  spacecraft_real b[SPACECRAFT_BOUND_LEN];
+  spacecraft_real it[SPACECRAFT_NEWTON_STEPS + 1];
+  spacecraft_real u = 0;
+  int k, p, done = 0;
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_bound_start_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_bound_start_SZ_RES] = {0};
+    arg[0] = &g->kp;
+    arg[1] = &g->kv;
+    arg[2] = &g->q;
+    arg[3] = &g->gamma;
+    arg[4] = g->lambda;
+    arg[5] = &lim->m_min;
+    arg[6] = &m_k;
+    arg[7] = &w2;
+    arg[8] = &dtau2;
+    res[0] = b;
+    if (run_bound_start(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  it[0] = b[SPACECRAFT_BOUND_U];
+  for (k = 0; st == SPACECRAFT_OK && k < SPACECRAFT_NEWTON_STEPS && !done; ++k) {
+    b[SPACECRAFT_BOUND_U] = it[k];
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_bound_newton_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_bound_newton_SZ_RES] = {0};
+    arg[0] = b;
+    res[0] = &u;
+    if (run_bound_newton(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+    it[k + 1] = u;
+    for (p = 1; p <= 4 && p <= k + 1 && !done; ++p) {
+      if (u == it[k + 1 - p] && u != 0) {
+        int base = k + 1 - p;
+        u = it[base + (SPACECRAFT_NEWTON_STEPS - base) % p];
+        done = 1;
+      }
+    }
+  }
+  b[SPACECRAFT_BOUND_U] = u;
+  if (st == SPACECRAFT_OK) {
+    const spacecraft_real *arg[spacecraft_kernel_bound_finish_SZ_ARG] = {0};
+    spacecraft_real *res[spacecraft_kernel_bound_finish_SZ_RES] = {0};
+    arg[0] = b;
+    res[0] = h;
+    if (run_bound_finish(arg, res) != 0) {
+      st = SPACECRAFT_E_KERNEL;
+    }
+  }
+
+  return st;
+}
+
 /* ---- public API ---- */
 
-spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
-    spacecraft_output_t *out) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  if (out == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  if (x == 0 || r == 0 || g == 0 || lim == 0 || est == 0) {
-    zero_output(out);
-    return SPACECRAFT_E_NULL;
-  }
-  st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !leader_finite(est)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(r, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_leader_control_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_leader_control_SZ_RES] = {0};
-    arg[0] = x->q;
-    arg[1] = x->qd;
-    arg[2] = r;
-    arg[3] = est->Theta_M;
-    arg[4] = est->Theta_C;
-    arg[5] = &g->kp;
-    arg[6] = &g->kv;
-    arg[7] = lim->tau_max;
-    arg[8] = lim->delta;
-    arg[9] = &lim->mu;
-    res[0] = o.tau_ad;
-    res[1] = o.tau_c;
-    res[2] = o.tau;
-    res[3] = o.dtau_ad;
-    if (run_leader_control(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-  if (st != SPACECRAFT_OK) {
-    zero_output(out);
-    return st;
-  }
-  set_zero(o.inject, SPACECRAFT_NQ);
-  o.dt_max = 0;
-  copy_output(out, &o);
-  return SPACECRAFT_OK;
-}
-
-spacecraft_status_t spacecraft_leader_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
-    spacecraft_leader_t *rates) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  spacecraft_leader_t d;
-  if (x == 0 || r == 0 || g == 0 || lim == 0 || est == 0 || rates == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !leader_finite(est)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(r, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(r, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(r, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_leader_control_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_leader_control_SZ_RES] = {0};
-    arg[0] = x->q;
-    arg[1] = x->qd;
-    arg[2] = r;
-    arg[3] = est->Theta_M;
-    arg[4] = est->Theta_C;
-    arg[5] = &g->kp;
-    arg[6] = &g->kv;
-    arg[7] = lim->tau_max;
-    arg[8] = lim->delta;
-    arg[9] = &lim->mu;
-    res[0] = o.tau_ad;
-    res[1] = o.tau_c;
-    res[2] = o.tau;
-    res[3] = o.dtau_ad;
-    if (run_leader_control(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_leader_adapt_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_leader_adapt_SZ_RES] = {0};
-    arg[0] = x->q;
-    arg[1] = x->qd;
-    arg[2] = est->qm;
-    arg[3] = est->qdm;
-    arg[4] = r;
-    arg[5] = est->Theta_M;
-    arg[6] = est->Theta_C;
-    arg[7] = &g->kp;
-    arg[8] = &g->kv;
-    arg[9] = &g->q;
-    arg[10] = &g->gamma;
-    arg[11] = g->lambda;
-    arg[12] = lim->tau_max;
-    arg[13] = lim->delta;
-    arg[14] = &lim->mu;
-    res[0] = d.Theta_M;
-    res[1] = d.Theta_C;
-    res[2] = d.K_tau;
-    if (run_leader_adapt(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_refmodel_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_refmodel_SZ_RES] = {0};
-    arg[0] = est->qm;
-    arg[1] = est->qdm;
-    arg[2] = r;
-    arg[3] = est->K_tau;
-    arg[4] = o.dtau_ad;
-    arg[5] = &g->kp;
-    arg[6] = &g->kv;
-    res[0] = d.qm;
-    res[1] = d.qdm;
-    if (run_refmodel(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-  if (st == SPACECRAFT_OK) {
-    copy_leader(rates, &d);
-  }
-  return st;
-}
-
-spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, spacecraft_real dt,
-    spacecraft_leader_t *est, spacecraft_output_t *out) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  spacecraft_leader_t next;
-  o.dt_max = 0;
-  if (out == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  if (x == 0 || r == 0 || g == 0 || lim == 0 || est == 0) {
-    zero_output(out);
-    return SPACECRAFT_E_NULL;
-  }
-  st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !leader_finite(est)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(x->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(r, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(&dt, 1)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-
-  if (st == SPACECRAFT_OK && !(dt > 0)) {
-    st = SPACECRAFT_E_DT;
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_leader_step_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_leader_step_SZ_RES] = {0};
-    arg[0] = x->q;
-    arg[1] = x->qd;
-    arg[2] = r;
-    arg[3] = est->qm;
-    arg[4] = est->qdm;
-    arg[5] = est->Theta_M;
-    arg[6] = est->Theta_C;
-    arg[7] = est->K_tau;
-    arg[8] = &g->kp;
-    arg[9] = &g->kv;
-    arg[10] = &g->q;
-    arg[11] = &g->gamma;
-    arg[12] = g->lambda;
-    arg[13] = lim->tau_max;
-    arg[14] = lim->delta;
-    arg[15] = &lim->mu;
-    arg[16] = &lim->m_min;
-    arg[17] = &dt;
-    res[0] = o.tau;
-    res[1] = o.tau_ad;
-    res[2] = o.tau_c;
-    res[3] = o.dtau_ad;
-    res[4] = next.qm;
-    res[5] = next.qdm;
-    res[6] = next.Theta_M;
-    res[7] = next.Theta_C;
-    res[8] = next.K_tau;
-    res[9] = &o.dt_max;
-    if (run_leader_step(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-  if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
-    zero_output(out);
-    out->dt_max = o.dt_max;
-    return SPACECRAFT_E_DT_UNSTABLE;
-  }
-  if (st != SPACECRAFT_OK) {
-    zero_output(out);
-    return st;
-  }
-  set_zero(o.inject, SPACECRAFT_NQ);
-  copy_output(out, &o);
-  copy_leader(est, &next);
-  return SPACECRAFT_OK;
-}
-
-spacecraft_status_t spacecraft_follower_control(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
-    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    const spacecraft_follower_t *est, spacecraft_output_t *out) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  if (out == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || est == 0) {
-    zero_output(out);
-    return SPACECRAFT_E_NULL;
-  }
-  st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !follower_finite(est)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xj->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xj->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xi->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xi->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(tau_i, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_follower_control_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_follower_control_SZ_RES] = {0};
-    arg[0] = xj->q;
-    arg[1] = xj->qd;
-    arg[2] = xi->q;
-    arg[3] = xi->qd;
-    arg[4] = tau_i;
-    arg[5] = est->Theta_M;
-    arg[6] = est->Theta_C;
-    arg[7] = est->Theta_L;
-    arg[8] = est->Theta_MC;
-    arg[9] = est->K_tau;
-    arg[10] = &g->kp;
-    arg[11] = &g->kv;
-    arg[12] = lim->tau_max;
-    arg[13] = lim->delta;
-    arg[14] = &lim->mu;
-    res[0] = o.tau_ad;
-    res[1] = o.tau_c;
-    res[2] = o.tau;
-    res[3] = o.dtau_ad;
-    res[4] = o.inject;
-    if (run_follower_control(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-  if (st != SPACECRAFT_OK) {
-    zero_output(out);
-    return st;
-  }
-  o.dt_max = 0;
-  copy_output(out, &o);
-  return SPACECRAFT_OK;
-}
-
-spacecraft_status_t spacecraft_follower_rates(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
-    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    const spacecraft_follower_t *est, spacecraft_follower_t *rates) {
-  spacecraft_status_t st;
-  spacecraft_follower_t d;
-  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || est == 0 || rates == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !follower_finite(est)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xj->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xj->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xi->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xi->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(tau_i, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_follower_adapt_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_follower_adapt_SZ_RES] = {0};
-    arg[0] = xj->q;
-    arg[1] = xj->qd;
-    arg[2] = xi->q;
-    arg[3] = xi->qd;
-    arg[4] = tau_i;
-    arg[5] = est->Theta_M;
-    arg[6] = est->Theta_C;
-    arg[7] = est->Theta_L;
-    arg[8] = est->Theta_MC;
-    arg[9] = &g->kp;
-    arg[10] = &g->kv;
-    arg[11] = &g->q;
-    arg[12] = &g->gamma;
-    arg[13] = g->lambda;
-    arg[14] = lim->tau_max;
-    arg[15] = lim->delta;
-    arg[16] = &lim->mu;
-    res[0] = d.Theta_M;
-    res[1] = d.Theta_C;
-    res[2] = d.Theta_L;
-    res[3] = d.Theta_MC;
-    res[4] = d.K_tau;
-    if (run_follower_adapt(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-  if (st == SPACECRAFT_OK) {
-    copy_follower(rates, &d);
-  }
-  return st;
-}
-
-spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
-    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    spacecraft_real dt, spacecraft_follower_t *est, spacecraft_output_t *out) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  spacecraft_follower_t next;
-  o.dt_max = 0;
-  if (out == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || est == 0) {
-    zero_output(out);
-    return SPACECRAFT_E_NULL;
-  }
-  st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !follower_finite(est)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xj->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xj->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xi->q, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(xi->qd, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(tau_i, SPACECRAFT_NQ)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-  if (st == SPACECRAFT_OK && !all_finite(&dt, 1)) {
-    st = SPACECRAFT_E_NONFINITE;
-  }
-
-  if (st == SPACECRAFT_OK && !(dt > 0)) {
-    st = SPACECRAFT_E_DT;
-  }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_follower_step_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_follower_step_SZ_RES] = {0};
-    arg[0] = xj->q;
-    arg[1] = xj->qd;
-    arg[2] = xi->q;
-    arg[3] = xi->qd;
-    arg[4] = tau_i;
-    arg[5] = est->Theta_M;
-    arg[6] = est->Theta_C;
-    arg[7] = est->Theta_L;
-    arg[8] = est->Theta_MC;
-    arg[9] = est->K_tau;
-    arg[10] = &g->kp;
-    arg[11] = &g->kv;
-    arg[12] = &g->q;
-    arg[13] = &g->gamma;
-    arg[14] = g->lambda;
-    arg[15] = lim->tau_max;
-    arg[16] = lim->delta;
-    arg[17] = &lim->mu;
-    arg[18] = &lim->m_min;
-    arg[19] = &dt;
-    res[0] = o.tau;
-    res[1] = o.tau_ad;
-    res[2] = o.tau_c;
-    res[3] = o.dtau_ad;
-    res[4] = o.inject;
-    res[5] = next.Theta_M;
-    res[6] = next.Theta_C;
-    res[7] = next.Theta_L;
-    res[8] = next.Theta_MC;
-    res[9] = next.K_tau;
-    res[10] = &o.dt_max;
-    if (run_follower_step(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-  if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
-    zero_output(out);
-    out->dt_max = o.dt_max;
-    return SPACECRAFT_E_DT_UNSTABLE;
-  }
-  if (st != SPACECRAFT_OK) {
-    zero_output(out);
-    return st;
-  }
-  copy_output(out, &o);
-  copy_follower(est, &next);
-  return SPACECRAFT_OK;
-}
-
-spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
-    spacecraft_output_t *out, spacecraft_leader_t *rates) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  spacecraft_leader_t d;
-  if (out == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  if (x == 0 || r == 0 || g == 0 || lim == 0 || est == 0 || rates == 0) {
-    zero_output(out);
-    return SPACECRAFT_E_NULL;
+/* The leader kernel after every input check, then the result check. Writes the caller's
+ * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). */
+static spacecraft_status_t leader_eval(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
+    spacecraft_output_t *o, spacecraft_leader_t *d, spacecraft_real *w2, spacecraft_real *dtau2) {
+  spacecraft_status_t st = SPACECRAFT_OK;
+  if (!leader_mask_ok(mask)) {
+    return SPACECRAFT_E_MASK;
   }
   st = check_common(g, lim);
   if (st == SPACECRAFT_OK && !leader_finite(est)) {
@@ -741,53 +396,51 @@ spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x,
     arg[4] = est->qdm;
     arg[5] = est->Theta_M;
     arg[6] = est->Theta_C;
-    arg[7] = est->K_tau;
-    arg[8] = &g->kp;
-    arg[9] = &g->kv;
-    arg[10] = &g->q;
-    arg[11] = &g->gamma;
-    arg[12] = g->lambda;
-    arg[13] = lim->tau_max;
-    arg[14] = lim->delta;
-    arg[15] = &lim->mu;
-    res[0] = o.tau_ad;
-    res[1] = o.tau_c;
-    res[2] = o.tau;
-    res[3] = o.dtau_ad;
-    res[4] = d.Theta_M;
-    res[5] = d.Theta_C;
-    res[6] = d.K_tau;
-    res[7] = d.qm;
-    res[8] = d.qdm;
+    arg[7] = mask->Theta_M;
+    arg[8] = mask->Theta_C;
+    arg[9] = est->K_tau;
+    arg[10] = &g->kp;
+    arg[11] = &g->kv;
+    arg[12] = &g->q;
+    arg[13] = &g->gamma;
+    arg[14] = g->lambda;
+    arg[15] = lim->tau_max;
+    arg[16] = lim->delta;
+    arg[17] = &lim->mu;
+    res[0] = o->tau_ad;
+    res[1] = o->tau_c;
+    res[2] = o->tau;
+    res[3] = o->dtau_ad;
+    res[4] = d->Theta_M;
+    res[5] = d->Theta_C;
+    res[6] = d->K_tau;
+    res[7] = d->qm;
+    res[8] = d->qdm;
+    res[9] = w2;
+    res[10] = dtau2;
     if (run_leader_control_rates(arg, res) != 0) {
       st = SPACECRAFT_E_KERNEL;
     }
   }
 
   if (st != SPACECRAFT_OK) {
-    zero_output(out);
     return st;
   }
-  set_zero(o.inject, SPACECRAFT_NQ);
-  o.dt_max = 0;
-  copy_output(out, &o);
-  copy_leader(rates, &d);
+  set_zero(o->inject, SPACECRAFT_NQ);
+  o->dt_max = 0;
+  if (!output_finite(o) || !leader_finite(d) || !is_finite(*w2) || !is_finite(*dtau2)) {
+    return SPACECRAFT_E_RESULT;
+  }
   return SPACECRAFT_OK;
 }
 
-spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *xj,
-    const spacecraft_state_t *xi, const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g,
-    const spacecraft_limits_t *lim, const spacecraft_follower_t *est, spacecraft_output_t *out,
-    spacecraft_follower_t *rates) {
-  spacecraft_status_t st;
-  spacecraft_output_t o;
-  spacecraft_follower_t d;
-  if (out == 0) {
-    return SPACECRAFT_E_NULL;
-  }
-  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || est == 0 || rates == 0) {
-    zero_output(out);
-    return SPACECRAFT_E_NULL;
+static spacecraft_status_t follower_eval(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
+    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est,
+    spacecraft_output_t *o, spacecraft_follower_t *d, spacecraft_real *w2, spacecraft_real *dtau2) {
+  spacecraft_status_t st = SPACECRAFT_OK;
+  if (!follower_mask_ok(mask)) {
+    return SPACECRAFT_E_MASK;
   }
   st = check_common(g, lim);
   if (st == SPACECRAFT_OK && !follower_finite(est)) {
@@ -820,50 +473,300 @@ spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *
     arg[6] = est->Theta_C;
     arg[7] = est->Theta_L;
     arg[8] = est->Theta_MC;
-    arg[9] = est->K_tau;
-    arg[10] = &g->kp;
-    arg[11] = &g->kv;
-    arg[12] = &g->q;
-    arg[13] = &g->gamma;
-    arg[14] = g->lambda;
-    arg[15] = lim->tau_max;
-    arg[16] = lim->delta;
-    arg[17] = &lim->mu;
-    res[0] = o.tau_ad;
-    res[1] = o.tau_c;
-    res[2] = o.tau;
-    res[3] = o.dtau_ad;
-    res[4] = o.inject;
-    res[5] = d.Theta_M;
-    res[6] = d.Theta_C;
-    res[7] = d.Theta_L;
-    res[8] = d.Theta_MC;
-    res[9] = d.K_tau;
+    arg[9] = mask->Theta_M;
+    arg[10] = mask->Theta_C;
+    arg[11] = mask->Theta_L;
+    arg[12] = mask->Theta_MC;
+    arg[13] = est->K_tau;
+    arg[14] = &g->kp;
+    arg[15] = &g->kv;
+    arg[16] = &g->q;
+    arg[17] = &g->gamma;
+    arg[18] = g->lambda;
+    arg[19] = lim->tau_max;
+    arg[20] = lim->delta;
+    arg[21] = &lim->mu;
+    res[0] = o->tau_ad;
+    res[1] = o->tau_c;
+    res[2] = o->tau;
+    res[3] = o->dtau_ad;
+    res[4] = o->inject;
+    res[5] = d->Theta_M;
+    res[6] = d->Theta_C;
+    res[7] = d->Theta_L;
+    res[8] = d->Theta_MC;
+    res[9] = d->K_tau;
+    res[10] = w2;
+    res[11] = dtau2;
     if (run_follower_control_rates(arg, res) != 0) {
       st = SPACECRAFT_E_KERNEL;
     }
   }
 
   if (st != SPACECRAFT_OK) {
+    return st;
+  }
+  o->dt_max = 0;
+  if (!output_finite(o) || !follower_finite(d) || !is_finite(*w2) || !is_finite(*dtau2)) {
+    return SPACECRAFT_E_RESULT;
+  }
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
+    spacecraft_output_t *out) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_leader_t d;
+  spacecraft_real w2, dtau2;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (x == 0 || r == 0 || g == 0 || lim == 0 || mask == 0 || est == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st != SPACECRAFT_OK) {
     zero_output(out);
     return st;
   }
-  o.dt_max = 0;
+  copy_output(out, &o);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_leader_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
+    spacecraft_leader_t *rates) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_leader_t d;
+  spacecraft_real w2, dtau2;
+  if (x == 0 || r == 0 || g == 0 || lim == 0 || mask == 0 || est == 0 || rates == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st == SPACECRAFT_OK) {
+    copy_leader(rates, &d);
+  }
+  return st;
+}
+
+spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
+    spacecraft_output_t *out, spacecraft_leader_t *rates) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_leader_t d;
+  spacecraft_real w2, dtau2;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (x == 0 || r == 0 || g == 0 || lim == 0 || mask == 0 || est == 0 || rates == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
+  copy_output(out, &o);
+  copy_leader(rates, &d);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_leader_mask_t *mask, spacecraft_real dt, spacecraft_leader_t *est,
+    spacecraft_output_t *out) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_leader_t d;
+  spacecraft_real w2, dtau2;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (x == 0 || r == 0 || g == 0 || lim == 0 || mask == 0 || est == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st == SPACECRAFT_OK && !is_finite(dt)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !(dt > 0)) {
+    st = SPACECRAFT_E_DT;
+  }
+  if (st == SPACECRAFT_OK) {
+    st = step_bound(g, lim, 1, w2, dtau2, &o.dt_max) == SPACECRAFT_OK ? SPACECRAFT_OK : SPACECRAFT_E_KERNEL;
+  }
+  if (st == SPACECRAFT_OK && !is_finite(o.dt_max)) {
+    st = SPACECRAFT_E_RESULT;
+  }
+  if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
+    zero_output(out);
+    out->dt_max = o.dt_max;
+    return SPACECRAFT_E_DT_UNSTABLE;
+  }
+  if (st == SPACECRAFT_OK) {
+    euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
+    euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_THETA_C_LEN);
+    euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_NQ * SPACECRAFT_NQ);
+    euler(d.qm, est->qm, d.qm, dt, SPACECRAFT_NQ);
+    euler(d.qdm, est->qdm, d.qdm, dt, SPACECRAFT_NQ);
+    if (!leader_finite(&d)) {  /* d now holds the new estimates */
+      st = SPACECRAFT_E_RESULT;
+    }
+  }
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
+  copy_output(out, &o);
+  copy_leader(est, &d);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_follower_control(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
+    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est,
+    spacecraft_output_t *out) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_follower_t d;
+  spacecraft_real w2, dtau2;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || mask == 0 || est == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
+  copy_output(out, &o);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_follower_rates(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
+    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est,
+    spacecraft_follower_t *rates) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_follower_t d;
+  spacecraft_real w2, dtau2;
+  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || mask == 0 || est == 0 ||
+      rates == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st == SPACECRAFT_OK) {
+    copy_follower(rates, &d);
+  }
+  return st;
+}
+
+spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *xj,
+    const spacecraft_state_t *xi, const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g,
+    const spacecraft_limits_t *lim, const spacecraft_follower_mask_t *mask,
+    const spacecraft_follower_t *est, spacecraft_output_t *out, spacecraft_follower_t *rates) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_follower_t d;
+  spacecraft_real w2, dtau2;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || mask == 0 || est == 0 ||
+      rates == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
   copy_output(out, &o);
   copy_follower(rates, &d);
+  return SPACECRAFT_OK;
+}
+
+spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
+    const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
+    const spacecraft_follower_mask_t *mask, spacecraft_real dt, spacecraft_follower_t *est,
+    spacecraft_output_t *out) {
+  spacecraft_status_t st;
+  spacecraft_output_t o;
+  spacecraft_follower_t d;
+  spacecraft_real w2, dtau2;
+  if (out == 0) {
+    return SPACECRAFT_E_NULL;
+  }
+  if (xj == 0 || xi == 0 || tau_i == 0 || g == 0 || lim == 0 || mask == 0 || est == 0) {
+    zero_output(out);
+    return SPACECRAFT_E_NULL;
+  }
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  if (st == SPACECRAFT_OK && !is_finite(dt)) {
+    st = SPACECRAFT_E_NONFINITE;
+  }
+  if (st == SPACECRAFT_OK && !(dt > 0)) {
+    st = SPACECRAFT_E_DT;
+  }
+  if (st == SPACECRAFT_OK) {
+    st = step_bound(g, lim, lim->m_min, w2, dtau2, &o.dt_max) == SPACECRAFT_OK ? SPACECRAFT_OK
+                                                                         : SPACECRAFT_E_KERNEL;
+  }
+  if (st == SPACECRAFT_OK && !is_finite(o.dt_max)) {
+    st = SPACECRAFT_E_RESULT;
+  }
+  if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
+    zero_output(out);
+    out->dt_max = o.dt_max;
+    return SPACECRAFT_E_DT_UNSTABLE;
+  }
+  if (st == SPACECRAFT_OK) {
+    euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
+    euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_THETA_C_LEN);
+    euler_masked(d.Theta_L, est->Theta_L, d.Theta_L, mask->Theta_L, dt, SPACECRAFT_THETA_L_LEN);
+    euler_masked(d.Theta_MC, est->Theta_MC, d.Theta_MC, mask->Theta_MC, dt, SPACECRAFT_THETA_MC_LEN);
+    euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_NQ * SPACECRAFT_NQ);
+    if (!follower_finite(&d)) {  /* d now holds the new estimates */
+      st = SPACECRAFT_E_RESULT;
+    }
+  }
+  if (st != SPACECRAFT_OK) {
+    zero_output(out);
+    return st;
+  }
+  copy_output(out, &o);
+  copy_follower(est, &d);
   return SPACECRAFT_OK;
 }
 
 #ifdef SPACECRAFT_INTERNAL_UNCHECKED
 /* Internal unchecked path of the fused entry points: static, so never exported; compiled only
  * where this source is #included with -DSPACECRAFT_INTERNAL_UNCHECKED (the simulation runtime's
- * single translation unit). No validation, no buffer copies. Preconditions, the caller's duty:
- * every pointer valid, every input finite, check_common(g, lim) == SPACECRAFT_OK. Under them the
- * checked function returns SPACECRAFT_OK with the same bits (same kernel, same inputs); out and
+ * single translation unit). No validation, no buffer copies, no result check. Preconditions,
+ * the caller's duty: every pointer valid, every input finite, the mask valid (leader_mask_ok),
+ * check_common(g, lim) == SPACECRAFT_OK. Under them the checked function returns SPACECRAFT_OK or
+ * SPACECRAFT_E_RESULT; when it returns OK the bits are the same (same kernel, same inputs); out and
  * rates must not alias any input. */
 static void spacecraft_leader_control_rates_unchecked(const spacecraft_state_t *x,
     const spacecraft_real r[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    const spacecraft_leader_t *est, spacecraft_output_t *out, spacecraft_leader_t *rates) {
+    const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
+    spacecraft_output_t *out, spacecraft_leader_t *rates) {
+  spacecraft_real w2, dtau2;
   const spacecraft_real *arg[spacecraft_kernel_leader_control_rates_SZ_ARG] = {0};
   spacecraft_real *res[spacecraft_kernel_leader_control_rates_SZ_RES] = {0};
   arg[0] = x->q;
@@ -873,44 +776,8 @@ static void spacecraft_leader_control_rates_unchecked(const spacecraft_state_t *
   arg[4] = est->qdm;
   arg[5] = est->Theta_M;
   arg[6] = est->Theta_C;
-  arg[7] = est->K_tau;
-  arg[8] = &g->kp;
-  arg[9] = &g->kv;
-  arg[10] = &g->q;
-  arg[11] = &g->gamma;
-  arg[12] = g->lambda;
-  arg[13] = lim->tau_max;
-  arg[14] = lim->delta;
-  arg[15] = &lim->mu;
-  res[0] = out->tau_ad;
-  res[1] = out->tau_c;
-  res[2] = out->tau;
-  res[3] = out->dtau_ad;
-  res[4] = rates->Theta_M;
-  res[5] = rates->Theta_C;
-  res[6] = rates->K_tau;
-  res[7] = rates->qm;
-  res[8] = rates->qdm;
-  (void)run_leader_control_rates(arg, res);
-  set_zero(out->inject, SPACECRAFT_NQ);
-  out->dt_max = 0;
-}
-
-static void spacecraft_follower_control_rates_unchecked(const spacecraft_state_t *xj,
-    const spacecraft_state_t *xi, const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g,
-    const spacecraft_limits_t *lim, const spacecraft_follower_t *est, spacecraft_output_t *out,
-    spacecraft_follower_t *rates) {
-  const spacecraft_real *arg[spacecraft_kernel_follower_control_rates_SZ_ARG] = {0};
-  spacecraft_real *res[spacecraft_kernel_follower_control_rates_SZ_RES] = {0};
-  arg[0] = xj->q;
-  arg[1] = xj->qd;
-  arg[2] = xi->q;
-  arg[3] = xi->qd;
-  arg[4] = tau_i;
-  arg[5] = est->Theta_M;
-  arg[6] = est->Theta_C;
-  arg[7] = est->Theta_L;
-  arg[8] = est->Theta_MC;
+  arg[7] = mask->Theta_M;
+  arg[8] = mask->Theta_C;
   arg[9] = est->K_tau;
   arg[10] = &g->kp;
   arg[11] = &g->kv;
@@ -924,12 +791,59 @@ static void spacecraft_follower_control_rates_unchecked(const spacecraft_state_t
   res[1] = out->tau_c;
   res[2] = out->tau;
   res[3] = out->dtau_ad;
+  res[4] = rates->Theta_M;
+  res[5] = rates->Theta_C;
+  res[6] = rates->K_tau;
+  res[7] = rates->qm;
+  res[8] = rates->qdm;
+  res[9] = &w2;
+  res[10] = &dtau2;
+  (void)run_leader_control_rates(arg, res);
+  set_zero(out->inject, SPACECRAFT_NQ);
+  out->dt_max = 0;
+}
+
+static void spacecraft_follower_control_rates_unchecked(const spacecraft_state_t *xj,
+    const spacecraft_state_t *xi, const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g,
+    const spacecraft_limits_t *lim, const spacecraft_follower_mask_t *mask,
+    const spacecraft_follower_t *est, spacecraft_output_t *out, spacecraft_follower_t *rates) {
+  spacecraft_real w2, dtau2;
+  const spacecraft_real *arg[spacecraft_kernel_follower_control_rates_SZ_ARG] = {0};
+  spacecraft_real *res[spacecraft_kernel_follower_control_rates_SZ_RES] = {0};
+  arg[0] = xj->q;
+  arg[1] = xj->qd;
+  arg[2] = xi->q;
+  arg[3] = xi->qd;
+  arg[4] = tau_i;
+  arg[5] = est->Theta_M;
+  arg[6] = est->Theta_C;
+  arg[7] = est->Theta_L;
+  arg[8] = est->Theta_MC;
+  arg[9] = mask->Theta_M;
+  arg[10] = mask->Theta_C;
+  arg[11] = mask->Theta_L;
+  arg[12] = mask->Theta_MC;
+  arg[13] = est->K_tau;
+  arg[14] = &g->kp;
+  arg[15] = &g->kv;
+  arg[16] = &g->q;
+  arg[17] = &g->gamma;
+  arg[18] = g->lambda;
+  arg[19] = lim->tau_max;
+  arg[20] = lim->delta;
+  arg[21] = &lim->mu;
+  res[0] = out->tau_ad;
+  res[1] = out->tau_c;
+  res[2] = out->tau;
+  res[3] = out->dtau_ad;
   res[4] = out->inject;
   res[5] = rates->Theta_M;
   res[6] = rates->Theta_C;
   res[7] = rates->Theta_L;
   res[8] = rates->Theta_MC;
   res[9] = rates->K_tau;
+  res[10] = &w2;
+  res[11] = &dtau2;
   (void)run_follower_control_rates(arg, res);
   out->dt_max = 0;
 }
@@ -1131,23 +1045,12 @@ spacecraft_status_t spacecraft_leader_dt_max(const spacecraft_gains_t *g, const 
   if (st == SPACECRAFT_OK && (!(w2 >= 0) || !(dtau2 >= 0))) {
     st = SPACECRAFT_E_LIMIT;
   }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_leader_dt_max_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_leader_dt_max_SZ_RES] = {0};
-    arg[0] = &g->kp;
-    arg[1] = &g->kv;
-    arg[2] = &g->q;
-    arg[3] = &g->gamma;
-    arg[4] = g->lambda;
-    arg[5] = &lim->m_min;
-    arg[6] = &w2;
-    arg[7] = &dtau2;
-    res[0] = &h;
-    if (run_leader_dt_max(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
+  if (st == SPACECRAFT_OK && step_bound(g, lim, 1, w2, dtau2, &h) != SPACECRAFT_OK) {
+    st = SPACECRAFT_E_KERNEL;
   }
-
+  if (st == SPACECRAFT_OK && !is_finite(h)) {
+    st = SPACECRAFT_E_RESULT;
+  }
   if (st == SPACECRAFT_OK) {
     *dt_max = h;
   }
@@ -1168,23 +1071,12 @@ spacecraft_status_t spacecraft_follower_dt_max(const spacecraft_gains_t *g, cons
   if (st == SPACECRAFT_OK && (!(w2 >= 0) || !(dtau2 >= 0))) {
     st = SPACECRAFT_E_LIMIT;
   }
-  if (st == SPACECRAFT_OK) {
-    const spacecraft_real *arg[spacecraft_kernel_follower_dt_max_SZ_ARG] = {0};
-    spacecraft_real *res[spacecraft_kernel_follower_dt_max_SZ_RES] = {0};
-    arg[0] = &g->kp;
-    arg[1] = &g->kv;
-    arg[2] = &g->q;
-    arg[3] = &g->gamma;
-    arg[4] = g->lambda;
-    arg[5] = &lim->m_min;
-    arg[6] = &w2;
-    arg[7] = &dtau2;
-    res[0] = &h;
-    if (run_follower_dt_max(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
+  if (st == SPACECRAFT_OK && step_bound(g, lim, lim->m_min, w2, dtau2, &h) != SPACECRAFT_OK) {
+    st = SPACECRAFT_E_KERNEL;
   }
-
+  if (st == SPACECRAFT_OK && !is_finite(h)) {
+    st = SPACECRAFT_E_RESULT;
+  }
   if (st == SPACECRAFT_OK) {
     *dt_max = h;
   }

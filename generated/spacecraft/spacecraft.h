@@ -19,6 +19,18 @@
  * closed form: B_m^T P e = p12 e_q + p22 e_qd, p12 = q / (2 k_p), p22 = q (1 + k_p) / (2 k_p k_v).
  * Steps: forward Euler on the estimates (and the leader's reference copy) with the torque computed
  * from the estimates at the start of the step.
+ *
+ * Estimate structures (one library serves both; the mask is data): every leader/follower entry
+ * point takes a mask struct right after lim, one 0/1 array per Theta block (same members and
+ * lengths as the estimate struct). Structures: "full", "masked"; default "full".
+ *   "full":   every entry of every Theta_k adapted (the paper's Theorems 1-2, eqs. 47-50);
+ *   "masked": Remark 7, only the structurally non-zero entries of Theta_k* adapted.
+ * Fill the masks with spacecraft_leader_mask_init / spacecraft_follower_mask_init. Masked-out
+ * entries of Theta are neither used by the law nor changed (rate 0; a step leaves them
+ * bit-identical). The same data is in layout.json ("mask" of every Theta member).
+ *
+ * Results are checked before anything is committed: a non-finite torque, rate, step bound or
+ * new estimate from finite inputs (overflow) gives SPACECRAFT_E_RESULT with the safe outputs.
  */
 #ifndef SPACECRAFT_H
 #define SPACECRAFT_H
@@ -69,7 +81,8 @@ typedef enum {
   SPACECRAFT_E_DT_UNSTABLE = 6,   /**< dt exceeds the forward-Euler bound dt_max of this step */
   SPACECRAFT_E_KERNEL = 7,        /**< a generated kernel reported an error */
   SPACECRAFT_E_PARAM = 8,         /**< the parameters give an M(p, q) that is not positive definite (an LDL^T pivot is not > 0) */
-  SPACECRAFT_E_RESULT = 9         /**< finite inputs, but a result (output, rate or new estimate) would be NaN or +-Inf (overflow): safe outputs, estimates unchanged */
+  SPACECRAFT_E_RESULT = 9,        /**< finite inputs, but a result (output, rate or new estimate) would be NaN or +-Inf (overflow): safe outputs, estimates unchanged */
+  SPACECRAFT_E_MASK = 10          /**< a structure mask entry is not exactly 0 or 1, or an unknown structure */
 } spacecraft_status_t;
 
 /** Controller gains (same for leaders and followers). */
@@ -114,6 +127,26 @@ typedef struct {
   spacecraft_real K_tau[SPACECRAFT_NQ * SPACECRAFT_NQ]; /**< K_tau hat, NQ x NQ, column-major */
 } spacecraft_follower_t;
 
+/** Estimate structure: which entries of each Theta are adapted (see the file comment). */
+typedef enum {
+  SPACECRAFT_STRUCTURE_FULL = 0,   /**< every entry of every Theta adapted (default) */
+  SPACECRAFT_STRUCTURE_MASKED = 1  /**< Remark 7: only the structurally non-zero entries of Theta* */
+} spacecraft_structure_t;
+
+/** Structure mask of a leader: 1 = entry adapted and used, 0 = neither (column-major). */
+typedef struct {
+  spacecraft_real Theta_M[SPACECRAFT_THETA_M_LEN]; /**< mask of Theta_M, entries 0 or 1 */
+  spacecraft_real Theta_C[SPACECRAFT_THETA_C_LEN]; /**< mask of Theta_C, entries 0 or 1 */
+} spacecraft_leader_mask_t;
+
+/** Structure mask of a follower (members as in spacecraft_follower_t). */
+typedef struct {
+  spacecraft_real Theta_M[SPACECRAFT_THETA_M_LEN]; /**< mask of Theta_M, entries 0 or 1 */
+  spacecraft_real Theta_C[SPACECRAFT_THETA_C_LEN]; /**< mask of Theta_C, entries 0 or 1 */
+  spacecraft_real Theta_L[SPACECRAFT_THETA_L_LEN]; /**< mask of Theta_L, entries 0 or 1 */
+  spacecraft_real Theta_MC[SPACECRAFT_THETA_MC_LEN]; /**< mask of Theta_MC, entries 0 or 1 */
+} spacecraft_follower_mask_t;
+
 /** Torques of one control period, N m. */
 typedef struct {
   spacecraft_real tau[SPACECRAFT_NQ];     /**< applied torque tau_max sat(tau_c / tau_max) (eq. 10) */
@@ -125,6 +158,16 @@ typedef struct {
 } spacecraft_output_t;
 
 /**
+ * @brief Fill a leader mask for structure s (SPACECRAFT_STRUCTURE_FULL: all ones;
+ * SPACECRAFT_STRUCTURE_MASKED: the Remark 7 pattern of every Theta block, as in the
+ * "Structure mask" comments above). @return SPACECRAFT_E_MASK for an unknown s (m not written).
+ */
+spacecraft_status_t spacecraft_leader_mask_init(spacecraft_structure_t s, spacecraft_leader_mask_t *m);
+
+/** @brief Fill a follower mask for structure s (see spacecraft_leader_mask_init). */
+spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spacecraft_follower_mask_t *m);
+
+/**
  * @brief Leader control law: torques from the current estimates (no update).
  * @param x    leader state
  * @param r    reference signal r, NQ (K_p q_d, or q_d'' + K_v q_d' + K_p q_d), rad/s^2
@@ -132,7 +175,8 @@ typedef struct {
  * @param out  torques (inject = 0, dt_max = 0)
  */
 spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_mask_t *mask,
+    const spacecraft_leader_t *est,
     spacecraft_output_t *out);
 
 /**
@@ -140,7 +184,8 @@ spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const
  * @param rates  written only on success; same layout as spacecraft_leader_t, per second
  */
 spacecraft_status_t spacecraft_leader_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_mask_t *mask,
+    const spacecraft_leader_t *est,
     spacecraft_leader_t *rates);
 
 /**
@@ -149,8 +194,8 @@ spacecraft_status_t spacecraft_leader_rates(const spacecraft_state_t *x, const s
  * dt > dt_max, the forward-Euler bound of the frozen-signal linearized error/estimate loop.
  */
 spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, spacecraft_real dt,
-    spacecraft_leader_t *est, spacecraft_output_t *out);
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_mask_t *mask,
+    spacecraft_real dt, spacecraft_leader_t *est, spacecraft_output_t *out);
 
 /**
  * @brief Follower control law (35): torques from the current estimates (no update).
@@ -160,17 +205,18 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
  */
 spacecraft_status_t spacecraft_follower_control(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
     const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    const spacecraft_follower_t *est, spacecraft_output_t *out);
+    const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est, spacecraft_output_t *out);
 
 /** @brief Follower rates (39): d/dt of every estimate, written only on success. */
 spacecraft_status_t spacecraft_follower_rates(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
     const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    const spacecraft_follower_t *est, spacecraft_follower_t *rates);
+    const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est, spacecraft_follower_t *rates);
 
 /** @brief One follower control period (see spacecraft_leader_step for dt handling). */
 spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
     const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    spacecraft_real dt, spacecraft_follower_t *est, spacecraft_output_t *out);
+    const spacecraft_follower_mask_t *mask, spacecraft_real dt, spacecraft_follower_t *est,
+    spacecraft_output_t *out);
 
 /**
  * @brief Fused leader control law and rates: the torques of spacecraft_leader_control and the
@@ -181,7 +227,8 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
  * @param rates  written only on success; same layout as spacecraft_leader_t, per second
  */
 spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
-    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_t *est,
+    const spacecraft_gains_t *g, const spacecraft_limits_t *lim, const spacecraft_leader_mask_t *mask,
+    const spacecraft_leader_t *est,
     spacecraft_output_t *out, spacecraft_leader_t *rates);
 
 /**
@@ -190,7 +237,7 @@ spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x,
  */
 spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
     const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
-    const spacecraft_follower_t *est, spacecraft_output_t *out, spacecraft_follower_t *rates);
+    const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est, spacecraft_output_t *out, spacecraft_follower_t *rates);
 
 /**
  * @brief Truth plant: dx = (qd, M^-1 (tau - C qd - G)) with true parameters p.

@@ -16,66 +16,36 @@ typedef double spacecraft_real;
 typedef int spacecraft_int;
 
 
-int spacecraft_kernel_refmodel(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_refmodel_SZ_ARG 7
-#define spacecraft_kernel_refmodel_SZ_RES 2
-#define spacecraft_kernel_refmodel_SZ_IW 0
-#define spacecraft_kernel_refmodel_SZ_W 0
-int spacecraft_kernel_leader_control(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_leader_control_SZ_ARG 10
-#define spacecraft_kernel_leader_control_SZ_RES 4
-#define spacecraft_kernel_leader_control_SZ_IW 0
-#define spacecraft_kernel_leader_control_SZ_W 0
-int spacecraft_kernel_leader_adapt(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_leader_adapt_SZ_ARG 15
-#define spacecraft_kernel_leader_adapt_SZ_RES 3
-#define spacecraft_kernel_leader_adapt_SZ_IW 0
-#define spacecraft_kernel_leader_adapt_SZ_W 0
-int spacecraft_kernel_leader_step(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_leader_step_SZ_ARG 18
-#define spacecraft_kernel_leader_step_SZ_RES 10
-#define spacecraft_kernel_leader_step_SZ_IW 0
-#define spacecraft_kernel_leader_step_SZ_W 0
-int spacecraft_kernel_follower_control(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_follower_control_SZ_ARG 15
-#define spacecraft_kernel_follower_control_SZ_RES 5
-#define spacecraft_kernel_follower_control_SZ_IW 0
-#define spacecraft_kernel_follower_control_SZ_W 0
-int spacecraft_kernel_follower_adapt(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_follower_adapt_SZ_ARG 17
-#define spacecraft_kernel_follower_adapt_SZ_RES 5
-#define spacecraft_kernel_follower_adapt_SZ_IW 0
-#define spacecraft_kernel_follower_adapt_SZ_W 0
-int spacecraft_kernel_follower_step(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_follower_step_SZ_ARG 20
-#define spacecraft_kernel_follower_step_SZ_RES 11
-#define spacecraft_kernel_follower_step_SZ_IW 0
-#define spacecraft_kernel_follower_step_SZ_W 0
+int spacecraft_kernel_leader_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_leader_control_rates_SZ_ARG 18
+#define spacecraft_kernel_leader_control_rates_SZ_RES 11
+#define spacecraft_kernel_leader_control_rates_SZ_IW 0
+#define spacecraft_kernel_leader_control_rates_SZ_W 0
+int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_follower_control_rates_SZ_ARG 22
+#define spacecraft_kernel_follower_control_rates_SZ_RES 12
+#define spacecraft_kernel_follower_control_rates_SZ_IW 0
+#define spacecraft_kernel_follower_control_rates_SZ_W 0
+int spacecraft_kernel_bound_start(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_bound_start_SZ_ARG 9
+#define spacecraft_kernel_bound_start_SZ_RES 1
+#define spacecraft_kernel_bound_start_SZ_IW 0
+#define spacecraft_kernel_bound_start_SZ_W 0
+int spacecraft_kernel_bound_newton(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_bound_newton_SZ_ARG 1
+#define spacecraft_kernel_bound_newton_SZ_RES 1
+#define spacecraft_kernel_bound_newton_SZ_IW 0
+#define spacecraft_kernel_bound_newton_SZ_W 0
+int spacecraft_kernel_bound_finish(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
+#define spacecraft_kernel_bound_finish_SZ_ARG 1
+#define spacecraft_kernel_bound_finish_SZ_RES 1
+#define spacecraft_kernel_bound_finish_SZ_IW 0
+#define spacecraft_kernel_bound_finish_SZ_W 0
 int spacecraft_kernel_plant(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
 #define spacecraft_kernel_plant_SZ_ARG 4
 #define spacecraft_kernel_plant_SZ_RES 3
 #define spacecraft_kernel_plant_SZ_IW 0
 #define spacecraft_kernel_plant_SZ_W 0
-int spacecraft_kernel_leader_dt_max(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_leader_dt_max_SZ_ARG 8
-#define spacecraft_kernel_leader_dt_max_SZ_RES 1
-#define spacecraft_kernel_leader_dt_max_SZ_IW 0
-#define spacecraft_kernel_leader_dt_max_SZ_W 0
-int spacecraft_kernel_follower_dt_max(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_follower_dt_max_SZ_ARG 8
-#define spacecraft_kernel_follower_dt_max_SZ_RES 1
-#define spacecraft_kernel_follower_dt_max_SZ_IW 0
-#define spacecraft_kernel_follower_dt_max_SZ_W 0
-int spacecraft_kernel_leader_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_leader_control_rates_SZ_ARG 16
-#define spacecraft_kernel_leader_control_rates_SZ_RES 9
-#define spacecraft_kernel_leader_control_rates_SZ_IW 0
-#define spacecraft_kernel_leader_control_rates_SZ_W 0
-int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_follower_control_rates_SZ_ARG 18
-#define spacecraft_kernel_follower_control_rates_SZ_RES 10
-#define spacecraft_kernel_follower_control_rates_SZ_IW 0
-#define spacecraft_kernel_follower_control_rates_SZ_W 0
 int spacecraft_kernel_mass_matrix(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
 #define spacecraft_kernel_mass_matrix_SZ_ARG 2
 #define spacecraft_kernel_mass_matrix_SZ_RES 2

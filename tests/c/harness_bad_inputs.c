@@ -8,7 +8,11 @@
  * -Inf; for every pointer argument of every entry point set to NULL; for bad gains, limits and
  * dt (0, negative, huge, NaN, Inf): checks the status code, that the estimates are bit-identical
  * afterwards (memcmp) and that the output torque is the safe zero. Subnormal states, signals and
- * estimates are accepted (status OK, finite torque). C89 as well as C99 (-std=c89 -pedantic):
+ * estimates are accepted (status OK, finite torque). Structure masks: both structures
+ * ("full", "masked") run the whole matrix; a mask entry other than 0/1 gives E_MASK; masked-out
+ * entries survive a step bit-identical. Extreme but finite inputs (1e154 / 1e19, the largest
+ * finite): OK only with finite outputs, else E_RESULT / E_DT_UNSTABLE with the safe outputs.
+ * C89 as well as C99 (-std=c89 -pedantic):
  * no NAN/INFINITY/isfinite macros, the special values are built at run time.
  * Exit status = number of failed checks; one line per failure on stdout. */
 #include <float.h>
@@ -32,6 +36,8 @@ typedef FN(state_t) state_t;
 typedef FN(leader_t) leader_t;
 typedef FN(follower_t) follower_t;
 typedef FN(output_t) output_t;
+typedef FN(leader_mask_t) leader_mask_t;
+typedef FN(follower_mask_t) follower_mask_t;
 
 #define NQ ST(NQ)
 #define NP ST(NP)
@@ -111,6 +117,9 @@ static real r[NQ], tau_i[NQ], p[NP];
 static leader_t lead;
 static follower_t foll;
 static real dt;
+static leader_mask_t lmask;
+static follower_mask_t fmask;
+static FN(structure_t) structure;
 
 static void reset(void) {
   g.kp = 50; g.kv = 10; g.q = 10; g.gamma = 10;
@@ -124,19 +133,21 @@ static void reset(void) {
   fill((real *)&lead, LEN(lead), 0.01, 0.002);
   fill((real *)&foll, LEN(foll), -0.01, 0.003);
   dt = (real)1e-7;
+  FN(leader_mask_init)(structure, &lmask);
+  FN(follower_mask_init)(structure, &fmask);
 }
 
 /* One call of every stateful entry point; returns the status of `which`. */
 static status_t call(int which, output_t *o) {
   switch (which) {
-    case 0: return FN(leader_step)(&xi, r, &g, &lim, dt, &lead, o);
-    case 1: return FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, o);
-    case 2: return FN(leader_control)(&xi, r, &g, &lim, &lead, o);
-    case 3: return FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &foll, o);
+    case 0: return FN(leader_step)(&xi, r, &g, &lim, &lmask, dt, &lead, o);
+    case 1: return FN(follower_step)(&xj, &xi, tau_i, &g, &lim, &fmask, dt, &foll, o);
+    case 2: return FN(leader_control)(&xi, r, &g, &lim, &lmask, &lead, o);
+    case 3: return FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, o);
     case 4: case 5: {
       leader_t dl; follower_t df;
-      return which == 4 ? FN(leader_rates)(&xi, r, &g, &lim, &lead, &dl)
-                        : FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, &df);
+      return which == 4 ? FN(leader_rates)(&xi, r, &g, &lim, &lmask, &lead, &dl)
+                        : FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, &df);
     }
     default: {
       /* fused control + rates: on failure the rates must stay unwritten (sentinel 7) */
@@ -145,8 +156,9 @@ static status_t call(int which, output_t *o) {
       int i, kept = 1;
       fill((real *)&dl, LEN(dl), 7.0, 0.0);
       fill((real *)&df, LEN(df), 7.0, 0.0);
-      st = which == 6 ? FN(leader_control_rates)(&xi, r, &g, &lim, &lead, o, &dl)
-                      : FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &foll, o, &df);
+      st = which == 6 ? FN(leader_control_rates)(&xi, r, &g, &lim, &lmask, &lead, o, &dl)
+                      : FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, o,
+                                                   &df);
       for (i = 0; i < LEN(dl); ++i) kept = kept && ((real *)&dl)[i] == 7;
       for (i = 0; i < LEN(df); ++i) kept = kept && ((real *)&df)[i] == 7;
       if (st != ST(OK)) expect(kept, "fused: rates written on failure", 0, (int)st);
@@ -238,6 +250,136 @@ static void bad_values(int which) {
   }
 }
 
+/* Mask entries not exactly 0 or 1: E_MASK, zero torque, estimates bit-identical. */
+static void bad_masks(int which) {
+  real bad[6];
+  int b;
+  char what[96];
+  bad[0] = (real)0.5; bad[1] = 2; bad[2] = -1; bad[3] = v_nan; bad[4] = v_inf; bad[5] = v_subnormal;
+  sprintf(what, "%s mask", NAMES[which]);
+  for (b = 0; b < 6; ++b) {
+    if (which % 2 == 0) {
+      poke(which, (real *)&lmask, LEN(lmask), bad[b], ST(E_MASK), what);
+    } else {
+      poke(which, (real *)&fmask, LEN(fmask), bad[b], ST(E_MASK), what);
+    }
+  }
+}
+
+/* Extreme but finite inputs (|x| up to 1e154 double, 1e19 float, and the largest finite):
+ * either OK with every output finite and |tau| <= tau_max, or a refusal (E_RESULT,
+ * E_DT_UNSTABLE) with zero torque and estimates bit-identical. Never OK with NaN/Inf. */
+static int n_extreme_ok = 0, n_extreme_refused = 0;
+static void extreme_one(int which, real *buf, int len, real v, const char *what) {
+  int k, i;
+  for (k = 0; k < len; ++k) {
+    leader_t lead0;
+    follower_t foll0;
+    output_t o;
+    status_t st;
+    reset();
+    buf[k] = v;
+    memcpy(&lead0, &lead, sizeof lead);
+    memcpy(&foll0, &foll, sizeof foll);
+    st = call(which, &o);
+    if (st == ST(OK)) {
+      int fin = 1;
+      ++n_extreme_ok;
+      if (which < 4 || which > 5) {
+        for (i = 0; i < NQ; ++i) {
+          fin = fin && is_finite_real(o.tau[i]) && is_finite_real(o.tau_c[i]) &&
+                is_finite_real(o.tau_ad[i]) && is_finite_real(o.dtau_ad[i]) &&
+                is_finite_real(o.inject[i]) && fabs((double)o.tau[i]) <= (double)lim.tau_max[i];
+        }
+        fin = fin && is_finite_real(o.dt_max);
+      }
+      for (i = 0; i < LEN(lead) && which % 2 == 0; ++i) fin = fin && is_finite_real(((real *)&lead)[i]);
+      for (i = 0; i < LEN(foll) && which % 2 == 1; ++i) fin = fin && is_finite_real(((real *)&foll)[i]);
+      expect(fin, what, k, (int)st);
+    } else {
+      ++n_extreme_refused;
+      expect(st == ST(E_RESULT) || st == ST(E_DT_UNSTABLE), what, k, (int)st);
+      expect(memcmp(&lead0, &lead, sizeof lead) == 0, "extreme: leader estimates changed", k, st);
+      expect(memcmp(&foll0, &foll, sizeof foll) == 0, "extreme: follower estimates changed", k, st);
+      if (which < 4 || which > 5) {
+        expect(zero_torque(&o), "extreme: torque not zero", k, (int)st);
+      }
+    }
+  }
+}
+
+static void extremes(int which) {
+  real vals[6];
+  int b;
+  char what[96];
+  vals[0] = (real)(sizeof(real) == 8 ? 1e154 : 1e19);
+  vals[1] = -vals[0];
+  vals[2] = (real)(sizeof(real) == 8 ? DBL_MAX : FLT_MAX);
+  vals[3] = -vals[2];
+  vals[4] = (real)(sizeof(real) == 8 ? 1e77 : 1e10);
+  vals[5] = -vals[4];
+  sprintf(what, "%s extreme finite", NAMES[which]);
+  for (b = 0; b < 6; ++b) {
+    if (which % 2 == 0) {
+      extreme_one(which, (real *)&xi, LEN(xi), vals[b], what);
+      extreme_one(which, r, NQ, vals[b], what);
+      extreme_one(which, (real *)&lead, LEN(lead), vals[b], what);
+    } else {
+      extreme_one(which, (real *)&xj, LEN(xj), vals[b], what);
+      extreme_one(which, (real *)&xi, LEN(xi), vals[b], what);
+      extreme_one(which, tau_i, NQ, vals[b], what);
+      extreme_one(which, (real *)&foll, LEN(foll), vals[b], what);
+    }
+    extreme_one(which, &g.kp, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
+    extreme_one(which, &g.gamma, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
+    extreme_one(which, &lim.mu, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
+  }
+}
+
+/* Masked structure: a successful step leaves the masked-out Theta entries bit-identical. */
+static void masked_entries_kept(void) {
+  output_t o;
+  leader_t lead0;
+  follower_t foll0;
+  int i, changed = 0;
+  reset();
+  memcpy(&lead0, &lead, sizeof lead);
+  memcpy(&foll0, &foll, sizeof foll);
+  expect(call(0, &o) == ST(OK), "masked: leader_step ok", 0, 0);
+  expect(call(1, &o) == ST(OK), "masked: follower_step ok", 0, 0);
+  for (i = 0; i < LEN(lmask); ++i) {
+    int same = memcmp((real *)&lead + i, (real *)&lead0 + i, sizeof(real)) == 0;
+    if (((real *)&lmask)[i] == 0) expect(same, "masked-out leader entry changed", i, 0);
+    changed += !same;
+  }
+  for (i = 0; i < LEN(fmask); ++i) {
+    int same = memcmp((real *)&foll + i, (real *)&foll0 + i, sizeof(real)) == 0;
+    if (((real *)&fmask)[i] == 0) expect(same, "masked-out follower entry changed", i, 0);
+    changed += !same;
+  }
+  expect(changed > 0, "masked: adapted entries advanced", 0, 0);
+}
+
+static void mask_inits(void) {
+  leader_mask_t m;
+  follower_mask_t f;
+  int i, ones = 0, zeros = 0;
+  fill((real *)&m, LEN(m), 7.0, 0.0);
+  expect(FN(leader_mask_init)((FN(structure_t))7, &m) == ST(E_MASK), "mask_init unknown", 0, 0);
+  expect(((real *)&m)[0] == 7, "mask_init unknown wrote", 0, 0);
+  expect(FN(leader_mask_init)(ST(STRUCTURE_FULL), 0) == ST(E_NULL), "mask_init NULL", 0, 0);
+  expect(FN(follower_mask_init)((FN(structure_t))-1, &f) == ST(E_MASK), "fmask unknown", 0, 0);
+  expect(FN(follower_mask_init)(ST(STRUCTURE_MASKED), 0) == ST(E_NULL), "fmask NULL", 0, 0);
+  expect(FN(leader_mask_init)(ST(STRUCTURE_FULL), &m) == ST(OK), "mask_init full", 0, 0);
+  for (i = 0; i < LEN(m); ++i) expect(((real *)&m)[i] == 1, "full mask entry not 1", i, 0);
+  expect(FN(leader_mask_init)(ST(STRUCTURE_MASKED), &m) == ST(OK), "mask_init masked", 0, 0);
+  for (i = 0; i < LEN(m); ++i) {
+    ones += ((real *)&m)[i] == 1;
+    zeros += ((real *)&m)[i] == 0;
+  }
+  expect(ones + zeros == LEN(m) && ones > 0, "masked mask entries 0/1", ones, zeros);
+}
+
 /* Every pointer argument of every entry point NULL: E_NULL, estimates untouched, zero torque. */
 static output_t n_o;
 static void null_check(status_t st, int out_given, const char *what) {
@@ -258,60 +400,68 @@ static void nulls(void) {
 #define NUL(expr, out_given) \
   do { fill(n_o.tau, NQ, 9.0, 0.0); fill(n_o.tau_ad, NQ, 9.0, 0.0); n_o.dt_max = 9; \
        null_check((expr), (out_given), #expr); } while (0)
-  NUL(FN(leader_step)(0, r, &g, &lim, dt, &lead, &n_o), 1);
-  NUL(FN(leader_step)(&xi, 0, &g, &lim, dt, &lead, &n_o), 1);
-  NUL(FN(leader_step)(&xi, r, 0, &lim, dt, &lead, &n_o), 1);
-  NUL(FN(leader_step)(&xi, r, &g, 0, dt, &lead, &n_o), 1);
-  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, 0, &n_o), 1);
-  NUL(FN(leader_step)(&xi, r, &g, &lim, dt, &lead, 0), 0);
-  NUL(FN(follower_step)(0, &xi, tau_i, &g, &lim, dt, &foll, &n_o), 1);
-  NUL(FN(follower_step)(&xj, 0, tau_i, &g, &lim, dt, &foll, &n_o), 1);
-  NUL(FN(follower_step)(&xj, &xi, 0, &g, &lim, dt, &foll, &n_o), 1);
-  NUL(FN(follower_step)(&xj, &xi, tau_i, 0, &lim, dt, &foll, &n_o), 1);
-  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, 0, dt, &foll, &n_o), 1);
-  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, 0, &n_o), 1);
-  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, dt, &foll, 0), 0);
-  NUL(FN(leader_control)(0, r, &g, &lim, &lead, &n_o), 1);
-  NUL(FN(leader_control)(&xi, 0, &g, &lim, &lead, &n_o), 1);
-  NUL(FN(leader_control)(&xi, r, 0, &lim, &lead, &n_o), 1);
-  NUL(FN(leader_control)(&xi, r, &g, 0, &lead, &n_o), 1);
-  NUL(FN(leader_control)(&xi, r, &g, &lim, 0, &n_o), 1);
-  NUL(FN(leader_control)(&xi, r, &g, &lim, &lead, 0), 0);
-  NUL(FN(follower_control)(0, &xi, tau_i, &g, &lim, &foll, &n_o), 1);
-  NUL(FN(follower_control)(&xj, 0, tau_i, &g, &lim, &foll, &n_o), 1);
-  NUL(FN(follower_control)(&xj, &xi, 0, &g, &lim, &foll, &n_o), 1);
-  NUL(FN(follower_control)(&xj, &xi, tau_i, 0, &lim, &foll, &n_o), 1);
-  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, 0, &foll, &n_o), 1);
-  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, 0, &n_o), 1);
-  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &foll, 0), 0);
-  NUL(FN(leader_rates)(0, r, &g, &lim, &lead, &dl), 0);
-  NUL(FN(leader_rates)(&xi, 0, &g, &lim, &lead, &dl), 0);
-  NUL(FN(leader_rates)(&xi, r, 0, &lim, &lead, &dl), 0);
-  NUL(FN(leader_rates)(&xi, r, &g, 0, &lead, &dl), 0);
-  NUL(FN(leader_rates)(&xi, r, &g, &lim, 0, &dl), 0);
-  NUL(FN(leader_rates)(&xi, r, &g, &lim, &lead, 0), 0);
-  NUL(FN(follower_rates)(0, &xi, tau_i, &g, &lim, &foll, &df), 0);
-  NUL(FN(follower_rates)(&xj, 0, tau_i, &g, &lim, &foll, &df), 0);
-  NUL(FN(follower_rates)(&xj, &xi, 0, &g, &lim, &foll, &df), 0);
-  NUL(FN(follower_rates)(&xj, &xi, tau_i, 0, &lim, &foll, &df), 0);
-  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, 0, &foll, &df), 0);
-  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, 0, &df), 0);
-  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0), 0);
-  NUL(FN(leader_control_rates)(0, r, &g, &lim, &lead, &n_o, &dl), 1);
-  NUL(FN(leader_control_rates)(&xi, 0, &g, &lim, &lead, &n_o, &dl), 1);
-  NUL(FN(leader_control_rates)(&xi, r, 0, &lim, &lead, &n_o, &dl), 1);
-  NUL(FN(leader_control_rates)(&xi, r, &g, 0, &lead, &n_o, &dl), 1);
-  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, 0, &n_o, &dl), 1);
-  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lead, 0, &dl), 0);
-  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lead, &n_o, 0), 1);
-  NUL(FN(follower_control_rates)(0, &xi, tau_i, &g, &lim, &foll, &n_o, &df), 1);
-  NUL(FN(follower_control_rates)(&xj, 0, tau_i, &g, &lim, &foll, &n_o, &df), 1);
-  NUL(FN(follower_control_rates)(&xj, &xi, 0, &g, &lim, &foll, &n_o, &df), 1);
-  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, 0, &lim, &foll, &n_o, &df), 1);
-  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, 0, &foll, &n_o, &df), 1);
-  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, 0, &n_o, &df), 1);
-  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &foll, 0, &df), 0);
-  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &foll, &n_o, 0), 1);
+  NUL(FN(leader_step)(&xi, r, &g, &lim, 0, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(0, r, &g, &lim, &lmask, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, 0, &g, &lim, &lmask, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, 0, &lim, &lmask, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, &g, 0, &lmask, dt, &lead, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, &g, &lim, &lmask, dt, 0, &n_o), 1);
+  NUL(FN(leader_step)(&xi, r, &g, &lim, &lmask, dt, &lead, 0), 0);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, 0, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(0, &xi, tau_i, &g, &lim, &fmask, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, 0, tau_i, &g, &lim, &fmask, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, 0, &g, &lim, &fmask, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, 0, &lim, &fmask, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, 0, &fmask, dt, &foll, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, &fmask, dt, 0, &n_o), 1);
+  NUL(FN(follower_step)(&xj, &xi, tau_i, &g, &lim, &fmask, dt, &foll, 0), 0);
+  NUL(FN(leader_control)(&xi, r, &g, &lim, 0, &lead, &n_o), 1);
+  NUL(FN(leader_control)(0, r, &g, &lim, &lmask, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, 0, &g, &lim, &lmask, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, 0, &lim, &lmask, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, &g, 0, &lmask, &lead, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, &g, &lim, &lmask, 0, &n_o), 1);
+  NUL(FN(leader_control)(&xi, r, &g, &lim, &lmask, &lead, 0), 0);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, 0, &foll, &n_o), 1);
+  NUL(FN(follower_control)(0, &xi, tau_i, &g, &lim, &fmask, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, 0, tau_i, &g, &lim, &fmask, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, 0, &g, &lim, &fmask, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, 0, &lim, &fmask, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, 0, &fmask, &foll, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &fmask, 0, &n_o), 1);
+  NUL(FN(follower_control)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, 0), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, &lim, 0, &lead, &dl), 0);
+  NUL(FN(leader_rates)(0, r, &g, &lim, &lmask, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, 0, &g, &lim, &lmask, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, 0, &lim, &lmask, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, 0, &lmask, &lead, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, &lim, &lmask, 0, &dl), 0);
+  NUL(FN(leader_rates)(&xi, r, &g, &lim, &lmask, &lead, 0), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, 0, &foll, &df), 0);
+  NUL(FN(follower_rates)(0, &xi, tau_i, &g, &lim, &fmask, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, 0, tau_i, &g, &lim, &fmask, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, 0, &g, &lim, &fmask, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, 0, &lim, &fmask, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, 0, &fmask, &foll, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, 0, &df), 0);
+  NUL(FN(follower_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, 0), 0);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, 0, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(0, r, &g, &lim, &lmask, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, 0, &g, &lim, &lmask, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, 0, &lim, &lmask, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, &g, 0, &lmask, &lead, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lmask, 0, &n_o, &dl), 1);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lmask, &lead, 0, &dl), 0);
+  NUL(FN(leader_control_rates)(&xi, r, &g, &lim, &lmask, &lead, &n_o, 0), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, 0, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(0, &xi, tau_i, &g, &lim, &fmask, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, 0, tau_i, &g, &lim, &fmask, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, 0, &g, &lim, &fmask, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, 0, &lim, &fmask, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, 0, &fmask, &foll, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, 0, &n_o, &df), 1);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, 0, &df), 0);
+  NUL(FN(follower_control_rates)(&xj, &xi, tau_i, &g, &lim, &fmask, &foll, &n_o, 0), 1);
   NUL(FN(plant)(0, tau_i, p, &dx), 0);
   NUL(FN(plant)(&xi, 0, p, &dx), 0);
   NUL(FN(plant)(&xi, tau_i, 0, &dx), 0);
@@ -437,16 +587,26 @@ static void success(void) {
 }
 
 int main(void) {
-  int which;
+  int which, k;
   make_specials();
-  success();
-  for (which = 0; which < 8; ++which) {
-    nonfinite(which);
-    bad_values(which);
-    subnormals(which);
+  mask_inits();
+  for (k = 0; k < 2; ++k) {
+    structure = k == 0 ? ST(STRUCTURE_FULL) : ST(STRUCTURE_MASKED);
+    success();
+    for (which = 0; which < 8; ++which) {
+      nonfinite(which);
+      bad_values(which);
+      bad_masks(which);
+      subnormals(which);
+      extremes(which);
+    }
+    nulls();
+    others();
+    if (k == 1) {
+      masked_entries_kept();
+    }
   }
-  nulls();
-  others();
+  printf("extreme finite inputs: %d OK (finite), %d refused\n", n_extreme_ok, n_extreme_refused);
   printf("%d checks, %d failures\n", checks, failures);
   return failures;
 }
