@@ -64,3 +64,22 @@ def test_dopri_against_scipy() -> None:
     res = simulate(sc)
     _, Y, _, _ = simulate_oracle(sc)
     assert np.abs(res.y - Y).max() < DOPRI_TOL
+
+
+@pytest.mark.parametrize("structure", ["full", "masked"])
+def test_structure_reaches_the_c_kernels(structure: str) -> None:
+    """Masked-out Theta entries (layout.json masks) have rate exactly 0 in the C runtime; under
+    `full` every Theta entry moves (the mask really is passed to the kernels)."""
+    sc = _structure("paper_mu1", {"output": {"t_final": 0.2}}, structure)
+    res = simulate(sc)
+    for k, a in enumerate(sc.agents):
+        mask = sc.system.mask_vector(a.leader, structure)
+        est = res.estimates(k)
+        moved = np.any(est[1:] != est[0], axis=0)
+        theta = np.zeros(mask.size, bool)
+        for m in sc.system.members(a.leader):
+            if m.mask:
+                theta[m.offset:m.offset + m.size] = True
+        assert not np.any(moved[theta & (mask == 0)]), a.id
+        if structure == "full":
+            assert np.all(moved[theta]), a.id
