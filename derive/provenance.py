@@ -67,6 +67,8 @@ def _local_imports(module: Path, folder: Path, package: bool) -> list[Path]:
                 names.update(a.name for a in node.names)
             elif package and relative:
                 names.add(node.module.split(".")[0])
+            elif package and node.level == 0 and node.module == "derive.systems":
+                names.update(a.name for a in node.names)
             elif package and node.level == 0 and node.module and node.module.startswith(
                 "derive.systems."
             ):

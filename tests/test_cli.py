@@ -111,6 +111,26 @@ def test_broken_module_is_marked_by_systems(monkeypatch, capsys) -> None:
     assert "spacecraft" in out and "rigid" in out.lower()
 
 
+def test_real_broken_modules_in_the_registry(tmp_path: Path, monkeypatch, capsys) -> None:
+    """Modules with a syntax error or raising on import, found by the registry's own import."""
+    from derive import systems
+
+    (tmp_path / "zz_syntax.py").write_text("import sympy\n\nq = (\n")
+    (tmp_path / "zz_raises.py").write_text("import sympy\nDESCRIPTION = 'x'\n1 / 0\n")
+    monkeypatch.setattr(systems, "__path__", [*systems.__path__, str(tmp_path)])
+    monkeypatch.setattr(systems, "FOLDER", tmp_path)
+    assert main(["systems"]) == 0
+    out = capsys.readouterr().out
+    assert "zz_syntax        BROKEN: system module" in out and "zz_syntax.py:3: syntax error" in out
+    assert "zz_raises.py:3: raised ZeroDivisionError" in out
+    assert "spacecraft " in out and "pendulum " in out
+    assert main(["derive", "zz_raises", "--out", str(tmp_path / "gen"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "zz_raises.py:3: raised ZeroDivisionError" in err and "Traceback" not in err
+    assert not (tmp_path / "gen").exists()
+    assert "derive.systems.zz_raises" not in __import__("sys").modules
+
+
 def test_python_dash_m_derive() -> None:
     out = subprocess.run(
         [sys.executable, "-m", "derive", "systems"], capture_output=True, text=True, check=True

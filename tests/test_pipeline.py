@@ -224,3 +224,40 @@ def test_bad_system_names_are_typed_errors(tmp_path: Path, name: str, capsys) ->
     err = capsys.readouterr().err
     assert "error:" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def _mount_tmpfs(where: Path, kib: int) -> bool:
+    where.mkdir()
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs", str(where)],
+                         capture_output=True, text=True)
+    return res.returncode == 0
+
+
+def _umount(where: Path) -> None:
+    subprocess.run(["umount", str(where)], capture_output=True)
+
+
+def test_real_full_disk_and_read_only_folder_keep_the_old_tree(
+    tmp_path: Path, pendulum_tree: Path, capsys
+) -> None:
+    """A small tmpfs that holds the old tree but not a second one, then remounted read-only."""
+    size = sum(p.stat().st_size for p in pendulum_tree.rglob("*") if p.is_file()) // 1024
+    disk = tmp_path / "disk"
+    if not _mount_tmpfs(disk, size + 256):
+        pytest.skip("cannot mount a tmpfs here (needs root / CAP_SYS_ADMIN); the simulated "
+                    "OSError tests cover the typed errors")
+    try:
+        shutil.copytree(pendulum_tree, disk / "pendulum")
+        before = _tree(disk / "pendulum")
+        assert main(["derive", "pendulum", "--out", str(disk), "-q", "--force"]) == 2
+        err = capsys.readouterr().err
+        assert "No space left on device" in err and "Traceback" not in err
+        assert _tree(disk / "pendulum") == before
+        assert _dots(disk) == []
+        subprocess.run(["mount", "-o", "remount,ro", str(disk)], check=True)
+        assert main(["derive", "pendulum", "--out", str(disk), "-q", "--force"]) == 2
+        err = capsys.readouterr().err
+        assert "not writable" in err and str(disk) in err
+        assert _tree(disk / "pendulum") == before
+    finally:
+        _umount(disk)
