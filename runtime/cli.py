@@ -27,11 +27,18 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     s.add_argument("-v", "--verbose", action="store_true", help="log every chunk")
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    sub.add_parser("campaign", help="Monte Carlo campaigns: run|status|rerun|report (see "
+                   "`python -m runtime campaign --help`)", add_help=False)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (2 on a scenario/runtime error)."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["campaign"]:
+        from .campaign.cli import main as campaign_main
+
+        return campaign_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.cmd == "scenarios":
         for name in scenario.known():

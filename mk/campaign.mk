@@ -1,0 +1,21 @@
+# Monte Carlo campaigns on dask.distributed (issue 11). Included by the main Makefile.
+# Variables are passed to the shell single-quoted ($(value ...) unexpanded, ' escaped), so
+# CAMPAIGN='x; echo INJECTED' is one (unknown) campaign name, never a command.
+CAMPAIGN ?= paper_mu1_dispersions
+campaign_q = '$(subst ','\'',$(value $(1)))'
+.PHONY: campaign campaign-status campaign-report bench-campaign campaigns
+
+campaign: $(STAMP)  ## run (or resume) CAMPAIGN [RUNS=N] [SCHEDULER=addr] on Dask; report in out/campaigns/CAMPAIGN/
+	$(PY) -m runtime campaign run $(call campaign_q,CAMPAIGN) $(if $(RUNS),--runs $(call campaign_q,RUNS),) $(if $(SCHEDULER),--scheduler $(call campaign_q,SCHEDULER),)
+
+campaign-status: $(STAMP)  ## runs stored / failed / passed of CAMPAIGN
+	$(PY) -m runtime campaign status $(call campaign_q,CAMPAIGN)
+
+campaign-report: $(STAMP)  ## rewrite the report of CAMPAIGN from its stored runs
+	$(PY) -m runtime campaign report $(call campaign_q,CAMPAIGN)
+
+campaigns:  ## list the shipped campaigns
+	@ls campaigns | sed -n 's/\.toml$$//p'
+
+bench-campaign: $(STAMP)  ## campaign runs/s with 1 and 2 workers, per-run overhead over bare simulate
+	$(PY) benchmarks/bench_campaign.py

@@ -1,0 +1,211 @@
+"""``python -m runtime campaign run|status|rerun|report``: Monte Carlo campaigns on Dask.
+
+Exit codes: 0 done; 1 runs failed to be stored or a rerun did not reproduce; 2 bad input (typed
+error, no traceback); 130 interrupted (the stored runs are kept; the same command resumes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from ..errors import RuntimeElsyncError
+from . import spec
+from .errors import RerunMismatchError, StoreError
+from .store import default_folder, read_marker, read_table
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("campaign", metavar="CAMPAIGN",
+                   help="a name in campaigns/ or a path to a campaign .toml")
+    p.add_argument("--root", type=Path, default=None,
+                   help="results root (default out/campaigns); results go to ROOT/<name>/")
+
+
+def parser() -> argparse.ArgumentParser:
+    """The campaign command line."""
+    p = argparse.ArgumentParser(prog="python -m runtime campaign", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run (or resume) a campaign",
+                       description="Run every run of CAMPAIGN not yet stored in "
+                       "out/campaigns/<name>/ on a Dask LocalCluster (127.0.0.1 only, one "
+                       "single-threaded worker process per CPU) or on --scheduler; then write the "
+                       "report. Interrupt with Ctrl-C at any time; the same command resumes.")
+    _common(r)
+    r.add_argument("--runs", type=int, default=None,
+                   help="number of runs (default: the file's; the first N are the same "
+                   "whatever N)")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler (nothing is started locally)")
+    r.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: the CPUs available)")
+    r.add_argument("--batch", type=int, default=1, help="runs per Dask task (default 1)")
+    r.add_argument("--fresh", action="store_true",
+                   help="replace the stored results (only an elsync campaign folder)")
+    r.add_argument("--no-report", action="store_true", help="skip the report")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    s = sub.add_parser("status", help="runs stored, failed and passed",
+                       description="Print how many runs of CAMPAIGN are stored, their statuses "
+                       "and the pass counts (reads the results folder only).")
+    _common(s)
+    e = sub.add_parser("rerun", help="reproduce one run bit for bit, with figures and NPZ",
+                       description="Re-simulate RUN_ID of CAMPAIGN in this process from its "
+                       "seed, check that the trajectory hash and metrics equal the stored row, "
+                       "and write figures, trajectories.npz, metrics.json, inputs.json and "
+                       "scenario.json to out/campaigns/<name>/runs/<RUN_ID>/ (like simulate).")
+    _common(e)
+    e.add_argument("run_id", type=int, metavar="RUN_ID")
+    e.add_argument("--no-figures", action="store_true", help="skip the PNGs")
+    o = sub.add_parser("report", help="figures and a Markdown summary of the stored runs",
+                       description="Write report.md and its PNGs into out/campaigns/<name>/.")
+    _common(o)
+    return p
+
+
+def _folder(camp: spec.Campaign, root: Path | None) -> Path:
+    return default_folder(camp, root)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .execute import execute, local_cluster
+    from .report import write_report
+    from .store import Store
+
+    if args.batch < 1 or (args.workers is not None and args.workers < 1):
+        raise spec.CampaignError("arguments", "--batch/--workers", "must be >= 1")
+    camp = spec.load(args.campaign, args.runs)
+    folder = _folder(camp, args.root)
+    store = Store(folder, camp, fresh=args.fresh)
+    from distributed import Client
+
+    cluster, client, out = None, None, None
+    try:
+        if not set(range(camp.runs)) - store.done_ids():
+            from .execute import Outcome
+
+            out = Outcome(0, 0, [], 0.0, False)  # nothing to run: no cluster
+        elif args.scheduler:
+            client = Client(args.scheduler, timeout="30s")
+        else:
+            cluster = local_cluster(args.workers)
+            client = Client(cluster)
+        if out is None:
+            with client:
+                print(f"{camp.name}: {camp.runs} runs, {store.count} already stored -> "
+                      f"{folder}/", file=sys.stderr)
+                print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
+                out = execute(camp, client, store, batch=args.batch, progress=not args.quiet)
+        df = store.compact()
+    except OSError as exc:
+        raise StoreError(str(folder), f"{exc}") from exc
+    finally:
+        store.close()
+        if cluster is not None:
+            cluster.close()
+    done = df[df["run_id"] < camp.runs]
+    print(f"{camp.name}: {len(done)}/{camp.runs} runs stored ({out.stored} now, "
+          f"{(done['status'] != 'ok').sum()} failed) in {out.wall_s:.1f} s", file=sys.stderr)
+    if out.interrupted:
+        print("interrupted: stored runs are kept; run the same command to resume",
+              file=sys.stderr)
+        return 130
+    if not args.no_report and len(done):
+        print(f"report: {write_report(camp, folder, done)}", file=sys.stderr)
+    if out.lost:
+        print(f"{len(out.lost)} runs could not be run (lost tasks): {out.lost[:10]}...; run the "
+              "same command to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    camp = spec.load(args.campaign)
+    folder = _folder(camp, args.root)
+    mark = read_marker(folder)
+    if mark is None:
+        print(f"{camp.name}: no results in {folder}/")
+        return 0
+    df = read_table(folder)
+    stale = " (stored with another version of the campaign)" if mark["digest"] != camp.digest() \
+        else ""
+    print(f"{camp.name}: {len(df)} runs stored of {mark.get('runs')} requested{stale}")
+    for st, k in df["status"].value_counts().items():
+        print(f"  status {st}: {k}")
+    for c in [c for c in df.columns if c.startswith("pass")]:
+        print(f"  {c}: {int(df[c].astype(bool).sum())}/{len(df)}")
+    return 0
+
+
+def _rerun(args: argparse.Namespace) -> int:
+    from .. import output
+    from .evaluate import run
+
+    camp = spec.load(args.campaign)
+    folder = _folder(camp, args.root)
+    mark = read_marker(folder)
+    if mark is None or mark["digest"] != camp.digest():
+        raise StoreError(str(folder), "no stored results of this campaign version")
+    df = read_table(folder)
+    stored = df[df["run_id"] == args.run_id]
+    if stored.empty:
+        raise StoreError(str(folder), f"run {args.run_id} is not stored")
+    row, res = run(camp, args.run_id)
+    old = stored.iloc[0].to_dict()
+    if int(old["seed"]) != row["seed"]:
+        raise RerunMismatchError(args.run_id, "seed differs")
+    if old["status"] != row["status"]:
+        raise RerunMismatchError(args.run_id, f"status {row['status']} != {old['status']}")
+    if row["status"] == "ok" and old["traj_sha256"] != row["traj_sha256"]:
+        raise RerunMismatchError(args.run_id, "trajectory hash differs")
+    out = folder / "runs" / str(args.run_id)
+    from .dispersion import realize
+
+    raw, inputs, seed = realize(camp, args.run_id)
+    if res is not None:
+        output.write(res, out, figures=not args.no_figures)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+    (out / "inputs.json").write_text(json.dumps({"run_id": args.run_id, "seed": seed,
+                                                 "status": row["status"], "error": row["error"],
+                                                 "inputs": inputs}, indent=2) + "\n")
+    (out / "scenario.json").write_text(json.dumps(raw, indent=2) + "\n")
+    what = f"trajectory sha256 {row.get('traj_sha256', '-')[:16]}" if res is not None else \
+        f"status {row['status']}: {row['error']}"
+    print(f"run {args.run_id} reproduced bit for bit ({what}) -> {out}/")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    camp = spec.load(args.campaign)
+    folder = _folder(camp, args.root)
+    if read_marker(folder) is None:
+        raise StoreError(str(folder), "no stored results; run the campaign first")
+    df = read_table(folder)
+    if df.empty:
+        raise StoreError(str(folder), "no stored runs")
+    print(f"report: {write_report(camp, folder, df)}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    try:
+        return {"run": _run, "status": _status, "rerun": _rerun, "report": _report}[args.cmd](
+            args)
+    except RerunMismatchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except RuntimeElsyncError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,138 @@
+"""One campaign run: realize its scenario, simulate, compute metrics and verdicts (a table row).
+
+Everything that can go wrong inside a run (an invalid dispersed scenario, a SimulationError, a
+non-finite state, any other exception) becomes the row's ``status`` and ``error``; it never
+escapes. Row columns: run_id, seed, status, error, wall_s, traj_sha256, in.* / sweep.* (inputs),
+m.* (metrics.json flattened, plus the aggregates below), pass.<criterion>, pass.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from .. import scenario as scn
+from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
+from ..metrics import errors, metrics
+from ..simulate import Result, simulate
+from .dispersion import realize
+from .spec import Campaign
+
+STATUSES = ("ok", "invalid", "simulation_error", "nonfinite", "error")
+AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "max_rms_error",
+              "last_saturated_t")
+
+
+def trajectory_hash(res: Result) -> str:
+    """SHA-256 of the sampled states, signals and peaks (bit-for-bit identity of a run)."""
+    h = hashlib.sha256()
+    for a in (res.t, res.y, res.sig, res.peaks):
+        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
+    return h.hexdigest()
+
+
+def flatten(d: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """Nested metrics dict -> {'m.agent.1.max_abs_tau_c': ...} (leaves only)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        elif isinstance(v, (list, tuple)):
+            out[f"{prefix}{k}"] = json.dumps(v)
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def aggregates(res: Result, m: dict, window: float) -> dict[str, float]:
+    """Network-wide figures: peak max|tau_c| / min tau_max (every accepted step; exact for a
+    uniform tau_max, conservative otherwise), max saturated fraction, max final sync error, max
+    RMS sync error over the last ``window`` s, last sample time with |tau_c| > tau_max (-1: none).
+    """
+    sc = res.scenario
+    ag = m["agents"].values()
+    last = res.t >= res.t[-1] - window
+    rms, t_sat = 0.0, -1.0
+    for k in range(len(res.layout.ids)):
+        sync, _ = errors(res, k)
+        rms = max(rms, float(np.sqrt(np.mean(sync[last] ** 2))))
+        over = np.any(np.abs(res.signal("tau_c", k)) > sc.tau_max, axis=1)
+        if over.any():
+            t_sat = max(t_sat, float(res.t[np.flatnonzero(over)[-1]]))
+    return {
+        "m.peak_tau_c_ratio": max(a["max_abs_tau_c"] for a in ag) / float(sc.tau_max.min()),
+        "m.max_saturated_fraction": max(a["saturated_fraction"] for a in ag),
+        "m.max_final_error": max(a["final_error"] for a in ag),
+        "m.max_rms_error": rms if math.isfinite(rms) else math.inf,
+        "m.last_saturated_t": t_sat,
+    }
+
+
+def verdicts(camp: Campaign, row: dict[str, Any]) -> dict[str, bool]:
+    """pass.<criterion> for the active criteria and the overall ``pass`` (False unless ok)."""
+    cr, ok = camp.criteria, row["status"] == "ok"
+    out: dict[str, bool] = {}
+    if cr.tau_c_ratio is not None:
+        out["pass.tau_c_ratio"] = ok and row["m.peak_tau_c_ratio"] <= cr.tau_c_ratio
+    if cr.rms_sync_error is not None:
+        out["pass.rms_sync_error"] = ok and row["m.max_rms_error"] <= cr.rms_sync_error
+    if cr.no_saturation_after is not None:
+        out["pass.no_saturation_after"] = ok and row["m.last_saturated_t"] < cr.no_saturation_after
+    if cr.estimates_bounded:
+        out["pass.estimates_bounded"] = ok and bool(row.get("m.estimates_bounded", False))
+    out["pass"] = ok and all(out.values())
+    return out
+
+
+def _jsonable(v: Any) -> Any:
+    return json.dumps(v) if isinstance(v, (list, dict)) else v
+
+
+def scenario_of(camp: Campaign, run_id: int) -> tuple[scn.Scenario, dict[str, Any], int]:
+    """The validated scenario of a run (raises the scenario's typed error when invalid)."""
+    raw, inputs, seed = realize(camp, run_id)
+    sc = scn.from_dict(copy.deepcopy(raw), f"{camp.name}-{run_id}")
+    return sc, inputs, seed
+
+
+def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
+    """Evaluate run ``run_id``: (row, result or None when it failed)."""
+    t0 = time.perf_counter()
+    raw, inputs, seed = realize(camp, run_id)
+    row: dict[str, Any] = {"run_id": run_id, "seed": seed, "status": "ok", "error": ""}
+    row.update({k: _jsonable(v) for k, v in inputs.items()})
+    res = None
+    try:
+        sc = scn.from_dict(copy.deepcopy(raw), f"{camp.name}-{run_id}")
+        res = simulate(sc)
+        m = metrics(res)
+        row["traj_sha256"] = trajectory_hash(res)
+        row.update(flatten(m, "m."))
+        row.update(aggregates(res, m, camp.criteria.window))
+    except ScenarioError as exc:
+        row.update(status="invalid", error=str(exc))
+    except SimulationError as exc:
+        row.update(status="nonfinite" if "non-finite" in str(exc) else "simulation_error",
+                   error=str(exc))
+    except (RuntimeElsyncError, ArithmeticError, ValueError, TypeError, KeyError,
+            IndexError, np.linalg.LinAlgError) as exc:
+        row.update(status="error", error=f"{type(exc).__name__}: {exc}")
+    if row["status"] == "ok" and not all(math.isfinite(v) for k, v in row.items()
+                                         if k.startswith("m.") and isinstance(v, float)):
+        row.update(status="nonfinite", error="a metric is not finite")
+    if row["status"] != "ok":
+        res = None
+    row.update(verdicts(camp, row))
+    row["wall_s"] = time.perf_counter() - t0
+    return row, res
+
+
+def run_batch(camp: Campaign, run_ids: list[int]) -> list[dict[str, Any]]:
+    """Rows of several runs (one Dask task)."""
+    return [run(camp, i)[0] for i in run_ids]

@@ -1,0 +1,139 @@
+"""Running a campaign on ``dask.distributed``: a LocalCluster of worker processes on 127.0.0.1
+(sized to the machine) unless a scheduler address is given, then nothing is started locally.
+
+The campaign object is scattered to the workers once; a worker plugin compiles (content-hash
+cached) and loads the generated library and the system description once per worker process, so
+a task only simulates. Tasks are batches of run ids; each finished batch is written to the store
+at once, so an interrupt loses nothing that finished. Dask retries the tasks of a lost worker.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from distributed import Client, LocalCluster, as_completed
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from ..build import library_path
+from ..system import load_system
+from .evaluate import run_batch
+from .spec import Campaign
+from .store import Store
+
+log = logging.getLogger("runtime.campaign")
+
+
+class SystemPlugin(WorkerPlugin):
+    """Prepare a worker process once: compile/load the system's runtime library and read its
+    description; check that the worker's library is the client's (same sources and flags)."""
+
+    name = "elsync-system"
+
+    def __init__(self, system: str, library_id: str) -> None:
+        self.system = system
+        self.library_id = library_id
+
+    def setup(self, worker) -> None:  # noqa: D102 - WorkerPlugin hook
+        from .. import native
+
+        lib = library_path(self.system)
+        if lib.parent.name != self.library_id:
+            raise RuntimeError(f"worker {worker.address}: library {lib.parent.name} differs "
+                               f"from the client's {self.library_id} (another elsync version)")
+        native.load(self.system)
+        load_system(self.system)
+
+
+def quiet_logs() -> None:
+    """Dask's INFO chatter off (warnings and errors stay)."""
+    for name in ("distributed", "distributed.http.proxy"):
+        logging.getLogger(name).setLevel(logging.ERROR if name.endswith("proxy") else
+                                         logging.WARNING)
+
+
+def default_workers() -> int:
+    """Worker processes for a local cluster: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_cluster(workers: int | None = None) -> LocalCluster:
+    """A LocalCluster of single-threaded worker processes; scheduler, workers and dashboards
+    listen on 127.0.0.1 only."""
+    quiet_logs()
+    return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                        worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+
+
+@dataclass
+class Outcome:
+    """What a call of :func:`execute` did: runs stored now, of which failed (status != ok), runs
+    not stored (their task failed for good), elapsed wall time (s), interrupted or not."""
+
+    stored: int
+    failed: int
+    lost: list[int]
+    wall_s: float
+    interrupted: bool
+
+
+def prepare(client: Client, camp: Campaign) -> None:
+    """Register the system plugin (every present and future worker)."""
+    system = camp.base_raw["system"]
+    client.register_plugin(SystemPlugin(system, library_path(system).parent.name))
+
+
+def execute(camp: Campaign, client: Client, store: Store, batch: int = 1,
+            progress: bool = True, on_batch: Callable[[int], None] | None = None) -> Outcome:
+    """Run every run id < camp.runs not yet in ``store``. ``on_batch(stored_so_far)`` is called
+    after each stored batch (tests use it to kill a worker or to interrupt)."""
+    todo = sorted(set(range(camp.runs)) - store.done_ids())
+    t0 = time.perf_counter()
+    out = Outcome(0, 0, [], 0.0, False)
+    if not todo:
+        return out
+    prepare(client, camp)
+    spec = client.scatter(camp, broadcast=True, hash=False)
+    batches = [todo[i:i + batch] for i in range(0, len(todo), batch)]
+    token = uuid.uuid4().hex[:8]  # fresh keys: a resumed campaign never meets cancelled ones
+    futs = {client.submit(run_batch, spec, b, key=f"elsync-{camp.name}-{b[0]}-{b[-1]}-{token}",
+                          pure=False): b for b in batches}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=camp.runs, initial=camp.runs - len(todo), unit="run", desc=camp.name,
+                   file=sys.stderr, dynamic_ncols=True)
+    try:
+        for fut in as_completed(futs):
+            try:
+                rows = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a task lost for good (e.g. KilledWorker)
+                log.warning("runs %s not stored: %s", futs[fut], exc)
+                out.lost.extend(futs[fut])
+                continue
+            store.append(rows)
+            out.stored += len(rows)
+            out.failed += sum(r["status"] != "ok" for r in rows)
+            if bar is not None:
+                bar.set_postfix(done=store.count, failed=store.failed_count, refresh=False)
+                bar.update(len(rows))
+            if on_batch is not None:
+                on_batch(out.stored)
+    except KeyboardInterrupt:
+        out.interrupted = True
+        client.cancel(list(futs))
+    finally:
+        if bar is not None:
+            bar.close()
+    out.wall_s = time.perf_counter() - t0
+    return out

@@ -1,0 +1,241 @@
+"""Campaign report: PNG figures and one Markdown summary (``report.md``) linking them.
+
+Figures: empirical CDFs and histograms of the network-wide metrics (peak |tau_c| / tau_max,
+saturated fraction, final and RMS sync error) per group (sweep cell), pass rates with 95 % Wilson
+intervals, and scatter plots of each metric against the dispersed inputs of largest |Spearman
+rank correlation|. The summary lists pass rates, statuses and the worst runs with their ids.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .spec import Campaign
+
+METRICS = {  # column -> (label, log scale, criterion attribute)
+    "m.peak_tau_c_ratio": ("peak |τ_c| / τ_max", True, "tau_c_ratio"),
+    "m.max_saturated_fraction": ("max saturated time fraction", False, None),
+    "m.max_final_error": ("max final sync error", True, None),
+    "m.max_rms_error": ("max RMS sync error, last window", True, "rms_sync_error"),
+}
+RATIOS = (1.0, 1.5, 2.0, 5.0)
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k/n ((0, 1) for n = 0)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """('all', df) and one group per sweep cell (label 'key=value, ...')."""
+    keys = [c for c in df.columns if c.startswith("sweep.")]
+    out = [("all runs", df)]
+    if keys:
+        for vals, g in df.groupby(keys, sort=True):
+            vals = vals if isinstance(vals, tuple) else (vals,)
+            out.append((", ".join(f"{k[6:]}={v:g}" if isinstance(v, float) else f"{k[6:]}={v}"
+                                  for k, v in zip(keys, vals, strict=True)), g))
+    return out
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def NullFormatter():  # noqa: N802 - the matplotlib class, imported lazily
+    """matplotlib's NullFormatter (no minor tick labels on log axes)."""
+    from matplotlib.ticker import NullFormatter as F
+
+    return F()
+
+
+def _threshold(camp: Campaign, attr: str | None) -> float | None:
+    return getattr(camp.criteria, attr) if attr else None
+
+
+def _cdf_hist(camp: Campaign, ok: pd.DataFrame, path: Path, cdf: bool) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    for ax, (col, (label, log, attr)) in zip(axes.flat, METRICS.items(), strict=True):
+        for name, g in groups(ok):
+            x = np.sort(g[col].to_numpy(float))
+            x = x[np.isfinite(x)]
+            if log:
+                x = np.maximum(x, 1e-12)
+            if not len(x):
+                continue
+            style = {"lw": 2.0, "color": "k"} if name == "all runs" else {"lw": 1.0}
+            if cdf:
+                ax.step(np.r_[x[0], x], np.arange(len(x) + 1) / len(x), where="post",
+                        label=name, **style)
+            else:
+                bins = np.geomspace(x.min(), x.max() * 1.0001, 40) if log and x.max() > x.min() \
+                    else 40
+                ax.hist(x, bins=bins, histtype="step", label=name, **style)
+        thr = _threshold(camp, attr)
+        if thr is not None:
+            ax.axvline(thr, color="r", ls="--", lw=1, label=f"criterion {thr:g}")
+        if log:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(label)
+        ax.set_ylabel("fraction of runs ≤ x" if cdf else "runs")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{camp.name}: {'empirical CDFs' if cdf else 'histograms'} over {len(ok)} "
+                 "completed runs", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def pass_table(camp: Campaign, df: pd.DataFrame) -> list[dict]:
+    """Per group and criterion (and 'all'): passed, runs, rate, Wilson 95 % interval."""
+    rows = []
+    for name, g in groups(df):
+        for c in [f"pass.{n}" for n in camp.criteria.names()] + ["pass"]:
+            k, n = int(g[c].astype(bool).sum()), len(g)
+            lo, hi = wilson(k, n)
+            rows.append({"group": name, "criterion": c[5:] or "all criteria", "passed": k,
+                         "runs": n, "rate": k / n if n else float("nan"), "lo": lo, "hi": hi})
+    return rows
+
+
+def _pass_plot(camp: Campaign, rows: list[dict], path: Path) -> None:
+    plt = _plt()
+    crit = list(dict.fromkeys(r["criterion"] for r in rows))
+    grp = list(dict.fromkeys(r["group"] for r in rows))
+    fig, ax = plt.subplots(figsize=(max(7, 1.6 * len(grp) * len(crit) / 2), 4.5))
+    w = 0.8 / len(crit)
+    for j, c in enumerate(crit):
+        rs = [next(r for r in rows if r["group"] == g and r["criterion"] == c) for g in grp]
+        x = np.arange(len(grp)) + j * w
+        rate = np.array([r["rate"] for r in rs])
+        err = np.array([[r["rate"] - r["lo"] for r in rs], [r["hi"] - r["rate"] for r in rs]])
+        ax.bar(x, rate, w, yerr=err, capsize=3, label=c)
+    ax.set_xticks(np.arange(len(grp)) + 0.4 - w / 2, grp, fontsize=8, rotation=10)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("pass rate (95 % Wilson interval)")
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_title(f"{camp.name}: pass rates", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def influence(ok: pd.DataFrame, col: str, top: int = 3) -> list[tuple[str, float]]:
+    """The ``top`` input columns of largest |Spearman rank correlation| with metric ``col``."""
+    ins = [c for c in ok.columns if (c.startswith("in.") or c.startswith("sweep."))
+           and pd.api.types.is_numeric_dtype(ok[c]) and ok[c].nunique() > 1]
+    y = ok[col].rank()
+    cors = [(c, float(ok[c].rank().corr(y))) for c in ins]
+    cors = [(c, r) for c, r in cors if math.isfinite(r)]
+    return sorted(cors, key=lambda cr: -abs(cr[1]))[:top]
+
+
+def _scatter(camp: Campaign, ok: pd.DataFrame, path: Path) -> dict[str, list]:
+    plt = _plt()
+    fig, axes = plt.subplots(len(METRICS), 3, figsize=(12, 3.0 * len(METRICS)), squeeze=False)
+    found = {}
+    for i, (col, (label, log, attr)) in enumerate(METRICS.items()):
+        inf = influence(ok, col)
+        found[col] = inf
+        for j in range(3):
+            ax = axes[i, j]
+            if j >= len(inf):
+                ax.axis("off")
+                continue
+            c, r = inf[j]
+            good = ok["pass"].astype(bool)
+            for sel, color, lab in ((good, "tab:blue", "pass"), (~good, "tab:red", "fail")):
+                ax.scatter(ok.loc[sel, c], ok.loc[sel, col], s=6, color=color, label=lab,
+                           alpha=0.6)
+            if log:
+                ax.set_yscale("log")
+            if c.startswith("sweep."):
+                ax.set_xscale("log")
+            thr = _threshold(camp, attr)
+            if thr is not None:
+                ax.axhline(thr, color="r", ls="--", lw=1)
+            ax.set_xlabel(f"{c}  (ρ = {r:+.2f})", fontsize=8)
+            ax.set_ylabel(label, fontsize=8)
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{camp.name}: metrics against the most influential inputs (Spearman ρ)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return found
+
+
+def _ratio_table(ok_all: pd.DataFrame, n_all: int) -> list[str]:
+    lines = ["| peak \\|τ_c\\| ≤ x τ_max | runs | rate | 95 % Wilson |", "|---|---|---|---|"]
+    for x in RATIOS:
+        k = int((ok_all["m.peak_tau_c_ratio"] <= x).sum())
+        lo, hi = wilson(k, n_all)
+        lines.append(f"| x = {x:g} | {k}/{n_all} | {k / n_all:.3f} | [{lo:.3f}, {hi:.3f}] |")
+    return lines
+
+
+def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
+    """Write the figures and ``report.md`` into ``folder``; returns the Markdown path."""
+    folder = Path(folder)
+    ok = df[df["status"] == "ok"]
+    figs = []
+    if len(ok):
+        _cdf_hist(camp, ok, folder / "cdf.png", True)
+        _cdf_hist(camp, ok, folder / "histograms.png", False)
+        figs += ["cdf.png", "histograms.png"]
+    rows = pass_table(camp, df)
+    _pass_plot(camp, rows, folder / "pass_rates.png")
+    figs.append("pass_rates.png")
+    inf = _scatter(camp, ok, folder / "scatter.png") if len(ok) > 2 else {}
+    if inf:
+        figs.append("scatter.png")
+    md = [f"# Campaign `{camp.name}`", "", camp.description, "",
+          f"Base scenario `{camp.base}`, {len(df)} runs stored, master seed {camp.seed}. "
+          f"Reproduce: `make campaign CAMPAIGN={camp.name} RUNS={len(df)}`; one run: "
+          f"`python -m runtime campaign rerun {camp.name} RUN_ID`.", "",
+          "## Pass rates (95 % Wilson intervals; a failed run counts as not passing)", "",
+          "| group | criterion | passed | rate | 95 % interval |", "|---|---|---|---|---|"]
+    md += [f"| {r['group']} | {r['criterion']} | {r['passed']}/{r['runs']} | {r['rate']:.3f} | "
+           f"[{r['lo']:.3f}, {r['hi']:.3f}] |" for r in rows]
+    md += ["", "Criteria: " + ", ".join(f"{k} = {getattr(camp.criteria, k)}" for k in
+                                        camp.criteria.names()) + f" (window {camp.criteria.window}"
+           " s).", "", "## Peak commanded torque (all runs)", ""]
+    md += _ratio_table(ok, len(df)) if len(ok) else ["no completed run"]
+    md += ["", "## Statuses", "", "| status | runs |", "|---|---|"]
+    md += [f"| {s} | {k} |" for s, k in df["status"].value_counts().items()]
+    bad = df[df["status"] != "ok"].head(10)
+    for _, r in bad.iterrows():
+        md.append(f"- run {int(r['run_id'])}: {r['status']}: {r['error']}")
+    md += ["", "## Worst runs", ""]
+    for col, (label, _, _) in METRICS.items():
+        if len(ok):
+            w = ok.nlargest(5, col)
+            md.append(f"- {label}: " + ", ".join(f"run {int(i)} ({v:.3g})" for i, v in
+                                                  zip(w["run_id"], w[col], strict=True)))
+    md += ["", "## Most influential inputs (|Spearman ρ|)", ""]
+    for col, lst in inf.items():
+        md.append(f"- {METRICS[col][0]}: " + ", ".join(f"`{c}` ({r:+.2f})" for c, r in lst))
+    md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
+    path = folder / "report.md"
+    path.write_text("\n".join(md) + "\n")
+    return path

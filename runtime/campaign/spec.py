@@ -1,0 +1,387 @@
+"""Campaign files (TOML, ``campaigns/*.toml``): parsing and complete validation.
+
+A campaign is a base scenario, dispersions of its keys, integrator (or any scalar) settings to
+sweep, a run count, a master seed and pass criteria. :func:`load` checks every item and raises a
+typed :mod:`runtime.campaign.errors` exception naming it; nothing runs before. Dispersions are
+applied to the raw scenario table and validated by :func:`runtime.scenario.from_dict`, so every
+key the runtime accepts can be dispersed. Format: docs/campaigns.md.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from .. import scenario as scn
+from ..errors import RuntimeElsyncError
+from .errors import (
+    BaseScenarioError,
+    CampaignError,
+    CampaignNameError,
+    CriteriaError,
+    DispersionError,
+    DistributionError,
+    SweepError,
+    UnknownCampaignError,
+    UnknownKeyError,
+)
+
+CAMPAIGNS = Path(__file__).resolve().parents[2] / "campaigns"
+NAME = re.compile(r"[A-Za-z0-9_-]+")
+TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
+       "criteria"}
+DISTS = {"uniform": {"low", "high"}, "normal": {"mean", "std"}, "loguniform": {"low", "high"},
+         "choice": {"values", "weights"}}
+DISP_KEYS = {"dist", "mode", "per", "agents", "rotation"} | set().union(*DISTS.values())
+MODES = ("absolute", "offset", "relative", "scale")  # v, nom + v, nom (1 + v), nom v
+PERS = ("axis", "agent", "run")
+CRITERIA = {"tau_c_ratio", "rms_sync_error", "window", "no_saturation_after",
+            "estimates_bounded"}
+MAX_RUNS = 10_000_000
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """One distribution. ``kind`` in DISTS; ``args`` its parameters (``values`` a tuple)."""
+
+    kind: str
+    args: tuple[tuple[str, Any], ...]
+
+    def arg(self, name: str, default: Any = None) -> Any:
+        """Parameter ``name`` of the distribution."""
+        return dict(self.args).get(name, default)
+
+    def central(self) -> Any:
+        """A representative value (dry runs): midpoint, mean, geometric mean, first choice."""
+        if self.kind == "uniform":
+            return 0.5 * (self.arg("low") + self.arg("high"))
+        if self.kind == "normal":
+            return self.arg("mean", 0.0)
+        if self.kind == "loguniform":
+            return math.sqrt(self.arg("low") * self.arg("high"))
+        return self.arg("values")[0]
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """A dispersed scenario key. ``section`` is a scenario section or ``agents``; ``field`` the
+    key inside it; ``agents`` the agent ids (None: all) for agent keys; ``rotation`` the standard
+    deviation (rad) of the random rotation applied to a full inertia matrix."""
+
+    key: str
+    section: str
+    field: str
+    dist: Distribution
+    mode: str
+    per: str
+    agents: tuple[int, ...] | None
+    rotation: float
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """Pass criteria (None: not checked). tau_c_ratio k: max |tau_c| <= k tau_max over every
+    accepted step; rms_sync_error eps: RMS sync error over the last ``window`` s <= eps for every
+    agent; no_saturation_after T (s): no sample at t >= T with |tau_c| > tau_max; estimates_bounded:
+    the runtime's bounded-estimates check."""
+
+    tau_c_ratio: float | None = None
+    rms_sync_error: float | None = None
+    window: float = 10.0
+    no_saturation_after: float | None = None
+    estimates_bounded: bool = False
+
+    def names(self) -> list[str]:
+        """Names of the active criteria (the ``pass.<name>`` columns)."""
+        out = [k for k in ("tau_c_ratio", "rms_sync_error", "no_saturation_after")
+               if getattr(self, k) is not None]
+        return out + (["estimates_bounded"] if self.estimates_bounded else [])
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign. ``base_raw`` is the base scenario table with the overrides merged
+    (never mutated); ``sweep`` is ((key, values), ...) in file order; ``n`` the system's dof."""
+
+    name: str
+    description: str
+    base: str
+    base_raw: dict[str, Any]
+    runs: int
+    seed: int
+    dispersions: tuple[Dispersion, ...]
+    sweep: tuple[tuple[str, tuple[Any, ...]], ...]
+    criteria: Criteria
+    n: int
+
+    def with_runs(self, runs: int) -> Campaign:
+        """The same campaign with another run count (the first runs do not change)."""
+        return Campaign(self.name, self.description, self.base, self.base_raw, _runs(
+            self.name, runs), self.seed, self.dispersions, self.sweep, self.criteria, self.n)
+
+    def digest(self) -> str:
+        """SHA-256 of everything that decides a run's inputs and verdict (not the run count)."""
+        doc = {"base_raw": self.base_raw, "seed": self.seed, "sweep": self.sweep,
+               "dispersions": [d.__dict__ | {"dist": d.dist.__dict__} for d in self.dispersions],
+               "criteria": self.criteria.__dict__}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()
+
+
+def known() -> list[str]:
+    """Names of the shipped campaigns (file stems in ``campaigns/``)."""
+    return sorted(p.stem for p in CAMPAIGNS.glob("*.toml"))
+
+
+def resolve(name_or_path: str) -> Path:
+    """A campaign name (``paper_mu1_dispersions``) or a path to a TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.is_file():
+        return p
+    if NAME.fullmatch(name_or_path) and (CAMPAIGNS / f"{name_or_path}.toml").is_file():
+        return CAMPAIGNS / f"{name_or_path}.toml"
+    raise UnknownCampaignError(name_or_path, known())
+
+
+def load(name_or_path: str, runs: int | None = None) -> Campaign:
+    """Read and validate a campaign file; ``runs`` overrides its run count."""
+    path = resolve(name_or_path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+        raw = tomllib.loads(text)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
+        raise CampaignError(path.stem, "file", f"not valid UTF-8 TOML: {exc}") from exc
+    except OSError as exc:
+        raise CampaignError(path.stem, "file", f"cannot read: {exc}") from exc
+    camp = from_dict(raw, path.stem, path.parent)
+    return camp if runs is None else camp.with_runs(runs)
+
+
+def _check_table(c: str, where: str, d: Any, allowed: set[str]) -> dict:
+    if not isinstance(d, dict):
+        raise CampaignError(c, where, "expected a table")
+    extra = sorted(set(d) - allowed)
+    if extra:
+        raise UnknownKeyError(c, f"{where}.{extra[0]}" if where else extra[0],
+                              f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    return d
+
+
+def _table(c: str, where: str, d: Any) -> dict:
+    if not isinstance(d, dict):
+        raise CampaignError(c, where, "expected a table")
+    return d
+
+
+def _number(c: str, item: str, v: Any, exc: type[CampaignError] = CampaignError) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise exc(c, item, f"expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _runs(c: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_RUNS:
+        raise CampaignError(c, "runs", f"an integer in [1, {MAX_RUNS}] is required, got {v!r}")
+    return v
+
+
+def _distribution(c: str, where: str, d: dict) -> Distribution:
+    kind = d.get("dist")
+    if kind not in DISTS:
+        raise DistributionError(c, f"{where}.dist", f"unknown distribution {kind!r} (known: "
+                                f"{', '.join(DISTS)})")
+    for k in set().union(*DISTS.values()) - DISTS[kind]:
+        if k in d:
+            raise DistributionError(c, f"{where}.{k}", f"not a parameter of {kind!r} (its "
+                                    f"parameters: {', '.join(sorted(DISTS[kind]))})")
+    if kind in ("uniform", "loguniform"):
+        lo = _number(c, f"{where}.low", d.get("low"), DistributionError)
+        hi = _number(c, f"{where}.high", d.get("high"), DistributionError)
+        if not lo < hi:
+            raise DistributionError(c, f"{where}.high", f"must be > low ({lo}), got {hi}")
+        if kind == "loguniform" and lo <= 0:
+            raise DistributionError(c, f"{where}.low", f"loguniform needs low > 0, got {lo}")
+        return Distribution(kind, (("low", lo), ("high", hi)))
+    if kind == "normal":
+        mean = _number(c, f"{where}.mean", d.get("mean", 0.0), DistributionError)
+        std = _number(c, f"{where}.std", d.get("std"), DistributionError)
+        if std <= 0:
+            raise DistributionError(c, f"{where}.std", f"must be > 0, got {std}")
+        return Distribution(kind, (("mean", mean), ("std", std)))
+    vals = d.get("values")
+    if not isinstance(vals, list) or not vals:
+        raise DistributionError(c, f"{where}.values", "a non-empty list is required")
+    types = {type(v) for v in vals}
+    if not (types <= {int, float} or types == {str} or types == {bool}):
+        raise DistributionError(c, f"{where}.values", "all numbers, all strings or all booleans")
+    if types <= {int, float}:
+        vals = [_number(c, f"{where}.values[{i}]", v, DistributionError)
+                for i, v in enumerate(vals)]
+    w = d.get("weights")
+    if w is not None:
+        if not isinstance(w, list) or len(w) != len(vals):
+            raise DistributionError(c, f"{where}.weights", f"a list of {len(vals)} numbers")
+        w = [_number(c, f"{where}.weights[{i}]", x, DistributionError) for i, x in enumerate(w)]
+        if min(w) < 0 or sum(w) <= 0:
+            raise DistributionError(c, f"{where}.weights", "must be >= 0 with a positive sum")
+        w = tuple(x / sum(w) for x in w)
+    return Distribution(kind, (("values", tuple(vals)), ("weights", w)))
+
+
+def _dispersion(c: str, key: str, d: Any, agent_ids: list[int]) -> Dispersion:
+    where = f"dispersions.{key}"
+    _check_table(c, where, d, DISP_KEYS)
+    parts = key.split(".")
+    if len(parts) != 2:
+        raise UnknownKeyError(c, where, "expected '<section>.<key>' or 'agents.<key>'")
+    sec, fld = parts
+    allowed = (scn.AGENT_KEYS - {"id"}) if sec == "agents" else scn.SECTIONS.get(sec)
+    if allowed is None or fld not in allowed:
+        raise UnknownKeyError(c, where, "not a scenario key (sections: "
+                              f"{', '.join(sorted(scn.SECTIONS))}, agents)")
+    dist = _distribution(c, where, d)
+    mode = d.get("mode", "absolute")
+    if mode not in MODES:
+        raise DispersionError(c, f"{where}.mode", f"{mode!r}; known: {', '.join(MODES)}")
+    if dist.kind == "choice" and mode != "absolute" and not isinstance(
+            dist.arg("values")[0], float):
+        raise DispersionError(c, f"{where}.mode", "non-numeric choices need mode 'absolute'")
+    per = d.get("per", "axis")
+    if per not in PERS:
+        raise DispersionError(c, f"{where}.per", f"{per!r}; known: {', '.join(PERS)}")
+    agents = d.get("agents")
+    if agents is not None:
+        if sec != "agents":
+            raise DispersionError(c, f"{where}.agents", "only for agents.* keys")
+        if not isinstance(agents, list) or not agents or any(
+                isinstance(a, bool) or a not in agent_ids for a in agents):
+            raise DispersionError(c, f"{where}.agents", f"a non-empty list of agent ids of the "
+                                  f"base scenario ({agent_ids}), got {agents!r}")
+        if len(set(agents)) != len(agents):
+            raise DispersionError(c, f"{where}.agents", "duplicate agent id")
+        agents = tuple(sorted(agents))
+    rot = d.get("rotation", 0.0)
+    rot = _number(c, f"{where}.rotation", rot, DispersionError)
+    if rot < 0 or (rot and fld != "inertia"):
+        raise DispersionError(c, f"{where}.rotation", "a std >= 0 (rad), for agents.inertia")
+    return Dispersion(key, sec, fld, dist, mode, per, agents, rot)
+
+
+def _criteria(c: str, d: Any) -> Criteria:
+    _check_table(c, "criteria", d, CRITERIA)
+    vals: dict[str, Any] = {}
+    for k in ("tau_c_ratio", "rms_sync_error", "no_saturation_after", "window"):
+        if k in d:
+            vals[k] = _number(c, f"criteria.{k}", d[k], CriteriaError)
+            if vals[k] < 0 or (k != "no_saturation_after" and vals[k] == 0):
+                raise CriteriaError(c, f"criteria.{k}", f"must be > 0, got {vals[k]}")
+    if "estimates_bounded" in d:
+        if not isinstance(d["estimates_bounded"], bool):
+            raise CriteriaError(c, "criteria.estimates_bounded", "true or false")
+        vals["estimates_bounded"] = d["estimates_bounded"]
+    return Criteria(**vals)
+
+
+def _base(c: str, raw: dict, folder: Path) -> tuple[str, dict]:
+    base = raw.get("base")
+    if not isinstance(base, str) or not base:
+        raise CampaignError(c, "base", "required: a scenario name or a .toml path")
+    rel = folder / base
+    target = str(rel) if base.endswith(".toml") and rel.is_file() else base
+    try:
+        path = scn.resolve(target)
+        braw = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except RuntimeElsyncError as exc:
+        raise BaseScenarioError(c, "base", str(exc)) from exc
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
+        raise BaseScenarioError(c, "base", f"cannot read {base!r}: {exc}") from exc
+    ov = _check_table(c, "overrides", raw.get("overrides", {}), scn.TOP)
+    for k, v in ov.items():
+        if isinstance(v, dict) and isinstance(braw.get(k), dict):
+            braw[k] = {**braw[k], **v}
+        else:
+            braw[k] = v
+    return base, braw
+
+
+def validate(c: str, item: str, raw: dict[str, Any]) -> scn.Scenario:
+    """``from_dict`` of a copy of ``raw``; a scenario error becomes a BaseScenarioError."""
+    try:
+        return scn.from_dict(copy.deepcopy(raw), c)
+    except RuntimeElsyncError as exc:
+        raise BaseScenarioError(c, item, str(exc)) from exc
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:  # defensive: the loader's
+        raise BaseScenarioError(c, item, f"rejected by the scenario loader: {exc!r}") from exc
+
+
+def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None) -> Campaign:
+    """Validate a parsed campaign table (see :func:`load`); ``folder`` resolves a relative base."""
+    c = str(raw.get("name", stem)) if isinstance(raw, dict) else stem
+    if not NAME.fullmatch(c):
+        raise CampaignNameError(c, "name", "a plain name [A-Za-z0-9_-]+ is required")
+    _check_table(c, "", raw, TOP)
+    desc = raw.get("description", "")
+    if not isinstance(desc, str):
+        raise CampaignError(c, "description", "a string is required")
+    base, braw = _base(c, raw, folder or CAMPAIGNS)
+    sc0 = validate(c, "base", braw)
+    runs = _runs(c, raw.get("runs"))
+    seed = raw.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
+        raise CampaignError(c, "seed", f"an integer in [0, 2^63) is required, got {seed!r}")
+    ids = [a.id for a in sc0.agents]
+    disp_raw = _table(c, "dispersions", raw.get("dispersions", {}))
+    disps = tuple(_dispersion(c, k, v, ids) for k, v in disp_raw.items())
+    sweep_raw = _table(c, "sweep", raw.get("sweep", {}))
+    sweep = []
+    for key, vals in sweep_raw.items():
+        sec, _, fld = key.partition(".")
+        if sec not in scn.SECTIONS or fld not in scn.SECTIONS[sec]:
+            raise UnknownKeyError(c, f"sweep.{key}", "not a scenario key '<section>.<key>'")
+        if any(d.key == key for d in disps):
+            raise SweepError(c, f"sweep.{key}", "both swept and dispersed")
+        if not isinstance(vals, list) or not vals or len(vals) > 1000:
+            raise SweepError(c, f"sweep.{key}", "a non-empty list of at most 1000 values")
+        if len({json.dumps(v, sort_keys=True) for v in vals}) != len(vals):
+            raise SweepError(c, f"sweep.{key}", "duplicate value")
+        sweep.append((key, tuple(vals)))
+    crit = _criteria(c, raw.get("criteria", {}))
+    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, sc0.system.n)
+    _dry_runs(camp)
+    return camp
+
+
+def _dry_runs(camp: Campaign) -> None:
+    """Every sweep value and every dispersion (at its distribution's central value) must give a
+    valid scenario, so a shape or type mistake is a load error naming the key, not N failed runs.
+    """
+    from .dispersion import apply_one, set_key
+
+    for key, vals in camp.sweep:
+        for i, v in enumerate(vals):
+            raw = copy.deepcopy(camp.base_raw)
+            set_key(raw, key, v)
+            try:
+                validate(camp.name, f"sweep.{key}[{i}]", raw)
+            except BaseScenarioError as exc:
+                raise SweepError(camp.name, f"sweep.{key}[{i}]", str(exc.__cause__)) from exc
+    for d in camp.dispersions:
+        cases = [d]
+        if d.dist.kind == "choice":  # every choice must be valid, not just the first
+            cases = [replace(d, dist=Distribution("choice", (("values", (v,)), ("weights", None))))
+                     for v in d.dist.arg("values")]
+        for case in cases:
+            raw = copy.deepcopy(camp.base_raw)
+            apply_one(case, raw, None, camp.n, {}, camp.name)
+            try:
+                validate(camp.name, f"dispersions.{d.key}", raw)
+            except BaseScenarioError as exc:
+                hint = " (a scalar key: use per = 'run')" if d.per == "axis" else ""
+                raise DispersionError(camp.name, f"dispersions.{d.key}",
+                                      f"{exc.__cause__}{hint}") from exc

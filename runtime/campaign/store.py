@@ -1,0 +1,180 @@
+"""The results folder ``out/campaigns/<name>/``: one Parquet row per run, written as runs finish.
+
+Layout: ``campaign.json`` (the elsync marker: tool, kind, campaign name, digest of the inputs),
+``parts/part-*.parquet`` (one file per finished batch, each written to a temp name and renamed),
+``results.parquet`` (compaction of the parts), ``.lock`` (a lock held while a campaign runs).
+A run is finished when its row is on disk: resuming skips it, so runs are never redone; reading
+drops duplicates of a run id (a crash between compaction and removing the parts), so no run is
+ever counted twice. Only folders carrying the marker are replaced (``fresh``); anything else is
+refused with a typed error naming the path.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .errors import StoreError
+from .spec import Campaign
+
+MARKER = "campaign.json"
+TOOL = "elsync"
+KIND = "elsync.campaign/1"
+FIRST = ["run_id", "seed", "status", "error", "wall_s", "traj_sha256"]
+
+
+def default_folder(camp: Campaign, root: Path | None = None) -> Path:
+    """``<root>/<name>`` (default root ``out/campaigns``); the name is a plain name."""
+    return (root or Path("out") / "campaigns") / camp.name
+
+
+def read_marker(folder: Path) -> dict[str, Any] | None:
+    """The marker of an elsync campaign folder, or None when the folder is not one."""
+    try:
+        doc = json.loads((folder / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    if isinstance(doc, dict) and doc.get("tool") == TOOL and doc.get("kind") == KIND:
+        return doc
+    return None
+
+
+def order_columns(df: pd.DataFrame) -> pd.DataFrame:
+    """Columns in a stable order: ids and status, sweep.*, in.*, m.*, pass.*, pass."""
+    cols = list(df.columns)
+    rank = {"sweep.": 1, "in.": 2, "m.": 3, "pass.": 4}
+
+    def key(c: str) -> tuple[int, int, str]:
+        if c in FIRST:
+            return (0, FIRST.index(c), "")
+        if c == "pass":
+            return (5, 0, "")
+        return (next((r for p, r in rank.items() if c.startswith(p)), 6), cols.index(c), "")
+
+    return df[sorted(cols, key=key)]
+
+
+def read_table(folder: Path) -> pd.DataFrame:
+    """Every stored row of a campaign folder, one per run id, sorted by run id."""
+    files = ([folder / "results.parquet"] if (folder / "results.parquet").is_file() else [])
+    files += sorted((folder / "parts").glob("part-*.parquet"))
+    frames = [pd.read_parquet(f) for f in files]
+    if not frames:
+        return pd.DataFrame({c: [] for c in FIRST})
+    df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    df = df.drop_duplicates("run_id", keep="first").sort_values("run_id", kind="stable")
+    return order_columns(df.reset_index(drop=True))
+
+
+class Store:
+    """An open (locked) results folder of one campaign."""
+
+    def __init__(self, folder: Path, camp: Campaign, fresh: bool = False) -> None:
+        self.folder = Path(folder)
+        self.camp = camp
+        self._open(fresh)
+        self._lock = open(self.folder / ".lock", "w")  # noqa: SIM115 - held until close()
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            self._lock.close()
+            raise StoreError(str(self.folder), "another campaign run holds its lock") from exc
+        for tmp in (self.folder / "parts").glob(".tmp-*"):
+            tmp.unlink(missing_ok=True)
+        done = read_table(self.folder)
+        self._done = set(int(i) for i in done["run_id"])
+        self._failed = set(int(i) for i in done.loc[done["status"] != "ok", "run_id"])
+        self._write_marker()
+
+    def _open(self, fresh: bool) -> None:
+        f = self.folder
+        try:
+            if f.exists() and not f.is_dir():
+                raise StoreError(str(f), "exists and is not a folder")
+            mark = read_marker(f) if f.is_dir() else None
+            if f.is_dir() and mark is None and any(f.iterdir()):
+                raise StoreError(str(f), f"not an elsync campaign folder (no {MARKER}); "
+                                 "refusing to write into it")
+            if mark is not None and (fresh or mark.get("digest") != self.camp.digest()):
+                if not fresh:
+                    raise StoreError(str(f), f"holds results of another version of campaign "
+                                     f"{mark.get('name')!r} (the file or its base scenario "
+                                     "changed); use --fresh to replace them")
+                old = f.with_name(f".{f.name}.old-{uuid.uuid4().hex[:8]}")
+                f.rename(old)
+                shutil.rmtree(old)
+            (f / "parts").mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(str(f), f"{exc.strerror or exc}") from exc
+
+    def _write_marker(self) -> None:
+        doc = {"tool": TOOL, "kind": KIND, "name": self.camp.name,
+               "digest": self.camp.digest(), "runs": self.camp.runs, "seed": self.camp.seed,
+               "base": self.camp.base, "criteria": self.camp.criteria.names()}
+        tmp = self.folder / f".{MARKER}.tmp"
+        tmp.write_text(json.dumps(doc, indent=2) + "\n")
+        os.replace(tmp, self.folder / MARKER)
+
+    @property
+    def count(self) -> int:
+        """Runs stored."""
+        return len(self._done)
+
+    @property
+    def failed_count(self) -> int:
+        """Runs stored whose status is not ok."""
+        return len(self._failed)
+
+    def done_ids(self) -> set[int]:
+        """Run ids already stored."""
+        return set(self._done)
+
+    def append(self, rows: list[dict[str, Any]]) -> None:
+        """Store finished rows now (one part file, renamed into place)."""
+        rows = [r for r in rows if r["run_id"] not in self._done]
+        if not rows:
+            return
+        df = pd.DataFrame(rows)
+        name = f"part-{rows[0]['run_id']:09d}-{uuid.uuid4().hex[:8]}.parquet"
+        tmp = self.folder / "parts" / f".tmp-{name}"
+        try:
+            df.to_parquet(tmp, index=False)
+            os.replace(tmp, self.folder / "parts" / name)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise StoreError(str(self.folder), f"cannot write results: {exc}") from exc
+        for r in rows:
+            self._done.add(int(r["run_id"]))
+            if r["status"] != "ok":
+                self._failed.add(int(r["run_id"]))
+
+    def compact(self) -> pd.DataFrame:
+        """Merge the parts into results.parquet (renamed into place), then remove them."""
+        parts = sorted((self.folder / "parts").glob("part-*.parquet"))
+        df = read_table(self.folder)
+        if parts or not (self.folder / "results.parquet").is_file():
+            tmp = self.folder / ".results.parquet.tmp"
+            df.to_parquet(tmp, index=False)
+            os.replace(tmp, self.folder / "results.parquet")
+            for p in parts:
+                p.unlink(missing_ok=True)
+        return df
+
+    def close(self) -> None:
+        """Release the lock (idempotent)."""
+        if not self._lock.closed:
+            fcntl.flock(self._lock, fcntl.LOCK_UN)
+            self._lock.close()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

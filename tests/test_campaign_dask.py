@@ -1,0 +1,147 @@
+"""Campaigns on a real dask.distributed LocalCluster (2 worker processes, 127.0.0.1 only):
+parallel equals serial bit for bit, a killed worker, interrupt and resume, no duplicate runs."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import pandas as pd
+import psutil
+import pytest
+from distributed import Client
+
+from runtime.campaign import spec
+from runtime.campaign.evaluate import run_batch
+from runtime.campaign.execute import execute, local_cluster
+from runtime.campaign.store import Store, read_table
+
+SHORT = """
+base = "paper_mu100"
+runs = {runs}
+seed = 11
+[overrides.output]
+t_final = 1.5
+[sweep]
+"integrator.rtol" = [1e-6, 1e-7]
+[dispersions."agents.inertia"]
+dist = "uniform"
+low = -0.2
+high = 0.2
+mode = "relative"
+[dispersions."agents.q0"]
+dist = "normal"
+std = 0.05
+mode = "offset"
+[dispersions."limits.mu"]
+dist = "choice"
+values = [1.0, 100.0]
+per = "run"
+[criteria]
+tau_c_ratio = 5.0
+rms_sync_error = 0.5
+window = 0.5
+no_saturation_after = 1.0
+"""
+VOLATILE = ["wall_s", "m.wall_s"]  # wall-clock times: the only columns allowed to differ
+
+
+def campaign(tmp: Path, runs: int, name: str = "short") -> spec.Campaign:
+    p = tmp / f"{name}.toml"
+    p.write_text(SHORT.format(runs=runs))
+    return spec.load(str(p))
+
+
+def stable(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=VOLATILE).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with local_cluster(2) as cluster, Client(cluster) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory) -> pd.DataFrame:
+    """The reference: every run evaluated in this process, stored through the same Store."""
+    tmp = tmp_path_factory.mktemp("serial")
+    camp = campaign(tmp, 12)
+    with Store(tmp / "out", camp) as st:
+        for i in range(camp.runs):
+            st.append(run_batch(camp, [i]))
+        return st.compact()
+
+
+def test_cluster_listens_on_loopback_only(client) -> None:
+    info = client.scheduler_info()
+    addrs = [client.scheduler.address, *info["workers"]]
+    assert all(a.startswith("tcp://127.0.0.1:") for a in addrs), addrs
+    assert client.dashboard_link.startswith("http://127.0.0.1:")
+    pids = [os.getpid(), *client.run(os.getpid).values()]
+    for pid in pids:
+        for conn in psutil.Process(pid).net_connections(kind="inet"):
+            if conn.status == psutil.CONN_LISTEN:
+                assert conn.laddr.ip == "127.0.0.1", (pid, conn)
+
+
+def test_two_workers_equal_serial_bit_for_bit(client, serial, tmp_path: Path) -> None:
+    camp = campaign(tmp_path, 12)
+    with Store(tmp_path / "out", camp) as st:
+        out = execute(camp, client, st, batch=2, progress=False)
+        df = st.compact()
+    assert out.stored == 12 and not out.lost and not out.interrupted
+    assert list(df["run_id"]) == list(range(12))
+    assert (df["status"] == "ok").all(), df["error"].tolist()
+    pd.testing.assert_frame_equal(stable(df), stable(serial), check_exact=True)
+    # the dispersions and the sweep really vary the runs; the criteria really discriminate
+    assert df["traj_sha256"].nunique() == 12 and set(df["in.limits.mu"]) == {1.0, 100.0}
+    assert 0 < df["pass.tau_c_ratio"].sum() < 12
+
+
+def test_interrupt_and_resume_equals_uninterrupted(client, serial, tmp_path: Path) -> None:
+    camp = campaign(tmp_path, 12)
+
+    def stop(n: int) -> None:
+        if n >= 4:
+            raise KeyboardInterrupt
+
+    with Store(tmp_path / "out", camp) as st:
+        out = execute(camp, client, st, progress=False, on_batch=stop)
+    assert out.interrupted and out.stored == 4
+    parts = read_table(tmp_path / "out")
+    assert len(parts) == 4
+    with Store(tmp_path / "out", camp) as st:
+        assert st.count == 4
+        out2 = execute(camp, client, st, progress=False)
+        df = st.compact()
+    assert out2.stored == 8  # the 4 finished runs are not redone
+    pd.testing.assert_frame_equal(stable(df), stable(serial), check_exact=True)
+    # first N runs the same whatever N: extending to 14 keeps rows 0..11 and adds 2
+    camp14 = camp.with_runs(14)
+    with Store(tmp_path / "out", camp14) as st:
+        out3 = execute(camp14, client, st, progress=False)
+        df14 = st.compact()
+    assert out3.stored == 2 and list(df14["run_id"]) == list(range(14))
+    pd.testing.assert_frame_equal(stable(df14.iloc[:12]), stable(serial), check_exact=True)
+
+
+def test_killed_worker_campaign_completes_each_run_once(client, serial, tmp_path: Path) -> None:
+    camp = campaign(tmp_path, 12)
+    killed = []
+
+    def kill(n: int) -> None:
+        if n >= 2 and not killed:
+            busy = [w for w, keys in client.processing().items() if keys]
+            pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+            os.kill(pid, signal.SIGKILL)  # a worker with runs in flight dies
+            killed.append((pid, len(client.processing()[busy[0]])))
+
+    with Store(tmp_path / "out", camp) as st:
+        out = execute(camp, client, st, progress=False, on_batch=kill)
+        df = st.compact()
+    assert killed and killed[0][1] > 0 and not out.lost
+    assert sorted(df["run_id"]) == list(range(12)) and df["run_id"].is_unique
+    pd.testing.assert_frame_equal(stable(df), stable(serial), check_exact=True)
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted the killed worker
