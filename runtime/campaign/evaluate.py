@@ -8,7 +8,6 @@ m.* (metrics.json flattened, plus the aggregates below), pass.<criterion>, pass.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import math
@@ -22,7 +21,7 @@ from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
 from ..metrics import errors, metrics
 from ..simulate import Result, simulate
 from .dispersion import realize
-from .spec import Campaign
+from .spec import Campaign, scenario
 
 STATUSES = ("ok", "invalid", "simulation_error", "nonfinite", "error")
 AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "max_rms_error",
@@ -97,8 +96,7 @@ def _jsonable(v: Any) -> Any:
 def scenario_of(camp: Campaign, run_id: int) -> tuple[scn.Scenario, dict[str, Any], int]:
     """The validated scenario of a run (raises the scenario's typed error when invalid)."""
     raw, inputs, seed = realize(camp, run_id)
-    sc = scn.from_dict(copy.deepcopy(raw), f"{camp.name}-{run_id}")
-    return sc, inputs, seed
+    return scenario(f"{camp.name}-{run_id}", raw, camp.base_dir), inputs, seed
 
 
 def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
@@ -109,7 +107,7 @@ def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
     row.update({k: _jsonable(v) for k, v in inputs.items()})
     res = None
     try:
-        sc = scn.from_dict(copy.deepcopy(raw), f"{camp.name}-{run_id}")
+        sc = scenario(f"{camp.name}-{run_id}", raw, camp.base_dir)
         res = simulate(sc)
         m = metrics(res)
         row["traj_sha256"] = trajectory_hash(res)

@@ -20,34 +20,39 @@ from dataclasses import dataclass
 from distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from .. import native
 from ..build import library_path
-from ..system import load_system
 from .evaluate import run_batch
-from .spec import Campaign
+from .spec import Campaign, scenario
 from .store import Store
 
 log = logging.getLogger("runtime.campaign")
 
 
 class SystemPlugin(WorkerPlugin):
-    """Prepare a worker process once: compile/load the system's runtime library and read its
-    description; check that the worker's library is the client's (same sources and flags)."""
+    """Prepare a worker process once: validate the base scenario (reads the system layout) and
+    compile/load its runtime library (cached by content hash); check that the worker's library
+    is the client's (same generated sources and flags)."""
 
     name = "elsync-system"
 
-    def __init__(self, system: str, library_id: str) -> None:
-        self.system = system
+    def __init__(self, camp: Campaign, library_id: str) -> None:
+        self.camp = camp
         self.library_id = library_id
 
     def setup(self, worker) -> None:  # noqa: D102 - WorkerPlugin hook
-        from .. import native
+        ident = library_id(self.camp)
+        if ident != self.library_id:
+            raise RuntimeError(f"worker {worker.address}: library {ident} differs from the "
+                               f"client's {self.library_id} (another elsync version)")
 
-        lib = library_path(self.system)
-        if lib.parent.name != self.library_id:
-            raise RuntimeError(f"worker {worker.address}: library {lib.parent.name} differs "
-                               f"from the client's {self.library_id} (another elsync version)")
-        native.load(self.system)
-        load_system(self.system)
+
+def library_id(camp: Campaign) -> str:
+    """Load the campaign's system and runtime library in this process; returns the library's
+    cache id (``<system>-<sha>``, a hash of its sources and flags)."""
+    sc = scenario(f"{camp.name}-base", camp.base_raw, camp.base_dir)
+    native.load(sc.system.name, sc.system.folder)
+    return library_path(sc.system.name, sc.system.folder).parent.name
 
 
 def quiet_logs() -> None:
@@ -88,8 +93,7 @@ class Outcome:
 
 def prepare(client: Client, camp: Campaign) -> None:
     """Register the system plugin (every present and future worker)."""
-    system = camp.base_raw["system"]
-    client.register_plugin(SystemPlugin(system, library_path(system).parent.name))
+    client.register_plugin(SystemPlugin(camp, library_id(camp)))
 
 
 def execute(camp: Campaign, client: Client, store: Store, batch: int = 1,

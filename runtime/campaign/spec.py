@@ -108,7 +108,9 @@ class Criteria:
 @dataclass(frozen=True)
 class Campaign:
     """A validated campaign. ``base_raw`` is the base scenario table with the overrides merged
-    (never mutated); ``sweep`` is ((key, values), ...) in file order; ``n`` the system's dof."""
+    (never mutated); ``sweep`` is ((key, values), ...) in file order; ``n`` the system's dof;
+    ``base_dir`` the base scenario's folder (resolves a relative ``system``; not in the digest).
+    """
 
     name: str
     description: str
@@ -120,11 +122,11 @@ class Campaign:
     sweep: tuple[tuple[str, tuple[Any, ...]], ...]
     criteria: Criteria
     n: int
+    base_dir: str = ""
 
     def with_runs(self, runs: int) -> Campaign:
         """The same campaign with another run count (the first runs do not change)."""
-        return Campaign(self.name, self.description, self.base, self.base_raw, _runs(
-            self.name, runs), self.seed, self.dispersions, self.sweep, self.criteria, self.n)
+        return replace(self, runs=_runs(self.name, runs))
 
     def digest(self) -> str:
         """SHA-256 of everything that decides a run's inputs and verdict (not the run count)."""
@@ -288,32 +290,36 @@ def _criteria(c: str, d: Any) -> Criteria:
     return Criteria(**vals)
 
 
-def _base(c: str, raw: dict, folder: Path) -> tuple[str, dict]:
+def _base(c: str, raw: dict, folder: Path) -> tuple[str, dict, str]:
     base = raw.get("base")
     if not isinstance(base, str) or not base:
         raise CampaignError(c, "base", "required: a scenario name or a .toml path")
     rel = folder / base
     target = str(rel) if base.endswith(".toml") and rel.is_file() else base
     try:
-        path = scn.resolve(target)
-        braw = tomllib.loads(path.read_bytes().decode("utf-8"))
+        path = scn.resolve_file(target)
+        braw = scn.parse(path, path.stem)
     except RuntimeElsyncError as exc:
         raise BaseScenarioError(c, "base", str(exc)) from exc
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
-        raise BaseScenarioError(c, "base", f"cannot read {base!r}: {exc}") from exc
     ov = _check_table(c, "overrides", raw.get("overrides", {}), scn.TOP)
     for k, v in ov.items():
         if isinstance(v, dict) and isinstance(braw.get(k), dict):
             braw[k] = {**braw[k], **v}
         else:
             braw[k] = v
-    return base, braw
+    return base, braw, str(path.resolve().parent)
 
 
-def validate(c: str, item: str, raw: dict[str, Any]) -> scn.Scenario:
-    """``from_dict`` of a copy of ``raw``; a scenario error becomes a BaseScenarioError."""
+def scenario(c: str, raw: dict[str, Any], base_dir: str | None = None) -> scn.Scenario:
+    """``runtime.scenario.from_dict`` of a copy of ``raw`` named ``c`` (raises its errors);
+    ``base_dir`` resolves a relative ``system`` folder as for the base scenario file."""
+    return scn.from_dict(copy.deepcopy(raw), c, base=Path(base_dir) if base_dir else None)
+
+
+def validate(c: str, item: str, raw: dict[str, Any], base_dir: str | None) -> scn.Scenario:
+    """:func:`scenario`; a scenario error becomes a BaseScenarioError naming ``item``."""
     try:
-        return scn.from_dict(copy.deepcopy(raw), c)
+        return scenario(c, raw, base_dir)
     except RuntimeElsyncError as exc:
         raise BaseScenarioError(c, item, str(exc)) from exc
     except (TypeError, ValueError, KeyError, AttributeError) as exc:  # defensive: the loader's
@@ -329,8 +335,8 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None) -> Cam
     desc = raw.get("description", "")
     if not isinstance(desc, str):
         raise CampaignError(c, "description", "a string is required")
-    base, braw = _base(c, raw, folder or CAMPAIGNS)
-    sc0 = validate(c, "base", braw)
+    base, braw, base_dir = _base(c, raw, folder or CAMPAIGNS)
+    sc0 = validate(c, "base", braw, base_dir)
     runs = _runs(c, raw.get("runs"))
     seed = raw.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
@@ -352,7 +358,8 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None) -> Cam
             raise SweepError(c, f"sweep.{key}", "duplicate value")
         sweep.append((key, tuple(vals)))
     crit = _criteria(c, raw.get("criteria", {}))
-    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, sc0.system.n)
+    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, sc0.system.n,
+                    base_dir)
     _dry_runs(camp)
     return camp
 
@@ -368,7 +375,7 @@ def _dry_runs(camp: Campaign) -> None:
             raw = copy.deepcopy(camp.base_raw)
             set_key(raw, key, v)
             try:
-                validate(camp.name, f"sweep.{key}[{i}]", raw)
+                validate(camp.name, f"sweep.{key}[{i}]", raw, camp.base_dir)
             except BaseScenarioError as exc:
                 raise SweepError(camp.name, f"sweep.{key}[{i}]", str(exc.__cause__)) from exc
     for d in camp.dispersions:
@@ -380,7 +387,7 @@ def _dry_runs(camp: Campaign) -> None:
             raw = copy.deepcopy(camp.base_raw)
             apply_one(case, raw, None, camp.n, {}, camp.name)
             try:
-                validate(camp.name, f"dispersions.{d.key}", raw)
+                validate(camp.name, f"dispersions.{d.key}", raw, camp.base_dir)
             except BaseScenarioError as exc:
                 hint = " (a scalar key: use per = 'run')" if d.per == "axis" else ""
                 raise DispersionError(camp.name, f"dispersions.{d.key}",
