@@ -133,10 +133,12 @@ def test_killed_worker_campaign_completes_each_run_once(client, serial, tmp_path
 
     def kill(n: int) -> None:
         if n >= 2 and not killed:
-            busy = [w for w, keys in client.processing().items() if keys]
-            pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+            busy = [(w, len(keys)) for w, keys in client.processing().items() if keys]
+            if not busy:  # nothing in flight right now: try after the next batch
+                return
+            pid = client.run(os.getpid, workers=[busy[0][0]])[busy[0][0]]
             os.kill(pid, signal.SIGKILL)  # a worker with runs in flight dies
-            killed.append((pid, len(client.processing()[busy[0]])))
+            killed.append((pid, busy[0][1]))
 
     with Store(tmp_path / "out", camp) as st:
         out = execute(camp, client, st, progress=False, on_batch=kill)

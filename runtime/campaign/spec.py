@@ -195,7 +195,7 @@ def _runs(c: str, v: Any) -> int:
 
 def _distribution(c: str, where: str, d: dict) -> Distribution:
     kind = d.get("dist")
-    if kind not in DISTS:
+    if not isinstance(kind, str) or kind not in DISTS:
         raise DistributionError(c, f"{where}.dist", f"unknown distribution {kind!r} (known: "
                                 f"{', '.join(DISTS)})")
     for k in set().union(*DISTS.values()) - DISTS[kind]:
