@@ -1,7 +1,8 @@
-"""Packaging hook: ship the top-level ``templates/`` and ``scenarios/`` inside the package.
+"""Packaging hook: ship the top-level ``templates/``, ``scenarios/`` and ``campaigns/`` inside
+the package.
 
 The checkout keeps them at the top level (the project's layout); a built wheel carries copies as
-``derive/_data/templates`` and ``derive/_data/scenarios``, which ``derive.resources`` finds first.
+``derive/_data/<folder>``, which ``derive.resources`` finds first.
 Everything else is declared in pyproject.toml.
 """
 
@@ -13,7 +14,7 @@ from pathlib import Path
 from setuptools import setup
 from setuptools.command.build_py import build_py
 
-DATA = {"templates": "*.jinja", "scenarios": "*.toml"}
+DATA = {"templates": "*.jinja", "scenarios": "*.toml", "campaigns": "*.toml"}
 
 
 class BuildPyWithData(build_py):

@@ -1,9 +1,9 @@
-"""Where the shipped data live: the C templates and the scenarios.
+"""Where the shipped data live: the C templates, the scenarios and the campaigns.
 
-In a checkout they are the top-level ``templates/`` and ``scenarios/`` folders. A built wheel
-(``pip install .``) carries them inside the package as ``derive/_data/templates`` and
-``derive/_data/scenarios`` (``setup.py`` copies them there at build time), so an installed elsync
-works outside the checkout. The packaged copy is preferred when both exist.
+In a checkout they are the top-level ``templates/``, ``scenarios/`` and ``campaigns/`` folders. A
+built wheel (``pip install .``) carries them inside the package as ``derive/_data/<folder>``
+(``setup.py`` copies them there at build time), so an installed elsync works outside the checkout.
+The packaged copy is preferred when both exist.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ _PACKAGE = Path(__file__).resolve().parent
 
 
 def data_dir(name: str) -> Path:
-    """The folder of shipped data ``name`` ("templates" or "scenarios")."""
+    """The folder of shipped data ``name`` ("templates", "scenarios" or "campaigns")."""
     packaged = _PACKAGE / "_data" / name
     if packaged.is_dir():
         return packaged
@@ -23,3 +23,4 @@ def data_dir(name: str) -> Path:
 
 TEMPLATES = data_dir("templates")
 SCENARIOS = data_dir("scenarios")
+CAMPAIGNS = data_dir("campaigns")

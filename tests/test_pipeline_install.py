@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ("derive", "runtime", "templates", "scenarios", "pyproject.toml", "setup.py",
-           "MANIFEST.in", "README.md")
+SHIPPED = ("derive", "runtime", "templates", "scenarios", "campaigns", "pyproject.toml",
+           "setup.py", "MANIFEST.in", "README.md")
 
 USER_SYSTEM = """
 import sympy as sp
@@ -98,6 +98,7 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     assert package.startswith(str(purelib)), package  # the installed copy, not the checkout
     assert Path(templates) == Path(purelib) / "derive" / "_data" / "templates"
     assert (Path(scenarios) / "paper_mu1.toml").is_file()
+    assert sorted(p.name for p in (Path(scenarios).parent / "campaigns").glob("*.toml"))
     assert (Path(templates) / "system.c.jinja").is_file()
     out = user / "nb_out" / "nb_pendulum"
     assert Path(folder) == Path("nb_out") / "nb_pendulum"
