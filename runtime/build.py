@@ -53,17 +53,13 @@ def _sources(system: str, gen: Path) -> list[Path]:
     return files
 
 
-def defines(system: str, gen: Path | None = None) -> list[str]:
+def defines(system: str) -> list[str]:
     """Preprocessor flags that select the system prefix in ``elsnet.c``. ``elsnet.c`` #includes
     the generated wrapper source (one translation unit) with ``-D<SYSTEM>_INTERNAL_UNCHECKED``,
     which compiles the wrapper's static (never exported) unchecked fused entry points."""
     out = [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}",
            f'-DELS_HEADER="{system}.h"', f'-DELS_SOURCE="{system}.c"',
            f"-D{system.upper()}_INTERNAL_UNCHECKED"]
-    header = gen / f"{system}.h" if gen is not None else None
-    if header is not None and header.is_file() and \
-            f"{system}_leader_mask_t".encode() in header.read_bytes():
-        out.append("-DELS_HAVE_MASK")  # INTERIM: until every library has the mask C API
     return out
 
 
@@ -81,7 +77,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     h = hashlib.sha256()
     for name, data in blobs.items():
         h.update(name.encode() + b"\0" + data)
-    h.update(" ".join([cc, *STRICT, *OPT, *defines(system, gen)]).encode())
+    h.update(" ".join([cc, *STRICT, *OPT, *defines(system)]).encode())
     out_dir = cache_root() / f"{system}-{h.hexdigest()[:16]}"
     lib = out_dir / f"libelsnet_{system}.so"
     if lib.is_file():
@@ -97,7 +93,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
                 continue  # #included by elsnet.c (single translation unit)
             obj = wd / f"{src.stem}.o"
             extra = ["-Wno-unused-parameter"] if src.stem.endswith("_kernels") else []
-            _run(system, [cc, *STRICT, *extra, *OPT, *defines(system, gen), f"-I{wd}", "-c",
+            _run(system, [cc, *STRICT, *extra, *OPT, *defines(system), f"-I{wd}", "-c",
                           str(wd / src.name), "-o", str(obj)])
             objs.append(obj)
         tmp = wd / lib.name

@@ -246,10 +246,6 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
         raise _bad(folder, "default_structure", f"must be one of {list(structures)}")
     leader, nl = _members(folder, "leader", lay.get("leader"), structures)
     follower, nf = _members(folder, "follower", lay.get("follower"), structures)
-    if not _has_mask_api(folder, name):
-        # INTERIM until code generation lands the structure-mask C API: such a library
-        # implements Remark 7's masked estimates only.
-        structures, default = tuple(s for s in structures if s == "masked"), "masked"
     for role, mem in (("leader", leader), ("follower", follower)):
         names = {m.name for m in mem}
         need = {"K_tau", "qm", "qdm"} if role == "leader" else {"K_tau"}
@@ -257,13 +253,6 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
             raise _bad(folder, role, f"missing members {sorted(need - names)}")
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
                       follower, nl, nf, folder)
-
-
-def _has_mask_api(folder: Path, name: str) -> bool:
-    try:
-        return f"{name}_leader_mask_t".encode() in (folder / f"{name}.h").read_bytes()
-    except OSError:
-        return False
 
 
 def _diag_probe(info: SystemInfo) -> bool:

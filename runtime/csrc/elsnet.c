@@ -52,17 +52,9 @@ typedef SYM(_output_t) output_t;
 
 /* Estimate structure: the mask structs of the generated library (PROTOCOL C mask API), one per
  * role for the whole network, filled by <sys>_*_mask_init at els_create and passed right after
- * lim to every leader/follower entry point. structure: 0 = full, 1 = masked (Remark 7). A
- * library without the mask API (ELS_HAVE_MASK undefined) implements "masked" only. */
-#ifdef ELS_HAVE_MASK
+ * lim to every leader/follower entry point. structure: 0 = full, 1 = masked (Remark 7). */
 typedef SYM(_leader_mask_t) lmask_t;
 typedef SYM(_follower_mask_t) fmask_t;
-#define LMASK(c) , &(c)->lmask
-#define FMASK(c) , &(c)->fmask
-#else
-#define LMASK(c)
-#define FMASK(c)
-#endif
 
 #define NL ((int)(sizeof(leader_t) / sizeof(real_t)))
 #define NF ((int)(sizeof(follower_t) / sizeof(real_t)))
@@ -96,10 +88,8 @@ typedef struct {
   double *peaks;             /* per agent: max|tau_ad|, max|tau_c|, max|tau|, max|u|, sat time */
   long n_rhs, n_acc, n_rej;
   int lib_ok;                /* every agent's gains/limits pass check_common */
-#ifdef ELS_HAVE_MASK
   lmask_t lmask;
   fmask_t fmask;
-#endif
   int have_k1;
   int err_agent, err_status, err_where;
 } els_ctx;
@@ -151,11 +141,6 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
       (structure != 0 && structure != 1)) {
     return 0;
   }
-#ifndef ELS_HAVE_MASK
-  if (structure != 1) {
-    return 0;
-  }
-#endif
   c = (els_ctx *)calloc(1, sizeof(els_ctx));
   if (c == 0) {
     return 0;
@@ -190,7 +175,6 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
     memcpy(&c->p[(size_t)a * NP], &params[(size_t)a * NP], NP * sizeof(real_t));
     unpack_gains(&gains[(size_t)a * NG], &c->g[a], &c->lim[a]);
   }
-#ifdef ELS_HAVE_MASK
   {
     SYM(_structure_t) s = structure == 0 ? MAC(_STRUCTURE_FULL) : MAC(_STRUCTURE_MASKED);
     if (SYM(_leader_mask_init)(s, &c->lmask) != MAC(_OK) ||
@@ -199,7 +183,6 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
       return 0;
     }
   }
-#endif
   c->lib_ok = 1;
   for (a = 1; a <= N; ++a) {
     c->lib_ok = c->lib_ok && check_common(&c->g[a], &c->lim[a]) == MAC(_OK);
@@ -332,12 +315,12 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     if (c->is_leader[a]) {
       leader_t est, rates;
       if (fast) {
-        SYM(_leader_control_rates_unchecked)(&x, r, &c->g[a], &c->lim[a] LMASK(c),
+        SYM(_leader_control_rates_unchecked)(&x, r, &c->g[a], &c->lim[a], &c->lmask,
                                              (const leader_t *)(y + c->off[a] + 2 * NQ), &o,
                                              (leader_t *)(dy + c->off[a] + 2 * NQ));
       } else {
         memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-        st = SYM(_leader_control_rates)(&x, r, &c->g[a], &c->lim[a] LMASK(c), &est, &o,
+        st = SYM(_leader_control_rates)(&x, r, &c->g[a], &c->lim[a], &c->lmask, &est, &o,
                                         &rates);
         if (st != 0) FAIL(1, st);
         memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
@@ -353,12 +336,12 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
         tau_i[i] = si[2 * NQ + i];
       }
       if (fast) {
-        SYM(_follower_control_rates_unchecked)(&x, &xi, tau_i, &c->g[a], &c->lim[a] FMASK(c),
+        SYM(_follower_control_rates_unchecked)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &c->fmask,
                                                (const follower_t *)(y + c->off[a] + 2 * NQ), &o,
                                                (follower_t *)(dy + c->off[a] + 2 * NQ));
       } else {
         memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-        st = SYM(_follower_control_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a] FMASK(c), &est,
+        st = SYM(_follower_control_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &c->fmask, &est,
                                           &o, &rates);
         if (st != 0) FAIL(3, st);
         memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
