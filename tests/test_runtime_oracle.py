@@ -59,7 +59,9 @@ def test_rk4_trajectories_agree(structure: str) -> None:
 
 
 def test_dopri_against_scipy() -> None:
-    sc = load("paper_mu100", {"output": {"t_final": 0.3},
+    """Masked structure: the full one is pinned by the RK4 and right-hand-side tests above
+    (C DOPRI5 and SciPy RK45 step differently across the saturation kinks: docs/runtime.md)."""
+    sc = load("paper_mu100_masked", {"output": {"t_final": 0.3},
                               "integrator": {"rtol": 1e-10, "atol": 1e-12}})
     res = simulate(sc)
     _, Y, _, _ = simulate_oracle(sc)
