@@ -12,8 +12,10 @@ from runtime.simulate import initial_state, simulate
 # Fixed-step RK4 at dt = 1e-4 for 0.3 s through the saturated start: the same arithmetic in a
 # different order, so the runs agree to rounding growth. Tolerance on every state entry:
 RK4_TOL = 1e-8
-# C DOPRI5 vs SciPy RK45 (same tableau, different step controllers) at rtol 1e-10, 0.3 s:
-DOPRI_TOL = 1e-6
+# C DOPRI5 vs SciPy RK45 (same tableau, different step controllers) at rtol 1e-10, 0.3 s through
+# the saturation kinks, where the two step sequences differ: measured 1.0e-6 (masked) and
+# 1.0e-5 (full, not run here: its SciPy run takes minutes); a wrong law gives O(1e-1).
+DOPRI_TOL = 1e-5
 
 
 def _structure(name: str, overrides: dict, structure: str):
