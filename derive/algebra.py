@@ -3,6 +3,10 @@
 An identity expr == 0 is decided in two exact steps: evaluation at random rational points (a
 non-zero value is an exact certificate that the identity fails, kept as the witness), then
 symbolic normalisation (expand, then cancel) to prove it holds.
+
+Expansion and exact evaluation run in SymEngine (C++; 10-100x faster than SymPy on the large
+sums of the proofs); rational functions are normalised in SymPy's sparse rational-function field.
+SymEngine drops SymPy's assumptions, so results are mapped back onto the original symbols.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import random
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+import symengine as se
 import sympy as sp
 from sympy import QQ
 from sympy.polys.fields import field
@@ -18,6 +23,33 @@ from sympy.polys.fields import field
 
 def _has_symbolic_denominator(e: sp.Expr) -> bool:
     return any(p.exp.is_negative and p.base.free_symbols for p in e.atoms(sp.Pow))
+
+
+def to_symengine(e: sp.Expr) -> se.Basic:
+    """The SymEngine form of a SymPy expression (symbols keep their names)."""
+    return se.sympify(e)
+
+
+def from_symengine(e: se.Basic, symbols: Iterable[sp.Symbol]) -> sp.Expr:
+    """Back to SymPy, restoring the assumptions of ``symbols`` (matched by name)."""
+    out = sp.sympify(e)
+    by_name = {s.name: s for s in symbols}
+    ren = {s: by_name[s.name] for s in out.free_symbols if by_name.get(s.name, s) != s}
+    return out.xreplace(ren) if ren else out
+
+
+def expand(e: sp.Expr) -> sp.Expr:
+    """``sp.expand`` (multinomial expansion; sin/cos of sums stay atoms), computed in SymEngine."""
+    e = sp.sympify(e)
+    if e.is_Atom:
+        return e
+    return from_symengine(se.expand(to_symengine(e)), e.free_symbols)
+
+
+def is_zero_polynomial(e: sp.Expr) -> bool:
+    """True when the expansion of ``e`` (no symbolic denominators) is identically 0, with
+    sin/cos atoms as independent generators (so True proves e == 0)."""
+    return se.expand(to_symengine(e)) == 0
 
 
 def symbol_vector(prefix: str, n: int) -> sp.Matrix:
@@ -51,7 +83,7 @@ def tidy(e: sp.Expr) -> sp.Expr:
     e = sp.sympify(e)
     if _has_symbolic_denominator(e):
         return rational_normal(e)
-    return sp.expand(e)
+    return expand(e)
 
 
 @dataclass(frozen=True)
@@ -103,10 +135,34 @@ class Point:
                 re, im = re * c - im * s, re * s + im * c
         return re if isinstance(f, sp.cos) else im
 
-    def evaluate(self, expr: sp.Expr | sp.MatrixBase) -> sp.Expr | sp.MatrixBase:
-        """The exact value of ``expr`` (a number, or a matrix of numbers) at this point."""
+    def substitution(self, expr: sp.Expr | sp.MatrixBase) -> dict[se.Basic, se.Basic]:
+        """SymEngine substitution that gives ``expr`` its exact value at this point."""
         trig = {f: self._trig(f) for f in expr.atoms(sp.sin, sp.cos) if f.free_symbols}
-        return expr.xreplace(trig).xreplace(self.values)
+        out = {se.sympify(f): se.sympify(v) for f, v in trig.items()}
+        out.update({se.sympify(s): se.sympify(v) for s, v in self.values.items()})
+        return out
+
+    def evaluate(self, expr: sp.Expr | sp.MatrixBase) -> sp.Expr | sp.MatrixBase:
+        """The exact value of ``expr`` (a number, or a matrix of numbers) at this point; symbols
+        without a value stay (SymEngine substitution, SymPy result)."""
+        sub = self.substitution(expr)
+        if isinstance(expr, sp.MatrixBase):
+            vals = [_value(se.sympify(e).subs(sub), e) for e in expr]
+            return sp.Matrix(expr.rows, expr.cols, vals)
+        return _value(se.sympify(expr).subs(sub), expr)
+
+
+def _value(v: se.Basic, like: sp.Expr) -> sp.Expr:
+    """A SymEngine substitution result back in SymPy; nan when a denominator vanished."""
+    if v.is_Number:
+        if v.is_Rational:
+            num, den = v.get_num_den()
+            return sp.Rational(int(num), int(den))
+        if isinstance(v, se.RealDouble):
+            return sp.Float(float(v))
+        return sp.nan
+    out = from_symengine(v, sp.sympify(like).free_symbols)
+    return out if out.is_finite is not False else sp.nan
 
 
 def angles_of(expr: sp.Expr | sp.MatrixBase) -> set[sp.Symbol]:
@@ -142,6 +198,8 @@ def decide_zero(
             value = Point(expr.free_symbols, angles_of(expr), rng).evaluate(expr)
         else:
             value = evaluate(rng)
+        if value is sp.nan or value.has(sp.nan, sp.zoo):
+            continue  # a denominator vanishes at this point: no information
         if not value.is_Rational:
             value = _normal(value)
         if value != 0:
@@ -151,19 +209,90 @@ def decide_zero(
             return Decision(False, residual, value, "non-zero at a random rational point")
     if not symbolic:
         return Decision(None, expr, None, "zero at random rational points; no symbolic form")
+    if _has_symbolic_denominator(expr) and zero_over_common_denominator(expr):
+        return Decision(True, sp.Integer(0))
     if sp.count_ops(expr) > max_ops:
         return Decision(None, expr, None, "zero at random rational points; too large to expand")
     r = _normal(expr)
     if r == 0:
         return Decision(True, sp.Integer(0))
+    if r.atoms(sp.sin, sp.cos):
+        # Zero at every point but not as a polynomial in independent sin/cos: reduce modulo
+        # sin^2 + cos^2 = 1 per angle (a unique normal form) before calling it non-zero.
+        reduced = trig_reduce(r)
+        if reduced == 0:
+            return Decision(True, sp.Integer(0), why="zero modulo sin^2 + cos^2 = 1")
+        if reduced is None:
+            why = "zero at random points; trigonometric normal form too large"
+            return Decision(None, r, None, why)
     return Decision(False, r, None, "symbolic normal form is non-zero")
+
+
+def trig_reduce(e: sp.Expr, max_ops: int = 5000) -> sp.Expr | None:
+    """Normal form of a polynomial in sin/cos of integer combinations of angles modulo
+    sin(a)^2 + cos(a)^2 = 1 (sin of every angle to degree <= 1); None above ``max_ops``."""
+    if sp.count_ops(e) > max_ops or _has_symbolic_denominator(e):
+        return None
+    t = sp.expand(sp.expand_trig(e))
+    angles = sorted(angles_of(t), key=sp.default_sort_key)
+    S = {a: sp.Dummy(f"s_{a}") for a in angles}
+    C = {a: sp.Dummy(f"c_{a}") for a in angles}
+    plain = t.xreplace({sp.sin(a): S[a] for a in angles})
+    plain = plain.xreplace({sp.cos(a): C[a] for a in angles})
+    if plain.atoms(sp.sin, sp.cos):
+        return None  # an argument that is not a plain angle after expand_trig
+    if not angles:
+        return sp.expand(plain)
+    gens = [S[a] for a in angles] + [C[a] for a in angles]
+    rels = [S[a] ** 2 + C[a] ** 2 - 1 for a in angles]
+    _, rem = sp.reduced(plain, rels, *gens, order="lex")
+    back = {S[a]: sp.sin(a) for a in angles} | {C[a]: sp.cos(a) for a in angles}
+    return sp.expand(rem).xreplace(back)
+
+
+def zero_over_common_denominator(expr: sp.Expr) -> bool:
+    """True when ``expr`` (rational, denominators as products of powers) times a common multiple
+    of its term denominators expands to 0 in SymEngine: a proof that expr == 0 wherever it is
+    defined. False means only that this (cheap) test did not prove it."""
+    E = se.expand(to_symengine(expr))
+    if E == 0:
+        return True
+    terms = E.args if isinstance(E, se.Add) else (E,)
+    groups: dict[frozenset, list[se.Basic]] = {}
+    need: dict[se.Basic, int] = {}
+    for t in terms:
+        num, den = t.as_numer_denom()
+        powers: dict[se.Basic, int] = {}
+        for f in den.args if isinstance(den, se.Mul) else (den,):
+            if f.is_Number:
+                num = num / f
+                continue
+            base, k = (f.args[0], int(f.args[1])) if isinstance(f, se.Pow) else (f, 1)
+            powers[base] = powers.get(base, 0) + k
+        for b, k in powers.items():
+            need[b] = max(need.get(b, 0), k)
+        groups.setdefault(frozenset(powers.items()), []).append(num)
+    total = se.Integer(0)
+    for key, nums in groups.items():
+        powers = dict(key)
+        factor = se.Integer(1)
+        for b, k in need.items():
+            if k - powers.get(b, 0):
+                factor = factor * b ** (k - powers.get(b, 0))
+        part = se.expand(se.Add(*nums))
+        if part != 0:
+            total = total + se.expand(part * factor)
+    return se.expand(total) == 0
 
 
 def _normal(expr: sp.Expr) -> sp.Expr:
     """Exact normal form: expand (enough when terms cancel as they stand); rational functions that
     need cancellation via :func:`rational_normal`."""
-    r = sp.expand(expr)
-    if r != 0 and _has_symbolic_denominator(r):
+    E = se.expand(to_symengine(expr))
+    if E == 0:
+        return sp.Integer(0)
+    r = from_symengine(E, expr.free_symbols)
+    if _has_symbolic_denominator(r):
         return rational_normal(expr)
     return r
 

@@ -18,7 +18,7 @@ from .agent import Agent, agent, cross_terms
 from .algebra import Decision, decide_matrix_zero
 from .lagrange import Dynamics, dynamics
 from .model import SystemSpec
-from .regressor import Regressor, try_factorize
+from .regressor import Regressor, not_separable, pole_certificate, try_factorize
 
 # Checks a controller needs; code generation refuses when one does not hold.
 REQUIRED = (
@@ -107,29 +107,49 @@ def follower_regressors(regs: dict[str, Regressor], follower: Agent) -> dict[str
 def _cross_regressors(
     leader: Agent, follower: Agent, cross: dict[str, sp.Matrix]
 ) -> dict[str, Regressor]:
+    """M2M1, M2M1C1, M2M1G1: existence decided first at exact points, expansion only within
+    ``CROSS_EXPANSION_BUDGET`` (see :func:`derive.regressor.not_separable`)."""
     params = leader.parameters + follower.parameters
     A, d = leader.inverse()
+    obstruction = not_separable(d, leader.parameters)
+    if obstruction is not None:
+        out = {"M2M1": Regressor("M2M1", False, reason=f"M2M1: no finite form: {obstruction}")}
+        L = follower.M * A
+        for k, X in (("M2M1C1", leader.C), ("M2M1G1", leader.G)):
+            N = L * X
+            why = None
+            for idx, e in enumerate(N):
+                if e != 0:
+                    why = pole_certificate(e, d, leader.parameters)
+                    if why:
+                        why = f"entry {divmod(idx, N.cols)}: {why}"
+                        break
+            if all(e == 0 for e in N):
+                out[k] = try_factorize(k, sp.zeros(*N.shape), params)
+            elif why:
+                out[k] = Regressor(k, False, reason=f"{k}: no finite form: {why}")
+            else:
+                out[k] = Regressor(
+                    k,
+                    False,
+                    reason=f"{k}: undecided: no pole certificate at 2 exact points per parameter "
+                    "(M2M1 has no finite form, so the follower law cannot be built anyway)",
+                    decided=False,
+                )
+        return out
     size = max(sp.count_ops(follower.M), 1) * max(sp.count_ops(A), 1)
     if size > CROSS_EXPANSION_BUDGET:
-        # M_j and adj(M_i) are polynomial in the parameters with state coefficients; the form
-        # exists exactly when det M_i separates into parameter and state factors.
-        _, factors = sp.factor_list(d)
-        mixed = [
-            b for b, _ in factors if b.free_symbols & set(params) and b.free_symbols - set(params)
-        ]
         why = (
-            f"det M_i = {d} "
-            + ("does not separate" if mixed else "separates")
-            + f"; Theta* phi not expanded (size {size} over the budget {CROSS_EXPANSION_BUDGET})"
+            f"det M_i = {d} separates (at exact points); Theta* phi not expanded "
+            f"(size {size} over the budget {CROSS_EXPANSION_BUDGET})"
         )
-        return {
-            k: Regressor(k, False if mixed else True, reason=why)
-            for k in ("M2M1", "M2M1C1", "M2M1G1")
-        }
+        return {k: Regressor(k, True, reason=why) for k in ("M2M1", "M2M1C1", "M2M1G1")}
     return {k: try_factorize(k, E, params) for k, E in cross.items()}
 
 
 def _regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
+    if not reg.decided:
+        return Decision(None, None, why=reg.reason or "existence undecided")
     if not reg.exists:
         return Decision(False, None, why=reg.reason or "no finite linear-in-parameters form")
     if reg.phi is None or E is None:

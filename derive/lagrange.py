@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import symengine as se
 import sympy as sp
+from sympy import QQ
+from sympy.polys.rings import ring
 
-from .algebra import tidy
+from .algebra import from_symengine, tidy
 from .errors import NotLinearInParametersError, SystemDefinitionError
 from .model import SystemSpec
 
@@ -40,15 +43,19 @@ class Dynamics:
 def check_linear_in_parameters(spec: SystemSpec) -> None:
     """Raise :class:`NotLinearInParametersError` naming the first term of L not linear in p."""
     params = set(spec.parameters)
-    for term in sp.Add.make_args(sp.expand(spec.lagrangian)):
-        used = term.free_symbols & params
+    by_name = {p.name: p for p in params}
+    L = se.expand(se.sympify(spec.lagrangian))
+    for term in L.args if isinstance(L, se.Add) else (L,):
+        used = {by_name[s.name] for s in term.free_symbols if s.name in by_name}
         if not used:
             continue
         if len(used) > 1:
-            raise NotLinearInParametersError(spec.name, term, f"multiplies {len(used)} parameters")
+            bad = from_symengine(term, spec.lagrangian.free_symbols)
+            raise NotLinearInParametersError(spec.name, bad, f"multiplies {len(used)} parameters")
         (p,) = used
-        if sp.diff(term, p).free_symbols & params:
-            raise NotLinearInParametersError(spec.name, term, f"is not linear in {p}")
+        if {s.name for s in se.diff(term, se.Symbol(p.name)).free_symbols} & set(by_name):
+            bad = from_symengine(term, spec.lagrangian.free_symbols)
+            raise NotLinearInParametersError(spec.name, bad, f"is not linear in {p}")
 
 
 def _skew(v: sp.Matrix) -> sp.Matrix:
@@ -68,6 +75,73 @@ def christoffel(M: sp.Matrix, q: tuple[sp.Symbol, ...], qd: tuple[sp.Symbol, ...
     return C
 
 
+def _rational(L: sp.Expr, spec: SystemSpec) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix] | None:
+    """M, C, G of a rational Lagrangian without sin/cos, L = N / D with D free of qd, computed
+    in the sparse polynomial ring QQ[q, qd, p]: M = N_qdqd / D, C and G by the quotient rule
+    over D^2, then each entry reduced by the irreducible factors of D (so num/den is in lowest
+    terms). Entries: expanded numerator over the factored denominator. None when L is not of
+    that form (the general path then handles it or names the problem)."""
+    if L.atoms(sp.Function) or any(
+        not p.exp.is_Integer for p in L.atoms(sp.Pow) if p.base.free_symbols
+    ):
+        return None
+    gens = spec.q + spec.qd + spec.parameters
+    R = ring(gens, QQ)[0]
+    g = dict(zip(gens, R.gens, strict=True))
+    num, den = sp.fraction(sp.together(L))
+    N, D = R.from_expr(num), R.from_expr(den)
+    n = spec.n
+    qd = [g[v] for v in spec.qd]
+    q = [g[v] for v in spec.q]
+    if any(D.diff(v) != 0 for v in qd):
+        return None
+    NM = [[N.diff(qd[i]).diff(qd[j]) for j in range(n)] for i in range(n)]
+    N0 = N
+    for v in qd:
+        N0 = N0.subs(v, 0)
+    kinetic = sum((NM[i][j] * qd[i] * qd[j] for i in range(n) for j in range(n)), R.zero)
+    if any(NM[i][j].diff(v) != 0 for i in range(n) for j in range(n) for v in qd):
+        return None
+    if N * 2 - kinetic - N0 * 2 != 0:
+        return None
+    dD = [D.diff(v) for v in q]
+    dN = [[[NM[k][j].diff(q[i]) for j in range(n)] for k in range(n)] for i in range(n)]
+    # d(N_kj / D)/dq_i = (dN_kj D - N_kj dD_i) / D^2
+    def dM(i: int, k: int, j: int) -> object:
+        return dN[i][k][j] * D - NM[k][j] * dD[i]
+
+    PC = [
+        [
+            sum(((dM(i, k, j) + dM(j, k, i) - dM(k, i, j)) * qd[i] for i in range(n)), R.zero)
+            for j in range(n)
+        ]
+        for k in range(n)
+    ]
+    PG = [-(N0.diff(q[i]) * D - N0 * dD[i]) for i in range(n)]
+    content, factors = D.factor_list()
+    bases = [(b, k) for b, k in factors]
+
+    def present(P: object, power: int, scale: sp.Rational) -> sp.Expr:
+        """P / (scale * D^power) in lowest terms."""
+        if P == 0:
+            return sp.Integer(0)
+        den = sp.Integer(1)
+        for b, k in bases:
+            left = k * power
+            while left:
+                quotient, remainder = P.div(b)
+                if remainder != 0:
+                    break
+                P, left = quotient, left - 1
+            den *= b.as_expr() ** left
+        return P.as_expr() / (scale * sp.Rational(content) ** power * den)
+
+    M = sp.Matrix(n, n, lambda i, j: present(NM[i][j], 1, sp.Integer(1)))
+    C = sp.Matrix(n, n, lambda k, j: present(PC[k][j], 2, sp.Integer(2)))
+    G = sp.Matrix(n, 1, lambda i, _: present(PG[i], 2, sp.Integer(1)))
+    return M, C, G
+
+
 def dynamics(spec: SystemSpec) -> Dynamics:
     """Derive M, C, G from ``spec.lagrangian``.
 
@@ -77,6 +151,10 @@ def dynamics(spec: SystemSpec) -> Dynamics:
     """
     check_linear_in_parameters(spec)
     L, q, qd = spec.lagrangian, spec.q, spec.qd
+    if spec.kind == "lagrangian":
+        fast = _rational(L, spec)
+        if fast is not None:
+            return Dynamics(spec, *(sp.ImmutableMatrix(X) for X in fast))
     M = sp.hessian(L, qd).applyfunc(tidy)
     if M.free_symbols & set(qd):
         raise SystemDefinitionError(

@@ -12,7 +12,7 @@ import random
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, Point, angles_of, decide_matrix_zero, symbol_vector
+from .algebra import Decision, Point, angles_of, decide_matrix_zero, symbol_vector, tidy
 
 
 def gains() -> tuple[sp.Symbol, sp.Symbol]:
@@ -20,17 +20,16 @@ def gains() -> tuple[sp.Symbol, sp.Symbol]:
     return sp.Symbol("k_p", positive=True), sp.Symbol("k_v", positive=True)
 
 
-SMALL = 2000  # count_ops of M up to which M^-1 is used explicitly
+SMALL = 2000  # count_ops of M up to which M adj(M) = det(M) I is expanded symbolically
 
 
-def _minv(a: Agent) -> sp.Matrix:
-    """M^-1: explicit (A / d) when M is small, else a symmetric matrix of free symbols W.
+def _W(a: Agent) -> sp.Matrix:
+    """A symmetric matrix of free symbols standing for M^-1 of agent a.
 
     The state parts of the propositions are identities in W (they hold for any W used
-    consistently in the gains), so a free W proves them without expanding a large inverse."""
-    if sp.count_ops(a.M) <= SMALL:
-        A, d = a.inverse()
-        return A / d
+    consistently in the law and the plant), so a free W proves them as polynomial identities
+    without a (large, rational) explicit inverse; failures get exact certificates at rational
+    points where W is the exact inverse of M there."""
     W = sp.zeros(a.n, a.n)
     for r in range(a.n):
         for c in range(r, a.n):
@@ -38,31 +37,88 @@ def _minv(a: Agent) -> sp.Matrix:
     return W
 
 
-def _deficiency(dtau: sp.Matrix, expr: sp.Matrix, agents: list[Agent]) -> Decision:
-    """Decide a deficiency-channel residual; with free W symbols, exactly at random rational
-    points where W is the exact inverse of M there (the identity holds by the definition of
-    K_tau*, so a zero at every point is reported as holding by definition)."""
-    free = [a for a in agents if sp.count_ops(a.M) > SMALL]
-    if not free:
-        return decide_matrix_zero(expr)
+def _inverse_values(agents: list[Agent], point: Point) -> dict[sp.Symbol, sp.Expr]:
+    """W_a := M_a^-1 evaluated exactly at ``point`` (empty when M_a is singular there)."""
+    subs: dict[sp.Symbol, sp.Expr] = {}
+    for a in agents:
+        Mv = sp.Matrix(point.evaluate(a.M))
+        if Mv.det() == 0:
+            return {}
+        Wv = Mv.inv()
+        for r in range(a.n):
+            for c in range(a.n):
+                subs[sp.Symbol(f"Winv{a.tag}_{min(r, c)}{max(r, c)}", real=True)] = Wv[r, c]
+    return subs
+
+
+def _explicit(expr: sp.Matrix, agents: list[Agent]) -> sp.Matrix:
+    """expr with each W replaced by the explicit inverse adj(M)/det(M) and normalised, when M is
+    small; else expr in the W symbols (W = M^-1)."""
+    if any(sp.count_ops(a.M) > SMALL for a in agents):
+        return expr
+    subs = {}
+    for a in agents:
+        A, d = a.inverse()
+        W = _W(a)
+        for r in range(a.n):
+            for c in range(a.n):
+                subs[W[r, c]] = A[r, c] / d
+    return sp.Matrix(expr.shape[0], expr.shape[1], [tidy(e) for e in expr.xreplace(subs)])
+
+
+def _decide_with_inverse(expr: sp.Matrix, agents: list[Agent], what: str) -> Decision:
+    """Decide expr(W) == 0 for W = M^-1 of ``agents``: an identity in free W proves it; otherwise
+    an exact non-zero value at a rational point with W = M^-1 there refutes it."""
+    free = decide_matrix_zero(expr)
+    if free.holds is True:
+        return Decision(True, sp.zeros(*expr.shape), why=f"{what}: identity in a free W = M^-1")
     rng = random.Random(5)
     for _ in range(3):
         symbols = set(expr.free_symbols)
-        for a in free:
+        for a in agents:
             symbols |= a.M.free_symbols
-        point = Point(symbols, angles_of(expr), rng)
-        subs = {}
-        for a in free:
-            Wv = sp.Matrix(point.evaluate(a.M)).inv()
-            for r in range(a.n):
-                for c in range(a.n):
-                    subs[sp.Symbol(f"Winv{a.tag}_{min(r, c)}{max(r, c)}", real=True)] = Wv[r, c]
-        value = sp.Matrix(point.evaluate(expr.xreplace(subs))).applyfunc(sp.nsimplify)
+        angles = angles_of(expr).union(*(angles_of(a.M) for a in agents))
+        point = Point(symbols, angles, rng)
+        subs = _inverse_values(agents, point)
+        if not subs:
+            continue
+        value = sp.Matrix(point.evaluate(expr.xreplace(subs)))
         if value != sp.zeros(*value.shape):
-            return Decision(False, expr, value, "deficiency channel non-zero at a rational point")
+            return Decision(
+                False, _explicit(expr, agents), value, f"{what}: non-zero at a rational point"
+            )
+    return Decision(
+        None, expr, None, f"{what}: not an identity in a free W; zero at exact points with W = M^-1"
+    )
+
+
+def _deficiency(agents: list[Agent], product: sp.Matrix) -> Decision:
+    """Decide the deficiency channel ``product == I``, ``product`` a product of M's and W's in
+    which every W = M^-1 stands next to its own M (M_j W_i M_i W_j): proved from the per-agent
+    identity M adj(M) = det(M) I when M is small (symbolic), and checked exactly at rational
+    points (W the exact inverse there) in every case."""
+    n = agents[0].n
+    rng = random.Random(5)
+    for _ in range(3):
+        symbols = set().union(*(a.M.free_symbols for a in agents))
+        point = Point(symbols, set().union(*(angles_of(a.M) for a in agents)), rng)
+        subs = _inverse_values(agents, point)
+        if not subs:
+            continue
+        value = sp.Matrix(point.evaluate(product.xreplace(subs))) - sp.eye(n)
+        if value != sp.zeros(n, n):
+            why = "deficiency channel non-zero at a rational point"
+            return Decision(False, product, value, why)
+    if all(sp.count_ops(a.M) <= SMALL for a in agents):
+        for a in agents:
+            A, d = a.inverse()
+            per_agent = decide_matrix_zero(a.M * A - d * sp.eye(n))
+            if per_agent.holds is not True:
+                return per_agent
+        return Decision(True, sp.zeros(n, n), why="deficiency channel: M adj(M) = det(M) I proved")
     return Decision(
         True,
-        sp.zeros(*expr.shape),
+        sp.zeros(n, n),
         why="deficiency channel holds by the definition of K_tau* (exact at 3 points)",
     )
 
@@ -74,29 +130,25 @@ def _combine(state: Decision, deficiency: Decision) -> Decision:
     worst = state if state.holds is not True else deficiency
     residual = None
     if state.residual is not None and deficiency.residual is not None:
-        residual = sp.Matrix.vstack(sp.Matrix(state.residual), sp.Matrix(deficiency.residual))
+        entries = list(sp.Matrix(state.residual)) + list(sp.Matrix(deficiency.residual))
+        residual = sp.Matrix(entries)
     return Decision(worst.holds, residual, worst.witness, worst.why)
 
 
 def proposition_1(a: Agent) -> Decision:
     """tau* = -M K_p q + (-M K_v + C) qd + G + M r, K_tau* = M^-1 gives qdd = qdd_m at x = x_m.
 
-    Residual (2n x 1): [M (qdd - qdd_m) for the r, state part; (I - M K_tau*) dtau]."""
+    Residual: one column, M (qdd - qdd_m) (state part, n) then M K_tau* - I (deficiency
+    channel, n x n column-major) when either fails."""
     n = a.n
     kp, kv = gains()
-    q, qd, r, dtau = (
-        sp.Matrix(a.q),
-        sp.Matrix(a.qd),
-        symbol_vector("r", n),
-        symbol_vector("Delta_tau", n),
-    )
+    q, qd, r = sp.Matrix(a.q), sp.Matrix(a.qd), symbol_vector("r", n)
     F1, F2, D, L = -a.M * kp, -a.M * kv + a.C, a.G, a.M
     tau = F1 * q + F2 * qd + D + L * r
-    K = _minv(a)
-    # M qdd = tau + dtau - C qd - G; reference: qdd_m = -K_p q - K_v qd + r + K dtau.
+    # M qdd = tau + dtau - C qd - G; reference: qdd_m = -K_p q - K_v qd + r + K dtau, and the
+    # deficiency channel matches when M K_tau* = I (K_tau* = W = M^-1).
     state = tau - a.C * qd - a.G - a.M * (-kp * q - kv * qd + r)
-    deficiency = dtau - a.M * K * dtau
-    return _combine(decide_matrix_zero(state), _deficiency(dtau, deficiency, [a]))
+    return _combine(decide_matrix_zero(state), _deficiency([a], a.M * _W(a)))
 
 
 def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matrix:
@@ -106,7 +158,7 @@ def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matri
     qi, qdi = sp.Matrix(leader.q), sp.Matrix(leader.qd)
     qj, qdj = sp.Matrix(follower.q), sp.Matrix(follower.qd)
     tau_i = symbol_vector("tau_i", n)
-    Mi_inv, Mj = _minv(leader), follower.M
+    Mi_inv, Mj = _W(leader), follower.M
     L = Mj * Mi_inv
     e, ed = qj - qi, qdj - qdi
     F1, F2 = -Mj * kp, -Mj * kv + follower.C
@@ -122,14 +174,17 @@ def proposition_2(leader: Agent, follower: Agent) -> Decision:
     """Corrected Proposition 2: D_j* = G_j - M_j M_i^-1 G_i, K_tau_j* = M_i M_j^-1.
 
     Residual (2n x 1): the state part and (M_j^-1 - M_i^-1 K_tau_j*) dtau_j multiplied by M_j."""
-    L = follower.M * _minv(leader)
+    L = follower.M * _W(leader)
     state = _follower_residual(leader, follower, follower.G - L * leader.G)
-    dtau = symbol_vector("Delta_tau_j", leader.n)
-    K = leader.M * _minv(follower)
-    deficiency = dtau - follower.M * _minv(leader) * K * dtau
-    return _combine(decide_matrix_zero(state), _deficiency(dtau, deficiency, [leader, follower]))
+    # Deficiency channel: M_j^-1 dtau = M_i^-1 K_tau_j* dtau, i.e. M_j M_i^-1 M_i M_j^-1 = I.
+    product = follower.M * _W(leader) * leader.M * _W(follower)
+    return _combine(
+        _decide_with_inverse(state, [leader], "state part"),
+        _deficiency([leader, follower], product),
+    )
 
 
 def proposition_2_paper_D2(leader: Agent, follower: Agent) -> Decision:
     """The paper's Proposition 2 as printed, D_2* = G_2: fails by M_j M_i^-1 G_i when G != 0."""
-    return decide_matrix_zero(_follower_residual(leader, follower, follower.G))
+    residual = _follower_residual(leader, follower, follower.G)
+    return _decide_with_inverse(residual, [leader], "state part")

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import random
 
+import symengine as se
 import sympy as sp
 
-from .algebra import Decision, Point, angles_of, decide_matrix_zero, tidy
+from .algebra import Decision, Point, angles_of, decide_matrix_zero, from_symengine, tidy
 from .errors import NotPositiveDefiniteError
 from .lagrange import Dynamics
 
@@ -19,10 +20,15 @@ def M_symmetric(dyn: Dynamics) -> Decision:
 def Mdot(dyn: Dynamics) -> sp.Matrix:
     """dM/dt = sum_k dM/dq_k qdot_k with qdot = qd (also for Euler-Poincare, q' = omega)."""
     spec = dyn.spec
-    return sum(
-        (dyn.M.diff(qk) * vk for qk, vk in zip(spec.q, spec.qd, strict=True)),
-        sp.zeros(dyn.n, dyn.n),
-    )
+    symbols = dyn.M.free_symbols | set(spec.qd)
+    out = sp.zeros(dyn.n, dyn.n)
+    for r in range(dyn.n):
+        for c in range(dyn.n):
+            m = se.sympify(dyn.M[r, c])
+            rate = sum((se.diff(m, se.sympify(qk)) * se.sympify(vk)
+                        for qk, vk in zip(spec.q, spec.qd, strict=True)), se.Integer(0))
+            out[r, c] = from_symengine(rate, symbols)
+    return out
 
 
 def skew_Mdot_minus_2C(dyn: Dynamics) -> Decision:
@@ -59,7 +65,7 @@ def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Deci
         point = Point(M0.free_symbols, angles_of(M0), rng)
         Mv = sp.Matrix(point.evaluate(M0))
         for k in range(1, dyn.n + 1):
-            value = sp.nsimplify(Mv[:k, :k].det())
+            value = Mv[:k, :k].det(method="bareiss")  # exact rational
             if not value > 0:
                 values = ", ".join(f"{p}={v}" for p, v in spec.nominal.items())
                 raise NotPositiveDefiniteError(

@@ -9,11 +9,13 @@ multiplying the same E_k (up to a number) are merged, so theta are base-paramete
 
 from __future__ import annotations
 
+import random
 from collections import defaultdict
 from dataclasses import dataclass
 
 import sympy as sp
 
+from .algebra import Point, angles_of, expand
 from .errors import NoFiniteFactorizationError
 
 
@@ -29,6 +31,8 @@ class Regressor:
         phi: m x cols, depends on the state only.
         mask: rows x m, 1 where Theta* is structurally non-zero.
         reason: why no form exists (names the entry and the factor).
+        decided: False when existence was not decided within the budget (then exists is False
+            and ``reason`` says why; checks report it as undecided).
     """
 
     name: str
@@ -38,6 +42,7 @@ class Regressor:
     phi: sp.ImmutableMatrix | None = None
     mask: sp.ImmutableMatrix | None = None
     reason: str | None = None
+    decided: bool = True
 
     @property
     def m(self) -> int:
@@ -67,7 +72,7 @@ def _split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.E
 def _terms(e: sp.Expr, params: set[sp.Symbol]) -> list[tuple[sp.Expr, sp.Expr]]:
     """(theta, x) pairs with e = sum theta * x; try the expanded form, then the cancelled one."""
     try:
-        return [_split_product(t, params) for t in sp.Add.make_args(sp.expand(e))]
+        return [_split_product(t, params) for t in sp.Add.make_args(expand(e))]
     except _Mixed:
         pass
     num, den = sp.fraction(sp.cancel(sp.together(e)))
@@ -115,12 +120,12 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
     # Merge parameter functions whose coefficient matrices agree up to a number.
     merged: dict[tuple, list] = {}
     for theta, entries in by_theta.items():
-        entries = {rc: sp.expand(x) for rc, x in entries.items() if sp.expand(x) != 0}
+        entries = {rc: x for rc, x in ((rc, expand(x)) for rc, x in entries.items()) if x != 0}
         if not entries:
             continue
         first = min(entries)
         scale = entries[first].as_coeff_Mul()[0]
-        normal = tuple(sorted((rc, sp.expand(x / scale)) for rc, x in entries.items()))
+        normal = tuple(sorted((rc, expand(x / scale)) for rc, x in entries.items()))
         key = tuple((rc, sp.srepr(x)) for rc, x in normal)
         if key in merged:
             merged[key][0] += scale * theta
@@ -133,7 +138,7 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
     for k, (theta, entries) in enumerate(groups):
         # Numbers and sign go into phi, so theta is a clean parameter combination.
         scale, theta = sp.factor_terms(theta).as_coeff_Mul()
-        entries = {rc: sp.expand(scale * x) for rc, x in entries.items()}
+        entries = {rc: expand(scale * x) for rc, x in entries.items()}
         theta_list.append(theta)
         for r in sorted({rc[0] for rc in entries}):
             columns.append((k, r))
@@ -161,3 +166,76 @@ def try_factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]
         return factorize(name, E, parameters)
     except NoFiniteFactorizationError as err:
         return Regressor(name, False, reason=str(err))
+
+
+
+# --- Existence of a finite form for E = N / d, decided at exact rational points -------------------
+#
+# A finite form sum theta_k(p) E_k(x) has a denominator a(p) b(x) (pure factors only). Two exact
+# certificates refute it without expanding E (sin/cos enter through rational points on the unit
+# circle, the image of the Weierstrass t-form, where polynomials factor uniquely):
+# - separability: 1/d has a finite form only if d(x, p) = a(p) b(x), i.e.
+#   d(x, p) d(x0, p0) == d(x0, p) d(x, p0); one exact point where the two sides differ proves that
+#   1/d, hence M^-1 and (through det(M_j M_i^-1) = det M_j / det M_i) M_j M_i^-1, has no form.
+# - poles: for one entry N/d with one parameter v kept symbolic and every other symbol at a
+#   rational point x0, the v-poles of a finite form are roots of the pure-p part of d, which
+#   divides d at any other state x1; a reduced v-denominator of N/d at x0 that does not divide
+#   d(x1, v) proves that the entry has no form.
+
+
+def _mixed_point(
+    state: Point, params: Point, pset: set[sp.Symbol], keep: frozenset[sp.Symbol] = frozenset()
+) -> Point:
+    """A point with the state values (and angles) of ``state``, the values of the parameters
+    ``pset`` from ``params``, and the symbols ``keep`` left symbolic."""
+    out = Point((), (), random.Random(0))
+    out.circle = dict(state.circle)
+    out.values = {s: v for s, v in state.values.items() if s not in pset}
+    out.values.update({s: v for s, v in params.values.items() if s in pset})
+    for s in keep:
+        out.values.pop(s, None)
+    return out
+
+
+def not_separable(d: sp.Expr, params: tuple[sp.Symbol, ...], tries: int = 3) -> str | None:
+    """An exact certificate (as text) that d(x, p) is not a(p) b(x), or None if none was found."""
+    rng = random.Random(3)
+    syms, angles, pset = d.free_symbols, angles_of(d), set(params)
+    for _ in range(tries):
+        X, X0 = Point(syms, angles, rng), Point(syms, angles, rng)
+        v: dict[tuple[int, int], sp.Expr] = {}
+        for a in (0, 1):
+            for b in (0, 1):
+                v[a, b] = _mixed_point((X, X0)[a], (X, X0)[b], pset).evaluate(d)
+        lhs, rhs = v[0, 0] * v[1, 1], v[1, 0] * v[0, 1]
+        if v[1, 1] != 0 and lhs.is_Rational and rhs.is_Rational and lhs != rhs:
+            return (
+                f"det = {d} does not separate into parameter and state factors "
+                f"(d(x,p) d(x0,p0) = {lhs} != d(x0,p) d(x,p0) = {rhs} at exact rational points)"
+            )
+    return None
+
+
+def pole_certificate(
+    N: sp.Expr, d: sp.Expr, params: tuple[sp.Symbol, ...], tries: int = 2
+) -> str | None:
+    """An exact certificate (as text) that N/d has no finite form, or None if none was found."""
+    rng = random.Random(11)
+    syms = N.free_symbols | d.free_symbols
+    angles = angles_of(N) | angles_of(d)
+    for v in [p for p in params if p in d.free_symbols]:
+        for _ in range(tries):
+            X0, X1 = Point(syms, angles, rng), Point(syms, angles, rng)
+            keep = frozenset({v})
+            at0 = _mixed_point(X0, X0, set(params), keep)
+            at1 = _mixed_point(X1, X0, set(params), keep)
+            d0, d1, n0 = at0.evaluate(d), at1.evaluate(d), at0.evaluate(N)
+            if d0 == 0 or d1 == 0 or not (d0.free_symbols <= {v} and n0.free_symbols <= {v}):
+                continue
+            den = sp.Poly(d0, v).exquo(sp.Poly(d0, v).gcd(sp.Poly(n0, v)))
+            if den.degree() > 0 and not sp.Poly(d1, v).rem(den).is_zero:
+                return (
+                    f"its {v}-poles at one state (roots of {den.as_expr()}) are not roots of det "
+                    "at another state: the denominator mixes parameters and state (exact points)"
+                )
+    return None

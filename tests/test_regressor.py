@@ -6,7 +6,7 @@ import pytest
 import sympy as sp
 
 from derive.errors import NoFiniteFactorizationError
-from derive.regressor import factorize, try_factorize
+from derive.regressor import factorize, not_separable, pole_certificate, try_factorize
 
 
 def _reproduces(reg, E) -> bool:
@@ -60,8 +60,12 @@ def test_arm_cross_regressors_do_not_exist(derived) -> None:
     der = derived("planar_arm2")
     for k in ("M2M1", "M2M1C1", "M2M1G1"):
         reg = der.regressors[k]
-        assert not reg.exists
-        assert "cos(q_2_i)" in reg.reason and "entry" in reg.reason
+        assert not reg.exists and reg.decided
+    # M_j M_i^-1: det M_i mixes q and parameters (exact non-separability certificate).
+    assert "cos(q_2_i)" in der.regressors["M2M1"].reason
+    assert "does not separate" in der.regressors["M2M1"].reason
+    for k in ("M2M1C1", "M2M1G1"):
+        assert "entry (" in der.regressors[k].reason and "poles" in der.regressors[k].reason
 
 
 def test_mixed_factor_raises_with_entry() -> None:
@@ -92,3 +96,15 @@ def test_merging_gives_base_parameters() -> None:
     F = sp.Matrix([[a * x + 2 * b * x]])
     merged = factorize("F", F, (a, b))
     assert merged.theta == (a + 2 * b,) and _reproduces(merged, F)
+
+
+def test_separability_certificates() -> None:
+    """Exact certificates: a mixed determinant is refuted, a separable one is not; an entry
+    whose mixed pole cancels has no pole certificate, one that keeps it has."""
+    a, b = sp.symbols("a b", positive=True)
+    x, q = sp.Symbol("x", real=True), sp.Symbol("q", real=True)
+    assert not_separable(a * b * (1 + x**2) * sp.cos(q) ** 2, (a, b)) is None
+    assert "does not separate" in not_separable(a + b * sp.cos(q) ** 2, (a, b))
+    d = a + b * x**2
+    assert pole_certificate(sp.Integer(1), d, (a, b)) is not None
+    assert pole_certificate(d * x, d, (a, b)) is None
