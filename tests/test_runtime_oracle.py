@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from runtime.oracle import Oracle, simulate_oracle
 from runtime.scenario import load
@@ -15,8 +16,18 @@ RK4_TOL = 1e-8
 DOPRI_TOL = 1e-6
 
 
-def test_rhs_matches_at_random_states() -> None:
-    sc = load("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}})
+def _structure(name: str, overrides: dict, structure: str):
+    sc = load(name, overrides)
+    if structure not in sc.system.structures:
+        pytest.skip(f"the generated library does not implement {structure!r} yet")
+    return load(name, {**overrides, "estimates": {**overrides.get("estimates", {}),
+                                                  "structure": structure}})
+
+
+@pytest.mark.parametrize("structure", ["full", "masked"])
+def test_rhs_matches_at_random_states(structure: str) -> None:
+    sc = _structure("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}},
+                    structure)
     rng = np.random.default_rng(1)
     from runtime import native
     from runtime.simulate import gain_rows, ref_vector
@@ -27,7 +38,7 @@ def test_rhs_matches_at_random_states() -> None:
     params = np.vstack([np.zeros(3)] + [a.params for a in sc.agents])
     net = native.Network(lib, pred, np.array([idx[a] for a in sc.order], np.int32), params,
                          gain_rows(sc), ref_vector(sc), True, "dopri5", 1e-6, 1e-9, 1e-5, 1e-12,
-                         0.0, 1000)
+                         0.0, 1000, sc.structure)
     orc = Oracle(sc)
     for _ in range(20):
         y = initial_state(sc) + 0.3 * rng.standard_normal(net.state_size)
@@ -38,9 +49,10 @@ def test_rhs_matches_at_random_states() -> None:
     net.close()
 
 
-def test_rk4_trajectories_agree() -> None:
-    sc = load("paper_mu1", {"output": {"t_final": 0.3},
-                            "integrator": {"method": "rk4", "dt": 1e-4}})
+@pytest.mark.parametrize("structure", ["full", "masked"])
+def test_rk4_trajectories_agree(structure: str) -> None:
+    sc = _structure("paper_mu1", {"output": {"t_final": 0.3},
+                                  "integrator": {"method": "rk4", "dt": 1e-4}}, structure)
     res = simulate(sc)
     _, Y, _, _ = simulate_oracle(sc)
     assert np.abs(res.y - Y).max() < RK4_TOL
