@@ -230,9 +230,12 @@ def _locked(spec, source, root, folder, allow_failed, force, codegen, step, deri
     tmp = staging.new_staging(root, name)
     try:
         figures = _build(tmp, der, library, override, step)
-        write_manifest(tmp, manifest(name, hashes, output_hashes(tmp), override=override,
-                                     library=library, failed=failed, complete=True,
-                                     checks=list(der.checks)))
+        lay = tmp / "layout.json"  # codegen's estimate structures (the mask is data)
+        structures = {k: json.loads(lay.read_text())[k] for k in
+                      ("structures", "default_structure")} if lay.is_file() else {}
+        write_manifest(tmp, {**manifest(name, hashes, output_hashes(tmp), override=override,
+                                        library=library, failed=failed, complete=True,
+                                        checks=list(der.checks)), **structures})
         staging.carry_over(folder, tmp)
         step(f"publish {folder}")
         staging.publish(tmp, folder)

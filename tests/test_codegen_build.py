@@ -113,3 +113,13 @@ def test_refuses_failed_checks_and_records_override(tmp_path, monkeypatch):
     for f in files:
         if f.suffix in (".c", ".h"):
             assert "theorem_2" in f.read_text(), f.name
+
+
+def test_selftest_isolated_from_callers_makeflags(lib, monkeypatch):
+    """`make derive SYSTEM=` exports "SYSTEM=" through MAKEFLAGS; the generated Makefile's
+    sub-make must not see it (it would build lib.a from nothing and fail)."""
+    _, _, folder, _ = lib
+    monkeypatch.setenv("MAKEFLAGS", "-- SYSTEM= BUILD=/nonexistent/x")
+    monkeypatch.setenv("MAKEOVERRIDES", "${-*-command-variables-*-}")
+    figures = selftest(folder)
+    assert figures["max_ulp"] == 0

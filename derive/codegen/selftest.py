@@ -32,8 +32,18 @@ def _cc() -> str:
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc") or "cc"
 
 
+# make variables of a calling make (``make derive SYSTEM=`` exports them through MAKEFLAGS):
+# they must not steer the generated Makefile's sub-make.
+MAKE_VARS = ("MAKEFLAGS", "MFLAGS", "MAKEOVERRIDES", "MAKELEVEL", "GNUMAKEFLAGS", "MAKEFILES")
+
+
+def isolated_env() -> dict[str, str]:
+    """The environment without the caller's make variables."""
+    return {k: v for k, v in os.environ.items() if k not in MAKE_VARS}
+
+
 def _run(cmd: list[str], stage: str, folder: Path, cwd: Path | None = None) -> str:
-    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=isolated_env())
     if proc.returncode != 0:
         raise SelftestError(folder, stage, f"{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
     return proc.stdout

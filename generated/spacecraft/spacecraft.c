@@ -227,12 +227,6 @@ static int follower_mask_ok(const spacecraft_follower_mask_t *m) {
   return ok;
 }
 
-/* Masked structure (Remark 7), column-major, per block. */
-static const signed char MASKED_M[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-static const signed char MASKED_C[18] = { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 };
-static const signed char MASKED_L[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-static const signed char MASKED_MC[18] = { 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0, 0, 1 };
-
 static void fill_mask(spacecraft_real *m, const signed char *pattern, int len, int full) {
   int i;
   for (i = 0; i < len; ++i) {
@@ -241,6 +235,9 @@ static void fill_mask(spacecraft_real *m, const signed char *pattern, int len, i
 }
 
 spacecraft_status_t spacecraft_leader_mask_init(spacecraft_structure_t s, spacecraft_leader_mask_t *m) {
+  /* masked structure (Remark 7), column-major, per block */
+  static const signed char MASKED_M[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+  static const signed char MASKED_C[18] = { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 };
   int full;
   if (m == 0) {
     return SPACECRAFT_E_NULL;
@@ -255,6 +252,11 @@ spacecraft_status_t spacecraft_leader_mask_init(spacecraft_structure_t s, spacec
 }
 
 spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spacecraft_follower_mask_t *m) {
+  /* masked structure (Remark 7), column-major, per block */
+  static const signed char MASKED_M[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+  static const signed char MASKED_C[18] = { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 };
+  static const signed char MASKED_L[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+  static const signed char MASKED_MC[18] = { 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0, 0, 1 };
   int full;
   if (m == 0) {
     return SPACECRAFT_E_NULL;
@@ -307,7 +309,9 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
   spacecraft_real it[SPACECRAFT_NEWTON_STEPS + 1];
   spacecraft_real u = 0;
   int k, p, done = 0;
-  if (st == SPACECRAFT_OK) {
+  set_zero(b, SPACECRAFT_BOUND_LEN);
+  set_zero(it, SPACECRAFT_NEWTON_STEPS + 1);
+  {
     const spacecraft_real *arg[spacecraft_kernel_bound_start_SZ_ARG] = {0};
     spacecraft_real *res[spacecraft_kernel_bound_start_SZ_RES] = {0};
     arg[0] = &g->kp;
@@ -326,7 +330,7 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
   }
 
   it[0] = b[SPACECRAFT_BOUND_U];
-  for (k = 0; st == SPACECRAFT_OK && k < SPACECRAFT_NEWTON_STEPS && !done; ++k) {
+  for (k = 0; st == SPACECRAFT_OK && k < SPACECRAFT_NEWTON_STEPS && done == 0; ++k) {
     b[SPACECRAFT_BOUND_U] = it[k];
   if (st == SPACECRAFT_OK) {
     const spacecraft_real *arg[spacecraft_kernel_bound_newton_SZ_ARG] = {0};
@@ -339,10 +343,10 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
   }
 
     it[k + 1] = u;
-    for (p = 1; p <= 4 && p <= k + 1 && !done; ++p) {
+    for (p = 1; p <= 4 && p <= k + 1 && done == 0; ++p) {
       if (u == it[k + 1 - p] && u != 0) {
         int base = k + 1 - p;
-        u = it[base + (SPACECRAFT_NEWTON_STEPS - base) % p];
+        u = it[base + ((SPACECRAFT_NEWTON_STEPS - base) % p)];
         done = 1;
       }
     }
@@ -857,6 +861,7 @@ spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecra
   if (x == 0 || tau == 0 || p == 0 || dx == 0) {
     return SPACECRAFT_E_NULL;
   }
+  set_zero(piv, SPACECRAFT_NQ);
   if (!all_finite(x->q, SPACECRAFT_NQ)) {
     st = SPACECRAFT_E_NONFINITE;
   }
@@ -905,6 +910,7 @@ spacecraft_status_t spacecraft_mass_matrix(const spacecraft_real p[SPACECRAFT_NP
   if (p == 0 || q == 0 || M == 0) {
     return SPACECRAFT_E_NULL;
   }
+  set_zero(piv, SPACECRAFT_NQ);
   if (!all_finite(p, SPACECRAFT_NP)) {
     st = SPACECRAFT_E_NONFINITE;
   }
@@ -943,6 +949,7 @@ spacecraft_status_t spacecraft_ideal_leader(const spacecraft_real p[SPACECRAFT_N
   if (p == 0 || q == 0 || est == 0) {
     return SPACECRAFT_E_NULL;
   }
+  set_zero(piv, SPACECRAFT_NQ);
   if (!all_finite(p, SPACECRAFT_NP)) {
     st = SPACECRAFT_E_NONFINITE;
   }
@@ -988,6 +995,8 @@ spacecraft_status_t spacecraft_ideal_follower(const spacecraft_real p_j[SPACECRA
   if (p_j == 0 || p_i == 0 || q_j == 0 || q_i == 0 || est == 0) {
     return SPACECRAFT_E_NULL;
   }
+  set_zero(piv_i, SPACECRAFT_NQ);
+  set_zero(piv_j, SPACECRAFT_NQ);
   if (!all_finite(p_j, SPACECRAFT_NP)) {
     st = SPACECRAFT_E_NONFINITE;
   }

@@ -257,8 +257,8 @@ spacecraft_status_t spacecraft_plant(const spacecraft_state_t *x, const spacecra
  * @param M  written only on success: NQ x NQ, column-major
  * @return SPACECRAFT_E_PARAM when M(p, q) is not positive definite (M not written)
  */
-spacecraft_status_t spacecraft_mass_matrix(const spacecraft_real p[SPACECRAFT_NP], const spacecraft_real q[SPACECRAFT_NQ],
-    spacecraft_real M[SPACECRAFT_NQ * SPACECRAFT_NQ]);
+spacecraft_status_t spacecraft_mass_matrix(const spacecraft_real p[SPACECRAFT_NP],
+    const spacecraft_real q[SPACECRAFT_NQ], spacecraft_real M[SPACECRAFT_NQ * SPACECRAFT_NQ]); /**< see above */
 
 /**
  * @brief Ideal leader estimates: Theta* in every Theta member, K_tau* = M^-1(q), qm = qdm = 0.
