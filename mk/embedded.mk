@@ -22,3 +22,7 @@ embedded-analysis: $(STAMP)  ## ASan/UBSan, valgrind, cppcheck, MISRA baseline, 
 	$(EMBEDDED) analysis --system $(SYSTEM_ARG)
 
 embedded: target pil embedded-analysis  ## every embedded gate
+
+.PHONY: fuzz-c
+fuzz-c: $(STAMP)  ## C fuzz of generated/SYSTEM under ASan/UBSan, FUZZ_CALLS per entry point (default 200000)
+	$(PY) embedded/tools/fuzz_c.py --system "$(SYSTEM)" --calls "$(or $(FUZZ_CALLS),200000)"
