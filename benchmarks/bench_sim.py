@@ -38,6 +38,13 @@ def best(fn, repeat: int) -> tuple[float, object]:
     return min(times), out
 
 
+def _cpu(fn) -> float:
+    """CPU seconds of one call (less sensitive than wall time to other jobs on the machine)."""
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
 def bare_c(sc: Scenario, repeat: int) -> float:
     """Wall time (s, best of ``repeat``) of the bare C loop over the whole horizon."""
     exe = bench_executable(sc.system.name)
@@ -84,9 +91,10 @@ def main() -> None:
     for structure in sc.system.structures:
         s2 = load("paper_mu1", {"estimates": {"structure": structure}})
         w, r = best(lambda s2=s2: simulate(s2), args.repeat)
+        cpu = min(_cpu(lambda s2=s2: simulate(s2)) for _ in range(args.repeat))
         goal = "   (goal <= 0.2 s)" if structure == "full" else ""
-        print(f"paper_mu1 60 s, {structure:6s} structure, runtime: {w:8.3f} s   "
-              f"{r.stats['accepted']} steps, {r.stats['rejected']} rejected, "
+        print(f"paper_mu1 60 s, {structure:6s} structure, runtime: {w:8.3f} s wall, "
+              f"{cpu:.3f} s CPU   {r.stats['accepted']} steps, {r.stats['rejected']} rejected, "
               f"{r.stats['rhs']} evaluations{goal}")
     print(f"paper_mu1 60 s, default ({sc.structure}), runtime:  {w_rt:8.3f} s")
     if args.oracle_horizon > 0:  # 0: skip the (slow) oracle
