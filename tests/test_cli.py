@@ -45,7 +45,9 @@ def test_derive_writes_and_caches(tmp_path: Path, capsys) -> None:
     # Up to date: the check table is printed from the cache, in the derivation's order.
     assert "up to date" in out and "theorem_2" in out and "cached" in out
     assert out.index("M_symmetric") < out.index("theorem_1")
-    assert main(["derive", "pendulum", "--out", str(tmp_path), "-q", "--force"]) == 0
+    # Forced again (the report suffices to show determinism; C determinism: test_generated).
+    again = ["derive", "pendulum", "--out", str(tmp_path), "-q", "--force", "--no-codegen"]
+    assert main(again) == 0
     assert (folder / "derivation.json").read_bytes() == first  # deterministic
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging, no lock
 
