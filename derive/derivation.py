@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from . import lyapunov, matching, properties
+from . import structure as st
 from .agent import Agent, agent, cross_terms
 from .algebra import Decision, decide_matrix_zero
 from .lagrange import Dynamics, dynamics
@@ -34,6 +35,13 @@ REQUIRED = (
     "proposition_2",
     "theorem_1",
     "theorem_2",
+)
+# Checks whose outcome depends on the estimate structure (derive.structure): run per structure.
+STRUCTURE_CHECKS = (
+    "theorem_1",
+    "theorem_1_with_injection",
+    "theorem_2",
+    "theorem_2_with_sibling_injection",
 )
 # Above this size (count_ops of M times that of adj M) cross-agent forms are not expanded.
 CROSS_EXPANSION_BUDGET = 2_000_000
@@ -63,7 +71,10 @@ class Derivation:
         dynamics: M, C, G in the system's own symbols.
         leader, follower: the agent copies (suffix _i, _j) used by cross-agent terms.
         regressors: "M", "C", "G" (own symbols) and "M2M1", "M2M1C1", "M2M1G1" (i, j symbols).
-        checks: name -> Check, in a fixed order.
+        checks: name -> Check, in a fixed order; the structure-dependent ones
+            (:data:`STRUCTURE_CHECKS`) for the default structure ``derive.structure.DEFAULT``.
+        structures: structure name -> {name -> Check} of the :data:`STRUCTURE_CHECKS` under that
+            estimate structure (``structures[DEFAULT][n] is checks[n]``).
     """
 
     spec: SystemSpec
@@ -74,14 +85,30 @@ class Derivation:
     regressors: dict[str, Regressor]
     checks: dict[str, Check]
     seconds: float
+    structures: dict[str, dict[str, Check]] = field(default_factory=dict)
 
     def follower_regressors(self) -> dict[str, Regressor]:
         """M, C, G regressors in the follower's (_j) symbols plus the cross-agent ones."""
         return follower_regressors(self.regressors, self.follower)
 
-    def failed(self, names: tuple[str, ...] | None = None) -> list[str]:
-        """Names of the given checks (default: the required ones) that do not hold."""
-        return [n for n in (names or REQUIRED) if self.checks[n].holds is not True]
+    def check(self, name: str, structure: str | None = None) -> Check:
+        """The check ``name`` under ``structure`` (default: the default structure).
+
+        Raises:
+            UnknownStructureError: unknown structure name. KeyError: unknown check.
+        """
+        if structure is None or name not in STRUCTURE_CHECKS:
+            if structure is not None:
+                st.check(structure)
+            return self.checks[name]
+        return self.structures[st.check(structure)][name]
+
+    def failed(
+        self, names: tuple[str, ...] | None = None, structure: str | None = None
+    ) -> list[str]:
+        """Names of the given checks (default: the required ones) that do not hold under
+        ``structure`` (default: the default structure, i.e. ``checks``)."""
+        return [n for n in (names or REQUIRED) if self.check(n, structure).holds is not True]
 
 
 def follower_regressors(regs: dict[str, Regressor], follower: Agent) -> dict[str, Regressor]:
@@ -182,33 +209,65 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         "the paper's D_2* = G_2; holds only when G = 0",
     )
     own_regs = {k: regs[k] for k in ("M", "C", "G")}
+    fregs = follower_regressors(regs, follower)
+    per: dict[str, dict[str, Check]] = {}
+    for structure in st.STRUCTURES:
+        say(f"theorems ({structure})")
+        per[structure] = _theorems(structure, dyn, own, leader, follower, own_regs, fregs)
+    checks.update(per[st.DEFAULT])
+    return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0, per)
+
+
+NOTES = {
+    "theorem_1_with_injection": "follower deficiencies fed into the leader's plant, eq. (8)",
+    "theorem_2_with_sibling_injection": (
+        "the leader has further followers whose deficiencies enter its plant"
+    ),
+}
+
+
+def _theorems(
+    structure: str,
+    dyn: Dynamics,
+    own: Agent,
+    leader: Agent,
+    follower: Agent,
+    own_regs: dict[str, Regressor],
+    fregs: dict[str, Regressor],
+) -> dict[str, Check]:
+    """The :data:`STRUCTURE_CHECKS` under one estimate structure (each pair from one
+    computation: the theorem without the injection is the injection-free part)."""
+    out: dict[str, Check] = {}
+
+    def pair(names: tuple[str, str], fn: Callable) -> None:
+        t = time.perf_counter()
+        results = fn()
+        dt = (time.perf_counter() - t) / 2
+        for name, r in zip(names, results, strict=True):
+            out[name] = Check(name, r.decision, r.parts, dt, NOTES.get(name, ""))
+
+    t1 = ("theorem_1", "theorem_1_with_injection")
     if all(r.exists for r in own_regs.values()):
-        run("theorem_1", lambda: lyapunov.theorem_1(own, own_regs))
-        run(
-            "theorem_1_with_injection",
-            lambda: lyapunov.theorem_1(own, own_regs, injection=True),
-            "follower deficiencies fed into the leader's plant, eq. (8)",
-        )
+        pair(t1, lambda: lyapunov.theorem_1_pair(own, own_regs, structure))
     else:
         missing = Decision(None, None, why="regressors of M, C or G do not exist")
-        checks["theorem_1"] = Check("theorem_1", missing)
-        checks["theorem_1_with_injection"] = Check("theorem_1_with_injection", missing)
-    fregs = follower_regressors(regs, follower)
+        for name in t1:
+            out[name] = Check(name, missing, note=NOTES.get(name, ""))
+    t2 = ("theorem_2", "theorem_2_with_sibling_injection")
     if all(r.exists and r.phi is not None for r in fregs.values()):
-        run("theorem_2", lambda: lyapunov.theorem_2(leader, follower, fregs))
-        run(
-            "theorem_2_with_sibling_injection",
-            lambda: lyapunov.theorem_2(leader, follower, fregs, siblings=True),
-            "the leader has further followers whose deficiencies enter its plant",
-        )
+        pair(t2, lambda: lyapunov.theorem_2_pair(leader, follower, fregs, structure))
+        return out
+    absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
+    why = f"not formed: regressors {', '.join(absent)} unavailable"
+    if fregs["M"].exists and not dyn.M_constant:
+        t = time.perf_counter()
+        r = lyapunov.theorem_2_weights(follower, fregs["M"], structure)
+        out["theorem_2"] = Check("theorem_2", r.decision, r.parts, time.perf_counter() - t)
     else:
-        absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
-        why = f"not formed: regressors {', '.join(absent)} unavailable"
-        if fregs["M"].exists and not dyn.M_constant:
-            run("theorem_2", lambda: lyapunov.theorem_2_weights(follower, fregs["M"]))
-        else:
-            checks["theorem_2"] = Check("theorem_2", Decision(None, None, why=why))
-        checks["theorem_2_with_sibling_injection"] = Check(
-            "theorem_2_with_sibling_injection", Decision(None, None, why=why)
-        )
-    return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0)
+        out["theorem_2"] = Check("theorem_2", Decision(None, None, why=why))
+    out["theorem_2_with_sibling_injection"] = Check(
+        "theorem_2_with_sibling_injection",
+        Decision(None, None, why=why),
+        note=NOTES["theorem_2_with_sibling_injection"],
+    )
+    return out

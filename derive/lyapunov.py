@@ -1,11 +1,13 @@
 """Lyapunov proofs of Theorems 1 and 2: Vdot + e^T Q e == 0 along the closed loop.
 
-Everything is built from the models, not from the paper's error equations: the plant is
-M qdd = tau + (injection) - C qd - G with tau = tau_ad + Delta_tau, the adaptive law (17)/(35) with
-estimated entries only where the structure mask allows, the reference model (7) (or the leader's
-plant for Theorem 2), and V with its state-dependent weights. Vdot is the full chain rule over
-e, Theta_hat, K_hat and q (d/dt of M^-1(q) and of K_tau*(q) included). P is a general symmetric
-matrix and Q := -(P A_m + A_m^T P); S = gamma I (condition (20)); Lambda = diag(lambda_k).
+The closed loop is :mod:`derive.closedloop` (the same expressions the code generator compiles):
+the plant M qdd = tau + (injection) - C qd - G with tau = tau_ad + Delta_tau, the adaptive law
+(17)/(35) with the estimate structure's mask (:mod:`derive.structure`), the adaptive laws
+(21)/(39), the reference model (7) (or the leader's plant for Theorem 2). Delta_tau is a free
+symbol (the actuator is not smooth; every value is covered). V adds its state-dependent weights.
+Vdot is the full chain rule over e, Theta_hat, K_hat and q (d/dt of M^-1(q) and of K_tau*(q)
+included). P is a general symmetric matrix and Q := -(P A_m + A_m^T P); S = gamma I (condition
+(20)); Lambda = diag(lambda_k).
 
 The residual R = Vdot + e^T Q e is split into named parts:
 - ``state_dependent_weights``: the q-derivative of the weights (non-zero when M depends on q);
@@ -15,6 +17,7 @@ The residual R = Vdot + e^T Q e is split into named parts:
   M^-1, Remark 7).
 When M depends on q, M^-1 is kept as placeholder functions W(q) and evaluated exactly at random
 rational points (W = M^-1, dW/dq_k = -W dM/dq_k W), so non-zero parts get exact certificates.
+Every theorem takes the estimate structure ("full", "masked") or explicit masks per block.
 """
 
 from __future__ import annotations
@@ -23,11 +26,17 @@ import random
 from dataclasses import dataclass, field
 
 import sympy as sp
+from sympy import QQ
+from sympy.polys.rings import PolyElement, ring
 
+from . import closedloop as cl
+from . import structure as st
 from .agent import Agent
 from .algebra import Decision, Point, angles_of, decide_zero, symbol_vector
-from .matching import gains
 from .regressor import Regressor
+
+Masks = dict[str, sp.MatrixBase]
+MAX_RESIDUAL_TERMS = 400  # failing parts with more terms keep no expression (witness and why)
 
 
 @dataclass(frozen=True)
@@ -36,15 +45,6 @@ class TheoremResult:
 
     decision: Decision
     parts: dict[str, Decision] = field(default_factory=dict)
-
-
-def _estimate(prefix: str, mask: sp.MatrixBase) -> sp.Matrix:
-    """Matrix of estimate symbols where mask == 1, zero elsewhere."""
-    return sp.Matrix(
-        mask.rows,
-        mask.cols,
-        lambda r, c: sp.Symbol(f"{prefix}_{r}_{c}", real=True) if mask[r, c] else 0,
-    )
 
 
 def _inverse(a: Agent, name: str) -> tuple[sp.Matrix, bool]:
@@ -60,75 +60,230 @@ def _inverse(a: Agent, name: str) -> tuple[sp.Matrix, bool]:
     return W, False
 
 
-def _lyap_P(n2: int) -> sp.Matrix:
-    P = sp.zeros(n2, n2)
-    for r in range(n2):
-        for c in range(r, n2):
-            P[r, c] = P[c, r] = sp.Symbol(f"P_{r}_{c}", real=True)
-    return P
+def _masks(structure: str | Masks, regs: dict[str, Regressor], blocks: tuple, n: int) -> Masks:
+    """Masks of a structure name (checked) or the given masks as they are."""
+    if isinstance(structure, str):
+        return st.masks(st.check(structure), regs, blocks, n)
+    return structure
 
 
-def _reference(n: int) -> tuple[sp.Matrix, sp.Matrix]:
-    kp, kv = gains()
-    I, Z = sp.eye(n), sp.zeros(n, n)
-    A = sp.Matrix(sp.BlockMatrix([[Z, I], [-kp * I, -kv * I]]))
-    B = sp.Matrix.vstack(Z, I)
-    return A, B
+class _Ring:
+    """Exact polynomial arithmetic for identities whose denominators are non-zero constants.
 
+    Every symbol is a generator over QQ; each applied function (sin q, ...) is one more generator
+    (the expressions are never differentiated through it), and each denominator base b (J_x,
+    det M, gamma, lambda_k: positive by assumption) gets a generator b' standing for 1/b. A
+    polynomial p is zero as a function iff its cleared form, b^K p with b' b = 1 substituted
+    (K the degree of p in b'), is the zero polynomial (b != 0), which :meth:`is_zero` checks.
+    """
 
-def _masked(X: sp.Matrix, mask: sp.MatrixBase) -> sp.Matrix:
-    return X.multiply_elementwise(sp.Matrix(mask))
+    def __init__(self, pieces: list[sp.Expr], extra: set[sp.Symbol]) -> None:
+        funcs = set().union(*(sp.sympify(x).atoms(sp.Function) for x in pieces))
+        self.subs: dict[sp.Expr, sp.Expr] = {
+            f: sp.Dummy(f"f{k}") for k, f in enumerate(sorted(funcs, key=sp.default_sort_key))
+        }
+        bases: set[sp.Expr] = set()
+        for x in pieces:
+            for p in sp.sympify(x).xreplace(self.subs).atoms(sp.Pow):
+                if p.exp.is_Integer and p.exp < 0:
+                    bases.add(p.base)
+        ordered = sorted(bases, key=sp.default_sort_key)
+        self.inverse = {b: sp.Dummy(f"inv{k}") for k, b in enumerate(ordered)}
+        symbols = set(extra) | set(self.subs.values()) | set(self.inverse.values())
+        for x in pieces:
+            symbols |= sp.sympify(x).xreplace(self.subs).free_symbols
+        for b in bases:
+            symbols |= b.free_symbols
+        self.order = sorted(symbols, key=sp.default_sort_key)
+        self.R = ring(self.order, QQ)[0]
+        self._index = {g: k for k, g in enumerate(self.order)}
+        self._bases = [(self._index[d], self.R.from_expr(b)) for b, d in self.inverse.items()]
+        self.back = {d: f for f, d in self.subs.items()}
+        self.back.update({d: 1 / b for b, d in self.inverse.items()})
+        self._inverse_of = {d: b for b, d in self.inverse.items()}
+
+    def conv(self, x: sp.Expr) -> PolyElement:
+        """SymPy expression -> ring element (functions and inverses replaced)."""
+        x = sp.sympify(x).xreplace(self.subs)
+        pows = {
+            p: self.inverse[p.base] ** (-p.exp)
+            for p in x.atoms(sp.Pow)
+            if p.exp.is_Integer and p.exp < 0
+        }
+        return self.R.from_expr(x.xreplace(pows) if pows else x)
+
+    def has(self, s: sp.Symbol) -> bool:
+        return s in self._index
+
+    def index(self, s: sp.Symbol) -> int:
+        return self._index[s]
+
+    def gen(self, s: sp.Symbol) -> PolyElement:
+        return self.R.gens[self._index[s]]
+
+    def clear(self, p: PolyElement) -> tuple[PolyElement, sp.Expr]:
+        """(c, D) with p = c / D as functions: c free of the inverse generators (a canonical
+        polynomial), D the product of the bases' powers (non-zero)."""
+        D = sp.Integer(1)
+        for (k, b), base in zip(self._bases, self.inverse, strict=True):
+            if not p:
+                break
+            degree = max(m[k] for m in p)
+            if degree == 0:
+                continue
+            groups: dict[int, dict] = {}
+            for m, c in p.items():
+                stripped = m[:k] + (0,) + m[k + 1 :]
+                groups.setdefault(m[k], {})[stripped] = c
+            p = sum(
+                (self.R.from_dict(g) * b ** (degree - d) for d, g in groups.items()), self.R.zero
+            )
+            D *= base**degree
+        return p, D
+
+    def is_zero(self, p: PolyElement) -> bool:
+        """p == 0 as a function (denominators cleared, see the class docstring)."""
+        return not self.clear(p)[0]
+
+    def evaluate(self, p: PolyElement, rng: random.Random) -> sp.Rational:
+        """p at a random rational point (positive values for positive symbols), with each
+        inverse generator at 1 / b; 0 also when a base b vanishes there (retry)."""
+        values = {}
+        for g in self.order:
+            if g in self.back:
+                continue
+            values[g] = (
+                sp.Rational(rng.randint(1, 20), 7)
+                if g.is_positive
+                else sp.Rational(rng.randint(-20, 20), 11)
+            )
+        point = []
+        for g in self.order:
+            if g in self.back and g not in self._inverse_of:
+                return sp.Integer(0)  # an applied function: not evaluated here
+            if g in self._inverse_of:
+                b = self._inverse_of[g].xreplace(values)
+                if b == 0:
+                    return sp.Integer(0)
+                point.append(QQ.convert(1 / b))
+            else:
+                point.append(QQ.convert(values[g]))
+        return sp.Rational(QQ.to_sympy(p(*point)))
+
+    def expr(self, p: PolyElement) -> sp.Expr:
+        """The SymPy expression of p (functions and 1/b restored)."""
+        return p.as_expr().xreplace(self.back)
 
 
 @dataclass
 class _Loop:
     """The pieces of one Lyapunov computation, filled by the theorem builders.
 
-    e is an expression of the state; V = e^T P e + V_w with V_w the estimate terms, whose
-    weights may depend on q. ``flows`` maps every state symbol (q, qd, reference or leader state,
+    e is an expression of the state; V = e^T P e + V_w with V_w the estimate terms (one per
+    block, each with the estimate symbols it holds; no other estimate enters it), whose weights
+    may depend on q. ``flows`` maps every state symbol (q, qd, reference or leader state,
     estimates) to its time derivative along the closed loop.
     """
 
     e: sp.Matrix
     P: sp.Matrix
     A: sp.Matrix
-    B: sp.Matrix
-    Vw: sp.Expr = sp.Integer(0)
+    Vw: list[tuple[sp.Expr, list[sp.Symbol]]] = field(default_factory=list)
     flows: dict[sp.Symbol, sp.Expr] = field(default_factory=dict)
     estimates: set[sp.Symbol] = field(default_factory=set)
     weight_states: tuple[sp.Symbol, ...] = ()
     placeholders: list[tuple[Agent, sp.Matrix]] = field(default_factory=list)
     injection: list[sp.Symbol] = field(default_factory=list)
+    ring: _Ring | None = None  # set by ring_residual
 
-    def adaptive(
-        self, prefix: str, reg: Regressor, signal: sp.Matrix, W: sp.Matrix, gamma: sp.Symbol
-    ) -> sp.Matrix:
-        """Estimate Theta_hat (masked), its law -gamma (B^T P e w^T) o mask and its V term;
-        returns Theta_hat w (the estimate's contribution to tau_ad)."""
-        Th = _estimate(prefix, reg.mask)
-        w = reg.phi * signal
-        rate = _masked(-gamma * self.B.T * self.P * self.e * w.T, reg.mask)
-        for r in range(Th.rows):
-            for c in range(Th.cols):
-                if Th[r, c] != 0:
-                    self.flows[Th[r, c]] = rate[r, c]
-                    self.estimates.add(Th[r, c])
-        Tt = Th - sp.Matrix(reg.Theta)
-        self.Vw += (Tt.T * W * Tt).trace() / gamma
-        return Th * w
+    def _term(self, V: sp.Expr, symbols: list[sp.Symbol], rates: list[sp.Expr]) -> None:
+        for sym, rate in zip(symbols, rates, strict=True):
+            self.flows[sym] = rate
+            self.estimates.add(sym)
+        self.Vw.append((V, symbols))
+
+    def blocks(self, law: cl.Law, s: sp.Matrix, gamma: sp.Expr, W: sp.Matrix) -> None:
+        """Every block's adapted entries with their rates (21)/(39), and its V term
+        tr(Theta~^T S^-1 W Theta~), Theta~ = Theta_hat o mask - Theta*."""
+        for b, rate in zip(law.blocks, law.theta_rates(s, gamma).values(), strict=True):
+            adapted = b.adapted()
+            Tt = b.used - b.Theta_star
+            V = (Tt.T * W * Tt).trace() / gamma
+            self._term(V, [x for x, _, _ in adapted], [rate[r, c] for _, r, c in adapted])
+
+    def K(self, law: cl.Law, Kdot: sp.Matrix, K_star: sp.Matrix, weight: sp.Matrix) -> None:
+        """K_tau's rate and its V term tr(K~^T weight K~), K~ = K - K*."""
+        Kt = law.K - K_star
+        self._term((Kt.T * weight * Kt).trace(), list(law.K), list(Kdot))
 
     def residual(self) -> tuple[sp.Expr, sp.Expr]:
         """(R without the weights' q-rate part, the weights' q-rate part)."""
         Q = -(self.P * self.A + self.A.T * self.P)
         Ve = (self.e.T * self.P * self.e)[0, 0]
-        R = sum(
-            (sp.diff(Ve, s) * f for s, f in self.flows.items() if s not in self.estimates),
-            sp.Integer(0),
+        terms = [sp.diff(Ve, s) * f for s, f in self.flows.items() if s not in self.estimates]
+        terms += [sp.diff(V, s) * self.flows[s] for V, syms in self.Vw for s in syms]
+        terms.append((self.e.T * Q * self.e)[0, 0])
+        Vw = sp.Add(*[V for V, _ in self.Vw])
+        Rq = sp.Add(*[sp.diff(Vw, s) * self.flows[s] for s in self.weight_states])
+        return sp.Add(*terms), Rq
+
+    def ring_residual(self) -> tuple[PolyElement, PolyElement, tuple] | None:
+        """(R, Rq, injection generator indices) as :meth:`residual`, computed exactly in a
+        polynomial ring over QQ (:class:`_Ring`), where the chain rule and the cancellation are
+        fast. None when the weights hold applied functions (placeholders W(q), trig): then only
+        :meth:`residual` applies."""
+        Vw = [V for V, _ in self.Vw]
+        if self.placeholders or any(V.atoms(sp.Function) for V in Vw):
+            return None
+        K = _Ring([*self.e, *self.P, *self.A, *self.flows.values(), *Vw], set(self.flows))
+        self.ring = K
+        e = [K.conv(x) for x in self.e]
+        n2 = self.P.rows
+        P = [[K.conv(self.P[r, c]) for c in range(n2)] for r in range(n2)]
+        A = [[K.conv(self.A[r, c]) for c in range(n2)] for r in range(n2)]
+        zero = K.R.zero
+        Pe = [sum((P[r][c] * e[c] for c in range(n2)), zero) for r in range(n2)]
+        Ve = sum((e[r] * Pe[r] for r in range(n2)), zero)
+        Ae = [sum((A[r][c] * e[c] for c in range(n2)), zero) for r in range(n2)]
+        total = -2 * sum((Pe[r] * Ae[r] for r in range(n2)), zero)  # e^T Q e = -2 e^T P A e
+        flows = {s: K.conv(f) for s, f in self.flows.items()}
+        for s, f in flows.items():
+            if s not in self.estimates:
+                total += Ve.diff(K.gen(s)) * f
+        Vr = [(K.conv(V), syms) for V, syms in self.Vw]
+        for V, syms in Vr:
+            for s in syms:
+                total += V.diff(K.gen(s)) * flows[s]
+        Vsum = sum((V for V, _ in Vr), zero)
+        Rq = sum((Vsum.diff(K.gen(s)) * flows[s] for s in self.weight_states if K.has(s)), zero)
+        return total, Rq, tuple(K.index(u) for u in self.injection if K.has(u))
+
+    def ring_decide(self, p: PolyElement) -> Decision:
+        """p == 0 decided in the ring; a non-zero p is converted back and decided exactly (for
+        its normal form and a witness at a random rational point)."""
+        assert self.ring is not None
+        if self.ring.is_zero(p):
+            return Decision(True, sp.Integer(0))
+        K = self.ring
+        if K.subs:  # sin, cos as independent generators: non-zero is not yet a proof
+            return decide_zero(K.expr(p))
+        cleared, D = K.clear(p)
+        rng = random.Random(1)
+        value = None
+        for _ in range(3):
+            value = K.evaluate(p, rng)
+            if value:
+                break
+        why = "non-zero at a random rational point" if value else "non-zero polynomial"
+        involved = sorted(
+            {str(K.order[k]) for m in cleared for k, d in enumerate(m) if d}
+            & {str(x) for x in self.estimates}
         )
-        R += sum((sp.diff(self.Vw, s) * self.flows[s] for s in self.estimates), sp.Integer(0))
-        R += (self.e.T * Q * self.e)[0, 0]
-        Rq = sum((sp.diff(self.Vw, s) * self.flows[s] for s in self.weight_states), sp.Integer(0))
-        return R, Rq
+        shown = ", ".join(involved[:12]) + (", ..." if len(involved) > 12 else "")
+        if len(cleared) <= MAX_RESIDUAL_TERMS:
+            return Decision(False, K.expr(cleared) / D, value or None, why)
+        why += f" ({len(cleared)} terms, in the estimates {shown}; expression not kept)"
+        return Decision(False, None, value or None, why)
 
     def decide(self, expr: sp.Expr) -> Decision:
         if not self.placeholders:
@@ -159,15 +314,34 @@ class _Loop:
         return decide_zero(expr, evaluate, symbolic=False)
 
 
-def _split(loop: _Loop) -> TheoremResult:
-    R, Rq = loop.residual()
+def _parts(loop: _Loop, cross: sp.Expr) -> tuple[dict[str, Decision], bool | None]:
+    """Named parts of the residual and whether the injection part equals ``cross`` exactly
+    (None: not decided, e.g. with placeholders W(q), where it could only be sampled)."""
+    fast = loop.ring_residual()
     parts: dict[str, Decision] = {}
+    named: bool | None = None
+    if fast is not None:
+        R, Rq, inj = fast
+        parts["state_dependent_weights"] = loop.ring_decide(Rq)
+        if loop.injection:
+            Ru = R.ring.from_dict({m: c for m, c in R.items() if any(m[k] for k in inj)})
+            parts["injection"] = loop.ring_decide(Ru)
+            assert loop.ring is not None
+            named = loop.ring.is_zero(Ru - loop.ring.conv(cross))
+            R = R - Ru
+        parts["adaptation"] = loop.ring_decide(R)
+        return parts, named
+    R, Rq = loop.residual()
     parts["state_dependent_weights"] = loop.decide(Rq)
     if loop.injection:
         at_zero = {u: 0 for u in loop.injection}
         parts["injection"] = loop.decide(R - R.xreplace(at_zero))
         R = R.xreplace(at_zero)
     parts["adaptation"] = loop.decide(R)
+    return parts, named
+
+
+def _combine(parts: dict[str, Decision]) -> TheoremResult:
     states = [d.holds for d in parts.values()]
     holds: bool | None = False if False in states else (None if None in states else True)
     failing = [k for k, d in parts.items() if d.holds is not True]
@@ -180,131 +354,157 @@ def _split(loop: _Loop) -> TheoremResult:
     return TheoremResult(total, parts)
 
 
-def _tracking_K(loop: _Loop, K: sp.Matrix, lam: sp.Matrix, dtau: sp.Matrix) -> None:
-    """K_hat_dot = Lambda B^T P e Delta_tau^T (laws (21), (39))."""
-    Kdot = lam * loop.B.T * loop.P * loop.e * dtau.T
-    for i in range(K.rows):
-        for j in range(K.cols):
-            loop.flows[K[i, j]] = Kdot[i, j]
-            loop.estimates.add(K[i, j])
+def _pair(loop: _Loop, cross: sp.Expr, label: str) -> tuple[TheoremResult, TheoremResult]:
+    """(without injection, with injection) from one computation with the free injection u: u
+    enters only additively through the plant, so the theorem without it is exactly the part of
+    the residual free of u (the ``state_dependent_weights`` and ``adaptation`` parts)."""
+    parts, named = _parts(loop, cross)
+    plain = _combine({k: v for k, v in parts.items() if k != "injection"})
+    injected = _combine(parts)
+    part = parts["injection"]
+    if named and part.holds is False:
+        why = f"equals the cross term {label} (proved), u = the injected K_tau Delta_tau torques"
+        parts["injection"] = Decision(False, cross, part.witness, why)
+        total = injected.decision
+        injected = TheoremResult(
+            Decision(False, total.residual, total.witness, total.why.replace(part.why, why)),
+            parts,
+        )
+    return plain, injected
 
 
-def _common(n: int) -> tuple[sp.Symbol, sp.Matrix, sp.Matrix]:
-    gamma = sp.Symbol("gamma", positive=True)
-    lam = sp.diag(*sp.symbols(f"lambda_1:{n + 1}", positive=True))
-    K = sp.Matrix(n, n, lambda i, j: sp.Symbol(f"K_{i}_{j}", real=True))
-    return gamma, lam, K
+def _leader_loop(
+    a: Agent, regs: dict[str, Regressor], structure: str | Masks
+) -> tuple[_Loop, sp.Expr]:
+    """Theorem 1's loop with a free injection u into the leader's plant, and the cross term."""
+    n = a.n
+    g = cl.Gains.symbols(n)
+    law = cl.leader(a, regs, _masks(structure, regs, cl.LEADER_BLOCKS, n), g)
+    P = cl.general_P(n)
+    A, B = cl.reference_matrices(n, g.kp, g.kv)
+    loop = _Loop(law.e, P, A)
+    W, explicit = _inverse(a, "Minv")
+    if not explicit:
+        loop.placeholders.append((a, W))
+    dtau, u = symbol_vector("Delta_tau", n), symbol_vector("u", n)
+    loop.injection = list(u)
+    s = law.s(P)
+    loop.blocks(law, s, g.gamma, W)
+    loop.K(law, law.K_rate(s, g, dtau), W, g.Lambda.inv())
+    qdd = cl.plant_acceleration(W, a, law.tau_ad + dtau, u)
+    i = law.inputs
+    dqm, dqdm = cl.reference_rates(i["qm"], i["qdm"], i["r"], law.hedge(dtau), g)
+    for syms, rates in ((i["q"], i["qd"]), (i["qd"], qdd), (i["qm"], dqm), (i["qdm"], dqdm)):
+        loop.flows.update(zip(syms, rates, strict=True))
+    loop.weight_states = a.q
+    return loop, 2 * (law.e.T * P * B * W * u)[0, 0]
 
 
-def _named_injection(
-    result: TheoremResult, loop: _Loop, cross: sp.Expr, label: str
-) -> TheoremResult:
-    """If the injection part equals ``cross`` exactly, say so (it is the term the paper drops)."""
-    part = result.parts.get("injection")
-    if part is None or part.holds is not False or part.residual is None or loop.placeholders:
-        return result  # with placeholders W(q) the equality could only be sampled, not proved
-    if loop.decide(part.residual - cross).holds is not True:
-        return result
-    why = f"equals the cross term {label} (proved), u = the injected K_tau Delta_tau torques"
-    result.parts["injection"] = Decision(False, cross, part.witness, why)
-    total = result.decision
-    return TheoremResult(
-        Decision(False, total.residual, total.witness, total.why.replace(part.why, why)),
-        result.parts,
-    )
+def theorem_1_pair(
+    a: Agent, regs: dict[str, Regressor], structure: str | Masks = st.DEFAULT
+) -> tuple[TheoremResult, TheoremResult]:
+    """(Theorem 1, Theorem 1 with the injection of eq. (8)) from one computation.
 
-
-def theorem_1(a: Agent, regs: dict[str, Regressor], injection: bool = False) -> TheoremResult:
-    """Leader a tracking its hedged reference copy x_m (e = x - x_m), laws (21).
+    Leader a tracks its hedged reference copy x_m (e = x - x_m) under laws (21).
 
     Args:
         a: the leader's dynamics.
         regs: regressors "M", "C", "G" of a (in a's symbols).
-        injection: add sum_j K_tau_j Delta_tau_j (a free vector u) to the leader's plant (eq. 8).
+        structure: estimate structure name (:data:`derive.structure.STRUCTURES`) or explicit
+            0/1 masks per block key "M", "C", "G".
+
+    Raises:
+        UnknownStructureError: unknown structure name.
     """
-    n = a.n
-    kp, kv = gains()
-    gamma, lam, K = _common(n)
-    A, B = _reference(n)
-    q, qd, r, dtau = (
-        sp.Matrix(a.q),
-        sp.Matrix(a.qd),
-        symbol_vector("r", n),
-        symbol_vector("Delta_tau", n),
-    )
-    qm, qdm = symbol_vector("q_m", n), symbol_vector("qdot_m", n)
-    e = sp.Matrix.vstack(q - qm, qd - qdm)
-    loop = _Loop(e, _lyap_P(2 * n), A, B)
-    W, explicit = _inverse(a, "Minv")
-    if not explicit:
-        loop.placeholders.append((a, W))
-    acc = -kp * q - kv * qd + r
-    tau_ad = loop.adaptive("ThetaM", regs["M"], acc, W, gamma)
-    tau_ad += loop.adaptive("ThetaC", regs["C"], qd, W, gamma)
-    tau_ad += loop.adaptive("ThetaG", regs["G"], sp.Matrix([1]), W, gamma)
-    u = symbol_vector("u", n) if injection else sp.zeros(n, 1)
-    loop.injection = list(u) if injection else []
-    qdd = W * (tau_ad + dtau + u - a.C * qd - a.G)
-    qdd_m = -kp * qm - kv * qdm + r + K * dtau
-    _tracking_K(loop, K, lam, dtau)
-    Kt = K - W
-    loop.Vw += (Kt.T * lam.inv() * Kt).trace()
-    for syms, rates in ((q, qd), (qd, qdd), (qm, qdm), (qdm, qdd_m)):
-        loop.flows.update(zip(syms, rates, strict=True))
-    loop.weight_states = a.q
-    cross = 2 * (e.T * loop.P * B * W * u)[0, 0]
-    return _named_injection(_split(loop), loop, cross, "2 e^T P B_m M^-1 u")
+    loop, cross = _leader_loop(a, regs, structure)
+    return _pair(loop, cross, "2 e^T P B_m M^-1 u")
 
 
-def theorem_2(
-    leader: Agent, follower: Agent, regs: dict[str, Regressor], siblings: bool = False
+def theorem_1(
+    a: Agent,
+    regs: dict[str, Regressor],
+    structure: str | Masks = st.DEFAULT,
+    injection: bool = False,
 ) -> TheoremResult:
-    """Follower j tracking leader i (e = x_j - x_i), law (35) with the corrected gravity term, laws
-    (39), the follower's deficiency K_tau_j Delta_tau_j fed into the leader's plant (eq. 8).
+    """Theorem 1 (see :func:`theorem_1_pair`); ``injection``: add sum_j K_tau_j Delta_tau_j (a
+    free vector u) to the leader's plant (eq. 8)."""
+    return theorem_1_pair(a, regs, structure)[1 if injection else 0]
 
-    Args:
-        regs: "M", "C", "G" in the follower's symbols; "M2M1", "M2M1C1", "M2M1G1" in both.
-        siblings: the leader has further followers whose injections (a free vector u) also enter
-            its plant, as in a tree where a node has several children.
-    """
+
+def _follower_loop(
+    leader: Agent, follower: Agent, regs: dict[str, Regressor], structure: str | Masks
+) -> tuple[_Loop, sp.Expr]:
+    """Theorem 2's loop with a free sibling injection u into the leader's plant, and the cross
+    term."""
     n = leader.n
-    kp, kv = gains()
-    gamma, lam, K = _common(n)
-    A, B = _reference(n)
-    qi, qdi = sp.Matrix(leader.q), sp.Matrix(leader.qd)
-    qj, qdj = sp.Matrix(follower.q), sp.Matrix(follower.qd)
-    e = sp.Matrix.vstack(qj - qi, qdj - qdi)
-    loop = _Loop(e, _lyap_P(2 * n), A, B)
+    g = cl.Gains.symbols(n)
+    law = cl.follower(leader, follower, regs, _masks(structure, regs, cl.FOLLOWER_BLOCKS, n), g)
+    P = cl.general_P(n)
+    A, B = cl.reference_matrices(n, g.kp, g.kv)
+    loop = _Loop(law.e, P, A)
     Wi, explicit_i = _inverse(leader, "Minv_i")
     Wj, explicit_j = _inverse(follower, "Minv_j")
     if not explicit_i:
         loop.placeholders.append((leader, Wi))
     if not explicit_j:
         loop.placeholders.append((follower, Wj))
-    tau_i, dtau = symbol_vector("tau_i", n), symbol_vector("Delta_tau_j", n)
-    ebar, ebard = e[:n, :], e[n:, :]
-    one = sp.Matrix([1])
-    tau_ad = loop.adaptive("ThetaM", regs["M"], -(kp * ebar + kv * ebard), Wj, gamma)
-    tau_ad += loop.adaptive("ThetaC", regs["C"], qdj, Wj, gamma)
-    tau_ad += loop.adaptive("ThetaL", regs["M2M1"], tau_i, Wj, gamma)
-    tau_ad += loop.adaptive("ThetaMC", regs["M2M1C1"], -qdi, Wj, gamma)
-    tau_ad += loop.adaptive("ThetaG", regs["G"], one, Wj, gamma)
-    tau_ad += loop.adaptive("ThetaMG", regs["M2M1G1"], -one, Wj, gamma)
-    qdd_j = Wj * (tau_ad + dtau - follower.C * qdj - follower.G)
-    u = symbol_vector("u", n) if siblings else sp.zeros(n, 1)
-    loop.injection = list(u) if siblings else []
-    qdd_i = Wi * (tau_i + K * dtau + u - leader.C * qdi - leader.G)
-    _tracking_K(loop, K, lam, dtau)
-    Kt = K - leader.M * Wj
-    loop.Vw += (Kt.T * Wi * lam.inv() * Kt).trace()
-    for syms, rates in ((qi, qdi), (qdi, qdd_i), (qj, qdj), (qdj, qdd_j)):
+    dtau, u = symbol_vector("Delta_tau_j", n), symbol_vector("u", n)
+    loop.injection = list(u)
+    s = law.s(P)
+    loop.blocks(law, s, g.gamma, Wj)
+    loop.K(law, law.K_rate(s, g, dtau), leader.M * Wj, Wi * g.Lambda.inv())
+    i = law.inputs
+    qdd_j = cl.plant_acceleration(Wj, follower, law.tau_ad + dtau)
+    qdd_i = cl.plant_acceleration(Wi, leader, i["tau_i"], law.hedge(dtau) + u)
+    for syms, rates in (
+        (i["q_i"], i["qd_i"]),
+        (i["qd_i"], qdd_i),
+        (i["q"], i["qd"]),
+        (i["qd"], qdd_j),
+    ):
         loop.flows.update(zip(syms, rates, strict=True))
     loop.weight_states = leader.q + follower.q
-    cross = -2 * (e.T * loop.P * B * Wi * u)[0, 0]
-    return _named_injection(_split(loop), loop, cross, "-2 e^T P B_m M_i^-1 u")
+    return loop, -2 * (law.e.T * P * B * Wi * u)[0, 0]
 
 
-def theorem_2_weights(follower: Agent, reg_M: Regressor) -> TheoremResult:
+def theorem_2_pair(
+    leader: Agent,
+    follower: Agent,
+    regs: dict[str, Regressor],
+    structure: str | Masks = st.DEFAULT,
+) -> tuple[TheoremResult, TheoremResult]:
+    """(Theorem 2, Theorem 2 with sibling injections) from one computation.
+
+    Follower j tracks leader i (e = x_j - x_i) under law (35) with the corrected gravity term and
+    laws (39); the follower's deficiency K_tau_j Delta_tau_j is fed into the leader's plant
+    (eq. 8). With siblings the leader has further followers whose injections (a free vector u)
+    also enter its plant, as in a tree where a node has several children.
+
+    Args:
+        regs: "M", "C", "G" in the follower's symbols; "M2M1", "M2M1C1", "M2M1G1" in both.
+        structure: estimate structure name or explicit masks per block key (FOLLOWER_BLOCKS).
+
+    Raises:
+        UnknownStructureError: unknown structure name.
+    """
+    loop, cross = _follower_loop(leader, follower, regs, structure)
+    return _pair(loop, cross, "-2 e^T P B_m M_i^-1 u")
+
+
+def theorem_2(
+    leader: Agent,
+    follower: Agent,
+    regs: dict[str, Regressor],
+    structure: str | Masks = st.DEFAULT,
+    siblings: bool = False,
+) -> TheoremResult:
+    """Theorem 2 (see :func:`theorem_2_pair`); ``siblings``: with the siblings' injections."""
+    return theorem_2_pair(leader, follower, regs, structure)[1 if siblings else 0]
+
+
+def theorem_2_weights(
+    follower: Agent, reg_M: Regressor, structure: str | Masks = st.DEFAULT
+) -> TheoremResult:
     """Theorem 2's state-dependent-weight part from the follower's Theta_M block alone.
 
     Used when the cross-agent regressors are unavailable, so the full V cannot be formed. The
@@ -312,14 +512,21 @@ def theorem_2_weights(follower: Agent, reg_M: Regressor) -> TheoremResult:
     Theta_M estimates appears in no other term of Vdot + e^T Q e (every other block has its own
     estimates, and the e-terms and adaptation terms are linear in them), so if it is non-zero the
     theorem's identity fails whatever the rest of V is.
+
+    Args:
+        structure: structure name or {"M": mask}.
     """
-    gamma = sp.Symbol("gamma", positive=True)
     n = follower.n
-    loop = _Loop(sp.zeros(2 * n, 1), _lyap_P(2 * n), *_reference(n))
+    g = cl.Gains.symbols(n)
+    masks = _masks(structure, {"M": reg_M}, (("M", "M"),), n)
+    b = cl.block("M", reg_M, sp.zeros(reg_M.phi.cols, 1), masks["M"], n)
+    law = cl.Law("follower", n, (b,), sp.zeros(2 * n, 1), cl.K_symbols(n))
+    A, _ = cl.reference_matrices(n, g.kp, g.kv)
+    loop = _Loop(law.e, cl.general_P(n), A)
     Wj, explicit = _inverse(follower, "Minv_j")
     if not explicit:
         loop.placeholders.append((follower, Wj))
-    loop.adaptive("ThetaM", reg_M, sp.zeros(n, 1), Wj, gamma)
+    loop.blocks(law, law.s(loop.P), g.gamma, Wj)
     loop.flows.update(zip(follower.q, follower.qd, strict=True))
     loop.weight_states = follower.q
     _, Rq = loop.residual()

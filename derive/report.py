@@ -2,8 +2,18 @@
 
 JSON keys: system, kind, q, qd, parameters (srepr lists), lagrangian (srepr, null for
 Euler-Poincare systems; the reduced Lagrangian is under reduced_lagrangian), M, C, G (srepr),
-regressors (name -> exists, theta, Theta, phi, mask, reason) and checks (name -> holds, residual,
-why, witness, parts, required). The output is deterministic: no times, no paths.
+regressors (name -> exists, theta, Theta, phi, mask, reason), checks (name -> holds, residual,
+why, witness, parts, required, note) and structures.
+
+Estimate structures (:mod:`derive.structure`): ``checks[name]`` is the result under the default
+structure ("full"), so ``checks[name]["holds"]`` keeps its meaning. Each structure-dependent check
+(``derive.derivation.STRUCTURE_CHECKS``) also carries ``checks[name]["structures"]``: structure
+name -> {holds, residual, why, witness, parts} (the "full" entry repeats the top level). The
+top-level ``structures`` object gives ``default``, ``names`` (in order), per structure the
+``masks`` (block key -> n x m 0/1 rows, leader and follower blocks, for the regressors that
+exist) and ``failed`` (the required checks that do not hold under it; code generation refuses a
+structure whose list is not empty unless overridden). The output is deterministic: no times, no
+paths.
 """
 
 from __future__ import annotations
@@ -13,8 +23,10 @@ from typing import Any
 
 import sympy as sp
 
+from . import closedloop as cl
+from . import structure as st
 from .algebra import Decision
-from .derivation import REQUIRED, Derivation
+from .derivation import REQUIRED, STRUCTURE_CHECKS, Derivation
 
 MAX_TEXT = 4000  # residual strings longer than this are summarised
 MAX_LATEX = 3000
@@ -47,6 +59,40 @@ def _decision_json(d: Decision) -> dict[str, Any]:
     }
 
 
+def _check_json(c: Any) -> dict[str, Any]:
+    entry = _decision_json(c.decision)
+    entry["parts"] = {k: _decision_json(v) for k, v in c.parts.items()}
+    return entry
+
+
+def _masks(der: Derivation, structure: str) -> dict[str, dict[str, list[list[int]]]]:
+    """role -> block key -> 0/1 rows, for the blocks whose regressor exists."""
+    n = der.spec.n
+    out: dict[str, dict[str, list[list[int]]]] = {}
+    fregs = der.follower_regressors()
+    for role, blocks, regs in (
+        ("leader", cl.LEADER_BLOCKS, der.regressors),
+        ("follower", cl.FOLLOWER_BLOCKS, fregs),
+    ):
+        out[role] = {
+            key: [[int(v) for v in row] for row in st.mask(structure, regs[name], n).tolist()]
+            for key, name in blocks
+            if regs[name].exists and regs[name].phi is not None
+        }
+    return out
+
+
+def _structures_json(der: Derivation) -> dict[str, Any]:
+    names = list(der.structures) or [st.DEFAULT]
+    return {
+        "default": st.DEFAULT,
+        "names": names,
+        "description": {s: st.DESCRIPTIONS[s] for s in names},
+        "failed": {s: der.failed(structure=s) for s in names},
+        "masks": {s: _masks(der, s) for s in names},
+    }
+
+
 def to_json(der: Derivation) -> dict[str, Any]:
     """The JSON document (a dict) of a derivation."""
     spec, dyn = der.spec, der.dynamics
@@ -62,10 +108,11 @@ def to_json(der: Derivation) -> dict[str, Any]:
         }
     checks = {}
     for name, c in der.checks.items():
-        entry = _decision_json(c.decision)
+        entry = _check_json(c)
         entry["required"] = name in REQUIRED
         entry["note"] = c.note
-        entry["parts"] = {k: _decision_json(v) for k, v in c.parts.items()}
+        if name in STRUCTURE_CHECKS and der.structures:
+            entry["structures"] = {s: _check_json(der.structures[s][name]) for s in der.structures}
         checks[name] = entry
     euler = spec.kind == "euler_poincare"
     return {
@@ -83,6 +130,7 @@ def to_json(der: Derivation) -> dict[str, Any]:
         "G": sp.srepr(dyn.G),
         "regressors": regs,
         "checks": checks,
+        "structures": _structures_json(der),
     }
 
 
@@ -102,6 +150,41 @@ def _tex(e: Any) -> str:
 
 def _status(h: bool | None) -> str:
     return {True: "holds", False: "fails", None: "undecided"}[h]
+
+
+def _structures_md(der: Derivation) -> list[str]:
+    """The structure-dependent checks side by side, one column per estimate structure."""
+    names = list(der.structures)
+    if not names:
+        return []
+    out = [
+        "## Estimate structures",
+        "",
+        "The Lyapunov checks are proved per estimate structure; the table above shows the "
+        f"default structure `{st.DEFAULT}`.",
+        "",
+    ]
+    out += [f"- `{s}`: {st.DESCRIPTIONS[s]}" for s in names]
+    out += ["", "| check | " + " | ".join(f"`{s}`" for s in names) + " |"]
+    out.append("|---|" + "---|" * len(names))
+    for name in STRUCTURE_CHECKS:
+        cells = []
+        for s in names:
+            c = der.structures[s][name]
+            bad = [k for k, d in c.parts.items() if d.holds is not True]
+            cells.append(_status(c.holds) + (f" ({', '.join(bad)})" if bad else ""))
+        out.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    out.append("")
+    for s in names:
+        failed = der.failed(structure=s)
+        verdict = (
+            "code generation allowed"
+            if not failed
+            else "required checks that do not hold: " + ", ".join(f"`{n}`" for n in failed)
+        )
+        out.append(f"- `{s}`: {verdict}.")
+    out.append("")
+    return out
 
 
 def markdown(der: Derivation, banner: str) -> str:
@@ -135,7 +218,7 @@ def markdown(der: Derivation, banner: str) -> str:
         out.append(
             f"| `{name}` | {_status(c.holds)} | {'yes' if name in REQUIRED else 'no'} | {note} |"
         )
-    out += ["", "## Lagrangian", "", _tex(spec.lagrangian), ""]
+    out += ["", *_structures_md(der), "## Lagrangian", "", _tex(spec.lagrangian), ""]
     for name in ("M", "C", "G"):
         out += [f"## {name}", "", _tex(getattr(dyn, name)), ""]
     out += [
@@ -187,4 +270,15 @@ def markdown(der: Derivation, banner: str) -> str:
             )
         if c.parts:
             out.append("")
+        for sname, per in der.structures.items():
+            if sname == st.DEFAULT or name not in per:
+                continue
+            d = per[name]
+            out += [f"Under structure `{sname}`: {_status(d.holds)}.", ""]
+            if d.holds is not True:
+                if d.decision.why:
+                    out += [d.decision.why, ""]
+                for part, pd in d.parts.items():
+                    out.append(f"- part `{part}`: {_status(pd.holds)}")
+                out.append("")
     return "\n".join(out).rstrip() + "\n"

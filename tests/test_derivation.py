@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 from conftest import CHECK_NAMES
 
-from derive.derivation import REQUIRED
+from derive.derivation import REQUIRED, STRUCTURE_CHECKS
+from derive.structure import STRUCTURES, UnknownStructureError
 
 NAMES = list(CHECK_NAMES)
 
@@ -23,6 +24,23 @@ def test_spacecraft_all_hold_except_injection(derived) -> None:
         injected = name in ("theorem_1_with_injection", "theorem_2_with_sibling_injection")
         assert check.holds is (not injected), name
     assert der.failed() == []
+    assert der.failed(structure="full") == [] and der.failed(structure="masked") == []
+
+
+@pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])
+def test_structure_checks_per_structure(name: str, derived) -> None:
+    """Default names hold the default structure's results; every structure has every
+    structure-dependent check."""
+    der = derived(name)
+    assert list(der.structures) == list(STRUCTURES)
+    for s in STRUCTURES:
+        assert set(der.structures[s]) == set(STRUCTURE_CHECKS)
+    for n in STRUCTURE_CHECKS:
+        assert der.structures["full"][n] is der.checks[n]
+        assert der.check(n, "masked") is der.structures["masked"][n]
+    assert der.check("regressor_M", "masked") is der.checks["regressor_M"]
+    with pytest.raises(UnknownStructureError):
+        der.failed(structure="diagonal")
 
 
 def test_pendulum_outcomes(derived) -> None:
@@ -33,18 +51,22 @@ def test_pendulum_outcomes(derived) -> None:
         "theorem_1_with_injection",
         "theorem_2_with_sibling_injection",
     }
-    assert der.failed() == []
+    assert der.failed() == [] and der.failed(structure="masked") == []
+    masked = {n for n, c in der.structures["masked"].items() if c.holds is not True}
+    assert masked == {"theorem_1_with_injection", "theorem_2_with_sibling_injection"}
 
 
 def test_arm_outcomes(derived) -> None:
     der = derived("planar_arm2")
-    assert set(der.failed()) == {
+    expected = {
         "regressor_M2M1",
         "regressor_M2M1C1",
         "regressor_M2M1G1",
         "theorem_1",
         "theorem_2",
     }
+    assert set(der.failed()) == expected
+    assert set(der.failed(structure="masked")) == expected
     assert set(der.failed()) <= set(REQUIRED)
 
 

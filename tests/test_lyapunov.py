@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import pytest
 import sympy as sp
 
-from derive import lyapunov
+from derive import lyapunov, systems
 from derive.agent import agent
 from derive.lagrange import dynamics
 from derive.model import SystemSpec
 from derive.regressor import Regressor, factorize
+from derive.structure import UnknownStructureError
 
 
 def test_spacecraft_theorems(derived) -> None:
@@ -65,26 +67,70 @@ def test_wrong_ideal_parameters_break_theorem_1(derived) -> None:
     assert out.decision.holds is False and out.parts["adaptation"].holds is False
 
 
-def test_structure_mask_couples_through_non_diagonal_inertia() -> None:
-    """Remark 7: with a full constant inertia the masked laws leave an adaptation residual."""
-    w = sp.symbols("w_x w_y w_z", real=True)
-    q = sp.symbols("a_x a_y a_z", real=True)
-    Jxx, Jyy, Jzz, Jxy = sp.symbols("J_xx J_yy J_zz J_xy", positive=True)
-    J = sp.Matrix([[Jxx, Jxy, 0], [Jxy, Jyy, 0], [0, 0, Jzz]])
+def _full_inertia_spacecraft() -> SystemSpec:
+    """The spacecraft with a constant full symmetric inertia (6 parameters)."""
+    if "spacecraft_full" in systems.names():  # the registered system, once it exists
+        return systems.load("spacecraft_full")
+    w = sp.symbols("omega_x omega_y omega_z", real=True)
+    q = sp.symbols("phi theta psi", real=True)
+    Jxx, Jyy, Jzz, Jxy, Jxz, Jyz = p = sp.symbols("J_xx J_yy J_zz J_xy J_xz J_yz", positive=True)
+    J = sp.Matrix([[Jxx, Jxy, Jxz], [Jxy, Jyy, Jyz], [Jxz, Jyz, Jzz]])
     wv = sp.Matrix(w)
-    spec = SystemSpec(
-        "full",
-        "test",
-        "euler_poincare",
-        q,
-        w,
-        (Jxx, Jyy, Jzz, Jxy),
-        (wv.T * J * wv)[0, 0] / 2,
-        {Jxx: 2, Jyy: 2, Jzz: 2, Jxy: sp.Rational(1, 2)},
-    )
+    nominal = {Jxx: 2, Jyy: 2, Jzz: 2, Jxy: sp.Rational(1, 2), Jxz: sp.Rational(1, 3),
+               Jyz: sp.Rational(1, 5)}
+    return SystemSpec("spacecraft_full", "test", "euler_poincare", q, w, p,
+                      (wv.T * J * wv)[0, 0] / 2, nominal)
+
+
+def test_structure_decides_theorem_1_for_non_diagonal_inertia() -> None:
+    """Remark 7: with a constant non-diagonal inertia the full estimates keep Theorem 1 and the
+    masked ones leave an adaptation residual (the masked-out part of B^T P e w^T couples through
+    M^-1), with an exact non-zero value at a rational point."""
+    spec = _full_inertia_spacecraft()
     dyn = dynamics(spec)
+    assert any(dyn.M[r, c] != 0 for r in range(3) for c in range(3) if r != c)
     a = agent(dyn, "")
     regs = {k: factorize(k, getattr(dyn, k), spec.parameters) for k in ("M", "C", "G")}
-    out = lyapunov.theorem_1(a, regs)
-    assert out.parts["state_dependent_weights"].holds is True
-    assert out.parts["adaptation"].holds is False
+    full = lyapunov.theorem_1(a, regs, "full")
+    assert full.decision.holds is True
+    assert all(d.holds is True for d in full.parts.values())
+    masked = lyapunov.theorem_1(a, regs, "masked")
+    assert masked.decision.holds is False
+    assert masked.parts["state_dependent_weights"].holds is True
+    adaptation = masked.parts["adaptation"]
+    assert adaptation.holds is False and adaptation.witness not in (None, 0)
+    assert "adaptation" in masked.decision.why
+    # the residual is named by the Theta estimates it holds (not K_tau: its law is unmasked)
+    named = adaptation.why if adaptation.residual is None else str(adaptation.residual)
+    assert "Theta_" in named and "K_tau" not in named
+
+
+def test_theorems_per_structure_on_the_diagonal_spacecraft(derived) -> None:
+    der = derived("spacecraft")
+    for s in ("full", "masked"):
+        for name in ("theorem_1", "theorem_2"):
+            assert der.structures[s][name].holds is True, (s, name)
+        for name in ("theorem_1_with_injection", "theorem_2_with_sibling_injection"):
+            c = der.structures[s][name]
+            assert c.holds is False and c.parts["adaptation"].holds is True, (s, name)
+            assert "(proved)" in c.parts["injection"].why
+
+
+def test_arm_structures(derived) -> None:
+    """q-dependent M: Theorem 1 fails for both structures through the weights; the masked
+    estimates also leave an adaptation residual (non-diagonal M^-1(q)); with full estimates the
+    adaptation part is zero at exact random points (undecided symbolically: M^-1 is sampled)."""
+    der = derived("planar_arm2")
+    full, masked = (der.structures[s]["theorem_1"] for s in ("full", "masked"))
+    for t in (full, masked):
+        assert t.holds is False and t.parts["state_dependent_weights"].holds is False
+    assert masked.parts["adaptation"].holds is False
+    assert masked.parts["adaptation"].witness is not None
+    assert full.parts["adaptation"].holds is None
+
+
+def test_unknown_structure_is_a_typed_error(derived) -> None:
+    der = derived("spacecraft")
+    regs = {k: der.regressors[k] for k in ("M", "C", "G")}
+    with pytest.raises(UnknownStructureError, match="known structures: full, masked"):
+        lyapunov.theorem_1(der.own, regs, "diagonal")

@@ -32,6 +32,36 @@ def test_json_contract_and_round_trip(derived) -> None:
     assert "sin" in data["checks"]["proposition_2_paper_D2"]["residual"]
 
 
+def test_json_reports_every_structure(derived) -> None:
+    der = derived("spacecraft")
+    data = json.loads(report.json_text(der))
+    meta = data["structures"]
+    assert meta["default"] == "full" and meta["names"] == ["full", "masked"]
+    assert meta["failed"] == {"full": [], "masked": []}
+    for name in ("theorem_1", "theorem_1_with_injection", "theorem_2",
+                 "theorem_2_with_sibling_injection"):
+        entry = data["checks"][name]
+        assert set(entry["structures"]) == {"full", "masked"}
+        assert entry["structures"]["full"]["holds"] is entry["holds"]
+        assert set(entry["structures"]["masked"]) >= {"holds", "residual", "why", "parts"}
+    assert "structures" not in data["checks"]["regressor_M"]
+    # masks: full is all ones, masked is the regressor's structural pattern
+    full_C = meta["masks"]["full"]["leader"]["C"]
+    assert full_C == [[1] * der.regressors["C"].m] * 3
+    assert meta["masks"]["masked"]["leader"]["C"] == [
+        [int(v) for v in row] for row in der.regressors["C"].mask.tolist()
+    ]
+    assert set(meta["masks"]["full"]["follower"]) == {"M", "C", "L", "MC", "G", "MG"}
+
+
+def test_masked_failure_is_visible(derived) -> None:
+    """A structure whose required proofs fail is listed with its failing checks (arm)."""
+    data = json.loads(report.json_text(derived("planar_arm2")))
+    assert "theorem_1" in data["structures"]["failed"]["masked"]
+    t1 = data["checks"]["theorem_1"]["structures"]["masked"]
+    assert t1["holds"] is False and t1["parts"]["adaptation"]["holds"] is False
+
+
 def test_euler_poincare_has_null_lagrangian(derived) -> None:
     data = json.loads(report.json_text(derived("spacecraft")))
     assert data["lagrangian"] is None and data["reduced_lagrangian"]
@@ -50,3 +80,6 @@ def test_markdown_shows_everything(derived) -> None:
     for name in CHECKS:
         assert f"`{name}`" in md
     assert "| `theorem_1_with_injection` | fails |" in md
+    assert "## Estimate structures" in md
+    assert "| `theorem_1` | holds | holds |" in md
+    assert "| `theorem_1_with_injection` | fails (injection) | fails (injection) |" in md
