@@ -17,6 +17,8 @@ from pathlib import Path
 from .errors import BuildError
 
 ROOT = Path(__file__).resolve().parents[1]
+# A checkout has its pyproject.toml beside the packages; an installed copy (site-packages) does not.
+IN_CHECKOUT = (ROOT / "pyproject.toml").is_file()
 CSRC = Path(__file__).resolve().parent / "csrc"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 # No -ffast-math and no FMA contraction: results stay bit-reproducible on one machine.
@@ -25,16 +27,20 @@ OPT = os.environ.get("ELSYNC_RUNTIME_CFLAGS", DEFAULT_OPT).split() + ["-fPIC"]
 
 
 def generated_dir(system: str, root: Path | None = None) -> Path:
-    """``generated/<system>`` of the repository (or of ``root``)."""
-    return (root or ROOT) / "generated" / system
+    """``generated/<system>`` of ``root``: by default the checkout's, or, for an installed copy,
+    the current folder's (where ``elsync derive`` writes by default)."""
+    base = root or (ROOT if IN_CHECKOUT else Path.cwd())
+    return base / "generated" / system
 
 
 def cache_root() -> Path:
-    """Writable cache folder: ``<repo>/build/runtime`` or ``$TMPDIR/elsync-runtime``."""
+    """Writable cache folder: ``$ELSYNC_RUNTIME_CACHE``, ``<checkout>/build/runtime`` (or, for an
+    installed copy, ``$XDG_CACHE_HOME/elsync/runtime``) or ``$TMPDIR/elsync-runtime``."""
     env = os.environ.get("ELSYNC_RUNTIME_CACHE")
     if env:
         return Path(env)
-    cand = ROOT / "build" / "runtime"
+    xdg = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    cand = ROOT / "build" / "runtime" if IN_CHECKOUT else xdg / "elsync" / "runtime"
     try:
         cand.mkdir(parents=True, exist_ok=True)
         if os.access(cand, os.W_OK):

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from derive.resources import SCENARIOS
+
 from . import fields as F
 from .errors import (
     InertiaError,
@@ -28,7 +30,6 @@ from .errors import (
 from .graph import tree
 from .system import SystemInfo, load_system, resolve
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 MAX_FILE_BYTES = 4 << 20          # a scenario file (a 100 000-agent tree fits)
 MAX_AGENTS = 100_000
 MAX_SAMPLES = 10_000_000          # stored samples t_final / output.dt + 1

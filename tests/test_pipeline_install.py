@@ -1,5 +1,5 @@
 """A non-editable ``pip install .`` into a fresh venv outside the checkout derives and generates a
-user's system in a user's folder: templates and scenarios ship as package data.
+user's system in a user's folder and simulates it: templates and scenarios ship as package data.
 
 Bounded: the venv reuses this environment's installed dependencies through a ``.pth`` file and
 installs elsync with ``--no-deps --no-build-isolation`` (no index needed).
@@ -45,6 +45,18 @@ pend = System("nb_pendulum", q=[th], qd=[w], parameters=[a, b],
               units={"q": ["rad"], "qd": ["rad/s"]})
 der = derive_system(pend)
 folder = generate(der, "nb_out")
+
+import tomllib
+import runtime
+from runtime import simulate
+raw = tomllib.loads((SCENARIOS / "pendulum_network.toml").read_text())
+raw["system"] = "nb_out/nb_pendulum"
+raw["output"]["t_final"] = 2.0
+for agent in raw["agents"]:
+    agent["params"] = [0.25, 0.5]
+ds = simulate(raw, name="nb_network")
+print("SIM", runtime.__file__, ds.attrs["system"], ds.sizes["agent"],
+      ds.axis.values.tolist(), ds.attrs["q_labels"], bool(abs(ds.tau).max() <= 5.0))
 print(derive.__file__)
 print(TEMPLATES)
 print(SCENARIOS)
@@ -78,6 +90,7 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     (purelib / "_elsync_test_deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env["PIP_DISABLE_PIP_VERSION_CHECK"] = "1"
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")  # the installed runtime's build cache
     _run([sys.executable, "-m", "pip", "--python", py, "install", "--quiet", "--no-deps",
           "--no-build-isolation", "--no-index", src], tmp_path, env)
     shutil.rmtree(src)  # nothing may be read from the source tree any more
@@ -95,6 +108,10 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     (user / "notebook.py").write_text(NOTEBOOK)
     res = _run([py, "notebook.py"], user, env)
     package, templates, scenarios, folder = res.stdout.split()[-4:]
+    sim = next(line.split() for line in res.stdout.splitlines() if line.startswith("SIM "))
+    assert sim[1].startswith(str(purelib)), sim  # the installed runtime simulated it
+    assert sim[2:] == ["nb_pendulum", "5", "['th']", "['angle']", "True"], sim
+    assert (tmp_path / "cache" / "elsync" / "runtime").is_dir()  # built outside the checkout
     assert package.startswith(str(purelib)), package  # the installed copy, not the checkout
     assert Path(templates) == Path(purelib) / "derive" / "_data" / "templates"
     assert (Path(scenarios) / "paper_mu1.toml").is_file()
