@@ -1,5 +1,5 @@
-"""Back-to-back: C kernels vs CasADi (0 ULP, fresh vectors), vs an independent NumPy/lambdify
-implementation of the laws (<= 1e-12 relative), and the float build vs the double build."""
+"""Back-to-back: C kernels vs CasADi (0 ULP, fresh vectors), vs the symbolic model (the
+lambdified derive.closedloop expressions, <= 1e-12 relative), and the float build vs double."""
 
 from __future__ import annotations
 
@@ -59,120 +59,38 @@ def test_float_build_close_to_double(env):
         assert err <= 1e-5 * scale, (f.name(), err / scale)
 
 
-# ---- independent reference: lambdify of the derived expressions + numerical Lyapunov P ----
-
-def _lyap_s(kp, kv, q, e_q, e_qd):
-    """B_m^T P e with P from the Kronecker form of P A + A^T P = -Q (NumPy, no closed form)."""
-    n = e_q.size
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-kp * np.eye(n), -kv * np.eye(n)]])
-    K = np.kron(np.eye(2 * n), A.T) + np.kron(A.T, np.eye(2 * n))
-    P = np.linalg.solve(K, -q * np.eye(2 * n).ravel(order="F")).reshape(2 * n, 2 * n, order="F")
-    return (P @ np.concatenate([e_q, e_qd]))[n:]
-
-
-class Reference:
-    def __init__(self, der, laws):
-        self.der, self.laws = der, laws
-        spec = der.spec
-        own = (*spec.q, *spec.qd)
-        pair = (*der.follower.q, *der.follower.qd, *der.leader.q, *der.leader.qd)
-        self.lead_phi = {b.key: sp.lambdify([own], sp.Matrix(der.regressors[b.regressor].phi))
-                         for b in laws.leader_blocks if b.size}
-        fr = der.follower_regressors()
-        self.foll_phi = {b.key: sp.lambdify([pair], sp.Matrix(fr[b.regressor].phi))
-                         for b in laws.follower_blocks if b.size}
-        args = [own, spec.parameters]
-        self.M = sp.lambdify(args, der.dynamics.M)
-        self.C = sp.lambdify(args, der.dynamics.C)
-        self.G = sp.lambdify(args, der.dynamics.G)
-
-    def theta(self, d, key):
-        n = self.laws.n
-        return d[f"Theta_{key}"].reshape(n, -1, order="F") * self.mask(d, key)
-
-    def mask(self, d, key):
-        return d[f"mask_{key}"].reshape(self.laws.n, -1, order="F")
-
-    @staticmethod
-    def actuator(tad, d):
-        tmd = d["tau_max"] - d["delta"]
-        tc = (tad + d["mu"] * np.clip(tad, -tmd, tmd)) / (1 + d["mu"])
-        tau = np.clip(tc, -d["tau_max"], d["tau_max"])
-        return tc, tau, tau - tad
-
-    def leader(self, d):
-        x = np.concatenate([d["q"], d["qd"]])
-        a = -d["kp"] * d["q"] - d["kv"] * d["qd"] + d["r"]
-        sig = {"M": a, "C": d["qd"], "G": np.ones(1)}
-        w = {k: np.asarray(f(x), float) @ sig[k] for k, f in self.lead_phi.items()}
-        tad = sum((self.theta(d, k) @ w[k] for k in w), np.zeros(self.laws.n))
-        return w, tad, *self.actuator(tad, d)
-
-    def follower(self, d):
-        x = np.concatenate([d["q"], d["qd"], d["q_i"], d["qd_i"]])
-        eb, ebd = d["q"] - d["q_i"], d["qd"] - d["qd_i"]
-        one = np.ones(1)
-        sig = {"M": -(d["kp"] * eb + d["kv"] * ebd), "C": d["qd"], "L": d["tau_i"],
-               "MC": -d["qd_i"], "G": one, "MG": -one}
-        w = {k: np.asarray(f(x), float) @ sig[k] for k, f in self.foll_phi.items()}
-        tad = sum((self.theta(d, k) @ w[k] for k in w), np.zeros(self.laws.n))
-        return w, tad, *self.actuator(tad, d)
-
-    def rates(self, d, w, dtau, e_q, e_qd):
-        s = _lyap_s(d["kp"], d["kv"], d["qlyap"], e_q, e_qd)
-        out = {f"dTheta_{k}": -d["gamma"] * np.outer(s, w[k]) * self.mask(d, k) for k in w}
-        out["dK_tau"] = np.outer(d["lambda"] * s, dtau)
-        out["w2"] = sum(float(np.sum(x ** 2)) for x in w.values())
-        out["dtau2"] = float(np.sum(dtau ** 2))
-        return out
-
-    def expected(self, entry, d):
-        n = self.laws.n
-        if entry == "refmodel":
-            K = d["K_tau"].reshape(n, n, order="F")
-            return {"dqm": d["qdm"],
-                    "dqdm": -d["kp"] * d["qm"] - d["kv"] * d["qdm"] + d["r"] + K @ d["dtau_ad"]}
-        if entry == "plant":
-            x = np.concatenate([d["q"], d["qd"]])
-            M, C, G = (np.asarray(f(x, d["p"]), float) for f in (self.M, self.C, self.G))
-            piv = np.diag(np.linalg.cholesky(M)) ** 2  # LDL^T pivots
-            return {"dq": d["qd"], "dqd": np.linalg.solve(M, d["tau"] - C @ d["qd"] - G.ravel()),
-                    "piv": piv}
-        K = d["K_tau"].reshape(n, n, order="F")
-        if entry == "leader_control_rates":
-            w, tad, tc, tau, dtau = self.leader(d)
-            ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau}
-            rates = self.rates(d, w, dtau, d["q"] - d["qm"], d["qd"] - d["qdm"])
-            dqdm = -d["kp"] * d["qm"] - d["kv"] * d["qdm"] + d["r"] + K @ dtau
-            return {**ctl, **rates, "dqm": d["qdm"], "dqdm": dqdm}
-        w, tad, tc, tau, dtau = self.follower(d)
-        ctl = {"tau_ad": tad, "tau_c": tc, "tau": tau, "dtau_ad": dtau, "inject": K @ dtau}
-        rates = self.rates(d, w, dtau, d["q"] - d["q_i"], d["qd"] - d["qd_i"])
-        return {**ctl, **rates}
-
+# ---- the symbolic model: the closedloop expressions the proofs consume (derive.closedloop) ----
+# No second writing of the laws here: the C kernels are compared with the very SymPy objects
+# code generation converted (Laws.sympy), lambdified; the one independent numeric oracle is
+# runtime/oracle.py (written from the equation spec).
 
 ENTRIES = ("plant", "leader_control_rates", "follower_control_rates")
 
 
-def test_c_matches_lambdify(env):
-    der, laws, lib, _ = env
-    ref = Reference(der, laws)
+def _lambdified(laws, entry):
+    ins = laws.inputs_sympy[entry]
+    f = laws.functions[entry]
+    # column-major flattening, as the kernels' arrays (SymPy iterates row-major)
+    args = [[ins[nm][r, c] for c in range(ins[nm].cols) for r in range(ins[nm].rows)]
+            for nm in f.name_in()]
+    outs = laws.sympy[entry]
+    return {k: sp.lambdify(args, outs[k], modules="numpy") for k in f.name_out() if k in outs}
+
+
+def test_c_matches_closedloop_expressions(env):
+    _, laws, lib, _ = env
     for entry in ENTRIES:
         f = laws.functions[entry]
+        fns = _lambdified(laws, entry)
         rng = np.random.default_rng(99)
-        worst = 0.0
         for _ in range(N_VECTORS):
             ins = golden.sample(f, rng)
-            d = {nm: (x if x.size > 1 or nm in ("q", "qd", "r", "qm", "qdm", "q_i", "qd_i",
-                                                  "tau_i", "tau", "tau_max", "delta", "lambda",
-                                                  "dtau_ad", "p") else x[0])
-                 for nm, x in zip(f.name_in(), ins, strict=True)}
             got = dict(zip(f.name_out(), lib.call(f.name(), ins, _sizes(f)), strict=True))
-            exp = ref.expected(entry, d)
             for k, y in got.items():
-                e = np.asarray(exp[k], float).ravel(order="F")
+                if k == "piv":  # plant's positive-definiteness check (test_codegen_layout)
+                    continue
+                e = np.asarray(fns[k](*[list(x) for x in ins]), float).ravel(order="F")
                 # floor 1: dtau_ad = tau - tau_ad cancels to ~1e-17 where the torques are O(1)
                 scale = max(float(np.max(np.abs(e))), 1.0) if e.size else 1.0
                 err = float(np.max(np.abs(y - e))) / scale if e.size else 0.0
                 assert err <= 1e-12, (entry, k, y, e)
-                worst = max(worst, err)

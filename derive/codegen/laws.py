@@ -1,5 +1,11 @@
 """CasADi SX Functions of the control and adaptive laws, built only from a ``Derivation``.
 
+The laws are not written here: both agents' closed loop is :mod:`derive.closedloop` (the SymPy
+expressions the Lyapunov proofs consume), with the structure masks as symbols
+(:func:`derive.structure.mask_symbols`), converted node by node by the memoized
+:class:`~derive.codegen.casadi_expr.Walker`. ``Laws.sympy`` keeps the converted expression
+objects (tests compare the kernels with them).
+
 Every Function is named ``<system>_kernel_<entry>`` (the C wrapper owns ``<system>_<entry>``).
 
 Conventions (all arrays dense, **column-major**, as CasADi and the C library use them):
@@ -23,6 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import sympy as sp
 
+from .. import closedloop, structure
 from ..derivation import Derivation
 from .casadi_expr import Walker
 from .errors import CodegenError
@@ -70,6 +77,8 @@ class Laws:
     leader_blocks: list[Block]
     follower_blocks: list[Block]
     functions: dict[str, ca.Function] = field(default_factory=dict)
+    sympy: dict[str, dict[str, sp.Matrix]] = field(default_factory=dict)
+    inputs_sympy: dict[str, dict[str, sp.Matrix]] = field(default_factory=dict)
 
 
 def _block(key: str, reg_name: str, der: Derivation, regs: dict) -> Block:
@@ -79,11 +88,6 @@ def _block(key: str, reg_name: str, der: Derivation, regs: dict) -> Block:
     n, m = der.spec.n, reg.m
     mask = tuple(tuple(int(reg.mask[r, c]) for c in range(m)) for r in range(n)) if m else ((),) * n
     return Block(key, reg_name, n, m, mask)
-
-
-def _law(s: ca.SX, w: ca.SX, gamma: ca.SX, mask: ca.SX) -> ca.SX:
-    """Theta_hat' = -(gamma s w^T) o mask (n x m); s = B_m^T P e (n), w (m), mask (n x m)."""
-    return (-gamma * ca.mtimes(s, w.T)) * mask
 
 
 class _Builder:
@@ -105,62 +109,53 @@ class _Builder:
         self.fregs = fregs
         self.theta = {b.key: sym(f"Theta_{b.key}", b.rows, b.cols) for b in self.foll}
         self.mask = {b.key: sym(f"mask_{b.key}", b.rows, b.cols) for b in self.foll}
-        own = {**dict(zip(der.spec.q, ca.vertsplit(self.v["q"]), strict=True)),
-               **dict(zip(der.spec.qd, ca.vertsplit(self.v["qd"]), strict=True))}
-        self.own = Walker(own)
-        pair = {**dict(zip(der.follower.q, ca.vertsplit(self.v["q"]), strict=True)),
-                **dict(zip(der.follower.qd, ca.vertsplit(self.v["qd"]), strict=True)),
-                **dict(zip(der.leader.q, ca.vertsplit(self.v["q_i"]), strict=True)),
-                **dict(zip(der.leader.qd, ca.vertsplit(self.v["qd_i"]), strict=True))}
-        self.pair = Walker(pair)
+        self.gains = closedloop.Gains.symbols(n)
+        self.limits = closedloop.Limits.symbols(n)
 
-    def _phi(self, walker: Walker, phi: sp.MatrixBase) -> ca.SX:
-        return walker.matrix(phi)
+    def law(self, role: str) -> closedloop.Law:
+        """The closedloop Law of ``role`` with the masks as symbols (kernel data)."""
+        der, n = self.der, self.n
+        if role == "leader":
+            masks = {b.key: structure.mask_symbols(b.key, n, b.cols) for b in self.lead}
+            return closedloop.leader(der.own, der.regressors, masks, self.gains)
+        masks = {b.key: structure.mask_symbols(b.key, n, b.cols) for b in self.foll}
+        return closedloop.follower(der.leader, der.follower, self.fregs, masks, self.gains)
 
-    def actuator(self, tau_ad: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """(tau_c (18), tau (10), Delta_tau_ad) elementwise from tau_ad."""
-        v = self.v
-        tmd = v["tau_max"] - v["delta"]
-        tau_c = (tau_ad + v["mu"] * ca.fmin(ca.fmax(tau_ad, -tmd), tmd)) / (1 + v["mu"])
-        tau = ca.fmin(ca.fmax(tau_c, -v["tau_max"]), v["tau_max"])
-        return tau_c, tau, tau - tau_ad
+    def input_symbols(self, law: closedloop.Law) -> dict[str, sp.Matrix]:
+        """Kernel input name -> the SymPy matrix it stands for (law inputs, gains, limits)."""
+        g, lim = self.gains, self.limits
+        return {**{k: sp.Matrix(E) for k, E in law.inputs.items()},
+                "kp": sp.Matrix([g.kp]), "kv": sp.Matrix([g.kv]), "qlyap": sp.Matrix([g.q_Q]),
+                "gamma": sp.Matrix([g.gamma]), "lambda": sp.Matrix(g.lam),
+                "tau_max": sp.Matrix(lim.tau_max), "delta": sp.Matrix(lim.delta),
+                "mu": sp.Matrix([lim.mu])}
 
-    def leader_signals(self) -> dict[str, ca.SX]:
-        """w_M = phi_M a, w_C = phi_C qd, w_G = phi_G with a = -k_p q - k_v qd + r."""
-        v, regs = self.v, self.der.regressors
-        a = -v["kp"] * v["q"] - v["kv"] * v["qd"] + v["r"]
-        sig = {"M": a, "C": v["qd"], "G": ca.SX.ones(1, 1)}
-        return {b.key: ca.mtimes(self._phi(self.own, regs[b.regressor].phi), sig[b.key])
-                for b in self.lead}
+    def law_walker(self, law: closedloop.Law) -> Walker:
+        """SymPy symbols of ``law``'s inputs, gains and limits -> the kernel's SX inputs."""
+        v, g, lim = self.v, self.gains, self.limits
+        syms: dict[sp.Symbol, ca.SX] = {}
 
-    def follower_signals(self) -> dict[str, ca.SX]:
-        """Signals of (35), each with its sign in the law."""
-        v = self.v
-        ebar, ebard = v["q"] - v["q_i"], v["qd"] - v["qd_i"]
-        one = ca.SX.ones(1, 1)
-        sig = {"M": -(v["kp"] * ebar + v["kv"] * ebard), "C": v["qd"], "L": v["tau_i"],
-               "MC": -v["qd_i"], "G": one, "MG": -one}
-        return {b.key: ca.mtimes(self._phi(self.pair, self.fregs[b.regressor].phi), sig[b.key])
-                for b in self.foll}
+        def bind(E: sp.MatrixBase, X: ca.SX) -> None:
+            for r in range(E.rows):
+                for c in range(E.cols):
+                    syms[E[r, c]] = X[r, c]
 
-    def tau_ad(self, blocks: list[Block], w: dict[str, ca.SX]) -> ca.SX:
-        out = ca.SX.zeros(self.n, 1)
-        for b in blocks:
-            if b.size:
-                out = out + ca.mtimes(self.theta[b.key] * self.mask[b.key], w[b.key])
-        return out
-
-    def s(self, e_q: ca.SX, e_qd: ca.SX) -> ca.SX:
-        """B_m^T P e = p12 e_q + p22 e_qd (closed-form P, see stability.py)."""
-        p12, p22 = p_blocks(self.v["kp"], self.v["kv"], self.v["qlyap"])
-        return p12 * e_q + p22 * e_qd
-
-    def rates(self, blocks: list[Block], w: dict[str, ca.SX], s: ca.SX, dtau: ca.SX):
-        v = self.v
-        dth = {b.key: _law(s, w[b.key], v["gamma"], self.mask[b.key]) for b in blocks}
-        lam_s = v["lambda"] * s
-        dK = ca.mtimes(lam_s, dtau.T)
-        return dth, dK
+        for name, E in law.inputs.items():
+            key = name
+            if name.startswith("Theta_"):
+                X = self.theta[name[6:]]
+            elif name.startswith("mask_"):
+                X = self.mask[name[5:]]
+            else:
+                X = v[key]
+            bind(sp.Matrix(E), X)
+        for E, X in ((g.kp, v["kp"]), (g.kv, v["kv"]), (g.gamma, v["gamma"]),
+                     (g.q_Q, v["qlyap"]), (lim.mu, v["mu"])):
+            syms[E] = X
+        bind(g.lam, v["lambda"])
+        bind(lim.tau_max, v["tau_max"])
+        bind(lim.delta, v["delta"])
+        return Walker(syms)
 
     def walker(self, *pairs: tuple[tuple[sp.Symbol, ...], ca.SX]) -> Walker:
         """Walker over (SymPy symbols, SX vector) pairs."""
@@ -199,17 +194,18 @@ class _Builder:
         }
 
     def plant(self) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """(q', qd', pivots) = (qd, M^-1 (tau - C qd - G), LDL^T pivots of M) with true
-        parameters p (the wrapper refuses a non-positive-definite M by its pivots)."""
+        """(q', qd', pivots): closedloop.plant_rates (8) without injection (the caller adds it to
+        tau) with true parameters p, and the LDL^T pivots of M (the wrapper refuses a
+        non-positive-definite M)."""
         der, v = self.der, self.v
-        syms = {**dict(zip(der.spec.q, ca.vertsplit(v["q"]), strict=True)),
-                **dict(zip(der.spec.qd, ca.vertsplit(v["qd"]), strict=True)),
-                **dict(zip(der.spec.parameters, ca.vertsplit(v["p"]), strict=True))}
-        w = Walker(syms)
-        A, d = der.own.inverse()
-        rhs = v["tau"] - ca.mtimes(w.matrix(der.dynamics.C), v["qd"]) - w.matrix(der.dynamics.G)
-        return v["qd"], ca.mtimes(w.matrix(A), rhs) / w.scalar(d), \
-            ldl_pivots(w.matrix(der.dynamics.M))
+        tau = sp.Matrix(sp.symbols(f"tau_1:{self.n + 1}", real=True))
+        dq, dqd = closedloop.plant_rates(der.own, tau)
+        self.plant_sympy = {"dq": dq, "dqd": dqd}
+        self.plant_inputs = {"q": sp.Matrix(der.spec.q), "qd": sp.Matrix(der.spec.qd), "tau": tau,
+                             "p": sp.Matrix(der.spec.parameters)}
+        w = self.walker((der.spec.q, v["q"]), (der.spec.qd, v["qd"]),
+                        (der.spec.parameters, v["p"]), (tuple(tau), v["tau"]))
+        return w.matrix(dq), w.matrix(dqd), ldl_pivots(w.matrix(der.dynamics.M))
 
 
 def ldl_pivots(M: ca.SX) -> ca.SX:
@@ -289,37 +285,33 @@ def build(der: Derivation) -> Laws:
 
     act = I("tau_max", "delta", "mu")
     gains = I("kp", "kv", "qlyap", "gamma", "lambda")
-    # Leader (7), (17), (18), (21).
-    wl = B.leader_signals()
-    tad = B.tau_ad(B.lead, wl)
-    tc, tau, dtau = B.actuator(tad)
-    sl = B.s(v["q"] - v["qm"], v["qd"] - v["qdm"])
-    dth, dK = B.rates(B.lead, wl, sl, dtau)
-    dqdm = -v["kp"] * v["qm"] - v["kv"] * v["qdm"] + v["r"] + ca.mtimes(v["K_tau"], dtau)
-    laws.functions["leader_control_rates"] = _fn(
-        f"{sysname}_kernel_leader_control_rates",
-        I("q", "qd", "r", "qm", "qdm") + T(B.lead) + I("K_tau") + gains + act,
-        [("tau_ad", tad), ("tau_c", tc), ("tau", tau), ("dtau_ad", dtau)]
-        + [(f"dTheta_{b.key}", dth[b.key]) for b in B.lead]
-        + [("dK_tau", dK), ("dqm", v["qdm"]), ("dqdm", dqdm),
-           ("w2", energy(wl, B.lead)), ("dtau2", ca.sumsqr(dtau))])
-    # Follower (35), (39), and the injection K_tau dtau into its leader's plant (8).
-    wf = B.follower_signals()
-    tadf = B.tau_ad(B.foll, wf)
-    tcf, tauf, dtauf = B.actuator(tadf)
-    sf = B.s(v["q"] - v["q_i"], v["qd"] - v["qd_i"])
-    dthf, dKf = B.rates(B.foll, wf, sf, dtauf)
-    laws.functions["follower_control_rates"] = _fn(
-        f"{sysname}_kernel_follower_control_rates",
-        I("q", "qd", "q_i", "qd_i", "tau_i") + T(B.foll) + I("K_tau") + gains + act,
-        [("tau_ad", tadf), ("tau_c", tcf), ("tau", tauf), ("dtau_ad", dtauf),
-         ("inject", ca.mtimes(v["K_tau"], dtauf))]
-        + [(f"dTheta_{b.key}", dthf[b.key]) for b in B.foll]
-        + [("dK_tau", dKf), ("w2", energy(wf, B.foll)), ("dtau2", ca.sumsqr(dtauf))])
+    # Both agents' laws: the closed loop written once (derive.closedloop), converted.
+    for role, blocks, law in (("leader", B.lead, B.law("leader")),
+                              ("follower", B.foll, B.law("follower"))):
+        outs = closedloop.kernel(law, B.gains, B.limits)
+        walker = B.law_walker(law)
+        energy_sp = {"w2": sum((b.w.T * b.w for b in law.blocks if b.m), sp.zeros(1, 1)),
+                     "dtau2": outs["dtau_ad"].T * outs["dtau_ad"]}
+        laws.sympy[f"{role}_control_rates"] = {**outs, **energy_sp}
+        laws.inputs_sympy[f"{role}_control_rates"] = B.input_symbols(law)
+        names = list(outs)
+        res = [(k, walker.matrix(outs[k])) for k in names if k in ("tau_ad", "tau_c", "tau",
+                                                                 "dtau_ad", "inject")]
+        res += [(k, walker.matrix(outs[k])) for k in names if k.startswith("d") and
+                k not in ("dtau_ad",)]
+        w2 = sum((ca.sumsqr(walker.matrix(b.w)) for b in law.blocks if b.m), ca.SX(0))
+        res += [("w2", w2), ("dtau2", ca.sumsqr(walker.matrix(outs["dtau_ad"])))]
+        ins = I("q", "qd") + (I("r", "qm", "qdm") if role == "leader" else
+                              I("q_i", "qd_i", "tau_i"))
+        laws.functions[f"{role}_control_rates"] = _fn(
+            f"{sysname}_kernel_{role}_control_rates", ins + T(blocks) + I("K_tau") + gains + act,
+            res)
     # Step bound: start, one Newton step (looped by the wrapper), finish.
     laws.functions.update(bound_functions(sysname, B.n))
     # Truth plant.
     dq, dqd, piv = B.plant()
+    laws.sympy["plant"] = B.plant_sympy
+    laws.inputs_sympy["plant"] = B.plant_inputs
     laws.functions["plant"] = _fn(f"{sysname}_kernel_plant", I("q", "qd", "tau", "p"),
                                   [("dq", dq), ("dqd", dqd), ("piv", piv)])
     for entry, (ins, outs) in B.numeric().items():
