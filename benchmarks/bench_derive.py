@@ -1,89 +1,112 @@
 """Benchmark of the derivation (run by ``make bench-derive``).
 
-Prints, on this machine:
-1. per system, the cold wall time (fresh process, imports included) of derive + all proofs
-   (no code generation), against the goal of 10 s for the spacecraft;
-2. for n-link planar arms, n = 1..6, the time of M, C, G and of M, C, G + their regressors,
-   against the goal of 2 s for the 4-link arm (M, C, G + regressor).
-Figures are wall-clock seconds, best of ``--repeat`` runs with SymPy's cache cleared before each.
+Prints one table: per system (every shipped one, then n-link planar arms in physical parameters,
+regrouped into base parameters, n = 1 .. 6) the wall time of each stage of ``derive``:
+dynamics (M, C, G), properties (symmetry, definiteness, skew), regressors (M, C, G and their
+checks), cross-agent (existence decided, forms and checks), propositions, theorems, and the
+total, against the goals of issue 10 (spacecraft_mrp and spacecraft_full <= 10 s, planar_arm3
+<= 30 s). Each system runs in a fresh process (imports not counted) with a wall-clock budget
+(``--budget``); a system over it is reported as such, never waited for.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import time
 
-from sympy.core.cache import clear_cache
-
 from derive import systems
-from derive.lagrange import dynamics
-from derive.model import SystemSpec
-from derive.regressor import try_factorize
-from derive.systems._planar_arm import planar_arm
 
-COLD = (
-    "import time; t = time.perf_counter(); "
-    "from derive import systems; from derive.derivation import derive; "
-    "derive(systems.load({name!r})); print(time.perf_counter() - t)"
-)
+STAGES = ("dynamics", "properties", "regressors", "cross", "propositions", "theorems")
+GOALS = {"spacecraft_mrp": 10.0, "spacecraft_full": 10.0, "planar_arm3": 30.0}
+
+CHILD = r"""
+import json, sys, time
+from derive import systems
+from derive.derivation import derive
+from derive.model import spec_from_fields
+from derive.systems._planar_arm import planar_arm_physical
+
+name = sys.argv[1]
+if name.startswith("arm"):
+    n = int(name[3:])
+    spec = spec_from_fields(name, DESCRIPTION="bench", KIND="lagrangian", **planar_arm_physical(n))
+else:
+    spec = systems.load(name)
+marks = []
+t0 = time.perf_counter()
+d = derive(spec, lambda m: marks.append((m, time.perf_counter() - t0)))
+total = time.perf_counter() - t0
+at = dict(marks)
+c = d.checks
+def s(names):
+    return sum(c[k].seconds for k in names if k in c)
+out = {
+    "dynamics": at["M_symmetric"] - at["dynamics"],
+    "properties": at["regressors"] - at["M_symmetric"],
+    "regressors": s(["regressor_M", "regressor_C", "regressor_G"]),
+    "cross": s(["regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1"]),
+    "propositions": s([k for k in c if k.startswith("proposition")]),
+    "theorems": s([k for k in c if k.startswith("theorem")]),
+    "total": total,
+    "P": len(spec.parameters),
+}
+# Building the regressors (own and cross-agent) happens before their checks: split it by timing
+# the cross-agent part alone.
+from derive.derivation import _cross_regressors
+from derive.agent import cross_terms
+t = time.perf_counter()
+_cross_regressors(d.leader, d.follower, cross_terms(d.leader, d.follower))
+cross_build = time.perf_counter() - t
+build = at["regressor_M"] - at["regressors"]
+out["cross"] += min(cross_build, build)
+out["regressors"] += max(build - cross_build, 0.0)
+print(json.dumps(out))
+"""
 
 
-def cold_derive(name: str) -> tuple[float, float]:
-    """(wall seconds of the whole process, seconds inside derive incl. imports)."""
-    t = time.perf_counter()
-    out = subprocess.run(
-        [sys.executable, "-c", COLD.format(name=name)], check=True, capture_output=True, text=True
-    )
-    return time.perf_counter() - t, float(out.stdout.strip())
-
-
-def arm(n: int, repeat: int) -> tuple[float, float]:
-    """Best (M, C, G) and (M, C, G + regressors) seconds for an n-link arm."""
-    fields = planar_arm(n)
-    spec = SystemSpec(
-        f"arm{n}",
-        "bench",
-        "lagrangian",
-        fields["q"],
-        fields["qd"],
-        fields["parameters"],
-        fields["lagrangian"],
-        fields["nominal"],
-    )
-    best_dyn, best_all = float("inf"), float("inf")
-    for _ in range(repeat):
-        clear_cache()  # SymPy memoizes: without this, repeats would time cache hits
-        t = time.perf_counter()
-        dyn = dynamics(spec)
-        t_dyn = time.perf_counter() - t
-        for name in ("M", "C", "G"):
-            try_factorize(name, getattr(dyn, name), spec.parameters)
-        best_dyn = min(best_dyn, t_dyn)
-        best_all = min(best_all, time.perf_counter() - t)
-    return best_dyn, best_all
+def run(name: str, budget: float) -> dict | None:
+    """Stage seconds of one system in a fresh process; None when over ``budget`` seconds."""
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", CHILD, name],
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=budget,
+        )
+    except subprocess.TimeoutExpired:
+        return None
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--skip-mrp", action="store_true", help="leave out spacecraft_mrp (~1-2 min)")
+    p.add_argument("--budget", type=float, default=300.0, help="seconds per system (300)")
+    p.add_argument("--max-arm", type=int, default=6, help="largest n-link arm (6)")
+    p.add_argument("--only", nargs="*", help="systems or armN names to run (default: all)")
     args = p.parse_args()
-    print("derive + all proofs, cold process (s)")
-    print(f"  {'system':<16} {'process':>8} {'derive':>8}  goal")
-    for name in systems.names():
-        if args.skip_mrp and name == "spacecraft_mrp":
+    names = systems.names() + [f"arm{n}" for n in range(1, args.max_arm + 1)]
+    if args.only:
+        names = [n for n in names if n in args.only]
+    head = f"  {'system':<16} {'P':>2} " + " ".join(f"{s:>12}" for s in STAGES)
+    print("derive + every check, per stage (s, wall clock, fresh process)")
+    print(head + f" {'total':>8}  goal")
+    for name in names:
+        t = time.perf_counter()
+        r = run(name, args.budget)
+        if r is None:
+            wall = time.perf_counter() - t
+            print(f"  {name:<16}    over the budget of {args.budget:.0f} s ({wall:.0f} s)")
             continue
-        wall, inside = cold_derive(name)
-        goal = "  <= 10 s: " + ("met" if wall <= 10 else "MISSED") if name == "spacecraft" else ""
-        print(f"  {name:<16} {wall:8.2f} {inside:8.2f}{goal}", flush=True)
-    print(f"\nn-link planar arm (s, best of {args.repeat})")
-    print(f"  {'n':>2} {'M,C,G':>8} {'+regressor':>11} {'ratio':>6}  goal")
-    for n in range(1, 7):
-        t_dyn, t_all = arm(n, args.repeat)
-        goal = "  <= 2 s: " + ("met" if t_all <= 2 else "MISSED") if n == 4 else ""
-        print(f"  {n:>2} {t_dyn:8.3f} {t_all:11.3f} {t_all / t_dyn:6.2f}{goal}", flush=True)
+        goal = ""
+        if name in GOALS:
+            verdict = "met" if r["total"] <= GOALS[name] else "MISSED"
+            goal = f"  <= {GOALS[name]:.0f} s: {verdict}"
+        cells = " ".join(f"{r[s]:12.2f}" for s in STAGES)
+        print(f"  {name:<16} {r['P']:>2} {cells} {r['total']:8.2f}{goal}", flush=True)
 
 
 if __name__ == "__main__":

@@ -21,8 +21,12 @@ from sympy import QQ
 from sympy.polys.fields import field
 
 
-def _has_symbolic_denominator(e: sp.Expr) -> bool:
+def has_symbolic_denominator(e: sp.Expr) -> bool:
+    """True when e has a negative power of a non-constant base (a rational function)."""
     return any(p.exp.is_negative and p.base.free_symbols for p in e.atoms(sp.Pow))
+
+
+_has_symbolic_denominator = has_symbolic_denominator
 
 
 def to_symengine(e: sp.Expr) -> se.Basic:

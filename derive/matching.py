@@ -12,7 +12,15 @@ import random
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, Point, angles_of, decide_matrix_zero, symbol_vector, tidy
+from .algebra import (
+    Decision,
+    Point,
+    angles_of,
+    decide_matrix_zero,
+    has_symbolic_denominator,
+    symbol_vector,
+    tidy,
+)
 
 
 def gains() -> tuple[sp.Symbol, sp.Symbol]:
@@ -92,6 +100,10 @@ def _decide_with_inverse(expr: sp.Matrix, agents: list[Agent], what: str) -> Dec
     )
 
 
+def _rational(a: Agent) -> bool:
+    return any(has_symbolic_denominator(e) for e in a.M)
+
+
 def _deficiency(agents: list[Agent], product: sp.Matrix) -> Decision:
     """Decide the deficiency channel ``product == I``, ``product`` a product of M's and W's in
     which every W = M^-1 stands next to its own M (M_j W_i M_i W_j): proved from the per-agent
@@ -109,7 +121,9 @@ def _deficiency(agents: list[Agent], product: sp.Matrix) -> Decision:
         if value != sp.zeros(n, n):
             why = "deficiency channel non-zero at a rational point"
             return Decision(False, product, value, why)
-    if all(sp.count_ops(a.M) <= SMALL for a in agents):
+    if all(sp.count_ops(a.M) <= SMALL and not _rational(a) for a in agents) or all(
+        not (a.M.free_symbols & set(a.q)) for a in agents
+    ):
         for a in agents:
             A, d = a.inverse()
             per_agent = decide_matrix_zero(a.M * A - d * sp.eye(n))

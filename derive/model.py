@@ -14,6 +14,10 @@ A system module defines plain SymPy objects at module level:
   coordinates and velocities (defaults ``q_1 ... q_n`` and ``qd_1 ... qd_n``; either key may be
   left out).
 - ``UNITS`` (optional): ``{"q": [n strings], "qd": [n strings]}``, their units (default ``""``).
+- ``physical_parameters`` + ``physical_nominal`` (optional, instead of ``parameters`` and
+  ``nominal``): the Lagrangian is written in physical parameters (products such as m c^2 allowed)
+  and regrouped into base parameters (``derive/base_parameters.py``); ``SystemSpec.physical``
+  keeps the mapping.
 
 The system name (the module's file name) prefixes every generated C symbol and names the output
 folder: it must be a lower-case C identifier ``[a-z][a-z0-9_]*`` of at most 40 characters that is
@@ -84,6 +88,8 @@ class SystemSpec:
     labels: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     units: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     origin: Path | None = dataclasses.field(default=None, compare=False, repr=False)
+    # Regrouping of physical parameters into ``parameters`` (derive/base_parameters.py), if any.
+    physical: object | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -181,6 +187,12 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
         SystemDefinitionError: naming the first missing or malformed field.
     """
     check_name(name)
+    from .base_parameters import from_module  # optional physical_parameters (issue 10)
+
+    regrouped = from_module(name, module)
+    if regrouped is not None:
+        namespace, bp = regrouped
+        return dataclasses.replace(spec_from_module(name, namespace), physical=bp)
     for field in REQUIRED_FIELDS:
         if not hasattr(module, field):
             raise SystemDefinitionError(name, field, "is missing")

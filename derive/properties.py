@@ -7,7 +7,15 @@ import random
 import symengine as se
 import sympy as sp
 
-from .algebra import Decision, Point, angles_of, decide_matrix_zero, from_symengine, tidy
+from .algebra import (
+    Decision,
+    Point,
+    angles_of,
+    decide_matrix_zero,
+    from_symengine,
+    has_symbolic_denominator,
+    tidy,
+)
 from .errors import NotPositiveDefiniteError
 from .lagrange import Dynamics
 
@@ -54,7 +62,8 @@ def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Deci
         NotPositiveDefiniteError: a minor is non-positive by assumptions or at the nominal values.
     """
     spec = dyn.spec
-    small = sp.count_ops(dyn.M) <= 2000
+    rational = any(has_symbolic_denominator(e) for e in dyn.M)
+    small = sp.count_ops(dyn.M) <= 2000 and not rational
     minors = leading_minors(dyn.M) if small else []
     for k, minor in enumerate(minors, start=1):
         if minor.is_positive is False or minor.is_zero:
@@ -77,7 +86,8 @@ def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Deci
     residual = sp.ImmutableMatrix([minors]) if minors else None
     checked = f"positive definite at the nominal parameters on {samples} random configurations"
     if not small:
-        return Decision(None, None, why=f"M too large for symbolic minors; {checked}")
+        what = "M rational in q" if rational else "M too large"
+        return Decision(None, None, why=f"{what}: symbolic minors not attempted; {checked}")
     if not undecided:
         return Decision(True, residual, why="all leading minors positive for positive parameters")
     return Decision(

@@ -12,7 +12,7 @@ from derive import lagrange, systems
 from derive.errors import NotLinearInParametersError, SystemDefinitionError
 from derive.model import SystemSpec
 
-HOLONOMIC = ["pendulum", "planar_arm2", "spacecraft_mrp"]
+HOLONOMIC = ["pendulum", "planar_arm2", "planar_arm3", "spacecraft_mrp"]
 
 
 def _lagranges_method(spec: SystemSpec) -> tuple[sp.Matrix, sp.Matrix, dict]:
@@ -130,3 +130,23 @@ def test_all_registered_systems_derive_dynamics() -> None:
             continue  # covered (slowly) through the shared fixture
         dyn = lagrange.dynamics(systems.load(name))
         assert dyn.M.shape == (dyn.n, dyn.n) and dyn.G.shape == (dyn.n, 1)
+
+
+def test_physical_parameters_match_lagranges_method_on_the_physical_lagrangian(dyn_of) -> None:
+    """planar_arm3 is written in physical parameters: M and the forcing derived in the base
+    parameters, with theta = theta(phi), equal LagrangesMethod applied to the physical L."""
+    from derive.systems._planar_arm import planar_arm_physical
+
+    dyn = dyn_of("planar_arm3")
+    spec = dyn.spec
+    f = planar_arm_physical(3)
+    physical = SystemSpec(
+        "phys", "oracle", "lagrangian", spec.q, spec.qd, f["physical_parameters"],
+        f["lagrangian"], f["physical_nominal"],
+    )
+    M_ref, forcing, _ = _lagranges_method(physical)
+    to_phys = dict(zip(spec.physical.base, spec.physical.expressions, strict=True))
+    qd = sp.Matrix(spec.qd)
+    syms = set(spec.q) | set(spec.qd) | set(f["physical_parameters"])
+    _numeric_equal(dyn.M.xreplace(to_phys), M_ref, syms)
+    _numeric_equal(-(dyn.C * qd + dyn.G).xreplace(to_phys), forcing, syms)

@@ -67,3 +67,31 @@ def planar_arm(n: int, length: sp.Rational = HALF) -> dict[str, object]:
         "lagrangian": sp.expand(kinetic - potential),
         "nominal": nominal,
     }
+
+
+def planar_arm_physical(n: int, length: sp.Rational = HALF) -> dict[str, object]:
+    """The n-link arm in physical parameters: link k's mass m_k (kg), centre-of-mass distance c_k
+    from joint k along the link (m) and inertia Ic_k about its centre of mass (kg m^2). Same
+    kinematics as :func:`planar_arm` with h_k = m_k c_k and I_k = Ic_k + m_k c_k^2; the
+    Lagrangian holds products of parameters and is regrouped into base parameters."""
+    fields = planar_arm(n, length)
+    m = sp.symbols(f"m_1:{n + 1}", positive=True)
+    c = sp.symbols(f"c_1:{n + 1}", positive=True)
+    Ic = sp.symbols(f"Ic_1:{n + 1}", positive=True)
+    ren: dict[sp.Symbol, sp.Expr] = {}
+    for p in fields["parameters"]:
+        kind, k = str(p).split("_")
+        k = int(k) - 1
+        ren[p] = {"m": m[k], "h": m[k] * c[k], "I": Ic[k] + m[k] * c[k] ** 2}[kind]
+    physical = tuple(x for k in range(n) for x in (m[k], c[k], Ic[k]))
+    nominal: dict[sp.Symbol, sp.Rational] = {}
+    for k in range(n):
+        # A uniform rod of 1 kg and length l: c = l/2, Ic = l^2/12.
+        nominal.update({m[k]: sp.Integer(1), c[k]: length / 2, Ic[k]: length**2 / 12})
+    return {
+        "q": fields["q"],
+        "qd": fields["qd"],
+        "physical_parameters": physical,
+        "lagrangian": sp.expand(fields["lagrangian"].xreplace(ren)),
+        "physical_nominal": nominal,
+    }

@@ -1,0 +1,168 @@
+"""Base parameters: regroup a Lagrangian written in physical parameters into the minimal set of
+parameter combinations that enter it linearly.
+
+L(x; phi) is expanded into terms f(phi) * X(x) (f a product of physical parameters, X a product of
+state factors: q, qd, sin/cos). Collecting the distinct parameter products f_1 .. f_J and the
+distinct state monomials X_1 .. X_K gives L = f^T A X with a rational J x K matrix A. With R the
+reduced row echelon form of A (rank r rows) and B = A[:, pivots], A = B R, so
+
+    L = theta^T (R X),   theta = B^T f   (r base parameters, each a named expression of phi).
+
+The rows of R are linearly independent, so no smaller linear regrouping exists over these state
+monomials, and the regressor of L in theta has rank r. A term whose factor mixes parameters and
+state (a parameter inside sin, m / (x + c)) has no finite regrouping: the error names it.
+Known lengths and constants are numbers in L; a term without any parameter is refused (it would
+be a known torque, not a regressor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .algebra import expand
+from .errors import NotLinearInParametersError
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The regrouping of a Lagrangian in physical parameters.
+
+    Attributes:
+        physical: the physical parameters phi (SymPy symbols, SI units).
+        base: the base parameters theta_1 .. theta_r (new symbols).
+        expressions: theta_k as expressions of phi (same order as ``base``).
+        lagrangian: L written in ``base`` (linear in them).
+    """
+
+    physical: tuple[sp.Symbol, ...]
+    base: tuple[sp.Symbol, ...]
+    expressions: tuple[sp.Expr, ...]
+    lagrangian: sp.Expr
+
+    def to_base(self, values: dict[sp.Symbol, object]) -> dict[sp.Symbol, sp.Expr]:
+        """Map physical values (symbol -> number, every physical parameter) to base values."""
+        missing = [str(p) for p in self.physical if p not in values]
+        if missing:
+            raise KeyError(f"no value for physical parameter(s) {', '.join(missing)}")
+        vals = {p: sp.nsimplify(values[p], rational=True) for p in self.physical}
+        pairs = zip(self.base, self.expressions, strict=True)
+        return {b: sp.nsimplify(e.xreplace(vals)) for b, e in pairs}
+
+    def mapping(self) -> list[tuple[str, str]]:
+        """(base name, expression in the physical parameters) pairs, for reports."""
+        return [(str(b), sp.sstr(e)) for b, e in zip(self.base, self.expressions, strict=True)]
+
+
+def _split(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr] | None:
+    p_part, x_part = sp.Integer(1), sp.Integer(1)
+    for f in sp.Mul.make_args(term):
+        used = f.free_symbols
+        if not used & params:
+            x_part *= f
+        elif used <= params:
+            p_part *= f
+        else:
+            return None
+    return p_part, x_part
+
+
+def regroup(
+    name: str, lagrangian: sp.Expr, physical: tuple[sp.Symbol, ...], prefix: str = "theta"
+) -> BaseParameters:
+    """Regroup ``lagrangian`` (in ``physical``) into base parameters ``prefix_1 .. prefix_r``.
+
+    Raises:
+        NotLinearInParametersError: a term mixes parameters and state in one factor, or has no
+            parameter at all.
+    """
+    params = set(physical)
+    coeff: dict[sp.Expr, dict[sp.Expr, sp.Rational]] = {}
+    monomials: list[sp.Expr] = []
+    for term in sp.Add.make_args(expand(lagrangian)):
+        split = _split(term, params)
+        if split is None:
+            raise NotLinearInParametersError(
+                name, term, "mixes parameters and state in one factor (no finite regrouping)"
+            )
+        p_part, x_part = split
+        number, p_part = p_part.as_coeff_Mul()
+        number2, x_part = x_part.as_coeff_Mul()
+        if not p_part.free_symbols:
+            raise NotLinearInParametersError(name, term, "holds no parameter (a known term)")
+        row = coeff.setdefault(p_part, {})
+        row[x_part] = row.get(x_part, sp.Integer(0)) + number * number2
+        if x_part not in monomials:
+            monomials.append(x_part)
+    products = sorted(coeff, key=sp.default_sort_key)
+    monomials.sort(key=sp.default_sort_key)
+    A = sp.Matrix(
+        len(products), len(monomials), lambda j, k: coeff[products[j]].get(monomials[k], 0)
+    )
+    R, pivots = A.rref()
+    r = len(pivots)
+    B = A[:, list(pivots)]
+    R = R[:r, :]
+    # Scale each theta_k so that its first physical product has coefficient 1 (numbers go to R).
+    for k in range(r):
+        lead = next(B[j, k] for j in range(B.rows) if B[j, k] != 0)
+        B[:, k] = B[:, k] / lead
+        R[k, :] = R[k, :] * lead
+    f = sp.Matrix(products)
+    theta = [sp.expand(e) for e in (B.T * f)]
+    base = tuple(
+        sp.Symbol(
+            f"{prefix}_{k + 1}", positive=True if theta[k].is_positive else None, real=True
+        )
+        for k in range(r)
+    )
+    X = sp.Matrix(monomials)
+    regrouped = sum((base[k] * (R[k, :] * X)[0, 0] for k in range(r)), sp.Integer(0))
+    return BaseParameters(tuple(physical), base, tuple(theta), sp.expand(regrouped))
+
+
+def from_module(name: str, module: object) -> tuple[object, BaseParameters] | None:
+    """For a system module that declares ``physical_parameters`` (tuple of symbols) and
+    ``physical_nominal`` (dict symbol -> number) instead of ``parameters`` / ``nominal``:
+    a namespace with the base ``parameters``, the regrouped ``lagrangian`` and the mapped
+    ``nominal`` (plus every other field as is), and the regrouping. None for other modules.
+
+    Raises:
+        SystemDefinitionError: malformed physical fields, or both parameter forms given.
+        NotLinearInParametersError: no finite linear regrouping (names the term).
+    """
+    from types import SimpleNamespace
+
+    from .errors import SystemDefinitionError
+
+    physical = getattr(module, "physical_parameters", None)
+    if physical is None:
+        return None
+    if hasattr(module, "parameters") or hasattr(module, "nominal"):
+        raise SystemDefinitionError(
+            name, "physical_parameters", "replaces parameters/nominal: give one form, not both"
+        )
+    if not isinstance(physical, (tuple, list)) or not physical or not all(
+        isinstance(p, sp.Symbol) for p in physical
+    ):
+        raise SystemDefinitionError(name, "physical_parameters", "must be a tuple of symbols")
+    values = getattr(module, "physical_nominal", None)
+    if not isinstance(values, dict):
+        raise SystemDefinitionError(name, "physical_nominal", "must be a dict symbol -> number")
+    missing = [str(p) for p in physical if p not in values]
+    if missing:
+        raise SystemDefinitionError(
+            name, "physical_nominal", f"lacks a value for {', '.join(missing)}"
+        )
+    lag = getattr(module, "lagrangian", None)
+    if not isinstance(lag, sp.Expr):
+        raise SystemDefinitionError(name, "lagrangian", "must be a SymPy expression")
+    bp = regroup(name, lag, tuple(physical))
+    fields = {
+        k: getattr(module, k)
+        for k in dir(module)
+        if not k.startswith("__") and k not in ("physical_parameters", "physical_nominal")
+    }
+    fields.update(parameters=bp.base, lagrangian=bp.lagrangian, nominal=bp.to_base(values))
+    return SimpleNamespace(**fields), bp

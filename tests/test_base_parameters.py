@@ -1,0 +1,76 @@
+"""Base-parameter regrouping (derive/base_parameters.py): oracles and bad input."""
+
+from __future__ import annotations
+
+import pytest
+import sympy as sp
+
+from derive.base_parameters import regroup
+from derive.errors import NotLinearInParametersError
+from derive.lagrange import dynamics
+from derive.model import spec_from_fields
+from derive.regressor import factorize
+from derive.systems._planar_arm import planar_arm_physical
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_regrouped_lagrangian_equals_physical_and_rank_is_minimal(n: int) -> None:
+    f = planar_arm_physical(n)
+    bp = regroup("arm", f["lagrangian"], f["physical_parameters"])
+    back = bp.lagrangian.xreplace(dict(zip(bp.base, bp.expressions, strict=True)))
+    assert sp.expand(back - f["lagrangian"]) == 0  # identical, not sampled
+    # Regressor of L in the base parameters: L = sum_k theta_k X_k; its rank is the number
+    # of base parameters (the X_k are linearly independent: rank of their coefficient matrix).
+    X = [sp.expand(sp.diff(bp.lagrangian, b)) for b in bp.base]
+    assert all(not (x.free_symbols & set(bp.base)) for x in X)
+    monos = sorted({m for x in X for m in sp.Add.make_args(x)}, key=sp.default_sort_key)
+    table = sp.Matrix(
+        len(X), len(monos), lambda i, j: sp.Poly(X[i], *[]).as_expr().coeff(monos[j])
+    )
+    assert table.rank() == len(bp.base)
+    # Fewer combinations cannot reproduce L: the M, C, G regressors of the system have that rank.
+    spec = spec_from_fields(
+        "arm", DESCRIPTION="t", KIND="lagrangian", q=f["q"], qd=f["qd"],
+        physical_parameters=f["physical_parameters"], lagrangian=f["lagrangian"],
+        physical_nominal=f["physical_nominal"],
+    )
+    dyn = dynamics(spec)
+    used = set()
+    for name in ("M", "G"):
+        used |= set(factorize(name, getattr(dyn, name), spec.parameters).theta)
+    assert {s for t in used for s in t.free_symbols} == set(spec.parameters)
+
+
+def test_known_two_link_regrouping() -> None:
+    """The textbook 2R arm: 4 base parameters, with the classical expressions."""
+    f = planar_arm_physical(2)
+    bp = regroup("arm", f["lagrangian"], f["physical_parameters"])
+    m1, m2 = sp.symbols("m_1 m_2", positive=True)
+    c1, c2 = sp.symbols("c_1 c_2", positive=True)
+    I1, I2 = sp.symbols("Ic_1 Ic_2", positive=True)
+    expected = {
+        I1 + I2 + m1 * c1**2 + m2 * c2**2 + m2 / 4,  # l_1 = 1/2
+        I2 + m2 * c2**2,
+        m2 * c2,
+        2 * m1 * c1 + m2,
+    }
+    assert {sp.expand(e) for e in bp.expressions} == {sp.expand(e) for e in expected}
+
+
+def test_nominal_maps_physically() -> None:
+    f = planar_arm_physical(2)
+    bp = regroup("arm", f["lagrangian"], f["physical_parameters"])
+    values = bp.to_base(f["physical_nominal"])
+    for b, e in zip(bp.base, bp.expressions, strict=True):
+        assert values[b] == e.xreplace(f["physical_nominal"])
+    with pytest.raises(KeyError, match="m_1"):
+        bp.to_base({})
+
+
+def test_no_finite_regrouping_names_the_term() -> None:
+    m, k = sp.symbols("m k", positive=True)
+    q, v = sp.Symbol("q", real=True), sp.Symbol("v", real=True)
+    with pytest.raises(NotLinearInParametersError, match=r"cos\(k\*q\)"):
+        regroup("bad", m * v**2 / 2 + sp.cos(k * q), (m, k))
+    with pytest.raises(NotLinearInParametersError, match="no parameter"):
+        regroup("bad", m * v**2 / 2 + q**2, (m,))
