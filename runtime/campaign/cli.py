@@ -71,7 +71,7 @@ def _folder(camp: spec.Campaign, root: Path | None) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .execute import execute, local_cluster
+    from .execute import execute, library_id, local_cluster
     from .report import write_report
     from .store import Store
 
@@ -79,7 +79,7 @@ def _run(args: argparse.Namespace) -> int:
         raise spec.CampaignError("arguments", "--batch/--workers", "must be >= 1")
     camp = spec.load(args.campaign, args.runs)
     folder = _folder(camp, args.root)
-    store = Store(folder, camp, fresh=args.fresh)
+    store = Store(folder, camp, fresh=args.fresh, library=library_id(camp))
     from distributed import Client
 
     cluster, client, out = None, None, None

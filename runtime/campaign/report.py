@@ -37,9 +37,14 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 
 def groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """('all', df) and one group per sweep cell (label 'key=value, ...')."""
+    """('all runs', df), per value of each sweep key when there are several, and one group per
+    sweep cell (label 'key=value, ...')."""
     keys = [c for c in df.columns if c.startswith("sweep.")]
     out = [("all runs", df)]
+    if len(keys) > 1:  # marginals first (e.g. per structure over every tolerance)
+        for k in keys:
+            for v, g in df.groupby(k, sort=True):
+                out.append((f"{k[6:]}={v:g}" if isinstance(v, float) else f"{k[6:]}={v}", g))
     if keys:
         for vals, g in df.groupby(keys, sort=True):
             vals = vals if isinstance(vals, tuple) else (vals,)

@@ -76,9 +76,11 @@ def read_table(folder: Path) -> pd.DataFrame:
 class Store:
     """An open (locked) results folder of one campaign."""
 
-    def __init__(self, folder: Path, camp: Campaign, fresh: bool = False) -> None:
+    def __init__(self, folder: Path, camp: Campaign, fresh: bool = False,
+                 library: str | None = None) -> None:
         self.folder = Path(folder)
         self.camp = camp
+        self.library = library  # the runtime library's cache id: regenerated C = new results
         self._open(fresh)
         self._lock = open(self.folder / ".lock", "w")  # noqa: SIM115 - held until close()
         try:
@@ -91,6 +93,8 @@ class Store:
         done = read_table(self.folder)
         self._done = set(int(i) for i in done["run_id"])
         self._failed = set(int(i) for i in done.loc[done["status"] != "ok", "run_id"])
+        if self.library is None:
+            self.library = (read_marker(self.folder) or {}).get("library")
         self._write_marker()
 
     def _open(self, fresh: bool) -> None:
@@ -102,11 +106,16 @@ class Store:
             if f.is_dir() and mark is None and any(f.iterdir()):
                 raise StoreError(str(f), f"not an elsync campaign folder (no {MARKER}); "
                                  "refusing to write into it")
-            if mark is not None and (fresh or mark.get("digest") != self.camp.digest()):
+            lib_changed = self.library is not None and mark is not None and mark.get(
+                "library") not in (None, self.library)
+            if mark is not None and (fresh or lib_changed or
+                                     mark.get("digest") != self.camp.digest()):
                 if not fresh:
+                    what = ("the generated library changed" if lib_changed else
+                            "the file or its base scenario changed")
                     raise StoreError(str(f), f"holds results of another version of campaign "
-                                     f"{mark.get('name')!r} (the file or its base scenario "
-                                     "changed); use --fresh to replace them")
+                                     f"{mark.get('name')!r} ({what}); use --fresh to replace "
+                                     "them")
                 old = f.with_name(f".{f.name}.old-{uuid.uuid4().hex[:8]}")
                 f.rename(old)
                 shutil.rmtree(old)
@@ -117,7 +126,8 @@ class Store:
     def _write_marker(self) -> None:
         doc = {"tool": TOOL, "kind": KIND, "name": self.camp.name,
                "digest": self.camp.digest(), "runs": self.camp.runs, "seed": self.camp.seed,
-               "base": self.camp.base, "criteria": self.camp.criteria.names()}
+               "base": self.camp.base, "criteria": self.camp.criteria.names(),
+               "library": self.library}
         tmp = self.folder / f".{MARKER}.tmp"
         tmp.write_text(json.dumps(doc, indent=2) + "\n")
         os.replace(tmp, self.folder / MARKER)
