@@ -1,8 +1,8 @@
 # Monte Carlo campaigns on dask.distributed (issue 11). Included by the main Makefile.
-# Variables are passed to the shell single-quoted ($(value ...) unexpanded, ' escaped), so
+# Variables are passed to the shell single-quoted, unexpanded (the Makefile's `q`), so
 # CAMPAIGN='x; echo INJECTED' is one (unknown) campaign name, never a command.
 CAMPAIGN ?= paper_mu1_dispersions
-campaign_q = '$(subst ','\'',$(value $(1)))'
+campaign_q = $(call q,$(value $(1)))
 .PHONY: campaign campaign-status campaign-report bench-campaign campaigns
 
 campaign: $(STAMP)  ## run (or resume) CAMPAIGN [RUNS=N] [SCHEDULER=addr] on Dask; report in out/campaigns/CAMPAIGN/

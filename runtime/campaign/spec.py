@@ -19,6 +19,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from derive import resources
+
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError
 from .errors import (
@@ -33,7 +35,7 @@ from .errors import (
     UnknownKeyError,
 )
 
-CAMPAIGNS = Path(__file__).resolve().parents[2] / "campaigns"
+CAMPAIGNS = resources.CAMPAIGNS  # campaigns/ of the checkout, or the packaged copy
 NAME = re.compile(r"[A-Za-z0-9_-]+")
 TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
        "criteria"}
