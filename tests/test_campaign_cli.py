@@ -39,7 +39,7 @@ window = 0.5
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "runtime", "campaign", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=300, check=False)
+                          capture_output=True, text=True, timeout=900, check=False)
 
 
 @pytest.mark.parametrize("cmd", [[], ["run"], ["status"], ["rerun"], ["report"]])

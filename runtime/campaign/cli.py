@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..errors import RuntimeElsyncError
@@ -193,9 +195,15 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # SIGTERM (a job manager, `kill`) stops as cleanly as Ctrl-C
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = parser().parse_args(argv)
+    if args.cmd == "run" and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
     try:
         return {"run": _run, "status": _status, "rerun": _rerun, "report": _report}[args.cmd](
