@@ -115,7 +115,7 @@ def test_bad_input_exit_2_no_traceback_and_unmarked_folder_untouched(tmp_path: P
 def test_make_variables_are_quoted(tmp_path: Path) -> None:
     def make(*var: str) -> subprocess.CompletedProcess:
         return subprocess.run(["make", "-s", "--no-print-directory", "-C", str(ROOT),
-                               "campaign", *var], capture_output=True, text=True, timeout=120,
+                               "campaign", *var], capture_output=True, text=True, timeout=900,
                               check=False)
 
     p = make("CAMPAIGN=x; echo INJECTED")

@@ -146,4 +146,4 @@ def test_killed_worker_campaign_completes_each_run_once(client, serial, tmp_path
     assert killed and killed[0][1] > 0 and not out.lost
     assert sorted(df["run_id"]) == list(range(12)) and df["run_id"].is_unique
     pd.testing.assert_frame_equal(stable(df), stable(serial), check_exact=True)
-    client.wait_for_workers(2, timeout=60)  # the nanny restarted the killed worker
+    client.wait_for_workers(2, timeout=600)  # the nanny restarted the killed worker

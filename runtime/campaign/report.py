@@ -69,6 +69,13 @@ def NullFormatter():  # noqa: N802 - the matplotlib class, imported lazily
     return F()
 
 
+def MaxNLocator(n: int):  # noqa: N802 - the matplotlib class, imported lazily
+    """matplotlib's MaxNLocator (at most ``n`` ticks: readable small input values)."""
+    from matplotlib.ticker import MaxNLocator as L
+
+    return L(n)
+
+
 def _threshold(camp: Campaign, attr: str | None) -> float | None:
     return getattr(camp.criteria, attr) if attr else None
 
@@ -173,8 +180,12 @@ def _scatter(camp: Campaign, ok: pd.DataFrame, path: Path) -> dict[str, list]:
                            alpha=0.6)
             if log:
                 ax.set_yscale("log")
+                ax.yaxis.set_minor_formatter(NullFormatter())
             if c.startswith("sweep."):
                 ax.set_xscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())
+            else:
+                ax.xaxis.set_major_locator(MaxNLocator(4))
             thr = _threshold(camp, attr)
             if thr is not None:
                 ax.axhline(thr, color="r", ls="--", lw=1)
