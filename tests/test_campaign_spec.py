@@ -287,3 +287,26 @@ def test_shipped_file_is_what_docs_describe() -> None:
     c = spec.load("paper_mu100_dispersions")
     assert c.criteria.tau_c_ratio == raw["criteria"]["tau_c_ratio"]
     assert dict(c.sweep)["integrator.rtol"] == tuple(raw["sweep"]["integrator.rtol"])
+
+
+def test_report_when_every_run_passes(tmp_path: Path) -> None:
+    """Regression: Wilson intervals at rate 1 (hi rounds below the rate) must plot."""
+    import pandas as pd
+
+    from runtime.campaign.report import wilson, write_report
+
+    c = spec.from_dict(good(), "rep")
+    n = 8
+    df = pd.DataFrame({"run_id": range(n), "status": ["ok"] * n, "error": [""] * n,
+                       "sweep.integrator.rtol": [1e-6, 1e-7] * (n // 2),
+                       "in.limits.mu": np.linspace(1, 2, n),
+                       "m.peak_tau_c_ratio": np.linspace(1.1, 1.9, n),
+                       "m.max_saturated_fraction": np.linspace(0, 0.1, n),
+                       "m.max_final_error": np.linspace(1e-3, 2e-3, n),
+                       "m.max_rms_error": np.linspace(1e-3, 3e-3, n), "pass": [True] * n})
+    for name in c.criteria.names():
+        df[f"pass.{name}"] = True
+    md = write_report(c, tmp_path, df).read_text()
+    assert "| all runs | all criteria | 8/8 | 1.000 |" in md
+    assert (tmp_path / "pass_rates.png").stat().st_size > 1000
+    assert wilson(8, 8)[1] == pytest.approx(1.0) and wilson(0, 8)[0] == pytest.approx(0.0)

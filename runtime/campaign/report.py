@@ -138,7 +138,8 @@ def _pass_plot(camp: Campaign, rows: list[dict], path: Path) -> None:
         rs = [next(r for r in rows if r["group"] == g and r["criterion"] == c) for g in grp]
         x = np.arange(len(grp)) + j * w
         rate = np.array([r["rate"] for r in rs])
-        err = np.array([[r["rate"] - r["lo"] for r in rs], [r["hi"] - r["rate"] for r in rs]])
+        err = np.maximum(0.0, np.array([[r["rate"] - r["lo"] for r in rs],   # rounding at 0, 1
+                                        [r["hi"] - r["rate"] for r in rs]]))
         ax.bar(x, rate, w, yerr=err, capsize=3, label=c)
     ax.set_xticks(np.arange(len(grp)) + 0.4 - w / 2, grp, fontsize=8, rotation=10)
     ax.set_ylim(0, 1.05)
