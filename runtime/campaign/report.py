@@ -132,7 +132,7 @@ def _pass_plot(camp: Campaign, rows: list[dict], path: Path) -> None:
     plt = _plt()
     crit = list(dict.fromkeys(r["criterion"] for r in rows))
     grp = list(dict.fromkeys(r["group"] for r in rows))
-    fig, ax = plt.subplots(figsize=(max(7, 1.6 * len(grp) * len(crit) / 2), 4.5))
+    fig, ax = plt.subplots(figsize=(min(16, max(7, 0.8 * len(grp) * len(crit) / 2)), 5))
     w = 0.8 / len(crit)
     for j, c in enumerate(crit):
         rs = [next(r for r in rows if r["group"] == g and r["criterion"] == c) for g in grp]
