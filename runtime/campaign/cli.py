@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..errors import RuntimeElsyncError
@@ -71,7 +73,7 @@ def _folder(camp: spec.Campaign, root: Path | None) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .execute import execute, local_cluster
+    from .execute import execute, library_id, local_cluster
     from .report import write_report
     from .store import Store
 
@@ -79,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
         raise spec.CampaignError("arguments", "--batch/--workers", "must be >= 1")
     camp = spec.load(args.campaign, args.runs)
     folder = _folder(camp, args.root)
-    store = Store(folder, camp, fresh=args.fresh)
+    store = Store(folder, camp, fresh=args.fresh, library=library_id(camp))
     from distributed import Client
 
     cluster, client, out = None, None, None
@@ -193,9 +195,15 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # SIGTERM (a job manager, `kill`) stops as cleanly as Ctrl-C
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = parser().parse_args(argv)
+    if args.cmd == "run" and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
     try:
         return {"run": _run, "status": _status, "rerun": _rerun, "report": _report}[args.cmd](

@@ -37,9 +37,14 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 
 def groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """('all', df) and one group per sweep cell (label 'key=value, ...')."""
+    """('all runs', df), per value of each sweep key when there are several, and one group per
+    sweep cell (label 'key=value, ...')."""
     keys = [c for c in df.columns if c.startswith("sweep.")]
     out = [("all runs", df)]
+    if len(keys) > 1:  # marginals first (e.g. per structure over every tolerance)
+        for k in keys:
+            for v, g in df.groupby(k, sort=True):
+                out.append((f"{k[6:]}={v:g}" if isinstance(v, float) else f"{k[6:]}={v}", g))
     if keys:
         for vals, g in df.groupby(keys, sort=True):
             vals = vals if isinstance(vals, tuple) else (vals,)
@@ -62,6 +67,13 @@ def NullFormatter():  # noqa: N802 - the matplotlib class, imported lazily
     from matplotlib.ticker import NullFormatter as F
 
     return F()
+
+
+def MaxNLocator(n: int):  # noqa: N802 - the matplotlib class, imported lazily
+    """matplotlib's MaxNLocator (at most ``n`` ticks: readable small input values)."""
+    from matplotlib.ticker import MaxNLocator as L
+
+    return L(n)
 
 
 def _threshold(camp: Campaign, attr: str | None) -> float | None:
@@ -120,13 +132,14 @@ def _pass_plot(camp: Campaign, rows: list[dict], path: Path) -> None:
     plt = _plt()
     crit = list(dict.fromkeys(r["criterion"] for r in rows))
     grp = list(dict.fromkeys(r["group"] for r in rows))
-    fig, ax = plt.subplots(figsize=(max(7, 1.6 * len(grp) * len(crit) / 2), 4.5))
+    fig, ax = plt.subplots(figsize=(min(16, max(7, 0.8 * len(grp) * len(crit) / 2)), 5))
     w = 0.8 / len(crit)
     for j, c in enumerate(crit):
         rs = [next(r for r in rows if r["group"] == g and r["criterion"] == c) for g in grp]
         x = np.arange(len(grp)) + j * w
         rate = np.array([r["rate"] for r in rs])
-        err = np.array([[r["rate"] - r["lo"] for r in rs], [r["hi"] - r["rate"] for r in rs]])
+        err = np.maximum(0.0, np.array([[r["rate"] - r["lo"] for r in rs],   # rounding at 0, 1
+                                        [r["hi"] - r["rate"] for r in rs]]))
         ax.bar(x, rate, w, yerr=err, capsize=3, label=c)
     ax.set_xticks(np.arange(len(grp)) + 0.4 - w / 2, grp, fontsize=8, rotation=10)
     ax.set_ylim(0, 1.05)
@@ -168,8 +181,12 @@ def _scatter(camp: Campaign, ok: pd.DataFrame, path: Path) -> dict[str, list]:
                            alpha=0.6)
             if log:
                 ax.set_yscale("log")
+                ax.yaxis.set_minor_formatter(NullFormatter())
             if c.startswith("sweep."):
                 ax.set_xscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())
+            else:
+                ax.xaxis.set_major_locator(MaxNLocator(4))
             thr = _threshold(camp, attr)
             if thr is not None:
                 ax.axhline(thr, color="r", ls="--", lw=1)

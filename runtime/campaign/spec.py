@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from derive.resources import CAMPAIGNS
+from derive import resources
 
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError
@@ -35,6 +35,7 @@ from .errors import (
     UnknownKeyError,
 )
 
+CAMPAIGNS = resources.CAMPAIGNS  # campaigns/ of the checkout, or the packaged copy
 NAME = re.compile(r"[A-Za-z0-9_-]+")
 TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
        "criteria"}
