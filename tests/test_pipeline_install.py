@@ -52,6 +52,7 @@ from runtime import simulate
 raw = tomllib.loads((SCENARIOS / "pendulum_network.toml").read_text())
 raw["system"] = "nb_out/nb_pendulum"
 raw["output"]["t_final"] = 2.0
+raw["metrics"]["window"] = 1.0
 for agent in raw["agents"]:
     agent["params"] = [0.25, 0.5]
 ds = simulate(raw, name="nb_network")
