@@ -61,9 +61,9 @@ def _inverse_values(agents: list[Agent], point: Point) -> dict[sp.Symbol, sp.Exp
 
 def _explicit(expr: sp.Matrix, agents: list[Agent]) -> sp.Matrix:
     """expr with each W replaced by the explicit inverse adj(M)/det(M) and normalised, when M is
-    small; else expr in the W symbols (W = M^-1)."""
-    if any(sp.count_ops(a.M) > SMALL for a in agents):
-        return expr
+    small (n <= 2); else expr in the W symbols (W = M^-1, named in the check's reason)."""
+    if any(sp.count_ops(a.M) > SMALL or a.n > 2 for a in agents):
+        return expr  # the normal form of a 3x3 (or larger) explicit inverse is not worth it
     subs = {}
     for a in agents:
         A, d = a.inverse()
