@@ -111,10 +111,13 @@ def regroup(
         R[k, :] = R[k, :] * lead
     f = sp.Matrix(products)
     theta = [sp.expand(e) for e in (B.T * f)]
+    # Spelled like a system module's parameters (positive=True, else real=True): SymPy caches
+    # equal symbols, so an equivalent but differently spelled symbol of the same name would leak
+    # into later derivations' srepr (derivation.json) and break their byte-determinism.
     base = tuple(
-        sp.Symbol(
-            f"{prefix}_{k + 1}", positive=True if theta[k].is_positive else None, real=True
-        )
+        sp.Symbol(f"{prefix}_{k + 1}", positive=True)
+        if theta[k].is_positive
+        else sp.Symbol(f"{prefix}_{k + 1}", real=True)
         for k in range(r)
     )
     X = sp.Matrix(monomials)
