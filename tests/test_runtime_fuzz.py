@@ -20,7 +20,10 @@ from derive.errors import ElsyncError
 from runtime.scenario import SCENARIOS, Scenario, from_dict, load
 
 EXAMPLES = int(os.environ.get("ELSYNC_FUZZ_EXAMPLES", "80"))
+# `make test`: the same bounded examples every run (CI must not depend on the draw);
+# `make fuzz` (ELSYNC_FUZZ_EXAMPLES set) explores new random inputs each time.
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
+                derandomize="ELSYNC_FUZZ_EXAMPLES" not in os.environ,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 BASE = tomllib.loads((SCENARIOS / "paper_mu1.toml").read_text())
 
