@@ -230,7 +230,8 @@ def test_full_inertia_stays_symmetric_positive_definite() -> None:
 # --- bounded fuzz: every input loads or raises the project's typed error -----------------
 KEYS = sorted(spec.TOP | {"x"})
 LEAF = st.one_of(st.none(), st.booleans(), st.integers(-3, 10 ** 6),
-                 st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+                 st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False),
+                 st.text(max_size=8),
                  st.sampled_from(["paper_mu1", "uniform", "normal", "choice", "loguniform",
                                   "relative", "axis", "run", "agents.q0", "limits.mu"]))
 VALUE = st.recursive(LEAF, lambda ch: st.one_of(st.lists(ch, max_size=4),

@@ -50,7 +50,10 @@ def _kill_at(out: Path, line: str, delay: float) -> bool:
     if delay:
         time.sleep(delay)
     finished = proc.poll() is not None
-    os.killpg(proc.pid, signal.SIGKILL)  # the run and its compilers
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and its compilers
+    except ProcessLookupError:
+        finished = True  # the whole group had already exited: not a kill
     proc.wait(timeout=60)
     return not finished
 

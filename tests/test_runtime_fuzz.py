@@ -27,9 +27,11 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 BASE = tomllib.loads((SCENARIOS / "paper_mu1.toml").read_text())
 
+# No subnormals: the embedded fast-math tripwire test loads an -ffast-math library into the
+# pytest process (FTZ/DAZ are process-wide), after which Hypothesis cannot draw them.
 scalars = st.one_of(
     st.none(), st.booleans(), st.integers(min_value=-(2 ** 70), max_value=2 ** 70),
-    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
+    st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False), st.text(max_size=12),
     st.sampled_from(["full", "masked", "paper", "rk4", "dopri5", "zero", "truth_fraction",
                      "spacecraft", "..", "/", "J_x"]))
 values = st.recursive(scalars, lambda inner: st.one_of(
