@@ -27,8 +27,8 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 BASE = tomllib.loads((SCENARIOS / "paper_mu1.toml").read_text())
 
-# No subnormals: the embedded fast-math tripwire test loads an -ffast-math library into the
-# pytest process (FTZ/DAZ are process-wide), after which Hypothesis cannot draw them.
+# No subnormals: in the full suite some earlier test leaves FTZ/DAZ set in the pytest process
+# (process-wide; which one is not pinned down yet), after which Hypothesis cannot draw them.
 scalars = st.one_of(
     st.none(), st.booleans(), st.integers(min_value=-(2 ** 70), max_value=2 ** 70),
     st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False), st.text(max_size=12),
