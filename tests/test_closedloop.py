@@ -190,3 +190,42 @@ def test_bad_structure_and_mask_are_typed_errors(derived) -> None:
     masks["C"] = sp.ones(N, 2)
     with pytest.raises(ValueError, match="mask of block C"):
         cl.leader(der.own, der.regressors, masks, cl.Gains.symbols(N))
+
+
+@pytest.mark.parametrize("system", ["spacecraft"])
+def test_shipped_kernels_equal_the_proved_expressions_exactly(system: str, derived) -> None:
+    """The Functions the C is generated from (common subexpressions eliminated, issue 8) give,
+    evaluated exactly over the rationals, the closedloop expressions the proofs use, with the
+    mask symbols drawn 0/1 at random. (Systems whose laws hold sin/cos, e.g. the pendulum's
+    gravity regressor, have no exact rational evaluation; test_codegen_b2b compares them with
+    the lambdified expressions.)"""
+    from derive.codegen.laws import build
+
+    der = derived(system)
+    laws = build(der)
+    rng = random.Random(11)
+    for role in ("leader", "follower"):
+        entry = f"{role}_control_rates"
+        f, outs, ins = laws.functions[entry], laws.sympy[entry], laws.inputs_sympy[entry]
+        for trial in range(2):
+            point: dict[sp.Symbol, sp.Rational] = {}
+            args = []
+            for i in range(f.n_in()):
+                E = ins[f.name_in(i)]
+                flat = [E[r, c] for c in range(E.cols) for r in range(E.rows)]
+                for s in flat:
+                    if s not in point:
+                        if str(s).startswith("mask_"):
+                            point[s] = sp.Integer(rng.randint(0, 1))
+                        elif str(s).startswith(("tau_max", "delta")):
+                            point[s] = sp.Rational(1, 50 if "tau_max" in str(s) else 500)
+                        else:
+                            point[s] = _rand(rng, bool(s.is_positive or s.is_nonnegative))
+                args.append([Fraction(int(point[s].p), int(point[s].q)) for s in flat])
+            values = dict(zip([f.name_out(j) for j in range(f.n_out())], _exact(f, args),
+                              strict=True))
+            assert set(values) <= set(outs)
+            for k, v in values.items():
+                expect = outs[k].xreplace(point).doit()
+                flat = [expect[r, c] for c in range(expect.cols) for r in range(expect.rows)]
+                assert [sp.Rational(x.numerator, x.denominator) for x in v] == flat, (entry, k)

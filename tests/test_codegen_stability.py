@@ -6,11 +6,14 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from derive.codegen.stability import euler_bound, lyapunov_blocks, p_blocks
+from derive import closedloop
+from derive.codegen.stability import euler_bound, p_blocks
 
 
 def test_closed_form_P_solves_block_lyapunov():
-    (kp, kv, q), (p11, p12, p22) = lyapunov_blocks()
+    g = closedloop.Gains.symbols(1)
+    kp, kv, q = g.kp, g.kv, g.q_Q
+    p11, p12, p22 = closedloop.closed_form_blocks(kp, kv, q)
     n = 3
     I, Z = sp.eye(n), sp.zeros(n, n)
     A = sp.Matrix(sp.BlockMatrix([[Z, I], [-kp * I, -kv * I]]))
@@ -26,6 +29,18 @@ def _bound_fn():
     kp, kv, q, g = (ca.SX.sym(s) for s in ("kp", "kv", "q", "g"))
     p12, p22 = p_blocks(kp, kv, q)
     return ca.Function("b", [kp, kv, q, g], [euler_bound(kv, kp, p12, p22, g)])
+
+
+def test_p_blocks_is_the_closed_form_of_closedloop():
+    """p_blocks converts closedloop.closed_form_blocks: equal at random gains (exact formula)."""
+    kp, kv, q = (ca.SX.sym(s) for s in ("kp", "kv", "q"))
+    f = ca.Function("p", [kp, kv, q], list(p_blocks(kp, kv, q)))
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        a, b, c = 10 ** rng.uniform(-2, 3, 3)
+        p12, p22 = (float(x) for x in f(a, b, c))
+        assert abs(p12 - c / (2 * a)) <= 1e-14 * p12
+        assert abs(p22 - c * (1 + a) / (2 * a * b)) <= 1e-14 * p22
 
 
 def test_euler_bound_matches_roots():

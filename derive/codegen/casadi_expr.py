@@ -4,6 +4,12 @@ Shared SymPy sub-trees map to one SX node (the memo is keyed by the SymPy node),
 C computes them once. Integer powers become multiplications (``constpow``: ``sq``, no ``pow``),
 half-integer powers ``sqrt(x)**p``; other rational powers ``pow(x, c)`` (NaN for x < 0, as in C).
 A product's negative-power factors are collected into one division.
+
+:meth:`Walker.matrices` converts the outputs of one kernel together after ``sympy.cse``: SymPy
+flattens sums and products (tau_c = (tau_ad + mu sat(tau_ad)) / (1 + mu) is one Add of every term
+of tau_ad), so the same partial sums and products recur under different nodes; CSE names them once
+(an exact rewriting: the expressions are unchanged as functions, which the exact CasADi-vs-SymPy
+tests check).
 """
 
 from __future__ import annotations
@@ -52,6 +58,27 @@ class Walker:
         for r in range(E.rows):
             for c in range(E.cols):
                 out[r, c] = self.scalar(E[r, c])
+        return out
+
+    def matrices(self, exprs: Mapping[str, sp.MatrixBase]) -> dict[str, ca.SX]:
+        """Several SymPy matrices (name -> rows x cols) -> dense SX of the same shapes, converted
+        together after common-subexpression elimination (``sympy.cse``, canonical order, so the
+        result is deterministic); the eliminated subexpressions become memoized symbols."""
+        names = list(exprs)
+        flat = [sp.sympify(e) for k in names for e in sp.Matrix(exprs[k])]
+        replacements, reduced = sp.cse(flat, symbols=sp.numbered_symbols("cse", cls=sp.Dummy))
+        for sym, e in replacements:
+            self.symbols[sym] = self.scalar(e)
+        out: dict[str, ca.SX] = {}
+        i = 0
+        for k in names:
+            E = sp.Matrix(exprs[k])
+            X = ca.SX.zeros(E.rows, E.cols)
+            for r in range(E.rows):  # sp.Matrix iterates row-major
+                for c in range(E.cols):
+                    X[r, c] = self.scalar(reduced[i])
+                    i += 1
+            out[k] = X
         return out
 
     def scalar(self, e: sp.Basic) -> ca.SX:

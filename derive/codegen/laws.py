@@ -172,18 +172,23 @@ class _Builder:
         spec = der.spec
         pj, pi = ca.SX.sym("p_j", len(spec.parameters)), ca.SX.sym("p_i", len(spec.parameters))
         own = self.walker((spec.q, v["q"]), (spec.parameters, v["p"]))
-        M = own.matrix(der.dynamics.M)
         A, d = der.own.inverse()
-        lead_out = [(f"Theta_{b.key}", own.matrix(der.regressors[b.regressor].Theta))
-                    for b in self.lead if b.size]
-        lead_out.append(("K_tau", own.matrix(A) / own.scalar(d)))
+        sx = own.matrices({"M": der.dynamics.M, "A": A, "d": sp.Matrix([d]),
+                           **{f"Theta_{b.key}": der.regressors[b.regressor].Theta
+                              for b in self.lead if b.size}})
+        M = sx["M"]
+        lead_out = [(f"Theta_{b.key}", sx[f"Theta_{b.key}"]) for b in self.lead if b.size]
+        lead_out.append(("K_tau", sx["A"] / sx["d"]))
         pair = self.walker((der.follower.q, v["q"]), (der.leader.q, v["q_i"]),
                            (der.follower.parameters, pj), (der.leader.parameters, pi))
-        Mi, Mj = pair.matrix(der.leader.M), pair.matrix(der.follower.M)
         Aj, dj = der.follower.inverse()
-        foll_out = [(f"Theta_{b.key}", pair.matrix(self.fregs[b.regressor].Theta))
-                    for b in self.foll if b.size]
-        foll_out.append(("K_tau", ca.mtimes(Mi, pair.matrix(Aj)) / pair.scalar(dj)))
+        px = pair.matrices({"Mi": der.leader.M, "Mj": der.follower.M, "Aj": Aj,
+                            "dj": sp.Matrix([dj]),
+                            **{f"Theta_{b.key}": self.fregs[b.regressor].Theta
+                               for b in self.foll if b.size}})
+        Mi, Mj = px["Mi"], px["Mj"]
+        foll_out = [(f"Theta_{b.key}", px[f"Theta_{b.key}"]) for b in self.foll if b.size]
+        foll_out.append(("K_tau", ca.mtimes(Mi, px["Aj"]) / px["dj"]))
         return {
             "mass_matrix": ([("p", v["p"]), ("q", v["q"])], [("M", M), ("piv", ldl_pivots(M))]),
             "ideal_leader": ([("p", v["p"]), ("q", v["q"])],
@@ -205,7 +210,8 @@ class _Builder:
                              "p": sp.Matrix(der.spec.parameters)}
         w = self.walker((der.spec.q, v["q"]), (der.spec.qd, v["qd"]),
                         (der.spec.parameters, v["p"]), (tuple(tau), v["tau"]))
-        return w.matrix(dq), w.matrix(dqd), ldl_pivots(w.matrix(der.dynamics.M))
+        sx = w.matrices({"dq": dq, "dqd": dqd, "M": der.dynamics.M})
+        return sx["dq"], sx["dqd"], ldl_pivots(sx["M"])
 
 
 def ldl_pivots(M: ca.SX) -> ca.SX:
@@ -280,9 +286,6 @@ def build(der: Derivation) -> Laws:
         return ([(f"Theta_{b.key}", th[b.key]) for b in blocks]
                 + [(f"mask_{b.key}", mk[b.key]) for b in blocks])
 
-    def energy(w: dict[str, ca.SX], blocks: list[Block]) -> ca.SX:
-        return sum((ca.sumsqr(w[b.key]) for b in blocks if b.size), ca.SX(0))
-
     act = I("tau_max", "delta", "mu")
     gains = I("kp", "kv", "qlyap", "gamma", "lambda")
     # Both agents' laws: the closed loop written once (derive.closedloop), converted.
@@ -295,12 +298,10 @@ def build(der: Derivation) -> Laws:
         laws.sympy[f"{role}_control_rates"] = {**outs, **energy_sp}
         laws.inputs_sympy[f"{role}_control_rates"] = B.input_symbols(law)
         names = list(outs)
-        res = [(k, walker.matrix(outs[k])) for k in names if k in ("tau_ad", "tau_c", "tau",
-                                                                 "dtau_ad", "inject")]
-        res += [(k, walker.matrix(outs[k])) for k in names if k.startswith("d") and
-                k not in ("dtau_ad",)]
-        w2 = sum((ca.sumsqr(walker.matrix(b.w)) for b in law.blocks if b.m), ca.SX(0))
-        res += [("w2", w2), ("dtau2", ca.sumsqr(walker.matrix(outs["dtau_ad"])))]
+        sx = walker.matrices({**outs, **energy_sp})
+        res = [(k, sx[k]) for k in names if k in ("tau_ad", "tau_c", "tau", "dtau_ad", "inject")]
+        res += [(k, sx[k]) for k in names if k.startswith("d") and k not in ("dtau_ad",)]
+        res += [("w2", sx["w2"]), ("dtau2", sx["dtau2"])]
         ins = I("q", "qd") + (I("r", "qm", "qdm") if role == "leader" else
                               I("q_i", "qd_i", "tau_i"))
         laws.functions[f"{role}_control_rates"] = _fn(

@@ -1,11 +1,9 @@
-"""Closed-form Lyapunov blocks and the forward-Euler step bound (SX expressions).
+"""The forward-Euler step bound (SX expressions).
 
-**P in closed form.** With K_p = k_p I, K_v = k_v I and Q = q I every block of A_m, Q and hence of
-the unique P (P A_m + A_m^T P = -Q) is a scalar times I_n, so the 2n x 2n equation reduces to the
-2 x 2 one for a = [[0, 1], [-k_p, -k_v]]; it is solved symbolically once (:func:`lyapunov_blocks`):
-
-    P = [[p11 I, p12 I], [p12 I, p22 I]],  p12 = q / (2 k_p),  p22 = q (1 + k_p) / (2 k_p k_v),
-    p11 = k_v p12 + k_p p22,    so  B_m^T P e = p12 e_q + p22 e_qd  (n-vector).
+**P in closed form** is :func:`derive.closedloop.closed_form_blocks` (solved there once, the same
+P the control kernels use): P = [[p11 I, p12 I], [p12 I, p22 I]], p12 = q / (2 k_p),
+p22 = q (1 + k_p) / (2 k_p k_v), so B_m^T P e = p12 e_q + p22 e_qd (n-vector); :func:`p_blocks`
+converts it to SX.
 
 **Step bound.** Freeze the signals (regressor w_k, deficiency Delta_tau) over one step. With
 s = B_m^T P e and y = M^-1 sum_k Theta~_k w_k - K~_tau Delta_tau the error/estimate loop closes as
@@ -33,29 +31,21 @@ saturation's dependence on the estimates.
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import casadi as ca
-import sympy as sp
+
+from .. import closedloop
+from .casadi_expr import Walker
 
 TINY = 1e-30  # division guard (representable in float); real roots are far larger
 
 
-@lru_cache(maxsize=1)
-def lyapunov_blocks() -> tuple[tuple[sp.Symbol, sp.Symbol, sp.Symbol], tuple[sp.Expr, ...]]:
-    """((k_p, k_v, q), (p11, p12, p22)): the scalar blocks of P, solved symbolically."""
-    kp, kv, qq = sp.symbols("k_p k_v q", positive=True)
-    p11, p12, p22 = sp.symbols("p11 p12 p22")
-    a = sp.Matrix([[0, 1], [-kp, -kv]])
-    p = sp.Matrix([[p11, p12], [p12, p22]])
-    eqs = p * a + a.T * p + qq * sp.eye(2)
-    sol = sp.solve([eqs[0, 0], eqs[0, 1], eqs[1, 1]], [p11, p12, p22], dict=True)[0]
-    return (kp, kv, qq), tuple(sp.factor(sol[v]) for v in (p11, p12, p22))
-
-
 def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """(p12, p22) as SX of the gains (1/s units folded in; q > 0 scales P)."""
-    return qq / (2 * kp), qq * (1 + kp) / (2 * kp * kv)
+    """(p12, p22) as SX of the gains (1/s units folded in; q > 0 scales P): the closed form of
+    :func:`derive.closedloop.closed_form_blocks`, converted."""
+    g = closedloop.Gains.symbols(1)
+    _, p12, p22 = closedloop.closed_form_blocks(g.kp, g.kv, g.q_Q)
+    walker = Walker({g.kp: kp, g.kv: kv, g.q_Q: qq})
+    return walker.scalar(p12), walker.scalar(p22)
 
 
 NEWTON_STEPS = 32  # fixed count; monotone convergence (see euler_bound), accuracy in the tests
