@@ -207,7 +207,7 @@ def test_shipped_kernels_equal_the_proved_expressions_exactly(system: str, deriv
     for role in ("leader", "follower"):
         entry = f"{role}_control_rates"
         f, outs, ins = laws.functions[entry], laws.sympy[entry], laws.inputs_sympy[entry]
-        for trial in range(2):
+        for _ in range(2):
             point: dict[sp.Symbol, sp.Rational] = {}
             args = []
             for i in range(f.n_in()):
