@@ -69,8 +69,8 @@ check-generated: $(STAMP)  ## regenerate generated/spacecraft into a temp folder
 update-generated: $(STAMP)  ## rewrite the committed generated/spacecraft
 	$(PY) -m derive derive spacecraft --force
 
-bench-c: $(STAMP)  ## ns per call of the generated C entry points next to their instruction counts
-	$(PY) benchmarks/bench_c.py
+bench-c: $(STAMP)  ## ns per call of the generated C entry points, CasADi instructions, x86 Ir per call (valgrind)
+	$(PY) benchmarks/bench_c.py $(if $(shell command -v valgrind),--ir,)
 
 # Feature fragments (runtime, embedded gates) add their own targets here.
 -include $(sort $(wildcard mk/*.mk))

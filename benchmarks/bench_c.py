@@ -7,11 +7,18 @@ golden vector of each kernel), builds it with -O2 (double and float) and prints 
 ``f.n_instructions()`` (includes input/output instructions) and ns per instruction. Products in the
 laws are bracketed vectors-first (Theta (phi v)), so n_instructions is the straight-line op count.
 Wrapper entry points are timed for both estimate structures (full, masked) with their ratio.
+
+``--ir`` also runs the double build under ``valgrind --tool=callgrind`` (``--ir-calls`` calls per
+loop, one callgrind dump per loop via client requests) and prints x86-64 instructions executed
+per call (Ir): unlike ns, independent of the machine's load, so before/after comparisons on a
+shared box are meaningful.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -26,6 +33,14 @@ C_MAIN = r"""
 #include <stdio.h>
 #include <time.h>
 #include "%(system)s.h"
+#ifdef BENCH_IR /* instruction counts under valgrind --tool=callgrind, one dump per loop */
+#include <valgrind/callgrind.h>
+#define IR_BEGIN() CALLGRIND_ZERO_STATS
+#define IR_END(tag) CALLGRIND_DUMP_STATS_AT(tag)
+#else
+#define IR_BEGIN() ((void)0)
+#define IR_END(tag) ((void)0)
+#endif
 static double now(void) {
   struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec * 1e9 + t.tv_nsec;
 }
@@ -45,8 +60,9 @@ KERNEL = r"""  {
     %(system)s_int iw[%(k)s_SZ_IW + 1];
     %(system)s_real w[%(k)s_SZ_W + 1];
 %(bind)s
-    t0 = now();
+    t0 = now(); IR_BEGIN();
     for (i = 0; i < n; ++i) { %(k)s(arg, res, iw, w, 0); sink = res[0][0]; }
+    IR_END("%(entry)s");
     printf("%(entry)s %%.1f\n", (now() - t0) / n);
   }
 """
@@ -62,6 +78,7 @@ STEP = r"""  {
     %(system)s_follower_mask_t fm;
     %(system)s_real r[%(S)s_NQ] = {0};
     int k, s;
+    char mark[64];
     for (k = 0; k < %(S)s_NQ; ++k) {
       g.lambda[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1f;
       xi.q[k] = 0.1f; xi.qd[k] = 0.1f; xj.q[k] = 0.2f; xj.qd[k] = -0.1f;
@@ -71,29 +88,33 @@ STEP = r"""  {
       const char *tag = s == 0 ? "full" : "masked";
       %(system)s_leader_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &lm);
       %(system)s_follower_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &fm);
-      t0 = now();
+      t0 = now(); IR_BEGIN();
       for (i = 0; i < n; ++i) {
         %(system)s_leader_step(&xi, r, &g, &lim, &lm, 1e-7f, &lead, &o);
         sink = o.tau[0];
       }
+      snprintf(mark, sizeof mark, "wrapper:leader_step:%%s", tag); IR_END(mark);
       printf("wrapper:leader_step:%%s %%.1f\n", tag, (now() - t0) / n);
-      t0 = now();
+      t0 = now(); IR_BEGIN();
       for (i = 0; i < n; ++i) {
         %(system)s_follower_step(&xj, &xi, o.tau, &g, &lim, &fm, 1e-7f, &foll, &o);
         sink = o.tau[0];
       }
+      snprintf(mark, sizeof mark, "wrapper:follower_step:%%s", tag); IR_END(mark);
       printf("wrapper:follower_step:%%s %%.1f\n", tag, (now() - t0) / n);
-      t0 = now();
+      t0 = now(); IR_BEGIN();
       for (i = 0; i < n; ++i) {
         %(system)s_leader_control_rates(&xi, r, &g, &lim, &lm, &lead, &o, &dl);
         sink = o.tau[0];
       }
+      snprintf(mark, sizeof mark, "wrapper:leader_control_rates:%%s", tag); IR_END(mark);
       printf("wrapper:leader_control_rates:%%s %%.1f\n", tag, (now() - t0) / n);
-      t0 = now();
+      t0 = now(); IR_BEGIN();
       for (i = 0; i < n; ++i) {
         %(system)s_follower_control_rates(&xj, &xi, o.tau, &g, &lim, &fm, &foll, &o, &df);
         sink = o.tau[0];
       }
+      snprintf(mark, sizeof mark, "wrapper:follower_control_rates:%%s", tag); IR_END(mark);
       printf("wrapper:follower_control_rates:%%s %%.1f\n", tag, (now() - t0) / n);
     }
   }
@@ -120,8 +141,25 @@ def program(system: str, laws, calls: int) -> str:
                      "calls": calls}
 
 
-def run(system: str, calls: int) -> None:
-    """Print the table of one system."""
+def instructions(folder: Path, exe: Path, calls: int) -> dict[str, float]:
+    """Entry point -> x86-64 instructions per call (callgrind Ir of its loop / calls)."""
+    if shutil.which("valgrind") is None:
+        raise SystemExit("--ir needs valgrind (apt-get install valgrind)")
+    out = folder / "cg"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}.%p", str(exe)],
+                   check=True, capture_output=True)
+    ir: dict[str, float] = {}
+    for dump in sorted(folder.glob("cg.*")):
+        text = dump.read_text()
+        tag = re.search(r"^desc: Trigger: Client Request: (\S+)", text, re.M)
+        total = re.search(r"^(?:totals|summary): (\d+)", text, re.M)
+        if tag and total:
+            ir[tag.group(1)] = int(total.group(1)) / calls
+    return ir
+
+
+def run(system: str, calls: int, ir_calls: int = 0) -> None:
+    """Print the table of one system (``ir_calls`` > 0: also instructions per call)."""
     der = derive(systems.load(system))
     laws = build(der)
     with tempfile.TemporaryDirectory() as tmp:
@@ -138,14 +176,25 @@ def run(system: str, calls: int) -> None:
                             str(folder / kern), "-lm", "-o", str(exe)], check=True)
             out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
             results[tag] = dict(line.split() for line in out.splitlines())
+        ir: dict[str, float] = {}
+        if ir_calls:
+            (folder / "bench_ir.c").write_text(program(system, laws, ir_calls))
+            exe = folder / "bench_ir"
+            subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", "-DBENCH_IR", "-I",
+                            str(folder), str(folder / "bench_ir.c"), str(folder / f"{system}.c"),
+                            str(folder / f"{system}_kernels.c"), "-lm", "-o", str(exe)],
+                           check=True)
+            ir = instructions(folder, exe, ir_calls)
     print(f"\n{system}: {calls} calls each, gcc -O2 (ns/call; instr = f.n_instructions())")
-    print(f"{'entry point':40s} {'instr':>6s} {'f64 ns':>8s} {'f32 ns':>8s} {'ns/instr':>9s}")
+    print(f"{'entry point':40s} {'instr':>6s} {'f64 ns':>8s} {'f32 ns':>8s} {'ns/instr':>9s}"
+          + (f" {'Ir/call':>8s}" if ir else ""))
     for entry in results["f64"]:
         f = laws.functions.get(entry) if not entry.startswith("wrapper:") else None
         instr = f.n_instructions() if f is not None else None
         t64, t32 = float(results["f64"][entry]), float(results["f32"][entry])
         ratio = f"{t64 / instr:9.3f}" if instr else f"{'-':>9s}"
-        print(f"{entry:40s} {instr if instr else '-':>6} {t64:8.1f} {t32:8.1f} {ratio}")
+        cost = f" {ir[entry]:8.0f}" if entry in ir else ""
+        print(f"{entry:40s} {instr if instr else '-':>6} {t64:8.1f} {t32:8.1f} {ratio}{cost}")
     for role in ("leader_step", "follower_step", "leader_control_rates",
                  "follower_control_rates"):
         full = float(results["f64"][f"wrapper:{role}:full"])
@@ -158,9 +207,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("systems", nargs="*", default=["spacecraft", "pendulum"])
     ap.add_argument("--calls", type=int, default=200_000)
+    ap.add_argument("--ir", action="store_true",
+                    help="also x86-64 instructions per call under valgrind (load-independent)")
+    ap.add_argument("--ir-calls", type=int, default=2000)
     args = ap.parse_args(argv)
     for name in args.systems:
-        run(name, args.calls)
+        run(name, args.calls, args.ir_calls if args.ir else 0)
     return 0
 
 
