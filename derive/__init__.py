@@ -37,10 +37,12 @@ def System(  # noqa: N802 - a constructor-like factory
     name: str,
     q: list,
     qd: list,
-    parameters: list,
-    lagrangian: object,
-    nominal: dict,
+    parameters: list | None = None,
+    lagrangian: object = None,
+    nominal: dict | None = None,
     *,
+    physical_parameters: list | None = None,
+    physical_nominal: dict | None = None,
     kind: str = "lagrangian",
     description: str = "",
     labels: dict | None = None,
@@ -49,23 +51,31 @@ def System(  # noqa: N802 - a constructor-like factory
     """A validated system from keywords, the same contract as a ``derive/systems/*.py`` module.
 
     Args:
-        name: lower-case C identifier (prefixes every C symbol, names the output folder).
+        name: C identifier ``[A-Za-z][A-Za-z0-9_]*`` (prefixes every C symbol, its upper-case
+            form every macro; names the output folder).
         q, qd: n SymPy symbols each (coordinates; velocities, body rates for euler_poincare).
         parameters: the unknown constant parameters (SymPy symbols).
-        lagrangian: L(q, qd; p), a SymPy expression linear in the parameters.
+        lagrangian: L(q, qd; p), a SymPy expression linear in the parameters (or, with
+            ``physical_parameters``, any products of them that regroup linearly).
         nominal: a valid value for every parameter (SI units).
+        physical_parameters, physical_nominal: instead of ``parameters`` / ``nominal``: the
+            physical parameters L is written in and their values; regrouped into base
+            parameters (``derive/base_parameters.py``; the spec's ``physical`` keeps the map).
         kind: "lagrangian" or "euler_poincare".
         description: one line.
         labels, units: ``{"q": [n strings], "qd": [n strings]}`` (defaults q_k / qd_k and "").
 
     Raises:
-        SystemNameError, SystemDefinitionError: naming the offending field.
+        SystemNameError, SystemDefinitionError, NotLinearInParametersError: naming the
+            offending field or term.
     """
     from .model import spec_from_fields
 
+    given = {"parameters": parameters, "nominal": nominal, "lagrangian": lagrangian,
+             "physical_parameters": physical_parameters, "physical_nominal": physical_nominal}
     return spec_from_fields(
-        name, DESCRIPTION=description or name, KIND=kind, q=q, qd=qd, parameters=parameters,
-        lagrangian=lagrangian, nominal=nominal, LABELS=labels, UNITS=units,
+        name, DESCRIPTION=description or name, KIND=kind, q=q, qd=qd, LABELS=labels,
+        UNITS=units, **{k: v for k, v in given.items() if v is not None},
     )
 
 

@@ -17,12 +17,17 @@ be a known torque, not a regressor).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import sympy as sp
 
 from .algebra import expand
 from .errors import NotLinearInParametersError
+from .regressor import split_product
+
+SCHEMA = "elsync.base_parameters/1"
 
 
 @dataclass(frozen=True)
@@ -34,12 +39,14 @@ class BaseParameters:
         base: the base parameters theta_1 .. theta_r (new symbols).
         expressions: theta_k as expressions of phi (same order as ``base``).
         lagrangian: L written in ``base`` (linear in them).
+        nominal: the physical nominal values (symbol -> exact rational), empty when unknown.
     """
 
     physical: tuple[sp.Symbol, ...]
     base: tuple[sp.Symbol, ...]
     expressions: tuple[sp.Expr, ...]
     lagrangian: sp.Expr
+    nominal: dict[sp.Symbol, sp.Rational] = dataclasses.field(default_factory=dict)
 
     def to_base(self, values: dict[sp.Symbol, object]) -> dict[sp.Symbol, sp.Expr]:
         """Map physical values (symbol -> number, every physical parameter) to base values."""
@@ -54,18 +61,47 @@ class BaseParameters:
         """(base name, expression in the physical parameters) pairs, for reports."""
         return [(str(b), sp.sstr(e)) for b, e in zip(self.base, self.expressions, strict=True)]
 
+    def terms(self) -> dict[str, list[dict[str, Any]]] | None:
+        """Each theta_k as a polynomial in the physical parameters, as plain data: base name ->
+        [{"coeff": "p/q", "powers": {physical name: integer exponent}}] (sorted, so the text is
+        deterministic). The runtime evaluates this form exactly (no expression is parsed).
+        None when some theta_k is not a Laurent polynomial (e.g. sin of a parameter)."""
+        names = {p: str(p) for p in self.physical}
+        out: dict[str, list[dict[str, Any]]] = {}
+        for b, e in zip(self.base, self.expressions, strict=True):
+            rows = []
+            for term in sp.Add.make_args(sp.expand(e)):
+                coeff, rest = term.as_coeff_Mul()
+                powers = {}
+                for base, exp in rest.as_powers_dict().items():
+                    if base == 1:
+                        continue
+                    if base not in names or not exp.is_Integer:
+                        return None
+                    powers[names[base]] = int(exp)
+                if not coeff.is_Rational:
+                    return None
+                rows.append({"coeff": str(coeff), "powers": dict(sorted(powers.items()))})
+            out[str(b)] = sorted(rows, key=lambda r: (sorted(r["powers"].items()), r["coeff"]))
+        return out
 
-def _split(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr] | None:
-    p_part, x_part = sp.Integer(1), sp.Integer(1)
-    for f in sp.Mul.make_args(term):
-        used = f.free_symbols
-        if not used & params:
-            x_part *= f
-        elif used <= params:
-            p_part *= f
-        else:
-            return None
-    return p_part, x_part
+    def document(self) -> dict[str, Any]:
+        """The mapping as plain JSON data, the one form every output copies (``derivation.json``
+        ``base_parameters``, ``layout.json`` ``physical_parameters``): physical and base names,
+        each theta_k as plain text, LaTeX and :meth:`terms`, the physical nominal values and
+        the base nominal values they map to (exact rationals as text)."""
+        pairs = list(zip(self.base, self.expressions, strict=True))
+        base_nominal = self.to_base(self.nominal) if self.nominal else {}
+        return {
+            "schema": SCHEMA,
+            "physical": [str(p) for p in self.physical],
+            "base": [str(b) for b in self.base],
+            "expressions": {str(b): sp.sstr(e) for b, e in pairs},
+            "latex": {str(b): sp.latex(e) for b, e in pairs},
+            "terms": self.terms(),
+            "physical_nominal": {str(p): str(v) for p, v in self.nominal.items()},
+            "base_nominal": {str(b): str(v) for b, v in base_nominal.items()},
+        }
 
 
 def regroup(
@@ -81,7 +117,7 @@ def regroup(
     coeff: dict[sp.Expr, dict[sp.Expr, sp.Rational]] = {}
     monomials: list[sp.Expr] = []
     for term in sp.Add.make_args(expand(lagrangian)):
-        split = _split(term, params)
+        split = split_product(term, params)
         if split is None:
             raise NotLinearInParametersError(
                 name, term, "mixes parameters and state in one factor (no finite regrouping)"
@@ -153,19 +189,43 @@ def from_module(name: str, module: object) -> tuple[object, BaseParameters] | No
     values = getattr(module, "physical_nominal", None)
     if not isinstance(values, dict):
         raise SystemDefinitionError(name, "physical_nominal", "must be a dict symbol -> number")
+    if len(set(physical)) != len(physical):
+        raise SystemDefinitionError(name, "physical_parameters", "repeats a symbol")
     missing = [str(p) for p in physical if p not in values]
     if missing:
         raise SystemDefinitionError(
             name, "physical_nominal", f"lacks a value for {', '.join(missing)}"
         )
+    nominal = {p: _number(name, p, values[p]) for p in physical}
     lag = getattr(module, "lagrangian", None)
     if not isinstance(lag, sp.Expr):
         raise SystemDefinitionError(name, "lagrangian", "must be a SymPy expression")
-    bp = regroup(name, lag, tuple(physical))
+    bp = dataclasses.replace(regroup(name, lag, tuple(physical)), nominal=nominal)
+    clash = sorted({str(b) for b in bp.base} & {str(p) for p in physical})
+    if clash:
+        raise SystemDefinitionError(
+            name, "physical_parameters", f"{clash[0]} is also the name of a base parameter "
+            "(theta_1, theta_2, ...): rename the physical parameter"
+        )
     fields = {
         k: getattr(module, k)
         for k in dir(module)
         if not k.startswith("__") and k not in ("physical_parameters", "physical_nominal")
     }
-    fields.update(parameters=bp.base, lagrangian=bp.lagrangian, nominal=bp.to_base(values))
+    fields.update(parameters=bp.base, lagrangian=bp.lagrangian, nominal=bp.to_base(nominal))
     return SimpleNamespace(**fields), bp
+
+
+def _number(name: str, p: sp.Symbol, value: object) -> sp.Rational:
+    """``value`` as an exact rational, or SystemDefinitionError naming ``physical_nominal``."""
+    from .errors import SystemDefinitionError
+
+    try:
+        v = sp.nsimplify(value, rational=True)
+    except (sp.SympifyError, TypeError, ValueError):
+        v = None
+    if v is None or isinstance(value, bool) or not (v.is_Rational and v.is_finite):
+        raise SystemDefinitionError(
+            name, "physical_nominal", f"value of {p} is not a finite real number: {value!r}"
+        )
+    return v

@@ -19,10 +19,16 @@ A system module defines plain SymPy objects at module level:
   and regrouped into base parameters (``derive/base_parameters.py``); ``SystemSpec.physical``
   keeps the mapping.
 
-The system name (the module's file name) prefixes every generated C symbol and names the output
-folder: it must be a lower-case C identifier ``[a-z][a-z0-9_]*`` of at most 40 characters that is
-neither a C keyword nor reserved by the C standard for the library (``str``/``mem``/``wcs``/
-``is``/``to`` followed by a lower-case letter, a ``_t`` suffix).
+The system name (the module's file name) prefixes every generated C symbol (``<name>_...``),
+its upper-case form every macro (``<NAME>_...``), and it names the output folder: it must be a C
+identifier ``[A-Za-z][A-Za-z0-9_]*`` of at most 40 characters, without a double underscore or a
+trailing one (``<name>_x`` would hold ``__``; a leading underscore is reserved to the
+implementation), that is not a C keyword, not a function-name prefix the C library reserves
+(``str``/``mem``/``wcs``/``is``/``to`` + lower-case letter, a ``_t`` suffix), not a standard or
+predefined macro in either case (``errno``, ``NULL``, ``EOF``, ``linux``, ...: the runtime pastes
+the name and its upper-case form as macro arguments) and whose macro prefix ``<NAME>_`` is not
+reserved by a header the library includes (``FP_``, ``MATH_``, ``TIME_``). Two systems in one
+output folder may not differ only by case (``derive.staging.check_case``).
 
 A system module is Python by design: it is the user's own code and runs when it is loaded.
 Scenarios, by contrast, are data and never execute.
@@ -43,7 +49,7 @@ from .errors import SystemDefinitionError, SystemNameError
 
 Kind = Literal["lagrangian", "euler_poincare"]
 REQUIRED_FIELDS = ("DESCRIPTION", "q", "qd", "parameters", "lagrangian", "nominal")
-NAME = re.compile(r"[a-z][a-z0-9_]*")
+NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 MAX_NAME = 40
 # C89 ... C23 keywords (the ones not starting with an underscore) and common keyword macros.
 C_KEYWORDS = frozenset(
@@ -55,6 +61,19 @@ C_KEYWORDS = frozenset(
 )
 # Identifiers the C library reserves for future use with external linkage (C99 7.26).
 RESERVED = re.compile(r"(str|mem|wcs|is|to)[a-z].*|.*_t")
+# Object-like macros of the standard headers and predefined by GCC/Clang in GNU modes: the runtime
+# passes the name and its upper-case form through macro arguments (ELS_CAT(ELS_SYS, ...)), where
+# such a macro would be expanded. Compared with the name and with its upper-case form.
+MACROS = frozenset(
+    "errno stdin stdout stderr math_errhandling linux unix i386 NULL EOF BUFSIZ FILENAME_MAX "
+    "FOPEN_MAX TMP_MAX L_tmpnam SEEK_SET SEEK_CUR SEEK_END EXIT_SUCCESS EXIT_FAILURE RAND_MAX "
+    "MB_CUR_MAX HUGE_VAL HUGE_VALF HUGE_VALL INFINITY NAN FP_NAN FP_INFINITE FP_ZERO "
+    "FP_SUBNORMAL FP_NORMAL MATH_ERRNO MATH_ERREXCEPT CLOCKS_PER_SEC TIME_UTC CHAR_BIT "
+    "EDOM ERANGE EILSEQ I".split()
+)
+# Macro prefixes reserved by headers the generated library includes (math.h: FP_, MATH_;
+# time.h: TIME_ followed by an upper-case letter).
+MACRO_PREFIXES = ("FP_", "MATH_", "TIME_")
 MAX_LABEL = 64
 _TEXT = re.compile(r"[^\x00-\x1f\x7f\\]*")
 
@@ -116,14 +135,22 @@ def check_name(name: object) -> str:
     """
     if not isinstance(name, str):
         raise SystemNameError(repr(name), "must be a string")
+    if name.startswith("_"):
+        raise SystemNameError(name, "begins with an underscore (reserved to the C implementation)")
     if not NAME.fullmatch(name):
         raise SystemNameError(
             name,
-            "must be a lower-case C identifier [a-z][a-z0-9_]* (it prefixes every generated C "
+            "must be a C identifier [A-Za-z][A-Za-z0-9_]* (it prefixes every generated C "
             "symbol and names the output folder)",
         )
     if len(name) > MAX_NAME:
         raise SystemNameError(name, f"is longer than {MAX_NAME} characters")
+    if "__" in name or name.endswith("_"):
+        raise SystemNameError(
+            name,
+            "holds a double underscore or ends with one (C symbols <name>_... would hold '__', "
+            "reserved to the implementation)",
+        )
     if name in C_KEYWORDS:
         raise SystemNameError(name, "is a C keyword")
     if RESERVED.fullmatch(name):
@@ -131,6 +158,17 @@ def check_name(name: object) -> str:
             name,
             "is reserved by the C standard library (str/mem/wcs/is/to + lower-case letter, or "
             "a _t suffix)",
+        )
+    upper = name.upper()
+    if name in MACROS or upper in MACROS:
+        macro = name if name in MACROS else upper
+        raise SystemNameError(name, f"is (or upper-cases to) the standard or predefined C macro "
+                              f"{macro}")
+    if (upper + "_").startswith(MACRO_PREFIXES):
+        raise SystemNameError(
+            name,
+            f"has the macro prefix {upper}_, reserved by the C library "
+            f"({', '.join(MACRO_PREFIXES)} + upper-case letter)",
         )
     return name
 

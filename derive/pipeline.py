@@ -137,6 +137,7 @@ def _spec_text(spec: SystemSpec) -> str:
         "lagrangian": sp.srepr(spec.lagrangian),
         "nominal": {sp.srepr(k): sp.srepr(v) for k, v in spec.nominal.items()},
         "labels": spec.labels, "units": spec.units,
+        "base_parameters": None if spec.physical is None else spec.physical.document(),
     }, sort_keys=True)
 
 
@@ -182,7 +183,8 @@ def run(
 
     Raises:
         UnknownSystemError, SystemFileError, SystemNameError, SystemDefinitionError,
-        NotLinearInParametersError, NotPositiveDefiniteError: bad input (nothing is written).
+        NotLinearInParametersError, NotPositiveDefiniteError: bad input (nothing is written;
+            SystemNameError also when ``out_root`` holds a system differing only by case).
         OutputError: the output folder is not elsync's, not writable, or the disk is full
             (the published tree is unchanged).
         ChecksFailedError: required checks fail and ``allow_failed`` is False (report
@@ -200,6 +202,7 @@ def run(
     root = Path(out_root)
     folder = root / name
     step = progress or (lambda _m: None)
+    staging.check_case(root, name)
     staging.check_root(root)
     try:
         with staging.lock(root, name, waiting=step):

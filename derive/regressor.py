@@ -69,6 +69,15 @@ def _split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.E
     return p_part, x_part
 
 
+def split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr] | None:
+    """term = p_part * x_part (numbers in x_part), or None when a factor mixes parameters and
+    state (public for :mod:`derive.base_parameters`)."""
+    try:
+        return _split_product(term, params)
+    except _Mixed:
+        return None
+
+
 def _terms(e: sp.Expr, params: set[sp.Symbol]) -> list[tuple[sp.Expr, sp.Expr]]:
     """(theta, x) pairs with e = sum theta * x; try the expanded form, then the cancelled one."""
     try:

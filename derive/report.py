@@ -3,7 +3,10 @@
 JSON keys: system, kind, q, qd, parameters (srepr lists), lagrangian (srepr, null for
 Euler-Poincare systems; the reduced Lagrangian is under reduced_lagrangian), M, C, G (srepr),
 regressors (name -> exists, theta, Theta, phi, mask, reason), checks (name -> holds, residual,
-why, witness, parts, required, note) and structures.
+why, witness, parts, required, note), structures and base_parameters (null, or for a system
+written in physical parameters the regrouping of :meth:`derive.base_parameters.BaseParameters.
+document`: physical and base names, each base parameter as text, LaTeX and polynomial terms, the
+physical nominal values and the base nominal values they map to).
 
 Estimate structures (:mod:`derive.structure`): ``checks[name]`` is the result under the default
 structure ("full"), so ``checks[name]["holds"]`` keeps its meaning. Each structure-dependent check
@@ -131,6 +134,7 @@ def to_json(der: Derivation) -> dict[str, Any]:
         "regressors": regs,
         "checks": checks,
         "structures": _structures_json(der),
+        "base_parameters": None if spec.physical is None else spec.physical.document(),
     }
 
 
@@ -187,6 +191,35 @@ def _structures_md(der: Derivation) -> list[str]:
     return out
 
 
+def _base_parameters_md(der: Derivation) -> list[str]:
+    """The "Base parameters" section: each theta_k as an expression of the physical parameters
+    (LaTeX and plain text) with the nominal values; empty for a system given in base form."""
+    bp = der.spec.physical
+    if bp is None:
+        return []
+    doc = bp.document()
+    phys = ", ".join(f"${sp.latex(p)}$" for p in bp.physical)
+    out = [
+        "## Base parameters",
+        "",
+        f"The Lagrangian is written in {len(bp.physical)} physical parameters ({phys}) and "
+        f"regrouped into {len(bp.base)} base parameters that enter it linearly "
+        "(`derive/base_parameters.py`; no smaller linear regrouping exists over its state "
+        "monomials). Scenarios may give an agent's parameters in either form.",
+        "",
+        "| base | expression | plain text | nominal |",
+        "|---|---|---|---|",
+    ]
+    for b in bp.base:
+        k = str(b)
+        out.append(f"| ${sp.latex(b)}$ | ${doc['latex'][k]}$ | `{doc['expressions'][k]}` | "
+                   f"{doc['base_nominal'].get(k, '')} |")
+    if doc["physical_nominal"]:
+        out += ["", "Physical nominal values: " + ", ".join(
+            f"{k} = {v}" for k, v in doc["physical_nominal"].items()) + "."]
+    return [*out, ""]
+
+
 def markdown(der: Derivation, banner: str) -> str:
     """The derivation report, LaTeX in $$ blocks (renders on common code-hosting sites)."""
     spec, dyn = der.spec, der.dynamics
@@ -198,6 +231,7 @@ def markdown(der: Derivation, banner: str) -> str:
         "- qd: " + ", ".join(f"${sp.latex(s)}$" for s in spec.qd),
         "- parameters: " + ", ".join(f"${sp.latex(s)}$" for s in spec.parameters),
         "",
+        *_base_parameters_md(der),
     ]
     failed = der.failed()
     verdict = (

@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import OutputError
+from .errors import OutputError, SystemNameError
 from .provenance import read_manifest
 
 LEFTOVER_KINDS = ("staging", "old", "trash")
@@ -58,6 +58,28 @@ def check_root(root: Path) -> None:
         raise OutputError(root, f"cannot be created: {err.strerror or err}") from err
     if not os.access(root, os.W_OK | os.X_OK):
         raise OutputError(root, "is not writable")
+
+
+def check_case(root: Path, name: str) -> None:
+    """No other entry of ``root`` has ``name`` up to case (``Arm`` beside ``arm``): both systems
+    would share the C macro prefix ``<NAME>_`` (header guard, status codes), and on a
+    case-insensitive file system the same folder. Reads only.
+
+    Raises:
+        SystemNameError: naming the entry it collides with.
+    """
+    try:
+        entries = os.listdir(root)
+    except OSError:  # absent or unreadable: check_root reports it
+        return
+    for entry in sorted(entries):
+        if entry != name and entry.upper() == name.upper():
+            raise SystemNameError(
+                name,
+                f"differs only by case from {Path(root) / entry} (same C macro prefix "
+                f"{name.upper()}_, and the same folder on case-insensitive file systems); "
+                "rename the system or choose another --out",
+            )
 
 
 def check_owned(target: Path) -> None:

@@ -5,8 +5,8 @@
 # SYSTEM reaches the shell quoted (see the quoting convention in the Makefile) and must be a
 # system name: these gates read generated/SYSTEM.
 EMBEDDED := $(PY) embedded/tools/embedded_gates.py
-EMBEDDED_SYSTEM = @case $(SYSTEM_ARG) in ''|*[!a-z0-9_]*|[!a-z]*) \
-	echo "SYSTEM must be a system name [a-z][a-z0-9_]* (generated/SYSTEM)" >&2; exit 2;; esac
+EMBEDDED_SYSTEM = @case $(SYSTEM_ARG) in ''|*[!A-Za-z0-9_]*|[!A-Za-z]*) \
+	echo "SYSTEM must be a system name [A-Za-z][A-Za-z0-9_]* (generated/SYSTEM)" >&2; exit 2;; esac
 
 .PHONY: target pil embedded-analysis embedded
 target: $(STAMP)  ## cross-compile SYSTEM for Cortex-M4F (double, float): sizes, stack, no-double, budgets

@@ -178,12 +178,7 @@ def _params(sc: str, sysi: SystemInfo, a: dict, item: str) -> np.ndarray:
     if "params" in a:
         v = a["params"]
         if isinstance(v, dict):
-            F.table(sc, f"{item}.params", v, set(names))
-            missing = [k for k in names if k not in v]
-            if missing:
-                raise ParameterError(sc, f"{item}.params.{missing[0]}",
-                                     f"required (parameters: {', '.join(names)})")
-            return np.array([F.num(sc, f"{item}.params.{k}", v[k]) for k in names])
+            return _params_table(sc, sysi, v, f"{item}.params")
         if not isinstance(v, list):
             raise ParameterError(sc, f"{item}.params", f"a table {{{', '.join(names)}}} or a "
                                  f"list in that order, got {F.short(v)}")
@@ -206,6 +201,38 @@ def _params(sc: str, sysi: SystemInfo, a: dict, item: str) -> np.ndarray:
         raise InertiaError(sc, f"{item}.inertia",
                            f"system {sysi.name!r} models a diagonal inertia (principal axes)")
     return np.diag(M).copy()
+
+
+def _params_table(sc: str, sysi: SystemInfo, v: dict, item: str) -> np.ndarray:
+    """Parameters by name: every base parameter, or (for a system written in physical
+    parameters) every physical one, mapped to base values through the layout's map."""
+    names, phys = sysi.params, sysi.physical
+    physical = phys.physical if phys is not None else ()
+    F.table(sc, item, v, set(names) | set(physical))
+    given_phys = [k for k in physical if k in v]
+    if not given_phys:
+        missing = [k for k in names if k not in v]
+        if missing:
+            extra = f"; or every physical one: {', '.join(physical)}" if physical else ""
+            raise ParameterError(sc, f"{item}.{missing[0]}",
+                                 f"required (parameters: {', '.join(names)}{extra})")
+        return np.array([F.num(sc, f"{item}.{k}", v[k]) for k in names])
+    given_base = [k for k in names if k in v]
+    if given_base:
+        raise ParameterError(sc, f"{item}.{given_base[0]}",
+                             f"is a base parameter but {given_phys[0]} is physical: give every "
+                             f"base parameter ({', '.join(names)}) or every physical one "
+                             f"({', '.join(physical)}), not both")
+    missing = [k for k in physical if k not in v]
+    if missing:
+        raise ParameterError(sc, f"{item}.{missing[0]}",
+                             f"required: physical parameters are given all at once "
+                             f"({', '.join(physical)})")
+    values = np.array([F.num(sc, f"{item}.{k}", v[k]) for k in physical])
+    try:
+        return phys.to_base(values)
+    except (ValueError, ZeroDivisionError, OverflowError) as exc:
+        raise ParameterError(sc, item, f"cannot map to base parameters: {exc}") from None
 
 
 def _pd(M: np.ndarray) -> bool:

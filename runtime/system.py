@@ -20,6 +20,8 @@ import numpy as np
 
 from .build import ROOT, generated_dir
 from .errors import SystemNotFoundError
+from .physical import LayoutMapError, PhysicalMap
+from .physical import parse as parse_physical
 
 SCHEMA = "elsync.layout/1"
 C_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}")
@@ -51,6 +53,8 @@ class SystemInfo:
         structures: estimate structures the library implements; default_structure.
         leader / follower: members of the estimate structs, in struct order.
         folder: the generated folder (sources of the C library).
+        physical: the base-parameter map of a system written in physical parameters (an
+        agent may give its physical values), else None.
     """
 
     name: str
@@ -69,6 +73,7 @@ class SystemInfo:
     n_leader: int
     n_follower: int
     folder: Path
+    physical: PhysicalMap | None = None
 
     def members(self, leader: bool) -> tuple[Member, ...]:
         """Members of the leader or follower estimate struct."""
@@ -251,8 +256,12 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
         need = {"K_tau", "qm", "qdm"} if role == "leader" else {"K_tau"}
         if not need <= names:
             raise _bad(folder, role, f"missing members {sorted(need - names)}")
+    try:
+        physical = parse_physical(lay.get("physical_parameters"), params)
+    except LayoutMapError as exc:
+        raise _bad(folder, "physical_parameters", str(exc)) from None
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
-                      follower, nl, nf, folder)
+                      follower, nl, nf, folder, physical)
 
 
 def _diag_probe(info: SystemInfo) -> bool:

@@ -74,9 +74,10 @@ def test_labels_and_units_default_and_validate() -> None:
 
 @pytest.mark.parametrize(
     "name",
-    ["", "9lives", "my-arm", "my arm", "Arm", "x;echo", "../x", "_hidden", "a" * 41, "int",
+    ["", "9lives", "my-arm", "my arm", "x;echo", "../x", "_hidden", "_Arm", "a" * 41, "int",
      "while", "bool", "static_assert", "strut", "memo", "isolator", "tolerant", "wcsx", "pair_t",
-     "\u00e9t\u00e9"],
+     "\u00e9t\u00e9", "arm_", "my__arm", "errno", "null", "NULL", "eof", "linux", "fp_arm",
+     "Time", "math_x"],
 )
 def test_bad_system_names_are_refused(name: str) -> None:
     with pytest.raises(SystemNameError) as err:
@@ -86,7 +87,8 @@ def test_bad_system_names_are_refused(name: str) -> None:
         spec_from_module(name, _module())
 
 
-@pytest.mark.parametrize("name", ["spacecraft", "arm3", "my_arm_2", "str", "is_", "e", "int8"])
+@pytest.mark.parametrize("name", ["spacecraft", "arm3", "my_arm_2", "str", "is", "e", "int8",
+                                  "Arm", "MyArm3", "ARM", "Int", "timer", "FPGA"])
 def test_good_system_names(name: str) -> None:
     assert check_name(name) == name
 

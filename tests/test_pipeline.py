@@ -200,7 +200,7 @@ HOSTILE = {
     "raises.py": ("import sympy\n\n\nraise RuntimeError('boom')\n",
                   "raises.py:4: raised RuntimeError: boom"),
     "exits.py": ("import sys\nsys.exit(3)\n", "exits.py:2: raised SystemExit"),
-    "my-arm.py": ("x = 1\n", "must be a lower-case C identifier"),
+    "my-arm.py": ("x = 1\n", "must be a C identifier"),
     "int.py": ("x = 1\n", "is a C keyword"),
     "strut.py": ("x = 1\n", "reserved by the C standard"),
     "nofields.py": ("x = 1\n", "field 'DESCRIPTION' is missing"),

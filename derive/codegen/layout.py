@@ -6,7 +6,10 @@ here instead of parsing ``<system>.h``. Offsets and sizes count reals inside the
 (``<sys>_leader_t`` / ``<sys>_follower_t`` are exactly these members in this order, no padding).
 Masks are column-major (entry (row, col) of an n x m block at index row + n col), one list per
 structure: "full" (every entry adapted, the paper's theorems) and "masked" (Remark 7: only the
-entries that are structurally non-zero in Theta*).
+entries that are structurally non-zero in Theta*). ``physical_parameters`` is null, or for a
+system written in physical parameters the regrouping's
+:meth:`derive.base_parameters.BaseParameters.document` (the runtime maps an agent's physical
+values to base values with its ``terms``).
 """
 
 from __future__ import annotations
@@ -14,11 +17,11 @@ from __future__ import annotations
 import json
 
 from ..model import SystemSpec
+from ..structure import DEFAULT as DEFAULT_STRUCTURE
+from ..structure import STRUCTURES
 from .laws import Block, Laws
 
 SCHEMA = "elsync.layout/1"
-STRUCTURES = ("full", "masked")
-DEFAULT_STRUCTURE = "full"
 GAINS = (("kp", 1), ("kv", 1), ("q", 1), ("gamma", 1), ("lambda", None))
 LIMITS = (("tau_max", None), ("delta", None), ("mu", 1), ("m_min", 1))
 
@@ -62,14 +65,14 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "") -> dict:
     n = laws.n
     leader, lsize = _members(laws.leader_blocks, n, ("qm", "qdm"))
     follower, fsize = _members(laws.follower_blocks, n, ())
-    phys = getattr(spec, "physical_parameters", None)
+    phys = None if spec.physical is None else spec.physical.document()
     s = laws.system
     return {
         "schema": SCHEMA,
         "system": s,
         "n": n,
         "parameters": [p.name for p in spec.parameters],
-        "physical_parameters": phys if isinstance(phys, dict) else None,
+        "physical_parameters": phys,
         "q": [x.name for x in spec.q],
         "qd": [x.name for x in spec.qd],
         "labels": _names(spec, "labels", "{key}_{k}"),

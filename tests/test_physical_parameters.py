@@ -1,0 +1,170 @@
+"""A system written in physical parameters, end to end (issue 10 items 2 and 4), and system names
+with upper-case letters (the C prefix ``<name>_``, macros ``<NAME>_``).
+
+One module-scoped derivation through the command line (a 1-link arm with gravity in m, c, Ic
+named ``PhysArm``: about 10 s of CPU) serves every test: the base-parameter map is rendered in
+derivation.md / derivation.json and copied into layout.json, agents may give physical values
+(mapped exactly, the same simulation bit for bit as the equivalent base values), bad tables are
+typed errors naming the key, and a second system differing only by case is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from runtime import errors as E
+from runtime import simulate
+from runtime.scenario import from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = '''"""One-link arm with gravity in physical parameters."""
+import sympy as sp
+
+DESCRIPTION = "one-link arm, physical parameters"
+KIND = "lagrangian"
+th = sp.Symbol("th", real=True)
+w = sp.Symbol("w", real=True)
+m, c, Ic = sp.symbols("m c Ic", positive=True)
+q = (th,)
+qd = (w,)
+physical_parameters = (m, c, Ic)
+lagrangian = (Ic + m * c**2) * w**2 / 2 - sp.Rational(981, 100) * m * c * sp.sin(th)
+physical_nominal = {m: 1.0, c: 0.25, Ic: 0.02}
+LABELS = {"q": ["joint"], "qd": ["joint rate"]}
+UNITS = {"q": ["rad"], "qd": ["rad/s"]}
+'''
+PHYS = {1: {"m": 1.0, "c": 0.25, "Ic": 0.02}, 2: {"m": 0.7, "c": 0.3, "Ic": 0.011},
+        3: {"m": 1.3, "c": 0.1, "Ic": 0.037}}
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "derive", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def arm(tmp_path_factory) -> Path:
+    work = tmp_path_factory.mktemp("phys")
+    (work / "PhysArm.py").write_text(ARM)
+    res = _cli("derive", "./PhysArm.py", "--out", "gen", "-q", cwd=work)
+    assert res.returncode == 0, res.stderr
+    return work / "gen" / "PhysArm"
+
+
+def _scenario(params: dict[int, dict]) -> dict:
+    return {"name": "phys", "edges": [[0, 1], [1, 2], [0, 3]],
+            "gains": {"k_p": 50.0, "k_v": 10.0, "Q": 10.0, "S": 10.0},
+            "limits": {"tau_max": 5.0, "delta": 0.5, "mu": 1.0},
+            "reference": {"amplitude": 0.5, "omega": 0.5},
+            "output": {"t_final": 3.0, "dt": 0.01},
+            "agents": [{"id": k, "params": p, "q0": 0.1 * k} for k, p in params.items()]}
+
+
+def _exact_base(p: dict) -> list[float]:
+    """Oracle: theta_1 = Ic + c^2 m, theta_2 = c m in exact rationals at the binary floats."""
+    m, c, ic = (sp.Rational(p[k]) for k in ("m", "c", "Ic"))
+    return [float(ic + c**2 * m), float(c * m)]
+
+
+def test_mapping_in_reports_and_layout(arm: Path) -> None:
+    der = json.loads((arm / "derivation.json").read_text())
+    lay = json.loads((arm / "layout.json").read_text())
+    bp = der["base_parameters"]
+    assert lay["physical_parameters"] == bp  # copied, not recomputed
+    assert bp["physical"] == ["m", "c", "Ic"] and bp["base"] == ["theta_1", "theta_2"]
+    assert bp["expressions"] == {"theta_1": "Ic + c**2*m", "theta_2": "c*m"}
+    assert bp["physical_nominal"] == {"m": "1", "c": "1/4", "Ic": "1/50"}
+    assert bp["base_nominal"] == {"theta_1": "33/400", "theta_2": "1/4"}
+    assert lay["parameters"] == bp["base"]
+    md = (arm / "derivation.md").read_text()
+    assert "## Base parameters" in md and "$Ic + c^{2} m$" in md and "`c*m`" in md
+
+
+def test_physical_values_give_the_same_simulation_bit_for_bit(arm: Path) -> None:
+    phys = from_dict(_scenario(PHYS), "phys", generated=arm)
+    base = {k: dict(zip(("theta_1", "theta_2"), _exact_base(p), strict=True))
+            for k, p in PHYS.items()}
+    ref = from_dict(_scenario(base), "phys", generated=arm)
+    for k, p in PHYS.items():
+        assert phys.agent(k).params.tolist() == _exact_base(p)  # correctly rounded, exact
+    a, b = simulate(phys), simulate(ref)
+    for var in ("q", "qd", "tau_c", "tau", "error_sync"):
+        assert np.array_equal(a[var].values, b[var].values), var
+    assert a.axis.values.tolist() == ["th"] and a.attrs["q_labels"] == ["joint"]
+    assert a.q.attrs["units"] == ["rad"] and a.qd.attrs["units"] == ["rad/s"]
+
+
+@pytest.mark.parametrize(("params", "cls", "item"), [
+    ({"m": 1.0, "c": 0.25, "theta_1": 0.1}, E.ParameterError, "agent 1.params.theta_1"),
+    ({"m": 1.0, "c": 0.25}, E.ParameterError, "agent 1.params.Ic"),
+    ({"theta_1": 0.1}, E.ParameterError, "agent 1.params.theta_2"),
+    ({"m": 1.0, "c": 0.25, "Ic": 0.02, "l": 1.0}, E.ScenarioError, "agent 1.params.l"),
+    ({"m": 1.0, "c": 0.25, "Ic": "x"}, E.ParameterError, "agent 1.params.Ic"),
+    ({"m": -1.0, "c": 0.25, "Ic": 0.0}, E.InertiaError, "agent 1"),
+])
+def test_bad_parameter_tables_name_the_key(arm: Path, params: dict, cls: type,
+                                           item: str) -> None:
+    with pytest.raises(cls) as err:
+        from_dict(_scenario({**PHYS, 1: params}), "phys", generated=arm)
+    assert err.value.item == item, str(err.value)
+
+
+def test_upper_case_name_prefixes_symbols_and_macros(arm: Path) -> None:
+    """The library compiled and self-tested (the fixture); every macro is PHYSARM_..., every
+    function PhysArm_..."""
+    import re
+
+    header = (arm / "PhysArm.h").read_text()
+    macros = re.findall(r"^#\s*define\s+(\w+)", header, flags=re.M)
+    assert macros and all(m.startswith("PHYSARM_") for m in macros), macros
+    funcs = re.findall(r"^[\w ]*?\b(\w+)\s*\(", header, flags=re.M)
+    funcs = [f for f in funcs if not f.isupper() and f not in ("defined",)]
+    assert funcs and all(f.startswith("PhysArm_") for f in funcs), funcs
+
+
+def test_names_differing_only_by_case_are_refused(arm: Path) -> None:
+    work = arm.parent.parent
+    (work / "physarm.py").write_text(ARM)
+    before = sorted(p.name for p in arm.parent.iterdir())
+    res = _cli("derive", "./physarm.py", "--out", "gen", cwd=work)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "differs only by case" in res.stderr and "PhysArm" in res.stderr
+    assert sorted(p.name for p in arm.parent.iterdir()) == before  # nothing written
+
+
+@pytest.mark.parametrize(("name", "why"), [
+    ("eof", "C macro EOF"), ("Arm_", "double underscore"), ("my__arm", "double underscore"),
+    ("while", "C keyword"), ("Time", "TIME_"), ("strarm", "reserved"),
+])
+def test_bad_names_through_the_cli(tmp_path: Path, name: str, why: str) -> None:
+    (tmp_path / f"{name}.py").write_text(ARM)
+    res = _cli("derive", f"./{name}.py", "--out", "gen", cwd=tmp_path)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert why in res.stderr and repr(name) in res.stderr
+    assert not (tmp_path / "gen").exists()  # nothing written
+
+
+def test_bad_names_through_the_python_api() -> None:
+    from derive import System
+    from derive.errors import SystemNameError
+
+    th, w, a = sp.Symbol("th", real=True), sp.Symbol("w", real=True), sp.Symbol("a",
+                                                                                positive=True)
+    ok = System("MyPendulum", q=[th], qd=[w], parameters=[a], lagrangian=a * w**2 / 2,
+                nominal={a: 1})
+    assert ok.name == "MyPendulum"
+    for bad in ("NULL", "_Arm", "arm__1", "errno", "int", "9arm", "my-arm"):
+        with pytest.raises(SystemNameError, match=repr(bad)):
+            System(bad, q=[th], qd=[w], parameters=[a], lagrangian=a * w**2 / 2,
+                   nominal={a: 1})
+    phys = System("PhysArm", q=[th], qd=[w], lagrangian=a * sp.Symbol("b", positive=True)
+                  * w**2 / 2, physical_parameters=[a, sp.Symbol("b", positive=True)],
+                  physical_nominal={a: 2, sp.Symbol("b", positive=True): 3})
+    assert phys.physical.document()["base_nominal"] == {"theta_1": "6"}
