@@ -74,3 +74,69 @@ def test_no_finite_regrouping_names_the_term() -> None:
         regroup("bad", m * v**2 / 2 + sp.cos(k * q), (m, k))
     with pytest.raises(NotLinearInParametersError, match="no parameter"):
         regroup("bad", m * v**2 / 2 + q**2, (m,))
+
+
+def test_three_link_arm_has_six_base_parameters_in_either_form() -> None:
+    """The issue's 8 inertial parameters (m_2, m_3, h_k, I_k; m_1 never enters) and the 9
+    physical ones of planar_arm3 (m_k, c_k, Ic_k) both regroup into 2 n = 6 base parameters: per
+    link one inertia and one first-moment combination; the masses enter only lumped into the
+    previous links' (l m, l^2 m). The two sets agree up to scale under h = m c, I = Ic + m c^2."""
+    from derive.systems._planar_arm import planar_arm
+
+    lin, phys = planar_arm(3), planar_arm_physical(3)
+    assert len(lin["parameters"]) == 8 and len(phys["physical_parameters"]) == 9
+    a = regroup("arm", lin["lagrangian"], lin["parameters"])
+    b = regroup("arm", phys["lagrangian"], phys["physical_parameters"])
+    assert len(a.base) == len(b.base) == 6
+    m = sp.symbols("m_1:4", positive=True)
+    c = sp.symbols("c_1:4", positive=True)
+    ic = sp.symbols("Ic_1:4", positive=True)
+    sub = {}
+    for p in lin["parameters"]:
+        kind, k = str(p).split("_")
+        k = int(k) - 1
+        sub[p] = {"m": m[k], "h": m[k] * c[k], "I": ic[k] + m[k] * c[k] ** 2}[kind]
+    for ea in a.expressions:
+        ratios = [sp.simplify(eb / ea.xreplace(sub)) for eb in b.expressions]
+        assert any(r.is_number and r != 0 for r in ratios), ea
+
+
+def test_document_terms_reproduce_the_expressions() -> None:
+    f = planar_arm_physical(3)
+    bp = regroup("arm", f["lagrangian"], f["physical_parameters"])
+    doc = bp.document()
+    names = {str(p): p for p in bp.physical}
+    for b, e in zip(bp.base, bp.expressions, strict=True):
+        poly = sum(sp.Rational(t["coeff"]) * sp.Mul(*[names[k] ** v for k, v in
+                                                      t["powers"].items()])
+                   for t in doc["terms"][str(b)])
+        assert sp.expand(poly - e) == 0
+        assert doc["expressions"][str(b)] == sp.sstr(e) and doc["latex"][str(b)] == sp.latex(e)
+    assert doc["base_nominal"] == {} and doc["physical_nominal"] == {}  # no nominal given
+
+
+def test_physical_module_fields_are_validated() -> None:
+    from types import SimpleNamespace
+
+    from derive.base_parameters import from_module
+    from derive.errors import SystemDefinitionError
+
+    f = planar_arm_physical(1)
+    good = dict(physical_parameters=f["physical_parameters"], lagrangian=f["lagrangian"],
+                physical_nominal=f["physical_nominal"])
+    m1 = f["physical_parameters"][0]
+    theta = sp.Symbol("theta_1", positive=True)
+    for bad, field in (
+        ({"physical_nominal": {**f["physical_nominal"], m1: "abc"}}, "physical_nominal"),
+        ({"physical_nominal": {**f["physical_nominal"], m1: float("nan")}}, "physical_nominal"),
+        ({"physical_parameters": (*f["physical_parameters"], m1)}, "physical_parameters"),
+        ({"parameters": (m1,)}, "physical_parameters"),
+        ({"physical_parameters": (theta,), "lagrangian": theta * sp.Symbol("v") ** 2,
+          "physical_nominal": {theta: 1}}, "physical_parameters"),
+    ):
+        with pytest.raises(SystemDefinitionError, match=field):
+            from_module("arm", SimpleNamespace(**{**good, **bad}))
+    namespace, bp = from_module("arm", SimpleNamespace(**good))
+    assert bp.nominal == {p: sp.nsimplify(v, rational=True)
+                          for p, v in f["physical_nominal"].items()}
+    assert namespace.nominal == bp.to_base(bp.nominal)
