@@ -61,13 +61,20 @@ class NoFiniteFactorizationError(ElsyncError):
 class ChecksFailedError(ElsyncError):
     """Code generation refused: required symbolic checks failed or were undecided."""
 
-    def __init__(self, system: str, failed: list[str]) -> None:
+    def __init__(self, system: str, failed: list[str], missing: list[str] | None = None) -> None:
         self.system = system
         self.failed = failed
+        self.missing = list(missing or [])  # regressors without a finite form
         self.outcome: object | None = None  # the pipeline's Outcome (report published)
+        hint = (
+            f"no C library can be generated, not even with --allow-failed-checks: the "
+            f"regressor(s) {', '.join(self.missing)} have no finite linear-in-parameters form "
+            "(the laws cannot be built; see the report)"
+            if self.missing
+            else "pass --allow-failed-checks to generate anyway; the override is recorded"
+        )
         super().__init__(
-            f"system {system!r}: required checks did not hold: {', '.join(failed)} "
-            "(pass --allow-failed-checks to generate anyway; the override is recorded)"
+            f"system {system!r}: required checks did not hold: {', '.join(failed)} ({hint})"
         )
 
 

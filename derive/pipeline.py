@@ -274,10 +274,21 @@ def _drop_failed(root: Path, name: str) -> None:
         shutil.rmtree(stale, ignore_errors=True)
 
 
+def _missing_regressors(out: Outcome) -> list[str]:
+    """Names of the regressors without a finite form (from the derivation or its JSON)."""
+    if out.derivation is not None:
+        return [n for n, r in out.derivation.regressors.items() if not r.exists and r.decided]
+    try:
+        regs = json.loads((out.folder / "derivation.json").read_text()).get("regressors", {})
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [n for n, r in regs.items() if isinstance(r, dict) and r.get("exists") is False]
+
+
 def _verdict(out: Outcome, allow_failed: bool) -> Outcome:
     """``out``, or ChecksFailedError (carrying ``out``) when required checks failed unallowed."""
     if out.failed and not allow_failed:
-        err = ChecksFailedError(out.system, out.failed)
+        err = ChecksFailedError(out.system, out.failed, _missing_regressors(out))
         err.outcome = out
         raise err
     return out

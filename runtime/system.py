@@ -134,8 +134,9 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
     if generated is not None:
         folder = Path(generated)
         if not (folder / "layout.json").is_file():
-            raise SystemNotFoundError(str(generated), "--generated: no elsync layout.json in "
-                                      "this folder (derive a system into it first)")
+            raise SystemNotFoundError(str(generated), no_library(folder) or "--generated: no "
+                                      "elsync layout.json in this folder (derive a system into "
+                                      "it first)")
         return folder
     if not isinstance(system, str) or not system:
         raise SystemNotFoundError(str(system), "expected a system name or a folder")
@@ -143,16 +144,59 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
     if system in known:
         folder = generated_dir(system)
         if not (folder / "layout.json").is_file():
-            raise SystemNotFoundError(system, f"not generated yet: run `make derive "
-                                      f"SYSTEM={system}` (or pass --generated DIR)")
+            raise SystemNotFoundError(system, no_library(folder, system) or f"not generated "
+                                      f"yet: run `make derive SYSTEM={system}` (or pass "
+                                      "--generated DIR)")
         return folder
     if "/" in system or system.startswith("."):
         folder = Path(system) if Path(system).is_absolute() else (base or Path.cwd()) / system
         if (folder / "layout.json").is_file():
             return folder
-        raise SystemNotFoundError(system, "not a folder holding an elsync layout.json")
+        raise SystemNotFoundError(system, no_library(folder) or "not a folder holding an "
+                                  "elsync layout.json")
     raise SystemNotFoundError(system, f"not a registered system (known: {', '.join(known)}) "
                               "nor a folder holding an elsync layout.json")
+
+
+def _json(path: Path) -> Any:
+    try:
+        if path.stat().st_size > 64 << 20:
+            return None
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+
+
+def no_library(folder: Path, system: str | None = None) -> str | None:
+    """Why ``folder`` holds an elsync derivation report but no C library (plain JSON read:
+    ``manifest.json`` and the ``regressors`` of ``derivation.json``); None when it is not such
+    a folder. A regressor without a finite linear-in-parameters form (the 2-link arm's
+    cross-agent M2M1) means no library can be generated at all; failed proofs alone can be
+    overridden (recorded)."""
+    man = _json(folder / "manifest.json")
+    if not isinstance(man, dict) or man.get("tool") != "elsync" or man.get("library") == \
+            "generated":
+        return None
+    der = _json(folder / "derivation.json")
+    regs = der.get("regressors") if isinstance(der, dict) else None
+    missing = sorted(k for k, v in regs.items() if isinstance(v, dict)
+                     and v.get("exists") is False) if isinstance(regs, dict) else []
+    report = folder / "derivation.md"
+    if missing:
+        reason = str(regs[missing[0]].get("reason") or "")
+        reason = reason if len(reason) <= 240 else reason[:237] + "..."
+        return (f"derived, but it has no C library and cannot have one: the cross-agent "
+                f"regressor(s) {', '.join(missing)} have no finite linear-in-parameters form "
+                f"({reason}), so the follower law (35) cannot be built; --allow-failed-checks "
+                f"does not change that (see {report} and docs/runtime.md)")
+    failed = man.get("failed_checks")
+    if isinstance(failed, list) and failed:
+        names = ", ".join(str(f) for f in failed[:8])
+        cmd = f"`make derive SYSTEM={system} ALLOW_FAILED_CHECKS=1`" if system else \
+            "`elsync derive SYSTEM --out DIR --allow-failed-checks`"
+        return (f"derived, but its required checks failed ({names}), so no C library was "
+                f"generated; {cmd} generates it anyway (recorded; see {report})")
+    return None
 
 
 def load_system(folder: Path | str) -> SystemInfo:

@@ -104,3 +104,19 @@ def test_shipped_system_scenarios_validate(name: str, system: str) -> None:
         pytest.skip(f"generated/{system} is not committed (derived on demand)")
     sc = load(name)
     assert sc.system.name == system
+
+
+def test_pendulum_network_through_the_public_api(pendulum: Path) -> None:
+    """runtime.simulate (the notebook API) returns an xarray Dataset of the whole network."""
+    import xarray as xr
+
+    import runtime
+
+    ds = runtime.simulate("pendulum_network", generated=pendulum)
+    assert isinstance(ds, xr.Dataset) and ds.attrs["system"] == "pendulum"
+    assert ds.q.dims == ("time", "agent", "axis") and ds.sizes["agent"] == 5
+    lay = json.loads((pendulum / "layout.json").read_text())
+    assert ds.attrs["q_labels"] == lay["labels"]["q"] and ds.q.attrs["units"] == lay["units"]["q"]
+    assert float(ds.time[-1]) == 60.0
+    assert bool((ds.rms_error_window < SYNC).all()) and bool((abs(ds.tau) <= 5.0 + 1e-12).all())
+    assert ds.role.sel(agent=5).item() == "follower" and ds.predecessor.sel(agent=5).item() == 4
