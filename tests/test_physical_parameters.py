@@ -99,6 +99,12 @@ def test_physical_values_give_the_same_simulation_bit_for_bit(arm: Path) -> None
         assert np.array_equal(a[var].values, b[var].values), var
     assert a.axis.values.tolist() == ["th"] and a.attrs["q_labels"] == ["joint"]
     assert a.q.attrs["units"] == ["rad"] and a.qd.attrs["units"] == ["rad/s"]
+    from runtime import plots
+    from runtime.simulate import simulate as run
+
+    res = run(from_dict({**_scenario(PHYS), "output": {"t_final": 0.1}}, "phys", generated=arm))
+    assert plots.label(res, False, 0) == "joint (rad)"
+    assert plots.label(res, True, 0) == "joint rate (rad/s)"
 
 
 @pytest.mark.parametrize(("params", "cls", "item"), [
