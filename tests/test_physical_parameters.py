@@ -174,3 +174,56 @@ def test_bad_names_through_the_python_api() -> None:
                   * w**2 / 2, physical_parameters=[a, sp.Symbol("b", positive=True)],
                   physical_nominal={a: 2, sp.Symbol("b", positive=True): 3})
     assert phys.physical.document()["base_nominal"] == {"theta_1": "6"}
+
+
+def test_layout_map_is_plain_data_and_checked() -> None:
+    """runtime/physical.py: the map is evaluated exactly; malformed maps name the item."""
+    from fractions import Fraction
+
+    from runtime.physical import LayoutMapError, parse
+
+    base = ("theta_1", "theta_2")
+    doc = {"physical": ["m", "c"], "base": list(base),
+           "expressions": {"theta_1": "c**2*m", "theta_2": "m/c"},
+           "terms": {"theta_1": [{"coeff": "1", "powers": {"c": 2, "m": 1}}],
+                     "theta_2": [{"coeff": "1/3", "powers": {"m": 1, "c": -1}}]}}
+    pm = parse(doc, base)
+    got = pm.to_base(np.array([0.1, 0.3]))
+    want = [float(Fraction(0.3) ** 2 * Fraction(0.1)), float(Fraction(0.1) / 3 / Fraction(0.3))]
+    assert got.tolist() == want
+    with pytest.raises(ValueError, match="c = 0"):
+        pm.to_base(np.array([1.0, 0.0]))
+    assert parse(None, base) is None
+    assert parse({**doc, "terms": None}, base).terms is None
+    with pytest.raises(ValueError, match="not polynomials"):
+        parse({**doc, "terms": None}, base).to_base(np.array([1.0, 1.0]))
+    bad_terms = [
+        ({"theta_1": [{"coeff": "2**9", "powers": {}}], "theta_2": []}, "theta_1\\[0\\]"),
+        ({"theta_1": [{"coeff": "1", "powers": {"x": 1}}], "theta_2": []}, "powers.x"),
+        ({"theta_1": [{"coeff": "1", "powers": {"m": True}}], "theta_2": []}, "powers.m"),
+        ({"theta_1": [{"coeff": "1/0", "powers": {}}], "theta_2": []}, "zero denominator"),
+        ({"theta_1": []}, "one entry per base"),
+    ]
+    for terms, match in bad_terms:
+        with pytest.raises(LayoutMapError, match=match):
+            parse({**doc, "terms": terms}, base)
+    for bad, match in (({**doc, "base": ["theta_2", "theta_1"]}, "base"),
+                       ({**doc, "physical": ["m", "m"]}, "distinct"),
+                       ({**doc, "physical": ["m", "theta_1"]}, "shares names"),
+                       ({**doc, "expressions": {}}, "expressions"), ([1], "object")):
+        with pytest.raises(LayoutMapError, match=match):
+            parse(bad, base)
+
+
+def test_malformed_map_in_a_layout_is_a_typed_error(arm: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from runtime.system import load_system
+
+    copy = tmp_path / "PhysArm"
+    shutil.copytree(arm, copy)
+    lay = json.loads((copy / "layout.json").read_text())
+    lay["physical_parameters"]["terms"]["theta_1"][0]["powers"] = {"__import__('os')": 1}
+    (copy / "layout.json").write_text(json.dumps(lay))
+    with pytest.raises(E.SystemNotFoundError, match="physical_parameters"):
+        load_system(copy)
