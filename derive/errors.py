@@ -64,12 +64,11 @@ class ChecksFailedError(ElsyncError):
     def __init__(self, system: str, failed: list[str], missing: list[str] | None = None) -> None:
         self.system = system
         self.failed = failed
-        self.missing = list(missing or [])  # regressors without a finite form
+        self.missing = list(missing or [])  # regressors code generation cannot form, with why
         self.outcome: object | None = None  # the pipeline's Outcome (report published)
         hint = (
-            f"no C library can be generated, not even with --allow-failed-checks: the "
-            f"regressor(s) {', '.join(self.missing)} have no finite linear-in-parameters form "
-            "(the laws cannot be built; see the report)"
+            f"no C library can be generated, not even with --allow-failed-checks: the laws "
+            f"need the regressor(s) {', '.join(self.missing)}; see the report"
             if self.missing
             else "pass --allow-failed-checks to generate anyway; the override is recorded"
         )

@@ -275,14 +275,20 @@ def _drop_failed(root: Path, name: str) -> None:
 
 
 def _missing_regressors(out: Outcome) -> list[str]:
-    """Names of the regressors without a finite form (from the derivation or its JSON)."""
+    """The regressors code generation cannot form, each with why ("no finite form" or "not
+    formed within the budget"), from the derivation or from its JSON."""
+    def why(decided: object) -> str:
+        return "no finite form" if decided is not False else "not formed within the budget"
+
     if out.derivation is not None:
-        return [n for n, r in out.derivation.regressors.items() if not r.exists and r.decided]
+        return [f"{n} ({why(r.decided)})" for n, r in out.derivation.regressors.items()
+                if not r.exists]
     try:
         regs = json.loads((out.folder / "derivation.json").read_text()).get("regressors", {})
     except (OSError, ValueError, AttributeError):
         return []
-    return [n for n, r in regs.items() if isinstance(r, dict) and r.get("exists") is False]
+    return [f"{n} ({why(r.get('decided'))})" for n, r in regs.items()
+            if isinstance(r, dict) and r.get("exists") is False]
 
 
 def _verdict(out: Outcome, allow_failed: bool) -> Outcome:

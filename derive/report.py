@@ -2,7 +2,8 @@
 
 JSON keys: system, kind, q, qd, parameters (srepr lists), lagrangian (srepr, null for
 Euler-Poincare systems; the reduced Lagrangian is under reduced_lagrangian), M, C, G (srepr),
-regressors (name -> exists, theta, Theta, phi, mask, reason), checks (name -> holds, residual,
+regressors (name -> exists, decided, theta, Theta, phi, mask, reason; decided false: existence not
+settled within the budget), checks (name -> holds, residual,
 why, witness, parts, required, note), structures and base_parameters (null, or for a system
 written in physical parameters the regrouping of :meth:`derive.base_parameters.BaseParameters.
 document`: physical and base names, each base parameter as text, LaTeX and polynomial terms, the
@@ -103,6 +104,7 @@ def to_json(der: Derivation) -> dict[str, Any]:
     for name, r in der.regressors.items():
         regs[name] = {
             "exists": r.exists,
+            "decided": r.decided,
             "theta": None if r.phi is None else [sp.srepr(t) for t in r.theta],
             "Theta": _srepr(r.Theta) if r.phi is not None else None,
             "phi": _srepr(r.phi),

@@ -185,10 +185,13 @@ def no_library(folder: Path, system: str | None = None) -> str | None:
     if missing:
         reason = str(regs[missing[0]].get("reason") or "")
         reason = reason if len(reason) <= 240 else reason[:237] + "..."
-        return (f"derived, but it has no C library and cannot have one: the cross-agent "
-                f"regressor(s) {', '.join(missing)} have no finite linear-in-parameters form "
-                f"({reason}), so the follower law (35) cannot be built; --allow-failed-checks "
-                f"does not change that (see {report} and docs/runtime.md)")
+        undecided = regs[missing[0]].get("decided") is False
+        what = ("were not formed within the derivation's expansion budget" if undecided
+                else "have no finite linear-in-parameters form")
+        return (f"derived, but it has no C library and cannot have one: the regressor(s) "
+                f"{', '.join(missing)} {what} ({reason}), so the laws (the follower law (35) "
+                f"for the cross-agent ones) cannot be built; --allow-failed-checks does not "
+                f"change that (see {report} and docs/runtime.md)")
     failed = man.get("failed_checks")
     if isinstance(failed, list) and failed:
         names = ", ".join(str(f) for f in failed[:8])

@@ -30,7 +30,8 @@ def arm2(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
 def test_derive_says_no_library_can_exist(arm2) -> None:
     folder, res = arm2
     assert res.returncode == 1, res.stderr
-    assert "not even with --allow-failed-checks" in res.stderr and "M2M1" in res.stderr
+    assert "not even with --allow-failed-checks" in res.stderr
+    assert "M2M1 (no finite form)" in res.stderr
     assert (folder / "derivation.md").is_file() and not (folder / "layout.json").exists()
 
 
@@ -42,5 +43,23 @@ def test_simulating_the_arm_network_names_the_missing_regressor(arm2, tmp_path: 
     assert main(["simulate", "arm2_network", "--quiet", "--generated", str(folder), "--out",
                  str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "follower law (35) cannot be built" in err and "Traceback" not in err
+    assert "follower law (35)" in err and "cannot be built" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_undecided_regressor_is_named_as_such(arm2, tmp_path: Path) -> None:
+    """A regressor not formed within the budget (spacecraft_mrp's M2M1 on this main) is not
+    called non-existent."""
+    import json
+    import shutil
+
+    folder, _ = arm2
+    copy = tmp_path / "planar_arm2"
+    shutil.copytree(folder, copy)
+    der = json.loads((copy / "derivation.json").read_text())
+    assert der["regressors"]["M2M1"]["decided"] is True
+    der["regressors"]["M2M1"]["decided"] = False
+    (copy / "derivation.json").write_text(json.dumps(der))
+    with pytest.raises(E.SystemNotFoundError, match="not formed within the derivation's "
+                       "expansion budget"):
+        simulate("arm2_network", generated=copy)
