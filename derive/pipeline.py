@@ -137,6 +137,7 @@ def _spec_text(spec: SystemSpec) -> str:
         "lagrangian": sp.srepr(spec.lagrangian),
         "nominal": {sp.srepr(k): sp.srepr(v) for k, v in spec.nominal.items()},
         "labels": spec.labels, "units": spec.units,
+        "base_parameters": None if spec.physical is None else spec.physical.document(),
     }, sort_keys=True)
 
 
@@ -182,7 +183,8 @@ def run(
 
     Raises:
         UnknownSystemError, SystemFileError, SystemNameError, SystemDefinitionError,
-        NotLinearInParametersError, NotPositiveDefiniteError: bad input (nothing is written).
+        NotLinearInParametersError, NotPositiveDefiniteError: bad input (nothing is written;
+            SystemNameError also when ``out_root`` holds a system differing only by case).
         OutputError: the output folder is not elsync's, not writable, or the disk is full
             (the published tree is unchanged).
         ChecksFailedError: required checks fail and ``allow_failed`` is False (report
@@ -200,6 +202,7 @@ def run(
     root = Path(out_root)
     folder = root / name
     step = progress or (lambda _m: None)
+    staging.check_case(root, name)
     staging.check_root(root)
     try:
         with staging.lock(root, name, waiting=step):
@@ -271,10 +274,27 @@ def _drop_failed(root: Path, name: str) -> None:
         shutil.rmtree(stale, ignore_errors=True)
 
 
+def _missing_regressors(out: Outcome) -> list[str]:
+    """The regressors code generation cannot form, each with why ("no finite form" or "not
+    formed within the budget"), from the derivation or from its JSON."""
+    def why(decided: object) -> str:
+        return "no finite form" if decided is not False else "not formed within the budget"
+
+    if out.derivation is not None:
+        return [f"{n} ({why(r.decided)})" for n, r in out.derivation.regressors.items()
+                if not r.exists]
+    try:
+        regs = json.loads((out.folder / "derivation.json").read_text()).get("regressors", {})
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [f"{n} ({why(r.get('decided'))})" for n, r in regs.items()
+            if isinstance(r, dict) and r.get("exists") is False]
+
+
 def _verdict(out: Outcome, allow_failed: bool) -> Outcome:
     """``out``, or ChecksFailedError (carrying ``out``) when required checks failed unallowed."""
     if out.failed and not allow_failed:
-        err = ChecksFailedError(out.system, out.failed)
+        err = ChecksFailedError(out.system, out.failed, _missing_regressors(out))
         err.outcome = out
         raise err
     return out

@@ -20,6 +20,8 @@ import numpy as np
 
 from .build import ROOT, generated_dir
 from .errors import SystemNotFoundError
+from .physical import LayoutMapError, PhysicalMap
+from .physical import parse as parse_physical
 
 SCHEMA = "elsync.layout/1"
 C_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}")
@@ -51,6 +53,8 @@ class SystemInfo:
         structures: estimate structures the library implements; default_structure.
         leader / follower: members of the estimate structs, in struct order.
         folder: the generated folder (sources of the C library).
+        physical: the base-parameter map of a system written in physical parameters (an
+        agent may give its physical values), else None.
     """
 
     name: str
@@ -69,6 +73,7 @@ class SystemInfo:
     n_leader: int
     n_follower: int
     folder: Path
+    physical: PhysicalMap | None = None
 
     def members(self, leader: bool) -> tuple[Member, ...]:
         """Members of the leader or follower estimate struct."""
@@ -129,8 +134,9 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
     if generated is not None:
         folder = Path(generated)
         if not (folder / "layout.json").is_file():
-            raise SystemNotFoundError(str(generated), "--generated: no elsync layout.json in "
-                                      "this folder (derive a system into it first)")
+            raise SystemNotFoundError(str(generated), no_library(folder) or "--generated: no "
+                                      "elsync layout.json in this folder (derive a system into "
+                                      "it first)")
         return folder
     if not isinstance(system, str) or not system:
         raise SystemNotFoundError(str(system), "expected a system name or a folder")
@@ -138,16 +144,62 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
     if system in known:
         folder = generated_dir(system)
         if not (folder / "layout.json").is_file():
-            raise SystemNotFoundError(system, f"not generated yet: run `make derive "
-                                      f"SYSTEM={system}` (or pass --generated DIR)")
+            raise SystemNotFoundError(system, no_library(folder, system) or f"not generated "
+                                      f"yet: run `make derive SYSTEM={system}` (or pass "
+                                      "--generated DIR)")
         return folder
     if "/" in system or system.startswith("."):
         folder = Path(system) if Path(system).is_absolute() else (base or Path.cwd()) / system
         if (folder / "layout.json").is_file():
             return folder
-        raise SystemNotFoundError(system, "not a folder holding an elsync layout.json")
+        raise SystemNotFoundError(system, no_library(folder) or "not a folder holding an "
+                                  "elsync layout.json")
     raise SystemNotFoundError(system, f"not a registered system (known: {', '.join(known)}) "
                               "nor a folder holding an elsync layout.json")
+
+
+def _json(path: Path) -> Any:
+    try:
+        if path.stat().st_size > 64 << 20:
+            return None
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+
+
+def no_library(folder: Path, system: str | None = None) -> str | None:
+    """Why ``folder`` holds an elsync derivation report but no C library (plain JSON read:
+    ``manifest.json`` and the ``regressors`` of ``derivation.json``); None when it is not such
+    a folder. A regressor without a finite linear-in-parameters form (the 2-link arm's
+    cross-agent M2M1) means no library can be generated at all; failed proofs alone can be
+    overridden (recorded)."""
+    man = _json(folder / "manifest.json")
+    if not isinstance(man, dict) or man.get("tool") != "elsync" or man.get("library") == \
+            "generated":
+        return None
+    der = _json(folder / "derivation.json")
+    regs = der.get("regressors") if isinstance(der, dict) else None
+    missing = sorted(k for k, v in regs.items() if isinstance(v, dict)
+                     and v.get("exists") is False) if isinstance(regs, dict) else []
+    report = folder / "derivation.md"
+    if missing:
+        reason = str(regs[missing[0]].get("reason") or "")
+        reason = reason if len(reason) <= 240 else reason[:237] + "..."
+        undecided = regs[missing[0]].get("decided") is False
+        what = ("were not formed within the derivation's expansion budget" if undecided
+                else "have no finite linear-in-parameters form")
+        return (f"derived, but it has no C library and cannot have one: the regressor(s) "
+                f"{', '.join(missing)} {what} ({reason}), so the laws (the follower law (35) "
+                f"for the cross-agent ones) cannot be built; --allow-failed-checks does not "
+                f"change that (see {report} and docs/runtime.md)")
+    failed = man.get("failed_checks")
+    if isinstance(failed, list) and failed:
+        names = ", ".join(str(f) for f in failed[:8])
+        cmd = f"`make derive SYSTEM={system} ALLOW_FAILED_CHECKS=1`" if system else \
+            "`elsync derive SYSTEM --out DIR --allow-failed-checks`"
+        return (f"derived, but its required checks failed ({names}), so no C library was "
+                f"generated; {cmd} generates it anyway (recorded; see {report})")
+    return None
 
 
 def load_system(folder: Path | str) -> SystemInfo:
@@ -251,8 +303,12 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
         need = {"K_tau", "qm", "qdm"} if role == "leader" else {"K_tau"}
         if not need <= names:
             raise _bad(folder, role, f"missing members {sorted(need - names)}")
+    try:
+        physical = parse_physical(lay.get("physical_parameters"), params)
+    except LayoutMapError as exc:
+        raise _bad(folder, "physical_parameters", str(exc)) from None
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
-                      follower, nl, nf, folder)
+                      follower, nl, nf, folder, physical)
 
 
 def _diag_probe(info: SystemInfo) -> bool:
