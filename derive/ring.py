@@ -1,0 +1,332 @@
+"""Exact sparse polynomials over QQ with packed monomials, for the Lyapunov identities.
+
+A polynomial is a dict monomial -> coefficient (Python int or :class:`fractions.Fraction`). A
+monomial is one Python int holding the exponent of generator k in bits [BITS k, BITS (k + 1)):
+multiplying monomials is adding ints, so the arithmetic costs far less than SymPy's
+``PolyElement`` (tuples as long as the number of generators, 500+ in Theorem 2). An exponent
+reaching ``2**(BITS - 1)`` raises :class:`ExponentOverflow` (never a silent carry).
+
+Generators are SymPy objects: plain symbols; applied functions (sin x, cos x, placeholders W(q)
+standing for M^-1(q), Derivative(W, q_k)) as independent generators; and for each denominator
+base b (any polynomial expression under a negative integer power) a generator standing for 1/b.
+The identity p == 0 (as a function, b != 0) holds iff the cleared polynomial b^K p with
+b (1/b) = 1 substituted is zero (:meth:`Ring.clear`). With function generators (sin, cos, W)
+independent, zero proves the identity; non-zero does not disprove it (sin^2 + cos^2 = 1,
+W = M^-1), which callers decide at exact points.
+
+Every multiplication adds len(a) len(b) to a deterministic work counter; past ``max_work`` it
+raises :class:`BudgetExceeded`, so a proof is bounded and reproducible (no wall clock).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from fractions import Fraction
+
+import sympy as sp
+
+BITS = 8
+_FIELD = (1 << BITS) - 1
+_NONZERO = re.compile(rb"[^\x00]")
+DEFAULT_MAX_WORK = 400_000_000  # term products per ring (one theorem pair); see BudgetExceeded
+
+
+class BudgetExceeded(Exception):
+    """A computation needed more term products than its ring's budget allows."""
+
+    def __init__(self, work: int, budget: int) -> None:
+        super().__init__(f"more than {budget} term products (at {work})")
+        self.work, self.budget = work, budget
+
+
+class ExponentOverflow(Exception):
+    """An exponent does not fit its packed field."""
+
+
+Coeff = int | Fraction
+
+
+def _coeff(x: sp.Rational) -> Coeff:
+    return int(x.p) if x.q == 1 else Fraction(int(x.p), int(x.q))
+
+
+class Poly:
+    """A polynomial of a :class:`Ring` (immutable by convention): ``t`` maps packed monomials to
+    non-zero coefficients."""
+
+    __slots__ = ("R", "t")
+
+    def __init__(self, R: Ring, t: dict[int, Coeff]) -> None:
+        self.R, self.t = R, t
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def __bool__(self) -> bool:
+        return bool(self.t)
+
+    def __add__(self, o: Poly) -> Poly:
+        if len(o.t) > len(self.t):
+            self, o = o, self
+        t = dict(self.t)
+        for m, c in o.t.items():
+            v = t.get(m, 0) + c
+            if v:
+                t[m] = v
+            else:
+                t.pop(m, None)
+        return Poly(self.R, t)
+
+    def __neg__(self) -> Poly:
+        return Poly(self.R, {m: -c for m, c in self.t.items()})
+
+    def __sub__(self, o: Poly) -> Poly:
+        return self + (-o)
+
+    def scale(self, k: Coeff) -> Poly:
+        """k p for a number k."""
+        if not k:
+            return self.R.zero()
+        return Poly(self.R, {m: c * k for m, c in self.t.items()})
+
+    def __mul__(self, o: Poly) -> Poly:
+        R = self.R
+        a, b = self.t, o.t
+        if not a or not b:
+            return R.zero()
+        R.charge(len(a) * len(b))
+        if len(a) < len(b):
+            a, b = b, a
+        out: dict[int, Coeff] = {}
+        get = out.get
+        for mb, cb in b.items():
+            for ma, ca in a.items():
+                k = ma + mb
+                out[k] = get(k, 0) + ca * cb
+        t = {m: c for m, c in out.items() if c}
+        high = R.high
+        for m in t:
+            if m & high:
+                raise ExponentOverflow("an exponent exceeds the packed field")
+        return Poly(R, t)
+
+    def __pow__(self, k: int) -> Poly:
+        out = self.R.one()
+        base = self
+        while k:
+            if k & 1:
+                out = out * base
+            k >>= 1
+            if k:
+                base = base * base
+        return out
+
+    def degree(self, g: int) -> int:
+        """Degree in generator g."""
+        s = BITS * g
+        return max(((m >> s) & _FIELD for m in self.t), default=0)
+
+    def diff(self, g: int) -> Poly:
+        """Partial derivative by generator g (the other generators held fixed)."""
+        s = BITS * g
+        one = 1 << s
+        t = {}
+        for m, c in self.t.items():
+            e = (m >> s) & _FIELD
+            if e:
+                t[m - one] = c * e
+        return Poly(self.R, t)
+
+    def select(self, mask: int, present: bool = True) -> Poly:
+        """The terms whose monomial holds (``present``) or lacks every generator of ``mask``
+        (a packed monomial with field 1 for each generator of the set)."""
+        if present:
+            return Poly(self.R, {m: c for m, c in self.t.items() if m & self.R.spread(mask)})
+        return Poly(self.R, {m: c for m, c in self.t.items() if not m & self.R.spread(mask)})
+
+
+class Ring:
+    """Generators (SymPy objects) and conversion from and to SymPy; see the module docstring.
+
+    Generators are added as conversion meets them. ``max_work`` bounds the term products of all
+    multiplications in this ring (:class:`BudgetExceeded`).
+    """
+
+    def __init__(self, max_work: int = DEFAULT_MAX_WORK) -> None:
+        self.gens: list[sp.Expr] = []  # generator k's SymPy object (1/b for an inverse)
+        self.index: dict[sp.Expr, int] = {}
+        self.bases: dict[int, sp.Expr] = {}  # inverse generator -> its base b
+        self.inverse_of: dict[sp.Expr, int] = {}  # base b -> its inverse generator
+        self.base_poly: dict[int, Poly] = {}
+        self.high = 0
+        self.work = 0
+        self.max_work = max_work
+        self._memo: dict[sp.Expr, Poly] = {}
+
+    # -- bookkeeping -------------------------------------------------------------------------
+    def charge(self, work: int) -> None:
+        """Add ``work`` term products; raise BudgetExceeded past ``max_work``."""
+        self.work += work
+        if self.work > self.max_work:
+            raise BudgetExceeded(self.work, self.max_work)
+
+    def spread(self, mask: int) -> int:
+        """A generator-set mask (field value 1 per generator) widened to whole fields."""
+        return mask * _FIELD
+
+    def zero(self) -> Poly:
+        return Poly(self, {})
+
+    def one(self) -> Poly:
+        return Poly(self, {0: 1})
+
+    def const(self, c: Coeff) -> Poly:
+        return Poly(self, {0: c} if c else {})
+
+    def gen_index(self, x: sp.Expr) -> int:
+        """Index of generator x (added when new)."""
+        k = self.index.get(x)
+        if k is None:
+            k = len(self.gens)
+            self.gens.append(x)
+            self.index[x] = k
+            self.high |= 1 << (BITS * k + BITS - 1)
+        return k
+
+    def gen(self, x: sp.Expr) -> Poly:
+        return Poly(self, {1 << (BITS * self.gen_index(x)): 1})
+
+    def mask(self, xs: Iterable[sp.Expr]) -> int:
+        """Generator-set mask of the generators among ``xs`` (others ignored)."""
+        out = 0
+        for x in xs:
+            k = self.index.get(x)
+            if k is not None:
+                out |= 1 << (BITS * k)
+        return out
+
+    def exponents(self, m: int) -> list[tuple[int, int]]:
+        """(generator, exponent) pairs of monomial m."""
+        if not m:
+            return []
+        raw = m.to_bytes((m.bit_length() + 7) // 8, "little")
+        if BITS == 8:
+            return [(i.start(), raw[i.start()]) for i in _NONZERO.finditer(raw)]
+        raise NotImplementedError
+
+    # -- conversion --------------------------------------------------------------------------
+    def inverse_gen(self, base: sp.Expr) -> int:
+        """The generator standing for 1/base (base != 0 by assumption)."""
+        k = self.inverse_of.get(base)
+        if k is None:
+            b = self.conv(base)
+            k = self.gen_index(1 / base)
+            self.inverse_of[base] = k
+            self.bases[k] = base
+            self.base_poly[k] = b
+        return k
+
+    def conv(self, x: sp.Expr) -> Poly:
+        """SymPy expression -> polynomial (new generators added)."""
+        x = sp.sympify(x)
+        hit = self._memo.get(x)
+        if hit is not None:
+            return hit
+        if x.is_Rational:
+            out = self.const(_coeff(x))
+        elif x.is_Symbol or isinstance(x, sp.Function | sp.Derivative):
+            out = self.gen(x)
+        elif x.is_Add:
+            out = self.zero()
+            for a in x.args:
+                out = out + self.conv(a)
+        elif x.is_Mul:
+            out = self.one()
+            for a in x.args:
+                out = out * self.conv(a)
+        elif x.is_Pow and x.exp.is_Integer:
+            k = int(x.exp)
+            if k >= 0:
+                out = self.conv(x.base) ** k
+            elif x.base.is_Rational:
+                out = self.const(_coeff(x.base**k))
+            else:
+                out = Poly(self, {(-k) << (BITS * self.inverse_gen(x.base)): 1})
+        else:
+            raise TypeError(f"cannot convert {type(x).__name__} {x} to a polynomial")
+        self._memo[x] = out
+        return out
+
+    def expr(self, p: Poly) -> sp.Expr:
+        """The SymPy expression of p (inverse generators as 1/b)."""
+        terms = []
+        for m, c in p.t.items():
+            c = sp.Rational(c.numerator, c.denominator) if isinstance(c, Fraction) else c
+            f = [self.gens[g] ** e for g, e in self.exponents(m)]
+            terms.append(sp.Mul(sp.sympify(c), *f))
+        return sp.Add(*terms)
+
+    # -- decisions ---------------------------------------------------------------------------
+    def clear(self, p: Poly) -> tuple[Poly, sp.Expr]:
+        """(c, D) with p = c / D as functions: c free of the inverse generators, D the product of
+        the bases' powers (non-zero). Bases that are a generator with coefficient 1 (gamma,
+        lambda_k, ...) are cleared by shifting exponents; the others by multiplication."""
+        D = sp.Integer(1)
+        order = sorted(self.bases, key=lambda k: (len(self.base_poly[k]) != 1, k))
+        for k in order:
+            if not p:
+                break
+            degree = p.degree(k)
+            if degree == 0:
+                continue
+            s = BITS * k
+            groups: dict[int, dict[int, Coeff]] = {}
+            for m, c in p.t.items():
+                e = (m >> s) & _FIELD
+                groups.setdefault(e, {})[m - (e << s)] = c
+            b = self.base_poly[k]
+            out = self.zero()
+            if len(b) == 1 and next(iter(b.t.values())) == 1:
+                (mb,) = b.t
+                for e, g in groups.items():
+                    shift = mb * (degree - e)
+                    out = out + Poly(self, {m + shift: c for m, c in g.items()})
+                    for m in out.t:
+                        if m & self.high:
+                            raise ExponentOverflow("an exponent exceeds the packed field")
+            else:
+                powers = {0: self.one()}
+                for e in range(1, degree + 1):
+                    powers[e] = powers[e - 1] * b
+                for e, g in groups.items():
+                    out = out + Poly(self, g) * powers[degree - e]
+            p = out
+            D *= self.bases[k] ** degree
+        return p, D
+
+    def is_zero(self, p: Poly) -> bool:
+        """p == 0 as a function of independent generators (bases non-zero)."""
+        return not self.clear(p)[0]
+
+    def evaluate(self, p: Poly, values: dict[int, Fraction]) -> Fraction:
+        """p at exact values of its generators (generator index -> value)."""
+        total = Fraction(0)
+        powers: dict[tuple[int, int], Fraction] = {}
+        for m, c in p.t.items():
+            v = Fraction(c)
+            for g, e in self.exponents(m):
+                key = (g, e)
+                f = powers.get(key)
+                if f is None:
+                    f = powers[key] = values[g] ** e
+                v *= f
+            total += v
+        return total
+
+    def used(self, p: Poly) -> set[int]:
+        """Generators occurring in p."""
+        acc = 0
+        for m in p.t:
+            acc |= m
+        return {g for g, _ in self.exponents(acc)} if acc else set()
