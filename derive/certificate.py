@@ -101,6 +101,7 @@ class Loop:
     injection: list[sp.Symbol] = field(default_factory=list)
     ring: Ring = field(default_factory=lambda: Ring(MAX_WORK))
     _rules: dict[tuple[int, sp.Symbol], Poly | None] = field(default_factory=dict)
+    _powers: list[tuple[int, int]] = field(default_factory=list)  # of the last decide
 
     def term(
         self, X: sp.Matrix, Y: sp.Matrix, scale: sp.Expr, symbols: list, rates: list
@@ -174,13 +175,15 @@ class Loop:
         Pe = [sum((P[r][c] * e[c] for c in range(n2) if P[r][c]), R.zero()) for r in range(n2)]
         Ve = sum((e[r] * Pe[r] for r in range(n2)), R.zero())
         Ae = [sum((A[r][c] * e[c] for c in range(n2) if A[r][c]), R.zero()) for r in range(n2)]
-        total = sum((Pe[r] * Ae[r] for r in range(n2)), R.zero()).scale(-2)  # e^T Q e
+        total = R.zero()  # e^T Q e = -2 e^T P A e, then the chain rule
+        for r in range(n2):
+            total.accumulate((Pe[r] * Ae[r]).scale(-2))
         flows = {s: R.conv(f) for s, f in self.flows.items()}
         for s, f in flows.items():
             if s not in self.estimates and f:
                 d = self.total_diff(Ve, s)
                 if d:
-                    total = total + d * f
+                    total.accumulate(d * f)
         Vsum = R.zero()
         for X, Y, scale, syms in self.weights:
             Xr, Yr = _matrix(R, X), _matrix(R, Y)
@@ -189,26 +192,28 @@ class Loop:
             for r in range(X.rows):
                 for c in range(X.cols):
                     if Xr[r][c] and YX[r][c]:
-                        V = V + Xr[r][c] * YX[r][c]
+                        V.accumulate(Xr[r][c] * YX[r][c])
             V = V * R.conv(scale)
             for s, d in gradient(R, V, syms).items():
                 if d and flows[s]:
-                    total = total + d * flows[s]
-            Vsum = Vsum + V
+                    total.accumulate(d * flows[s])
+            Vsum.accumulate(V)
         Rq = R.zero()
         for s in self.weight_states:
             f = flows.get(s)
             if f:
                 d = self.total_diff(Vsum, s)
                 if d:
-                    Rq = Rq + d * f
+                    Rq.accumulate(d * f)
         return total, Rq
 
     # -- decisions -----------------------------------------------------------------------------
     def decide(self, p: Poly) -> Decision:
         """Decide p == 0 (see the module docstring)."""
         R = self.ring
-        cleared, D = R.clear(p)
+        cleared, powers = R.clear_powers(p)
+        self._powers = powers
+        D = sp.Mul(*[R.bases[k] ** d for k, d in powers])
         if not cleared:
             return Decision(True, sp.Integer(0))
         trig = any(isinstance(x, sp.sin | sp.cos) for x in R.gens)
@@ -246,11 +251,18 @@ class Loop:
                 vals[R.index[x]] = Fraction(num, 7 if x.is_positive else 11)
             if not self._inverses(p, vals):
                 continue
-            value = R.evaluate(p, vals)
+            value = self._value(cleared, vals)
             if value:
                 break
         why = "non-zero at a random rational point" if value else "non-zero polynomial"
         return self._kept(cleared, D, _rational(value) if value else None, why)
+
+    def _value(self, cleared: Poly, vals: dict[int, Fraction]) -> Fraction:
+        """p = cleared / prod b^K at ``vals`` (which hold the inverse generators' values)."""
+        v = self.ring.evaluate(cleared, vals)
+        for k, d in self._powers:
+            v *= vals[k] ** d
+        return v
 
     def _inverses(self, p: Poly, vals: dict[int, Fraction]) -> bool:
         """Values of the inverse generators 1/b from ``vals`` (False when a base vanishes)."""
@@ -266,7 +278,7 @@ class Loop:
         """Exact values at random points with W = M^-1 and trig on the unit circle."""
         rng = random.Random(1)
         for _ in range(POINTS):
-            value = self._value_at_point(p, rng)
+            value = self._value_at_point(cleared, rng)
             if value is None:
                 continue
             if value != 0:
@@ -323,8 +335,11 @@ class Loop:
         missing = [R.gens[k] for k in R.used(p) if k not in vals and k not in kept]
         if missing:
             raise ValueError(f"no exact value for {missing[0]}")
+        scale = Fraction(1)
+        for k, d in self._powers:
+            scale *= vals[k] ** d
         if not kept:
-            return _rational(R.evaluate(p, vals))
+            return _rational(R.evaluate(p, vals) * scale)
         # a polynomial in the angles kept symbolic: non-zero proves non-zero at angle + 2 pi k
         rest: dict[int, Fraction] = {}
         for m, c in p.t.items():
@@ -335,7 +350,7 @@ class Loop:
                 else:
                     v *= vals[g] ** e
             rest[key] = rest.get(key, 0) + v
-        return R.expr(Poly(R, {m: c for m, c in rest.items() if c}))
+        return R.expr(Poly(R, {m: c * scale for m, c in rest.items() if c}))
 
 
 def _rational(v: Fraction) -> sp.Rational:

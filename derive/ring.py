@@ -78,6 +78,16 @@ class Poly:
                 t.pop(m, None)
         return Poly(self.R, t)
 
+    def accumulate(self, o: Poly) -> None:
+        """self += o in place (only for a polynomial the caller owns, e.g. a fresh sum)."""
+        t = self.t
+        for m, c in o.t.items():
+            v = t.get(m, 0) + c
+            if v:
+                t[m] = v
+            else:
+                t.pop(m, None)
+
     def __neg__(self) -> Poly:
         return Poly(self.R, {m: -c for m, c in self.t.items()})
 
@@ -270,11 +280,40 @@ class Ring:
     # -- decisions ---------------------------------------------------------------------------
     def clear(self, p: Poly) -> tuple[Poly, sp.Expr]:
         """(c, D) with p = c / D as functions: c free of the inverse generators, D the product of
-        the bases' powers (non-zero). Bases that are a generator with coefficient 1 (gamma,
-        lambda_k, ...) are cleared by shifting exponents; the others by multiplication."""
+        the bases' powers (non-zero); see :meth:`clear_powers`."""
+        c, powers = self.clear_powers(p)
         D = sp.Integer(1)
-        order = sorted(self.bases, key=lambda k: (len(self.base_poly[k]) != 1, k))
-        for k in order:
+        for k, degree in powers:
+            D *= self.bases[k] ** degree
+        return c, D
+
+    def clear_powers(self, p: Poly) -> tuple[Poly, list[tuple[int, int]]]:
+        """(c, [(inverse generator k, degree K_k)]) with p = c / prod_k b_k^K_k. Bases that are a
+        generator with coefficient 1 (gamma, lambda_k, ...) are cleared by shifting exponents,
+        the others by multiplication."""
+        powers: list[tuple[int, int]] = []
+        monomial = [k for k in sorted(self.bases) if self._is_monomial(k)]
+        if p and monomial:
+            # one pass: b^K (1/b)^e -> b^(K - e) for every generator base b at once
+            degrees = [(k, p.degree(k)) for k in monomial]
+            degrees = [(k, d) for k, d in degrees if d]
+            moves = [(BITS * k, next(iter(self.base_poly[k].t)), d) for k, d in degrees]
+            t: dict[int, Coeff] = {}
+            for m, c in p.t.items():
+                for s, mb, d in moves:
+                    e = (m >> s) & _FIELD
+                    m += mb * (d - e) - (e << s)
+                v = t.get(m, 0) + c
+                if v:
+                    t[m] = v
+                else:
+                    t.pop(m, None)
+            for m in t:
+                if m & self.high:
+                    raise ExponentOverflow("an exponent exceeds the packed field")
+            p = Poly(self, t)
+            powers += degrees
+        for k in sorted(set(self.bases) - set(monomial)):
             if not p:
                 break
             degree = p.degree(k)
@@ -287,41 +326,46 @@ class Ring:
                 groups.setdefault(e, {})[m - (e << s)] = c
             b = self.base_poly[k]
             out = self.zero()
-            if len(b) == 1 and next(iter(b.t.values())) == 1:
-                (mb,) = b.t
-                for e, g in groups.items():
-                    shift = mb * (degree - e)
-                    out = out + Poly(self, {m + shift: c for m, c in g.items()})
-                    for m in out.t:
-                        if m & self.high:
-                            raise ExponentOverflow("an exponent exceeds the packed field")
-            else:
-                powers = {0: self.one()}
-                for e in range(1, degree + 1):
-                    powers[e] = powers[e - 1] * b
-                for e, g in groups.items():
-                    out = out + Poly(self, g) * powers[degree - e]
+            pw = {0: self.one()}
+            for e in range(1, degree + 1):
+                pw[e] = pw[e - 1] * b
+            for e, g in groups.items():
+                out.accumulate(Poly(self, g) * pw[degree - e])
             p = out
-            D *= self.bases[k] ** degree
-        return p, D
+            powers.append((k, degree))
+        return p, powers
+
+    def _is_monomial(self, k: int) -> bool:
+        b = self.base_poly[k]
+        return len(b) == 1 and next(iter(b.t.values())) == 1
 
     def is_zero(self, p: Poly) -> bool:
         """p == 0 as a function of independent generators (bases non-zero)."""
         return not self.clear(p)[0]
 
     def evaluate(self, p: Poly, values: dict[int, Fraction]) -> Fraction:
-        """p at exact values of its generators (generator index -> value)."""
-        total = Fraction(0)
-        powers: dict[tuple[int, int], Fraction] = {}
+        """p at exact values of its generators (generator index -> value). Integer arithmetic:
+        terms are summed per denominator (few distinct ones), one Fraction per group."""
+        nums: dict[int, tuple[int, int]] = {}
+        for g, v in values.items():
+            v = Fraction(v)
+            nums[g] = (v.numerator, v.denominator)
+        groups: dict[int, Coeff] = {}
+        cache: dict[tuple[int, int], tuple[int, int]] = {}
         for m, c in p.t.items():
-            v = Fraction(c)
+            a, d = 1, 1
             for g, e in self.exponents(m):
                 key = (g, e)
-                f = powers.get(key)
+                f = cache.get(key)
                 if f is None:
-                    f = powers[key] = values[g] ** e
-                v *= f
-            total += v
+                    n0, d0 = nums[g]
+                    f = cache[key] = (n0**e, d0**e)
+                a *= f[0]
+                d *= f[1]
+            groups[d] = groups.get(d, 0) + c * a
+        total = Fraction(0)
+        for d, a in groups.items():
+            total += Fraction(a) / d
         return total
 
     def used(self, p: Poly) -> set[int]:
