@@ -33,6 +33,7 @@ MAX_RESIDUAL_TERMS = 400  # failing parts with more terms keep no expression (wi
 MAX_WORK = 400_000_000  # term products per theorem computation (one ring); then undecided
 MAX_SYMPY_TERMS = 2_000  # a part with sin/cos left is handed to decide_zero only up to this size
 POINTS = 3  # random exact points tried for a witness
+CLEAR_TERMS = 20_000  # a failing part up to this size is cleared for its exact normal form
 
 
 def budget_text(work: int) -> str:
@@ -211,19 +212,42 @@ class Loop:
     def decide(self, p: Poly) -> Decision:
         """Decide p == 0 (see the module docstring)."""
         R = self.ring
+        if not p:
+            return Decision(True, sp.Integer(0))
+        trig = any(isinstance(x, sp.sin | sp.cos) for x in R.gens)
+        small = len(p) <= MAX_SYMPY_TERMS
+        functions = any(not x.is_Symbol and k not in R.bases for k, x in enumerate(R.gens))
+        if functions and self._independent_value(p):
+            # not zero even with sin, cos, W independent: no clearing needed to sample it
+            self._powers = []
+            if trig and not self.placeholders and small:
+                return decide_zero(R.expr(p))  # reduced modulo sin^2 + cos^2 = 1 there
+            return self._sampled(p, p, sp.Integer(1))
+        if not functions:
+            return self._polynomial(p)
         cleared, powers = R.clear_powers(p)
         self._powers = powers
         D = sp.Mul(*[R.bases[k] ** d for k, d in powers])
         if not cleared:
             return Decision(True, sp.Integer(0))
-        trig = any(isinstance(x, sp.sin | sp.cos) for x in R.gens)
         if trig and not self.placeholders and len(cleared) <= MAX_SYMPY_TERMS:
-            # sin, cos as independent generators: decide_zero reduces modulo sin^2 + cos^2 = 1
             return decide_zero(R.expr(p))
-        functions = [g for g in R.used(cleared) if not R.gens[g].is_Symbol]
-        if not functions:
-            return self._nonzero(p, cleared, D)
         return self._sampled(p, cleared, D)
+
+    def _independent_value(self, p: Poly) -> Fraction:
+        """p at one random point where every generator (sin, cos, W, dW included) is an
+        independent rational and each 1/b is the inverse of b there (0 also when a base
+        vanishes): non-zero proves p is not the zero polynomial."""
+        R = self.ring
+        rng = random.Random(17)
+        vals = {
+            k: Fraction(rng.randint(-97, 97), rng.randint(1, 89))
+            for k, x in enumerate(R.gens)
+            if k not in R.bases
+        }
+        if not self._inverses(p, vals):
+            return Fraction(0)
+        return R.evaluate(p, vals)
 
     def _involved(self, cleared: Poly) -> str:
         R = self.ring
@@ -237,13 +261,13 @@ class Loop:
         why += "expression not kept)"
         return Decision(False, None, value, why)
 
-    def _nonzero(self, p: Poly, cleared: Poly, D: sp.Expr) -> Decision:
-        """A non-zero polynomial (no function generators): fails; a witness at a random rational
-        point (positive values for positive symbols, drawn in sorted symbol order)."""
+    def _witness(self, p: Poly) -> sp.Rational | None:
+        """p (no function generators) at up to POINTS random rational points (positive values
+        for positive symbols, drawn in sorted symbol order, 1/b exact): the first non-zero
+        value, or None."""
         R = self.ring
         rng = random.Random(1)
         plain = sorted((x for x in R.gens if x.is_Symbol), key=sp.default_sort_key)
-        value = None
         for _ in range(POINTS):
             vals = {}
             for x in plain:
@@ -251,18 +275,26 @@ class Loop:
                 vals[R.index[x]] = Fraction(num, 7 if x.is_positive else 11)
             if not self._inverses(p, vals):
                 continue
-            value = self._value(cleared, vals)
+            value = R.evaluate(p, vals)
             if value:
-                break
-        why = "non-zero at a random rational point" if value else "non-zero polynomial"
-        return self._kept(cleared, D, _rational(value) if value else None, why)
+                return _rational(value)
+        return None
 
-    def _value(self, cleared: Poly, vals: dict[int, Fraction]) -> Fraction:
-        """p = cleared / prod b^K at ``vals`` (which hold the inverse generators' values)."""
-        v = self.ring.evaluate(cleared, vals)
-        for k, d in self._powers:
-            v *= vals[k] ** d
-        return v
+    def _polynomial(self, p: Poly) -> Decision:
+        """p free of function generators: an exact non-zero value proves failure; the cleared
+        polynomial proves zero (and is the residual's normal form when p is small)."""
+        R = self.ring
+        value = self._witness(p)
+        if value is not None and len(p) > CLEAR_TERMS:
+            why = "non-zero at a random rational point"
+            why += f" ({len(p)} terms before clearing denominators, in the estimates "
+            why += f"{self._involved(p)}; expression not kept)"
+            return Decision(False, None, value, why)
+        cleared, D = R.clear(p)
+        if not cleared:
+            return Decision(True, sp.Integer(0))
+        why = "non-zero at a random rational point" if value else "non-zero polynomial"
+        return self._kept(cleared, D, value, why)
 
     def _inverses(self, p: Poly, vals: dict[int, Fraction]) -> bool:
         """Values of the inverse generators 1/b from ``vals`` (False when a base vanishes)."""

@@ -24,6 +24,7 @@ import re
 from collections.abc import Iterable
 from fractions import Fraction
 
+import numpy as np
 import sympy as sp
 
 BITS = 8
@@ -350,6 +351,8 @@ class Ring:
         for g, v in values.items():
             v = Fraction(v)
             nums[g] = (v.numerator, v.denominator)
+        if len(p.t) > 2_000:
+            return self._evaluate_columns(p, nums)
         groups: dict[int, Coeff] = {}
         cache: dict[tuple[int, int], tuple[int, int]] = {}
         for m, c in p.t.items():
@@ -363,6 +366,33 @@ class Ring:
                 a *= f[0]
                 d *= f[1]
             groups[d] = groups.get(d, 0) + c * a
+        total = Fraction(0)
+        for d, a in groups.items():
+            total += Fraction(a) / d
+        return total
+
+    def _evaluate_columns(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
+        """:meth:`evaluate` for large p: the exponents as a terms x generators byte matrix,
+        numerators and denominators multiplied column by column (exact Python ints)."""
+        keys = list(p.t)
+        width = (max(m.bit_length() for m in keys) + 7) // 8
+        E = np.frombuffer(b"".join(m.to_bytes(width, "little") for m in keys), dtype=np.uint8)
+        E = E.reshape(len(keys), width)
+        num = np.array([p.t[m] for m in keys], dtype=object)
+        den = np.ones(len(keys), dtype=object)
+        for g in np.nonzero(E.any(axis=0))[0]:
+            col = E[:, g]
+            rows = np.nonzero(col)[0]
+            n0, d0 = nums[int(g)]
+            exps = col[rows]
+            top = int(exps.max())
+            pn = np.array([n0**e for e in range(top + 1)], dtype=object)
+            pd = np.array([d0**e for e in range(top + 1)], dtype=object)
+            num[rows] = num[rows] * pn[exps]
+            den[rows] = den[rows] * pd[exps]
+        groups: dict[int, Coeff] = {}
+        for a, d in zip(num.tolist(), den.tolist(), strict=True):
+            groups[d] = groups.get(d, 0) + a
         total = Fraction(0)
         for d, a in groups.items():
             total += Fraction(a) / d
