@@ -20,6 +20,8 @@ import sympy as sp
 from sympy import QQ
 from sympy.polys.fields import field
 
+from .ring import BudgetExceeded, ExponentOverflow, Ring
+
 
 def has_symbolic_denominator(e: sp.Expr) -> bool:
     """True when e has a negative power of a non-constant base (a rational function)."""
@@ -213,6 +215,8 @@ def decide_zero(
             return Decision(False, residual, value, "non-zero at a random rational point")
     if not symbolic:
         return Decision(None, expr, None, "zero at random rational points; no symbolic form")
+    if ring_identity(expr):
+        return Decision(True, sp.Integer(0))
     if _has_symbolic_denominator(expr) and zero_over_common_denominator(expr):
         return Decision(True, sp.Integer(0))
     if sp.count_ops(expr) > max_ops:
@@ -230,6 +234,21 @@ def decide_zero(
             why = "zero at random points; trigonometric normal form too large"
             return Decision(None, r, None, why)
     return Decision(False, r, None, "symbolic normal form is non-zero")
+
+
+IDENTITY_WORK = 20_000_000  # term products for one ring identity proof (ring_identity)
+
+
+def ring_identity(expr: sp.Expr, max_work: int = IDENTITY_WORK) -> bool:
+    """True when expr is zero in the exact ring of :mod:`derive.ring` (denominators cleared,
+    sin/cos and other applied functions independent): a proof that expr == 0 wherever it is
+    defined. False means only that this test did not prove it (not an identity in independent
+    generators, not a polynomial expression, or over ``max_work`` term products)."""
+    R = Ring(max_work)
+    try:
+        return R.is_zero(R.conv(expr))
+    except (TypeError, BudgetExceeded, ExponentOverflow):
+        return False
 
 
 def trig_reduce(e: sp.Expr, max_ops: int = 5000) -> sp.Expr | None:
