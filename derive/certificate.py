@@ -34,6 +34,8 @@ MAX_WORK = 400_000_000  # term products per theorem computation (one ring); then
 MAX_SYMPY_TERMS = 2_000  # a part with sin/cos left is handed to decide_zero only up to this size
 POINTS = 3  # random exact points tried for a witness
 CLEAR_TERMS = 20_000  # a failing part up to this size is cleared for its exact normal form
+EXACT_TERMS = 2_000  # larger parts are screened modulo PRIMES at a point before exact evaluation
+PRIMES = (2147483629, 2147483587)
 
 
 def budget_text(work: int) -> str:
@@ -234,7 +236,7 @@ class Loop:
             return decide_zero(R.expr(p))
         return self._sampled(p, cleared, D)
 
-    def _independent_value(self, p: Poly) -> Fraction:
+    def _independent_value(self, p: Poly) -> bool:
         """p at one random point where every generator (sin, cos, W, dW included) is an
         independent rational and each 1/b is the inverse of b there (0 also when a base
         vanishes): non-zero proves p is not the zero polynomial."""
@@ -245,9 +247,7 @@ class Loop:
             for k, x in enumerate(R.gens)
             if k not in R.bases
         }
-        if not self._inverses(p, vals):
-            return Fraction(0)
-        return R.evaluate(p, vals)
+        return self._inverses(p, vals) and _nonzero_at(R, p, vals)
 
     def _involved(self, cleared: Poly) -> str:
         R = self.ring
@@ -273,7 +273,7 @@ class Loop:
             for x in plain:
                 num = rng.randint(1, 20) if x.is_positive else rng.randint(-20, 20)
                 vals[R.index[x]] = Fraction(num, 7 if x.is_positive else 11)
-            if not self._inverses(p, vals):
+            if not self._inverses(p, vals) or not _nonzero_at(R, p, vals):
                 continue
             value = R.evaluate(p, vals)
             if value:
@@ -316,8 +316,10 @@ class Loop:
             if value != 0:
                 return self._kept(cleared, D, value, "non-zero at a random rational point")
         why = (
-            "zero at random rational points (exact, W = M^-1 there) but not an identity in "
-            "independent W, sin, cos: undecided"
+            f"zero at {POINTS} random rational points (W = M^-1 there; exact arithmetic, parts "
+            f"over {EXACT_TERMS} terms modulo a 31-bit prime) but not an identity in "
+            "independent W, sin, cos: undecided (an identity only modulo W M = I, "
+            "sin^2 + cos^2 = 1)"
         )
         return Decision(None, None, None, why)
 
@@ -371,6 +373,8 @@ class Loop:
         for k, d in self._powers:
             scale *= vals[k] ** d
         if not kept:
+            if not _nonzero_at(R, p, vals):
+                return sp.Integer(0)
             return _rational(R.evaluate(p, vals) * scale)
         # a polynomial in the angles kept symbolic: non-zero proves non-zero at angle + 2 pi k
         rest: dict[int, Fraction] = {}
@@ -383,6 +387,19 @@ class Loop:
                     v *= vals[g] ** e
             rest[key] = rest.get(key, 0) + v
         return R.expr(Poly(R, {m: c * scale for m, c in rest.items() if c}))
+
+
+def _nonzero_at(R: Ring, p: Poly, vals: dict[int, Fraction]) -> bool:
+    """Whether p is non-zero at ``vals``: exactly for small p; for large p modulo the first of
+    PRIMES that keeps every denominator (a non-zero residue proves it; a zero residue is taken
+    as zero, which never proves anything: the caller then clears or says undecided)."""
+    if len(p) <= EXACT_TERMS:
+        return R.evaluate(p, vals) != 0
+    for prime in PRIMES:
+        v = R.evaluate_mod(p, vals, prime)
+        if v is not None:
+            return v != 0
+    return R.evaluate(p, vals) != 0
 
 
 def _rational(v: Fraction) -> sp.Rational:

@@ -56,10 +56,32 @@ class Poly:
     """A polynomial of a :class:`Ring` (immutable by convention): ``t`` maps packed monomials to
     non-zero coefficients."""
 
-    __slots__ = ("R", "t")
+    __slots__ = ("R", "t", "_columns")
 
     def __init__(self, R: Ring, t: dict[int, Coeff]) -> None:
         self.R, self.t = R, t
+        self._columns: tuple | None = None
+
+    def columns(self) -> tuple[list, list[int], list[int]]:
+        """(columns, numerators, denominators): per generator present (g, term rows, exponents
+        there) of the terms x generators exponent matrix, and the coefficients as exact integer
+        pairs, in one term order (cached)."""
+        if self._columns is None:
+            keys = list(self.t)
+            width = max((max(m.bit_length() for m in keys) + 7) // 8, 1) if keys else 1
+            raw = b"".join(m.to_bytes(width, "little") for m in keys)
+            E = np.frombuffer(raw, dtype=np.uint8).reshape(len(keys), width)
+            coeffs = [self.t[m] for m in keys]
+            cols = []
+            for g in np.nonzero(E.any(axis=0))[0]:
+                rows = np.nonzero(E[:, g])[0]
+                cols.append((int(g), rows, E[rows, g]))
+            self._columns = (
+                cols,
+                [int(c.numerator) for c in coeffs],
+                [int(c.denominator) for c in coeffs],
+            )
+        return self._columns
 
     def __len__(self) -> int:
         return len(self.t)
@@ -81,6 +103,7 @@ class Poly:
 
     def accumulate(self, o: Poly) -> None:
         """self += o in place (only for a polynomial the caller owns, e.g. a fresh sum)."""
+        self._columns = None
         t = self.t
         for m, c in o.t.items():
             v = t.get(m, 0) + c
@@ -372,19 +395,13 @@ class Ring:
         return total
 
     def _evaluate_columns(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
-        """:meth:`evaluate` for large p: the exponents as a terms x generators byte matrix,
-        numerators and denominators multiplied column by column (exact Python ints)."""
-        keys = list(p.t)
-        width = (max(m.bit_length() for m in keys) + 7) // 8
-        E = np.frombuffer(b"".join(m.to_bytes(width, "little") for m in keys), dtype=np.uint8)
-        E = E.reshape(len(keys), width)
-        num = np.array([p.t[m] for m in keys], dtype=object)
-        den = np.ones(len(keys), dtype=object)
-        for g in np.nonzero(E.any(axis=0))[0]:
-            col = E[:, g]
-            rows = np.nonzero(col)[0]
-            n0, d0 = nums[int(g)]
-            exps = col[rows]
+        """:meth:`evaluate` for large p: numerators and denominators multiplied column by column
+        of the exponent matrix (exact Python ints in NumPy object arrays)."""
+        cols, n_list, d_list = p.columns()
+        num = np.array(n_list, dtype=object)
+        den = np.array(d_list, dtype=object)
+        for g, rows, exps in cols:
+            n0, d0 = nums[g]
             top = int(exps.max())
             pn = np.array([n0**e for e in range(top + 1)], dtype=object)
             pd = np.array([d0**e for e in range(top + 1)], dtype=object)
@@ -397,6 +414,33 @@ class Ring:
         for d, a in groups.items():
             total += Fraction(a) / d
         return total
+
+    def evaluate_mod(self, p: Poly, values: dict[int, Fraction], prime: int) -> int | None:
+        """p at ``values`` modulo ``prime`` (< 2**31), vectorized; None when a denominator
+        vanishes modulo prime. A non-zero result proves the exact value non-zero."""
+        cols, n_list, d_list = p.columns()
+        num = np.array([a % prime for a in n_list], dtype=np.int64)
+        den = np.array([d % prime for d in d_list], dtype=np.int64)
+        for g, rows, exps in cols:
+            v = Fraction(values[g])
+            n0, d0 = v.numerator % prime, v.denominator % prime
+            if d0 == 0:
+                return None
+            top = int(exps.max())
+            pn = np.array([pow(n0, e, prime) for e in range(top + 1)], dtype=np.int64)
+            pd = np.array([pow(d0, e, prime) for e in range(top + 1)], dtype=np.int64)
+            num[rows] = num[rows] * pn[exps] % prime
+            den[rows] = den[rows] * pd[exps] % prime
+        if np.any(den == 0):
+            return None
+        inv = np.ones_like(den)  # den^(prime - 2) by squaring: the inverses modulo prime
+        base, k = den.copy(), prime - 2
+        while k:
+            if k & 1:
+                inv = inv * base % prime
+            base = base * base % prime
+            k >>= 1
+        return int((num * inv % prime).sum() % prime)
 
     def used(self, p: Poly) -> set[int]:
         """Generators occurring in p."""
