@@ -2,11 +2,13 @@
 
 Prints one table: per system (every shipped one, then n-link planar arms in physical parameters,
 regrouped into base parameters, n = 1 .. 6) the wall time of each stage of ``derive``:
-dynamics (M, C, G), properties (symmetry, definiteness, skew), regressors (M, C, G and their
-checks), cross-agent (existence decided, forms and checks), propositions, theorems, and the
-total, against the goals of issue 10 (spacecraft_mrp and spacecraft_full <= 10 s, planar_arm3
-<= 30 s). Each system runs in a fresh process (imports not counted) with a wall-clock budget
-(``--budget``); a system over it is reported as such, never waited for.
+Lagrange (M, C, G), properties (symmetry, definiteness, skew), regressors (M, C, G and their
+checks), cross-agent regressors (existence decided, forms and checks), propositions, theorems
+(every estimate structure), and the total, against the goals of issue 10 (spacecraft,
+spacecraft_mrp and spacecraft_full <= 10 s, planar_arm3 <= 30 s); then every check that is
+undecided (per structure) with its reason. Each system runs in a fresh process (imports not
+counted) with a wall-clock budget (``--budget``); a system over it is reported as such, never
+waited for.
 """
 
 from __future__ import annotations
@@ -20,10 +22,17 @@ import time
 from derive import systems
 
 STAGES = ("dynamics", "properties", "regressors", "cross", "propositions", "theorems")
-GOALS = {"spacecraft_mrp": 10.0, "spacecraft_full": 10.0, "planar_arm3": 30.0}
+HEADS = ("Lagrange/MCG", "properties", "regressors", "cross-agent", "propositions", "theorems")
+GOALS = {
+    "spacecraft": 10.0,
+    "spacecraft_mrp": 10.0,
+    "spacecraft_full": 10.0,
+    "planar_arm3": 30.0,
+}
 
 CHILD = r"""
 import json, sys, time
+from derive import structure
 from derive import systems
 from derive.derivation import derive
 from derive.model import spec_from_fields
@@ -43,13 +52,14 @@ at = dict(marks)
 c = d.checks
 def s(names):
     return sum(c[k].seconds for k in names if k in c)
+first_theorem = min(t for m, t in marks if m.startswith("theorems"))
 out = {
     "dynamics": at["M_symmetric"] - at["dynamics"],
     "properties": at["regressors"] - at["M_symmetric"],
     "regressors": s(["regressor_M", "regressor_C", "regressor_G"]),
     "cross": s(["regressor_M2M1", "regressor_M2M1C1", "regressor_M2M1G1"]),
     "propositions": s([k for k in c if k.startswith("proposition")]),
-    "theorems": s([k for k in c if k.startswith("theorem")]),
+    "theorems": total - first_theorem,  # every structure
     "total": total,
     "P": len(spec.parameters),
 }
@@ -63,6 +73,17 @@ cross_build = time.perf_counter() - t
 build = at["regressor_M"] - at["regressors"]
 out["cross"] += min(cross_build, build)
 out["regressors"] += max(build - cross_build, 0.0)
+undecided = []
+for k, chk in c.items():
+    if chk.holds is None:
+        undecided.append([k, chk.decision.why])
+for sname in structure.STRUCTURES:
+    if sname == structure.DEFAULT:
+        continue
+    for k, chk in d.structures[sname].items():
+        if chk.holds is None:
+            undecided.append([f"{k} ({sname})", chk.decision.why])
+out["undecided"] = undecided
 print(json.dumps(out))
 """
 
@@ -91,9 +112,10 @@ def main() -> None:
     names = systems.names() + [f"arm{n}" for n in range(1, args.max_arm + 1)]
     if args.only:
         names = [n for n in names if n in args.only]
-    head = f"  {'system':<16} {'P':>2} " + " ".join(f"{s:>12}" for s in STAGES)
-    print("derive + every check, per stage (s, wall clock, fresh process)")
+    head = f"  {'system':<16} {'P':>2} " + " ".join(f"{s:>12}" for s in HEADS)
+    print("derive + every check (all estimate structures), per stage (s, wall, fresh process)")
     print(head + f" {'total':>8}  goal")
+    undecided: dict[str, list] = {}
     for name in names:
         t = time.perf_counter()
         r = run(name, args.budget)
@@ -107,6 +129,17 @@ def main() -> None:
             goal = f"  <= {GOALS[name]:.0f} s: {verdict}"
         cells = " ".join(f"{r[s]:12.2f}" for s in STAGES)
         print(f"  {name:<16} {r['P']:>2} {cells} {r['total']:8.2f}{goal}", flush=True)
+        undecided[name] = r.get("undecided", [])
+    print("\nundecided checks (name: reason)")
+    for name, rows in undecided.items():
+        if not rows:
+            print(f"  {name}: none")
+            continue
+        print(f"  {name}:")
+        for check, why in rows:
+            short = " ".join(str(why).split())
+            short = short if len(short) <= 150 else short[:147] + "..."
+            print(f"    {check}: {short}")
 
 
 if __name__ == "__main__":
