@@ -198,6 +198,8 @@ def decide_zero(
         symbolic: attempt the symbolic proof (False when ``expr`` holds placeholders).
         max_ops: skip the symbolic proof above this expression size (result: undecided).
     """
+    if symbolic and evaluate is None and ring_identity(expr):
+        return Decision(True, sp.Integer(0))  # an exact identity: no point can refute it
     rng = random.Random(seed)
     for _ in range(points):
         if evaluate is None:
@@ -215,8 +217,6 @@ def decide_zero(
             return Decision(False, residual, value, "non-zero at a random rational point")
     if not symbolic:
         return Decision(None, expr, None, "zero at random rational points; no symbolic form")
-    if ring_identity(expr):
-        return Decision(True, sp.Integer(0))
     if _has_symbolic_denominator(expr) and zero_over_common_denominator(expr):
         return Decision(True, sp.Integer(0))
     if sp.count_ops(expr) > max_ops:

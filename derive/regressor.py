@@ -126,7 +126,7 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
         first = min(entries)
         scale = entries[first].as_coeff_Mul()[0]
         normal = tuple(sorted((rc, expand(x / scale)) for rc, x in entries.items()))
-        key = tuple((rc, sp.srepr(x)) for rc, x in normal)
+        key = normal  # structural equality (SymPy expressions hash and compare by tree)
         if key in merged:
             merged[key][0] += scale * theta
         else:
