@@ -98,13 +98,16 @@ class Decision:
 
     holds: True (proved symbolically), False (a rational point gives a non-zero value),
     None (undecided within the budget). ``residual`` is the normalised expression (or None when
-    too large to keep), ``witness`` the exact non-zero value found, if any.
+    too large to keep), ``witness`` the exact non-zero value found, if any, ``why`` the reason and
+    ``budget`` ({"max_work": term products allowed, "reached": term products used}) when the
+    check was stopped by its work budget.
     """
 
     holds: bool | None
     residual: sp.Expr | None
     witness: sp.Expr | None = None
     why: str = ""
+    budget: dict[str, int] | None = None  # the work budget an undecided check went over
 
 
 class Point:

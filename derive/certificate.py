@@ -30,7 +30,7 @@ from .algebra import Decision, Point, decide_zero
 from .ring import BudgetExceeded, Poly, Ring
 
 MAX_RESIDUAL_TERMS = 400  # failing parts with more terms keep no expression (witness and why)
-MAX_WORK = 400_000_000  # term products per theorem computation (one ring); then undecided
+MAX_WORK = 50_000_000  # term products per theorem computation (one ring); then undecided
 MAX_SYMPY_TERMS = 2_000  # a part with sin/cos left is handed to decide_zero only up to this size
 POINTS = 3  # random exact points tried for a witness
 CLEAR_TERMS = 20_000  # a failing part up to this size is cleared for its exact normal form
@@ -38,8 +38,9 @@ EXACT_TERMS = 2_000  # larger parts are screened modulo PRIMES at a point before
 PRIMES = (2147483629, 2147483587)
 
 
-def budget_text(work: int) -> str:
-    return f"budget: max_work = {MAX_WORK} term products (reached {work})"
+def budget_text(err: BudgetExceeded) -> str:
+    """The budget a computation went over, as text."""
+    return f"budget: max_work = {err.budget} term products (reached {err.work})"
 
 
 def _matrix(R: Ring, M: sp.MatrixBase) -> list[list[Poly]]:
@@ -408,4 +409,5 @@ def _rational(v: Fraction) -> sp.Rational:
 
 def undecided_budget(err: BudgetExceeded) -> Decision:
     """The decision of a check whose computation went over its ring's work budget."""
-    return Decision(None, None, None, f"undecided: over the work budget ({budget_text(err.work)})")
+    why = f"undecided: over the work budget ({budget_text(err)})"
+    return Decision(None, None, None, why, {"max_work": err.budget, "reached": err.work})

@@ -124,7 +124,8 @@ def _combine(parts: dict[str, Decision]) -> TheoremResult:
     else:
         residual = sp.Add(*[parts[k].residual for k in failing if parts[k].residual is not None])
         why = "; ".join(f"{k}: {parts[k].why}" for k in failing)
-        total = Decision(holds, residual, parts[failing[0]].witness, why)
+        budget = next((parts[k].budget for k in failing if parts[k].budget), None)
+        total = Decision(holds, residual, parts[failing[0]].witness, why, budget)
     return TheoremResult(total, parts)
 
 

@@ -108,6 +108,7 @@ def test_theorem_budget_gives_undecided(derived, monkeypatch) -> None:
     for r in (plain, injected):
         assert r.decision.holds is None
         assert "budget" in r.decision.why and "max_work = 100" in r.decision.why
+        assert r.decision.budget["max_work"] == 100 and r.decision.budget["reached"] > 100
         assert all(d.holds is None for d in r.parts.values())
 
 
