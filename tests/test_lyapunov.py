@@ -134,3 +134,23 @@ def test_unknown_structure_is_a_typed_error(derived) -> None:
     regs = {k: der.regressors[k] for k in ("M", "C", "G")}
     with pytest.raises(UnknownStructureError, match="known structures: full, masked"):
         lyapunov.theorem_1(der.own, regs, "diagonal")
+
+
+def test_theorem_2_needs_a_scalar_lambda_for_non_diagonal_inertia(derived) -> None:
+    """spacecraft_full: Theorem 2 fails with the full estimates for Lambda = diag(lambda_k)
+    (the weight M_i^-1 Lambda^-1 of K~ is not symmetric when M_i^-1 and Lambda do not commute)
+    and holds with Lambda = lambda I; Theorem 1 holds (its weight Lambda^-1 is symmetric)."""
+    der = derived("spacecraft_full")
+    assert der.checks["theorem_1"].holds is True
+    t2 = der.checks["theorem_2"]
+    assert t2.holds is False and t2.parts["adaptation"].witness not in (None, 0)
+    assert t2.parts["state_dependent_weights"].holds is True
+    fregs = der.follower_regressors()
+    loop, _ = lyapunov._follower_loop(der.leader, der.follower, fregs, "full")
+    lam = sp.Symbol("lambda_1", positive=True)
+    scalar = {sp.Symbol(f"lambda_{k}", positive=True): lam for k in (2, 3)}
+    loop.flows = {s: f.xreplace(scalar) for s, f in loop.flows.items()}
+    loop.weights = [(X, Y.xreplace(scalar), c, syms) for X, Y, c, syms in loop.weights]
+    R, Rq = loop.residual()
+    assert loop.decide(R.select(loop.ring.mask(loop.injection), present=False)).holds is True
+    assert loop.decide(Rq).holds is True
