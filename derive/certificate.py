@@ -377,7 +377,16 @@ class Loop:
             if not _nonzero_at(R, p, vals):
                 return sp.Integer(0)
             return _rational(R.evaluate(p, vals) * scale)
-        # a polynomial in the angles kept symbolic: non-zero proves non-zero at angle + 2 pi k
+        # a polynomial in the angles kept symbolic: non-zero proves non-zero at angle + 2 pi k.
+        # A large one is first screened with the kept angles at random values (non-zero there
+        # proves the polynomial in them non-zero; zero proves nothing and counts as zero).
+        if len(p) > EXACT_TERMS:
+            screen = dict(vals)
+            other = random.Random(23)
+            for k in kept:
+                screen[k] = Fraction(other.randint(-97, 97), other.randint(1, 89))
+            if not _nonzero_at(R, p, screen):
+                return sp.Integer(0)
         rest: dict[int, Fraction] = {}
         for m, c in p.t.items():
             key, v = 0, Fraction(c)
