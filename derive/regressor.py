@@ -102,7 +102,7 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
         parameters: the symbols p that Theta* may depend on (all others are state).
     """
     params = set(parameters)
-    by_theta: dict[sp.Expr, dict[tuple[int, int], sp.Expr]] = defaultdict(dict)
+    by_theta: dict[sp.Expr, dict[tuple[int, int], list[sp.Expr]]] = defaultdict(dict)
     for r in range(E.rows):
         for c in range(E.cols):
             e = sp.sympify(E[r, c])
@@ -115,12 +115,12 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
             for theta, x in pairs:
                 if theta.is_number:  # parameter-free part: a known term, not a regressor
                     raise NoFiniteFactorizationError(name, (r, c), theta * x)
-                entry = by_theta[theta]
-                entry[(r, c)] = entry.get((r, c), sp.Integer(0)) + x
+                by_theta[theta].setdefault((r, c), []).append(x)
     # Merge parameter functions whose coefficient matrices agree up to a number.
     merged: dict[tuple, list] = {}
-    for theta, entries in by_theta.items():
-        entries = {rc: x for rc, x in ((rc, expand(x)) for rc, x in entries.items()) if x != 0}
+    for theta, lists in by_theta.items():
+        sums = ((rc, expand(sp.Add(*xs))) for rc, xs in lists.items())  # one Add per entry
+        entries = {rc: x for rc, x in sums if x != 0}
         if not entries:
             continue
         first = min(entries)
