@@ -46,7 +46,10 @@ else:
     spec = systems.load(name)
 marks = []
 t0 = time.perf_counter()
-d = derive(spec, lambda m: marks.append((m, time.perf_counter() - t0)))
+def mark(m):
+    marks.append((m, time.perf_counter() - t0))
+    print("MARK", m, flush=True)
+d = derive(spec, mark)
 total = time.perf_counter() - t0
 at = dict(marks)
 c = d.checks
@@ -88,8 +91,9 @@ print(json.dumps(out))
 """
 
 
-def run(name: str, budget: float) -> dict | None:
-    """Stage seconds of one system in a fresh process; None when over ``budget`` seconds."""
+def run(name: str, budget: float) -> dict:
+    """Stage seconds of one system in a fresh process; {"over": the last stage reached} when
+    over ``budget`` seconds."""
     try:
         out = subprocess.run(
             [sys.executable, "-c", CHILD, name],
@@ -98,8 +102,10 @@ def run(name: str, budget: float) -> dict | None:
             text=True,
             timeout=budget,
         )
-    except subprocess.TimeoutExpired:
-        return None
+    except subprocess.TimeoutExpired as err:
+        text = err.stdout.decode() if isinstance(err.stdout, bytes) else (err.stdout or "")
+        reached = [line[5:] for line in text.splitlines() if line.startswith("MARK ")]
+        return {"over": reached[-1] if reached else "start"}
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -119,9 +125,10 @@ def main() -> None:
     for name in names:
         t = time.perf_counter()
         r = run(name, args.budget)
-        if r is None:
+        if "over" in r:
             wall = time.perf_counter() - t
-            print(f"  {name:<16}    over the budget of {args.budget:.0f} s ({wall:.0f} s)")
+            print(f"  {name:<16}    over the budget of {args.budget:.0f} s ({wall:.0f} s), "
+                  f"stopped in: {r['over']}", flush=True)
             continue
         goal = ""
         if name in GOALS:

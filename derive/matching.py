@@ -28,7 +28,10 @@ def gains() -> tuple[sp.Symbol, sp.Symbol]:
     return sp.Symbol("k_p", positive=True), sp.Symbol("k_v", positive=True)
 
 
-SMALL = 2000  # count_ops of M up to which M adj(M) = det(M) I is expanded symbolically
+# count_ops of M up to which M adj(M) = det(M) I is expanded symbolically (and n <= 3: the
+# adjugate of a larger q-dependent M is not worth its expansion; the channel then holds by the
+# definition of K_tau*, checked exactly at points)
+SMALL = 2000
 
 
 def _W(a: Agent) -> sp.Matrix:
@@ -121,7 +124,7 @@ def _deficiency(agents: list[Agent], product: sp.Matrix) -> Decision:
         if value != sp.zeros(n, n):
             why = "deficiency channel non-zero at a rational point"
             return Decision(False, product, value, why)
-    if all(sp.count_ops(a.M) <= SMALL and not _rational(a) for a in agents) or all(
+    if all(sp.count_ops(a.M) <= SMALL and not _rational(a) and a.n <= 3 for a in agents) or all(
         not (a.M.free_symbols & set(a.q)) for a in agents
     ):
         for a in agents:
