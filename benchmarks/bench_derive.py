@@ -66,16 +66,17 @@ out = {
     "total": total,
     "P": len(spec.parameters),
 }
-# Building the regressors (own and cross-agent) happens before their checks: split it by timing
-# the cross-agent part alone.
-from derive.derivation import _cross_regressors
-from derive.agent import cross_terms
+# Building the regressors (own, then cross-agent with M_i^-1) happens before their checks: split
+# it by timing the own M, C, G factorization again (not cached; the inverse M_i^-1 is, so the
+# cross-agent part is the rest).
+from derive.regressor import try_factorize
 t = time.perf_counter()
-_cross_regressors(d.leader, d.follower, cross_terms(d.leader, d.follower))
-cross_build = time.perf_counter() - t
+for key in ("M", "C", "G"):
+    try_factorize(key, getattr(d.dynamics, key), spec.parameters)
+own_build = time.perf_counter() - t
 build = at["regressor_M"] - at["regressors"]
-out["cross"] += min(cross_build, build)
-out["regressors"] += max(build - cross_build, 0.0)
+out["regressors"] += min(own_build, build)
+out["cross"] += max(build - own_build, 0.0)
 undecided = []
 for k, chk in c.items():
     if chk.holds is None:
