@@ -349,6 +349,6 @@ def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
     dens = [sp.fraction(sp.cancel(e))[1] for e in M]
     c = sp.lcm_list(dens) if dens else sp.Integer(1)
     N = (M * c).applyfunc(sp.cancel)
-    det = sp.factor(sp.expand(N.det(method="berkowitz")))
-    adj = N.adjugate(method="berkowitz").applyfunc(sp.expand)
+    det = sp.factor(expand(N.det(method="berkowitz")))  # expand: sp.expand, in SymEngine
+    adj = N.adjugate(method="berkowitz").applyfunc(expand)
     return sp.ImmutableMatrix(adj * c), det
