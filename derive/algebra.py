@@ -20,6 +20,8 @@ import sympy as sp
 from sympy import QQ
 from sympy.polys.fields import field
 
+from .ring import BudgetExceeded, ExponentOverflow, Ring
+
 
 def has_symbolic_denominator(e: sp.Expr) -> bool:
     """True when e has a negative power of a non-constant base (a rational function)."""
@@ -96,13 +98,16 @@ class Decision:
 
     holds: True (proved symbolically), False (a rational point gives a non-zero value),
     None (undecided within the budget). ``residual`` is the normalised expression (or None when
-    too large to keep), ``witness`` the exact non-zero value found, if any.
+    too large to keep), ``witness`` the exact non-zero value found, if any, ``why`` the reason and
+    ``budget`` ({"max_work": term products allowed, "reached": term products used}) when the
+    check was stopped by its work budget.
     """
 
     holds: bool | None
     residual: sp.Expr | None
     witness: sp.Expr | None = None
     why: str = ""
+    budget: dict[str, int] | None = None  # the work budget an undecided check went over
 
 
 class Point:
@@ -196,6 +201,8 @@ def decide_zero(
         symbolic: attempt the symbolic proof (False when ``expr`` holds placeholders).
         max_ops: skip the symbolic proof above this expression size (result: undecided).
     """
+    if symbolic and evaluate is None and ring_identity(expr):
+        return Decision(True, sp.Integer(0))  # an exact identity: no point can refute it
     rng = random.Random(seed)
     for _ in range(points):
         if evaluate is None:
@@ -230,6 +237,21 @@ def decide_zero(
             why = "zero at random points; trigonometric normal form too large"
             return Decision(None, r, None, why)
     return Decision(False, r, None, "symbolic normal form is non-zero")
+
+
+IDENTITY_WORK = 20_000_000  # term products for one ring identity proof (ring_identity)
+
+
+def ring_identity(expr: sp.Expr, max_work: int = IDENTITY_WORK) -> bool:
+    """True when expr is zero in the exact ring of :mod:`derive.ring` (denominators cleared,
+    sin/cos and other applied functions independent): a proof that expr == 0 wherever it is
+    defined. False means only that this test did not prove it (not an identity in independent
+    generators, not a polynomial expression, or over ``max_work`` term products)."""
+    R = Ring(max_work)
+    try:
+        return R.is_zero(R.conv(expr))
+    except (TypeError, BudgetExceeded, ExponentOverflow):
+        return False
 
 
 def trig_reduce(e: sp.Expr, max_ops: int = 5000) -> sp.Expr | None:
@@ -327,6 +349,6 @@ def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
     dens = [sp.fraction(sp.cancel(e))[1] for e in M]
     c = sp.lcm_list(dens) if dens else sp.Integer(1)
     N = (M * c).applyfunc(sp.cancel)
-    det = sp.factor(sp.expand(N.det(method="berkowitz")))
-    adj = N.adjugate(method="berkowitz").applyfunc(sp.expand)
+    det = sp.factor(expand(N.det(method="berkowitz")))  # expand: sp.expand, in SymEngine
+    adj = N.adjugate(method="berkowitz").applyfunc(expand)
     return sp.ImmutableMatrix(adj * c), det
