@@ -78,15 +78,20 @@ build = at["regressor_M"] - at["regressors"]
 out["regressors"] += min(own_build, build)
 out["cross"] += max(build - own_build, 0.0)
 undecided = []
-for k, chk in c.items():
+def note(k, chk, suffix=""):
     if chk.holds is None:
-        undecided.append([k, chk.decision.why])
+        undecided.append([k + suffix, chk.decision.why])
+        return
+    for part, pd in chk.parts.items():  # undecided parts of a decided theorem
+        if pd.holds is None:
+            undecided.append([f"{k}[{part}]{suffix}", pd.why])
+for k, chk in c.items():
+    note(k, chk)
 for sname in structure.STRUCTURES:
     if sname == structure.DEFAULT:
         continue
     for k, chk in d.structures[sname].items():
-        if chk.holds is None:
-            undecided.append([f"{k} ({sname})", chk.decision.why])
+        note(k, chk, f" ({sname})")
 out["undecided"] = undecided
 print(json.dumps(out))
 """
