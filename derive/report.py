@@ -3,16 +3,18 @@
 JSON keys: system, kind, q, qd, parameters (srepr lists), lagrangian (srepr, null for
 Euler-Poincare systems; the reduced Lagrangian is under reduced_lagrangian), M, C, G (srepr),
 regressors (name -> exists, decided, theta, Theta, phi, mask, reason; decided false: existence not
-settled within the budget), checks (name -> holds, residual,
-why, witness, parts, required, note), structures and base_parameters (null, or for a system
-written in physical parameters the regrouping of :meth:`derive.base_parameters.BaseParameters.
-document`: physical and base names, each base parameter as text, LaTeX and polynomial terms, the
-physical nominal values and the base nominal values they map to).
+settled within the budget), checks (name -> holds, residual, why, witness, budget, parts,
+required, note; budget: null, or {max_work, reached} in term products when an undecided check was
+stopped by its deterministic work budget), structures and base_parameters (null, or for a system
+written in physical parameters the regrouping of
+:meth:`derive.base_parameters.BaseParameters.document`: physical and base names, each base
+parameter as text, LaTeX and polynomial terms, the physical nominal values and the base
+nominal values they map to).
 
 Estimate structures (:mod:`derive.structure`): ``checks[name]`` is the result under the default
 structure ("full"), so ``checks[name]["holds"]`` keeps its meaning. Each structure-dependent check
 (``derive.derivation.STRUCTURE_CHECKS``) also carries ``checks[name]["structures"]``: structure
-name -> {holds, residual, why, witness, parts} (the "full" entry repeats the top level). The
+name -> {holds, residual, why, witness, budget, parts} (the "full" entry repeats the top level). The
 top-level ``structures`` object gives ``default``, ``names`` (in order), per structure the
 ``masks`` (block key -> n x m 0/1 rows, leader and follower blocks, for the regressors that
 exist) and ``failed`` (the required checks that do not hold under it; code generation refuses a
@@ -60,6 +62,7 @@ def _decision_json(d: Decision) -> dict[str, Any]:
         "residual": _residual_text(d),
         "why": d.why,
         "witness": None if d.witness is None else str(d.witness),
+        "budget": None if d.budget is None else dict(d.budget),
     }
 
 

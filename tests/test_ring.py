@@ -121,3 +121,19 @@ def test_placeholder_parts_are_sampled_not_proved(derived) -> None:
     assert t1.parts["adaptation"].holds is None
     assert "undecided" in t1.parts["adaptation"].why
     assert "(proved)" in t1.parts["injection"].why
+
+
+def test_budget_reaches_derivation_json(derived, monkeypatch) -> None:
+    """The work budget of an undecided theorem is data in derivation.json (and null when the
+    check decided)."""
+    from derive import report
+
+    der = derived("spacecraft")
+    regs = {k: der.regressors[k] for k in ("M", "C", "G")}
+    decided, _ = lyapunov.theorem_1_pair(der.own, regs)
+    assert report._decision_json(decided.decision)["budget"] is None
+    monkeypatch.setattr(certificate, "MAX_WORK", 100)
+    stopped, _ = lyapunov.theorem_1_pair(der.own, regs)
+    entry = report._decision_json(stopped.decision)
+    assert entry["holds"] is None and entry["budget"]["max_work"] == 100
+    assert entry["budget"]["reached"] > 100
