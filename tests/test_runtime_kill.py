@@ -16,9 +16,11 @@ from test_runtime_output import short_raw, write_toml
 
 from runtime import publish
 
-# Stages of runtime.output.write (ELSYNC_TEST_PAUSE) and plain delays after the start (s).
+# Stages of runtime.output.write (ELSYNC_TEST_PAUSE) and plain delays after the start, as
+# fractions of the measured duration of a complete run (fixed delays in seconds missed the run
+# altogether on a fast idle machine).
 STAGES = ["tmp-created", "figures", "old-aside", "new-in"]
-DELAYS = [0.5, 1.5]
+DELAY_FRACTIONS = [0.2, 0.5, 0.8]
 COMPLETE = {publish.MARKER, "metrics.json", "trajectories.npz"}
 
 
@@ -62,10 +64,13 @@ def test_kills_leave_old_or_new_tree(tmp_path: Path) -> None:
     old = write_toml(tmp_path / "old.toml", short_raw(0.2, name="killme"))
     new = write_toml(tmp_path / "new.toml", short_raw(0.3, name="killme"))
     out_root = tmp_path / "out"
+    t0 = time.perf_counter()
     assert _run(old, tmp_path) == 0
+    duration = time.perf_counter() - t0
     assert _state(out_root) == pytest.approx(0.2)
     tried = 0
-    for k, moment in enumerate(STAGES + DELAYS):
+    delays = [f * duration for f in DELAY_FRACTIONS]
+    for k, moment in enumerate(STAGES + delays):
         src = new if k % 2 == 0 else old
         if isinstance(moment, str):
             rc = _run(src, tmp_path, pause=moment, figures=moment == "figures")
@@ -76,7 +81,8 @@ def test_kills_leave_old_or_new_tree(tmp_path: Path) -> None:
         with publish.locked(target):
             publish.recover(target)
         assert _state(out_root) in (pytest.approx(0.2), pytest.approx(0.3)), moment
-    assert tried >= 5
+    # every stage pause is a kill; at least one kill at a plain delay landed before the end
+    assert tried >= len(STAGES) + 1
     assert _run(new, tmp_path) == 0
     assert _state(out_root) == pytest.approx(0.3)
 
