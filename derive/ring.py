@@ -92,14 +92,9 @@ class Poly:
     def __add__(self, o: Poly) -> Poly:
         if len(o.t) > len(self.t):
             self, o = o, self
-        t = dict(self.t)
-        for m, c in o.t.items():
-            v = t.get(m, 0) + c
-            if v:
-                t[m] = v
-            else:
-                t.pop(m, None)
-        return Poly(self.R, t)
+        out = Poly(self.R, dict(self.t))
+        out.accumulate(o)
+        return out
 
     def accumulate(self, o: Poly) -> None:
         """self += o in place (only for a polynomial the caller owns, e.g. a fresh sum)."""
