@@ -65,7 +65,7 @@ def _matmul(R: Ring, A: list[list[Poly]], B: list[list[Poly]]) -> list[list[Poly
 def gradient(R: Ring, p: Poly, symbols: list[sp.Symbol]) -> dict[sp.Symbol, Poly]:
     """Partial derivatives of p by each plain generator in ``symbols``, in one pass over p."""
     idx = {R.index[s]: s for s in symbols if s in R.index}
-    acc: dict[int, dict[int, object]] = {k: {} for k in idx}
+    acc: dict[int, dict[int, int]] = {k: {} for k in idx}
     mask = R.spread(R.mask(idx[k] for k in idx))
     for m, c in p.t.items():
         if not m & mask:
@@ -79,7 +79,7 @@ def gradient(R: Ring, p: Poly, symbols: list[sp.Symbol]) -> dict[sp.Symbol, Poly
                     d[key] = v
                 else:
                     d.pop(key, None)
-    return {idx[k]: Poly(R, t) for k, t in acc.items()}
+    return {idx[k]: Poly(R, t, p.d if t else 1) for k, t in acc.items()}
 
 
 @dataclass
@@ -389,14 +389,14 @@ class Loop:
                 return sp.Integer(0)
         rest: dict[int, Fraction] = {}
         for m, c in p.t.items():
-            key, v = 0, Fraction(c)
+            key, v = 0, Fraction(c, p.d)
             for g, e in R.exponents(m):
                 if g in kept:
                     key += e << (8 * g)
                 else:
                     v *= vals[g] ** e
             rest[key] = rest.get(key, 0) + v
-        return R.expr(Poly(R, {m: c * scale for m, c in rest.items() if c}))
+        return R.expr(Poly.of(R, {m: c * scale for m, c in rest.items() if c}))
 
 
 def _nonzero_at(R: Ring, p: Poly, vals: dict[int, Fraction]) -> bool:

@@ -313,7 +313,7 @@ def theorem_2_weights(
             d = sum(e for g, e in K.exponents(m) if g in est)
             if d >= 2 and d % 2 == 0:
                 keep[m] = c
-        part = loop.decide(Poly(K, keep))
+        part = loop.decide(Poly(K, keep, Rq.d if keep else 1))
     except BudgetExceeded as err:
         part = undecided_budget(err)
     if part.holds is not False:

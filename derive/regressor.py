@@ -55,11 +55,19 @@ class _Mixed(Exception):
         self.factor = factor
 
 
-def _split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr]:
-    """term = p_part * x_part with all numbers in x_part; raise _Mixed on a mixed factor."""
+def _split_product(
+    term: sp.Expr, params: set[sp.Symbol], seen: dict[sp.Expr, set] | None = None
+) -> tuple[sp.Expr, sp.Expr]:
+    """term = p_part * x_part with all numbers in x_part; raise _Mixed on a mixed factor.
+    ``seen`` caches the free symbols of factors shared by many terms (a common denominator)."""
     p_part, x_part = sp.Integer(1), sp.Integer(1)
     for f in sp.Mul.make_args(term):
-        used = f.free_symbols
+        if seen is None:
+            used = f.free_symbols
+        else:
+            used = seen.get(f)
+            if used is None:
+                used = seen[f] = f.free_symbols
         if not used & params:
             x_part *= f
         elif used <= params:
@@ -80,8 +88,9 @@ def split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Ex
 
 def _terms(e: sp.Expr, params: set[sp.Symbol]) -> list[tuple[sp.Expr, sp.Expr]]:
     """(theta, x) pairs with e = sum theta * x; try the expanded form, then the cancelled one."""
+    seen: dict[sp.Expr, set] = {}
     try:
-        return [_split_product(t, params) for t in sp.Add.make_args(expand(e))]
+        return [_split_product(t, params, seen) for t in sp.Add.make_args(expand(e))]
     except _Mixed:
         pass
     num, den = sp.fraction(sp.cancel(sp.together(e)))
@@ -97,7 +106,7 @@ def _terms(e: sp.Expr, params: set[sp.Symbol]) -> list[tuple[sp.Expr, sp.Expr]]:
             den_x *= base**power
     pairs = []
     for t in sp.Add.make_args(sp.expand(num)):
-        p_part, x_part = _split_product(t, params)
+        p_part, x_part = _split_product(t, params, seen)
         pairs.append((p_part / den_p, x_part / (coeff * den_x)))
     return pairs
 

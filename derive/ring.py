@@ -1,10 +1,9 @@
-"""Exact sparse polynomials over QQ with packed monomials, for the Lyapunov identities.
+"""The exact ring of the Lyapunov identities: generators, conversion from and to SymPy, clearing
+of denominators and exact evaluation.
 
-A polynomial is a dict monomial -> coefficient (Python int or :class:`fractions.Fraction`). A
-monomial is one Python int holding the exponent of generator k in bits [BITS k, BITS (k + 1)):
-multiplying monomials is adding ints, so the arithmetic costs far less than SymPy's
-``PolyElement`` (tuples as long as the number of generators, 500+ in Theorem 2). An exponent
-reaching ``2**(BITS - 1)`` raises :class:`ExponentOverflow` (never a silent carry).
+Its elements are :class:`derive.polynomial.Poly` (packed monomials, integer coefficients over one
+common denominator): the arithmetic costs far less than SymPy's ``PolyElement`` (tuples as long
+as the number of generators, 500+ in Theorem 2).
 
 Generators are SymPy objects: plain symbols; applied functions (sin x, cos x, placeholders W(q)
 standing for M^-1(q), Derivative(W, q_k)) as independent generators; and for each denominator
@@ -20,6 +19,7 @@ raises :class:`BudgetExceeded`, so a proof is bounded and reproducible (no wall 
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 from fractions import Fraction
@@ -27,152 +27,14 @@ from fractions import Fraction
 import numpy as np
 import sympy as sp
 
-BITS = 8
-_FIELD = (1 << BITS) - 1
+from .polynomial import BITS, BudgetExceeded, Coeff, ExponentOverflow, Poly
+from .polynomial import FIELD as _FIELD
+
+__all__ = ["BITS", "BudgetExceeded", "Coeff", "DEFAULT_MAX_WORK", "ExponentOverflow", "Poly",
+           "Ring"]
+
 _NONZERO = re.compile(rb"[^\x00]")
 DEFAULT_MAX_WORK = 400_000_000  # term products per ring (one theorem pair); see BudgetExceeded
-
-
-class BudgetExceeded(Exception):
-    """A computation needed more term products than its ring's budget allows."""
-
-    def __init__(self, work: int, budget: int) -> None:
-        super().__init__(f"more than {budget} term products (at {work})")
-        self.work, self.budget = work, budget
-
-
-class ExponentOverflow(Exception):
-    """An exponent does not fit its packed field."""
-
-
-Coeff = int | Fraction
-
-
-def _coeff(x: sp.Rational) -> Coeff:
-    return int(x.p) if x.q == 1 else Fraction(int(x.p), int(x.q))
-
-
-class Poly:
-    """A polynomial of a :class:`Ring` (immutable by convention): ``t`` maps packed monomials to
-    non-zero coefficients."""
-
-    __slots__ = ("R", "t", "_columns")
-
-    def __init__(self, R: Ring, t: dict[int, Coeff]) -> None:
-        self.R, self.t = R, t
-        self._columns: tuple | None = None
-
-    def columns(self) -> tuple[list, list[int], list[int]]:
-        """(columns, numerators, denominators): per generator present (g, term rows, exponents
-        there) of the terms x generators exponent matrix, and the coefficients as exact integer
-        pairs, in one term order (cached)."""
-        if self._columns is None:
-            keys = list(self.t)
-            width = max((max(m.bit_length() for m in keys) + 7) // 8, 1) if keys else 1
-            raw = b"".join(m.to_bytes(width, "little") for m in keys)
-            E = np.frombuffer(raw, dtype=np.uint8).reshape(len(keys), width)
-            coeffs = [self.t[m] for m in keys]
-            cols = []
-            for g in np.nonzero(E.any(axis=0))[0]:
-                rows = np.nonzero(E[:, g])[0]
-                cols.append((int(g), rows, E[rows, g]))
-            self._columns = (
-                cols,
-                [int(c.numerator) for c in coeffs],
-                [int(c.denominator) for c in coeffs],
-            )
-        return self._columns
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-    def __bool__(self) -> bool:
-        return bool(self.t)
-
-    def __add__(self, o: Poly) -> Poly:
-        if len(o.t) > len(self.t):
-            self, o = o, self
-        out = Poly(self.R, dict(self.t))
-        out.accumulate(o)
-        return out
-
-    def accumulate(self, o: Poly) -> None:
-        """self += o in place (only for a polynomial the caller owns, e.g. a fresh sum)."""
-        self._columns = None
-        t = self.t
-        for m, c in o.t.items():
-            v = t.get(m, 0) + c
-            if v:
-                t[m] = v
-            else:
-                t.pop(m, None)
-
-    def __neg__(self) -> Poly:
-        return Poly(self.R, {m: -c for m, c in self.t.items()})
-
-    def __sub__(self, o: Poly) -> Poly:
-        return self + (-o)
-
-    def scale(self, k: Coeff) -> Poly:
-        """k p for a number k."""
-        if not k:
-            return self.R.zero()
-        return Poly(self.R, {m: c * k for m, c in self.t.items()})
-
-    def __mul__(self, o: Poly) -> Poly:
-        R = self.R
-        a, b = self.t, o.t
-        if not a or not b:
-            return R.zero()
-        R.charge(len(a) * len(b))
-        if len(a) < len(b):
-            a, b = b, a
-        out: dict[int, Coeff] = {}
-        get = out.get
-        for mb, cb in b.items():
-            for ma, ca in a.items():
-                k = ma + mb
-                out[k] = get(k, 0) + ca * cb
-        t = {m: c for m, c in out.items() if c}
-        high = R.high
-        for m in t:
-            if m & high:
-                raise ExponentOverflow("an exponent exceeds the packed field")
-        return Poly(R, t)
-
-    def __pow__(self, k: int) -> Poly:
-        out = self.R.one()
-        base = self
-        while k:
-            if k & 1:
-                out = out * base
-            k >>= 1
-            if k:
-                base = base * base
-        return out
-
-    def degree(self, g: int) -> int:
-        """Degree in generator g."""
-        s = BITS * g
-        return max(((m >> s) & _FIELD for m in self.t), default=0)
-
-    def diff(self, g: int) -> Poly:
-        """Partial derivative by generator g (the other generators held fixed)."""
-        s = BITS * g
-        one = 1 << s
-        t = {}
-        for m, c in self.t.items():
-            e = (m >> s) & _FIELD
-            if e:
-                t[m - one] = c * e
-        return Poly(self.R, t)
-
-    def select(self, mask: int, present: bool = True) -> Poly:
-        """The terms whose monomial holds (``present``) or lacks every generator of ``mask``
-        (a packed monomial with field 1 for each generator of the set)."""
-        if present:
-            return Poly(self.R, {m: c for m, c in self.t.items() if m & self.R.spread(mask)})
-        return Poly(self.R, {m: c for m, c in self.t.items() if not m & self.R.spread(mask)})
 
 
 class Ring:
@@ -211,7 +73,8 @@ class Ring:
         return Poly(self, {0: 1})
 
     def const(self, c: Coeff) -> Poly:
-        return Poly(self, {0: c} if c else {})
+        c = Fraction(c)
+        return Poly(self, {0: c.numerator}, c.denominator) if c else self.zero()
 
     def gen_index(self, x: sp.Expr) -> int:
         """Index of generator x (added when new)."""
@@ -263,7 +126,7 @@ class Ring:
         if hit is not None:
             return hit
         if x.is_Rational:
-            out = self.const(_coeff(x))
+            out = Poly(self, {0: int(x.p)}, int(x.q)) if x else self.zero()
         elif x.is_Symbol or isinstance(x, sp.Function | sp.Derivative):
             out = self.gen(x)
         elif x.is_Add:
@@ -279,7 +142,8 @@ class Ring:
             if k >= 0:
                 out = self.conv(x.base) ** k
             elif x.base.is_Rational:
-                out = self.const(_coeff(x.base**k))
+                v = x.base**k
+                out = Poly(self, {0: int(v.p)}, int(v.q))
             else:
                 out = Poly(self, {(-k) << (BITS * self.inverse_gen(x.base)): 1})
         else:
@@ -291,7 +155,7 @@ class Ring:
         """The SymPy expression of p (inverse generators as 1/b)."""
         terms = []
         for m, c in p.t.items():
-            c = sp.Rational(c.numerator, c.denominator) if isinstance(c, Fraction) else c
+            c = sp.Rational(c, p.d) if p.d != 1 else c
             f = [self.gens[g] ** e for g, e in self.exponents(m)]
             terms.append(sp.Mul(sp.sympify(c), *f))
         return sp.Add(*terms)
@@ -306,18 +170,31 @@ class Ring:
             D *= self.bases[k] ** degree
         return c, D
 
-    def clear_powers(self, p: Poly) -> tuple[Poly, list[tuple[int, int]]]:
-        """(c, [(inverse generator k, degree K_k)]) with p = c / prod_k b_k^K_k. Bases that are a
-        generator with coefficient 1 (gamma, lambda_k, ...) are cleared by shifting exponents,
-        the others by multiplication."""
+    def clear_powers(
+        self, p: Poly, target: dict[int, int] | None = None
+    ) -> tuple[Poly, list[tuple[int, int]]]:
+        """(c, [(inverse generator k, degree K_k)]) with p = c / prod_k b_k^K_k. K_k is p's
+        degree in 1/b_k, or ``target[k]`` when given (for a common denominator of several
+        polynomials; it must be at least that degree). Bases that are a generator with
+        coefficient 1 (gamma, lambda_k, ...) are cleared by shifting exponents, the others by
+        multiplication."""
+
+        def degree_of(k: int) -> int:
+            d = p.degree(k)
+            if target is None:
+                return d
+            if target.get(k, 0) < d:
+                raise ValueError(f"target degree {target.get(k, 0)} below {d} for {self.gens[k]}")
+            return target.get(k, 0)
+
         powers: list[tuple[int, int]] = []
         monomial = [k for k in sorted(self.bases) if self._is_monomial(k)]
         if p and monomial:
             # one pass: b^K (1/b)^e -> b^(K - e) for every generator base b at once
-            degrees = [(k, p.degree(k)) for k in monomial]
+            degrees = [(k, degree_of(k)) for k in monomial]
             degrees = [(k, d) for k, d in degrees if d]
             moves = [(BITS * k, next(iter(self.base_poly[k].t)), d) for k, d in degrees]
-            t: dict[int, Coeff] = {}
+            t: dict[int, int] = {}
             for m, c in p.t.items():
                 for s, mb, d in moves:
                     e = (m >> s) & _FIELD
@@ -330,16 +207,16 @@ class Ring:
             for m in t:
                 if m & self.high:
                     raise ExponentOverflow("an exponent exceeds the packed field")
-            p = Poly(self, t)
+            p = Poly(self, t, p.d if t else 1)
             powers += degrees
         for k in sorted(set(self.bases) - set(monomial)):
             if not p:
                 break
-            degree = p.degree(k)
+            degree = degree_of(k)
             if degree == 0:
                 continue
             s = BITS * k
-            groups: dict[int, dict[int, Coeff]] = {}
+            groups: dict[int, dict[int, int]] = {}
             for m, c in p.t.items():
                 e = (m >> s) & _FIELD
                 groups.setdefault(e, {})[m - (e << s)] = c
@@ -349,14 +226,14 @@ class Ring:
             for e in range(1, degree + 1):
                 pw[e] = pw[e - 1] * b
             for e, g in groups.items():
-                out.accumulate(Poly(self, g) * pw[degree - e])
+                out.accumulate(Poly(self, g, p.d) * pw[degree - e])
             p = out
             powers.append((k, degree))
         return p, powers
 
     def _is_monomial(self, k: int) -> bool:
         b = self.base_poly[k]
-        return len(b) == 1 and next(iter(b.t.values())) == 1
+        return len(b) == 1 and b.d == 1 and next(iter(b.t.values())) == 1
 
     def is_zero(self, p: Poly) -> bool:
         """p == 0 as a function of independent generators (bases non-zero)."""
@@ -371,7 +248,7 @@ class Ring:
             nums[g] = (v.numerator, v.denominator)
         if len(p.t) > 2_000:
             return self._evaluate_columns(p, nums)
-        groups: dict[int, Coeff] = {}
+        groups: dict[int, int] = {}
         cache: dict[tuple[int, int], tuple[int, int]] = {}
         for m, c in p.t.items():
             a, d = 1, 1
@@ -384,17 +261,14 @@ class Ring:
                 a *= f[0]
                 d *= f[1]
             groups[d] = groups.get(d, 0) + c * a
-        total = Fraction(0)
-        for d, a in groups.items():
-            total += Fraction(a) / d
-        return total
+        return _total(groups, p.d)
 
     def _evaluate_columns(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
         """:meth:`evaluate` for large p: numerators and denominators multiplied column by column
         of the exponent matrix (exact Python ints in NumPy object arrays)."""
-        cols, n_list, d_list = p.columns()
+        cols, n_list = p.columns()
         num = np.array(n_list, dtype=object)
-        den = np.array(d_list, dtype=object)
+        den = np.ones(len(n_list), dtype=object)
         for g, rows, exps in cols:
             n0, d0 = nums[g]
             top = int(exps.max())
@@ -402,20 +276,19 @@ class Ring:
             pd = np.array([d0**e for e in range(top + 1)], dtype=object)
             num[rows] = num[rows] * pn[exps]
             den[rows] = den[rows] * pd[exps]
-        groups: dict[int, Coeff] = {}
+        groups: dict[int, int] = {}
         for a, d in zip(num.tolist(), den.tolist(), strict=True):
             groups[d] = groups.get(d, 0) + a
-        total = Fraction(0)
-        for d, a in groups.items():
-            total += Fraction(a) / d
-        return total
+        return _total(groups, p.d)
 
     def evaluate_mod(self, p: Poly, values: dict[int, Fraction], prime: int) -> int | None:
         """p at ``values`` modulo ``prime`` (< 2**31), vectorized; None when a denominator
         vanishes modulo prime. A non-zero result proves the exact value non-zero."""
-        cols, n_list, d_list = p.columns()
+        if p.d % prime == 0:
+            return None
+        cols, n_list = p.columns()
         num = np.array([a % prime for a in n_list], dtype=np.int64)
-        den = np.array([d % prime for d in d_list], dtype=np.int64)
+        den = np.full(len(n_list), p.d % prime, dtype=np.int64)
         for g, rows, exps in cols:
             v = Fraction(values[g])
             n0, d0 = v.numerator % prime, v.denominator % prime
@@ -443,3 +316,13 @@ class Ring:
         for m in p.t:
             acc |= m
         return {g for g, _ in self.exponents(acc)} if acc else set()
+
+
+def _total(groups: dict[int, int], d: int) -> Fraction:
+    """sum_k a_k / k over ``groups`` {k: a_k}, divided by d: one common denominator, one
+    Fraction."""
+    den = 1
+    for k in groups:
+        den = den * k // math.gcd(den, k)
+    top = sum(a * (den // k) for k, a in groups.items())
+    return Fraction(top, den * d)

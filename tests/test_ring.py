@@ -137,3 +137,43 @@ def test_budget_reaches_derivation_json(derived, monkeypatch) -> None:
     entry = report._decision_json(stopped.decision)
     assert entry["holds"] is None and entry["budget"]["max_work"] == 100
     assert entry["budget"]["reached"] > 100
+
+
+def test_integer_coefficients_over_one_denominator() -> None:
+    """Poly keeps integer numerators over one reduced denominator through every operation."""
+    R = Ring()
+    a = R.conv(x / 2 + y / 3)
+    b = R.conv(x / 6 - 1)
+    assert a.d == 6 and all(isinstance(c, int) for c in a.t.values())
+    s = a + b  # lcm of the denominators
+    assert sp.expand(R.expr(s) - (x / 2 + y / 3 + x / 6 - 1)) == 0
+    p = a * b
+    assert all(isinstance(c, int) for c in p.t.values())
+    assert sp.expand(R.expr(p) - (x / 2 + y / 3) * (x / 6 - 1)) == 0
+    q = R.conv(2 * x / 3) * R.conv(sp.Rational(3, 2))  # 2/3 * 3/2: reduced to d = 1
+    assert q.d == 1 and q.t == {1 << (8 * R.index[x]): 1}
+    assert sp.expand(R.expr(a.scale(Fraction(3, 5))) - sp.Rational(3, 5) * (x / 2 + y / 3)) == 0
+    assert (a - a).d == 1 and not (a - a)
+    from derive.polynomial import Poly
+
+    c = Poly.of(R, {0: Fraction(1, 4), 1: Fraction(1, 6)})
+    assert c.d == 12 and c.t == {0: 3, 1: 2} and c.coeff(0) == Fraction(1, 4)
+
+
+def test_symengine_conversion_keeps_assumptions_and_forms() -> None:
+    """The memoized SymPy <-> SymEngine conversion gives SymPy's own result (srepr), symbols with
+    their assumptions, on a large expression with a shared denominator."""
+    import symengine as se
+
+    from derive.algebra import expand, from_symengine, to_symengine
+
+    J = sp.Symbol("J", positive=True)
+    base = 1 + x**2 + y**2
+    e = sum((J * x**k * sp.sin(y) - y**k / 3) / base**4 for k in range(6)) + sp.Function("W")(x)
+    E = se.expand(to_symengine(e))
+    assert E == se.expand(se.sympify(e))
+    ref = sp.sympify(E).xreplace({sp.Symbol("J"): J, sp.Symbol("x"): x, sp.Symbol("y"): y})
+    out = from_symengine(E, {J, x, y})
+    assert sp.srepr(out) == sp.srepr(ref)
+    assert J in out.free_symbols and sp.Symbol("J") not in out.free_symbols
+    assert sp.srepr(expand(e)) == sp.srepr(ref)
