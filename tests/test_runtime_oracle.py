@@ -87,3 +87,45 @@ def test_structure_reaches_the_c_kernels(structure: str) -> None:
         assert not np.any(moved[theta & (mask == 0)]), a.id
         if structure == "full":
             assert np.all(moved[theta]), a.id
+
+
+def test_fast_path_gate_sends_any_nonfinite_state_to_the_checked_api() -> None:
+    """elsnet.c takes the unchecked kernels only when every state entry is finite (its
+    ``finite_all``, an exponent-bit test): a NaN or an Inf at any position of y must reach the
+    checked API, which reports a library error; subnormal, signed-zero and large entries are
+    finite and evaluate to the same bits through both paths. (y[0:2n], the unhedged reference
+    model, is not a library input: a NaN there only reaches dy.)"""
+    from runtime import native
+    from runtime.errors import SimulationError
+    from runtime.simulate import gain_rows, ref_vector
+
+    sc = load("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}})
+    lib = native.load("spacecraft")
+    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
+    pred = np.array([0] + [0 if a.leader else idx[a.pred] for a in sc.agents], np.int32)
+    params = np.vstack([np.zeros(3)] + [a.params for a in sc.agents])
+    order = np.array([idx[a] for a in sc.order], np.int32)
+    nets = [native.Network(lib, pred, order, params, gain_rows(sc), ref_vector(sc), True,
+                           "dopri5", 1e-6, 1e-9, 1e-5, 1e-12, 0.0, 1000, sc.structure)
+            for _ in range(2)]
+    nets[1].set_checked(True)
+    y0 = initial_state(sc)
+    rng = np.random.default_rng(7)
+    n2 = 2 * len(sc.system.q)
+    positions = sorted({n2, y0.size - 1,
+                        *(n2 + rng.choice(y0.size - n2, 40, replace=False)).tolist()})
+    for pos in positions:
+        for bad in (np.nan, np.inf, -np.inf):
+            y = y0.copy()
+            y[pos] = bad
+            with pytest.raises(SimulationError):
+                nets[0].eval(0.5, y)
+        for odd in (-0.0, 5e-324, -2.2250738585072014e-308, 1e4):
+            y = y0.copy()
+            y[pos] = odd
+            checked = nets[1].eval(0.5, y)  # finite results at these values: OK
+            fast = nets[0].eval(0.5, y)
+            np.testing.assert_array_equal(fast[0], checked[0])
+            np.testing.assert_array_equal(fast[1], checked[1])
+    for net in nets:
+        net.close()

@@ -29,6 +29,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <stddef.h>
+#include <stdint.h>
 #include ELS_HEADER
 /* The generated wrapper source, in this translation unit (build.py does not compile it
  * separately): with -D<SYS>_INTERNAL_UNCHECKED it adds the static, never exported
@@ -277,14 +278,20 @@ static void load_state(const double *y, state_t *x) {
     return ELS_E_LIB;          \
   } while (0)
 
-/* 1 when every entry is finite (x * 0 is 0 for finite x, NaN otherwise; branch-free). */
+/* 1 when every entry is finite: no entry has its 11 exponent bits all set (IEEE 754 binary64).
+ * Branch-free and an integer OR reduction, which the compiler vectorizes (a floating-point sum
+ * cannot be reordered without -ffast-math: it was a serial chain over the whole state, a fifth
+ * of the run time). */
 static int finite_all(const double *p, int n) {
-  double acc = 0;
+  const uint64_t EXP = UINT64_C(0x7ff0000000000000);
+  uint64_t bad = 0;
   int i;
   for (i = 0; i < n; ++i) {
-    acc += p[i] * 0.0;
+    uint64_t u;
+    memcpy(&u, &p[i], sizeof u);
+    bad |= (uint64_t)((u & EXP) == EXP);
   }
-  return acc == 0;
+  return bad == 0;
 }
 
 /* dy = f(t, y); signals into c->sig. Returns ELS_OK or ELS_E_LIB. */
