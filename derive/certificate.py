@@ -23,10 +23,11 @@ import random
 from dataclasses import dataclass, field
 from fractions import Fraction
 
+import symengine as se
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, Point, decide_zero
+from .algebra import Decision, Point, decide_zero, from_symengine, to_symengine
 from .ring import BudgetExceeded, Poly, Ring
 
 MAX_RESIDUAL_TERMS = 400  # failing parts with more terms keep no expression (witness and why)
@@ -352,7 +353,7 @@ class Loop:
             if Mv.det() == 0:
                 return None
             Wv = Mv.inv()
-            dW = {qk: -Wv * sp.Matrix(point.evaluate(a.M.diff(qk))) * Wv for qk in a.q}
+            dW = {qk: -Wv * sp.Matrix(point.evaluate(_diff(a.M, qk))) * Wv for qk in a.q}
             for r in range(a.n):
                 for c in range(r, a.n):
                     for target, v in [(W[r, c], Wv[r, c])] + [
@@ -397,6 +398,21 @@ class Loop:
                     v *= vals[g] ** e
             rest[key] = rest.get(key, 0) + v
         return R.expr(Poly.of(R, {m: c * scale for m, c in rest.items() if c}))
+
+
+_DIFFS: dict[tuple[sp.ImmutableMatrix, sp.Symbol], sp.ImmutableMatrix] = {}
+
+
+def _diff(M: sp.ImmutableMatrix, q: sp.Symbol) -> sp.ImmutableMatrix:
+    """dM/dq, differentiated in SymEngine (cached: every point of every part of every theorem
+    needs it; only its exact values at points are used)."""
+    key = (M, q)
+    if key not in _DIFFS:
+        symbols = M.free_symbols
+        v = se.Symbol(q.name)
+        entries = [from_symengine(se.diff(to_symengine(e), v), symbols) for e in M]
+        _DIFFS[key] = sp.ImmutableMatrix(M.rows, M.cols, entries)
+    return _DIFFS[key]
 
 
 def _nonzero_at(R: Ring, p: Poly, vals: dict[int, Fraction]) -> bool:

@@ -22,7 +22,7 @@ Every theorem takes the estimate structure ("full", "masked") or explicit masks 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import sympy as sp
 
@@ -56,6 +56,37 @@ def _inverse(a: Agent, name: str) -> tuple[sp.Matrix, bool]:
         for c in range(r, n):
             W[r, c] = W[c, r] = sp.Function(f"{name}_{r}{c}")(*a.q)
     return W, False
+
+
+STAND_INS = True  # False: the closed loop holds the entries themselves (tests compare both)
+
+
+def _stand_in(loop: Loop, E: sp.MatrixBase, name: str) -> sp.Matrix:
+    """E with each non-zero entry replaced by a fresh symbol that the loop's ring converts to
+    that entry (:meth:`derive.ring.Ring.define`): the closed loop's SymPy products then handle
+    symbols only, and the large (rational) entries are multiplied out once, exactly, in the
+    ring. The residual is the same polynomial."""
+    if not STAND_INS:
+        return sp.Matrix(E)
+    out = sp.zeros(E.rows, E.cols)
+    for r in range(E.rows):
+        for c in range(E.cols):
+            if E[r, c] != 0:
+                out[r, c] = sp.Dummy(f"{name}_{r}_{c}", real=True)
+                loop.ring.define(out[r, c], E[r, c])
+    return out
+
+
+def _stand_ins(
+    loop: Loop, agents: list[Agent], regs: dict[str, Regressor]
+) -> tuple[list[Agent], dict[str, Regressor]]:
+    """Copies of ``agents`` with stand-in C and G, and of ``regs`` with stand-in phi (M, and
+    every agent kept for M^-1, unchanged)."""
+    out = [replace(a, C=_stand_in(loop, a.C, f"C{a.tag}"), G=_stand_in(loop, a.G, f"G{a.tag}"))
+           for a in agents]
+    sym = {k: r if r.phi is None else replace(r, phi=_stand_in(loop, r.phi, f"phi_{k}"))
+           for k, r in regs.items()}
+    return out, sym
 
 
 def _masks(structure: str | Masks, regs: dict[str, Regressor], blocks: tuple, n: int) -> Masks:
@@ -152,10 +183,12 @@ def _leader_loop(
     """Theorem 1's loop with a free injection u into the leader's plant, and the cross term."""
     n = a.n
     g = cl.Gains.symbols(n)
-    law = cl.leader(a, regs, _masks(structure, regs, cl.LEADER_BLOCKS, n), g)
     P = cl.general_P(n)
     A, B = cl.reference_matrices(n, g.kp, g.kv)
-    loop = Loop(law.e, P, A)
+    loop = Loop(sp.zeros(2 * n, 1), P, A)
+    (a_sym,), sym = _stand_ins(loop, [a], regs)
+    law = cl.leader(a, sym, _masks(structure, regs, cl.LEADER_BLOCKS, n), g)
+    loop.e = law.e
     W, explicit = _inverse(a, "Minv")
     if not explicit:
         loop.placeholders.append((a, W))
@@ -164,7 +197,7 @@ def _leader_loop(
     s = law.s(P)
     _blocks(loop, law, s, g.gamma, W)
     _K(loop, law, law.K_rate(s, g, dtau), W, g.Lambda.inv())
-    qdd = cl.plant_acceleration(W, a, law.tau_ad + dtau, u)
+    qdd = cl.plant_acceleration(W, a_sym, law.tau_ad + dtau, u)
     i = law.inputs
     dqm, dqdm = cl.reference_rates(i["qm"], i["qdm"], i["r"], law.hedge(dtau), g)
     for syms, rates in ((i["q"], i["qd"]), (i["qd"], qdd), (i["qm"], dqm), (i["qdm"], dqdm)):
@@ -211,10 +244,12 @@ def _follower_loop(
     term."""
     n = leader.n
     g = cl.Gains.symbols(n)
-    law = cl.follower(leader, follower, regs, _masks(structure, regs, cl.FOLLOWER_BLOCKS, n), g)
     P = cl.general_P(n)
     A, B = cl.reference_matrices(n, g.kp, g.kv)
-    loop = Loop(law.e, P, A)
+    loop = Loop(sp.zeros(2 * n, 1), P, A)
+    (lead_sym, foll_sym), sym = _stand_ins(loop, [leader, follower], regs)
+    law = cl.follower(leader, follower, sym, _masks(structure, regs, cl.FOLLOWER_BLOCKS, n), g)
+    loop.e = law.e
     Wi, explicit_i = _inverse(leader, "Minv_i")
     Wj, explicit_j = _inverse(follower, "Minv_j")
     if not explicit_i:
@@ -227,8 +262,8 @@ def _follower_loop(
     _blocks(loop, law, s, g.gamma, Wj)
     _K(loop, law, law.K_rate(s, g, dtau), leader.M * Wj, Wi * g.Lambda.inv())
     i = law.inputs
-    qdd_j = cl.plant_acceleration(Wj, follower, law.tau_ad + dtau)
-    qdd_i = cl.plant_acceleration(Wi, leader, i["tau_i"], law.hedge(dtau) + u)
+    qdd_j = cl.plant_acceleration(Wj, foll_sym, law.tau_ad + dtau)
+    qdd_i = cl.plant_acceleration(Wi, lead_sym, i["tau_i"], law.hedge(dtau) + u)
     for syms, rates in (
         (i["q_i"], i["qd_i"]),
         (i["qd_i"], qdd_i),

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from . import linear_form
 from .algebra import Point, angles_of, expand
 from .errors import NoFiniteFactorizationError
 
@@ -114,11 +115,27 @@ def _terms(e: sp.Expr, params: set[sp.Symbol]) -> list[tuple[sp.Expr, sp.Expr]]:
 def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) -> Regressor:
     """Write E = Theta* phi; raise :class:`NoFiniteFactorizationError` if impossible.
 
+    Entries that the exact ring holds with every generator either a parameter or a state
+    function, and denominators only in the state, are split there (:mod:`derive.linear_form`);
+    the others (parameter denominators, mixed factors, refusals) in SymPy. Both give the same
+    Theta* and phi for polynomial entries; rational phi entries are written as an expanded
+    numerator over the factored state denominator.
+
     Args:
         name: the matrix's name, used in errors and in the result.
         E: rows x cols matrix in parameters p and state symbols x.
         parameters: the symbols p that Theta* may depend on (all others are state).
     """
+    fast = linear_form.groups(E, parameters)
+    if fast is not None:
+        return _assemble(name, E, fast)
+    return _factorize_sympy(name, E, parameters)
+
+
+def _factorize_sympy(
+    name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]
+) -> Regressor:
+    """:func:`factorize` by SymPy expansion (any entries; the refusals name the factor)."""
     params = set(parameters)
     by_theta: dict[sp.Expr, dict[tuple[int, int], list[sp.Expr]]] = defaultdict(dict)
     for r in range(E.rows):
@@ -150,13 +167,19 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
         else:
             merged[key] = [scale * theta, dict(normal)]
     groups = sorted(merged.values(), key=lambda g: sp.default_sort_key(g[0].as_coeff_Mul()[1]))
+    for group in groups:
+        scale, theta = sp.factor_terms(group[0]).as_coeff_Mul()
+        group[0], group[1] = theta, {rc: expand(scale * x) for rc, x in group[1].items()}
+    return _assemble(name, E, groups)
+
+
+def _assemble(name: str, E: sp.MatrixBase, groups: list) -> Regressor:
+    """The Regressor of ``groups`` [theta_k, {(row, col): E_k entry}] (theta_k clean, numbers in
+    the entries), in their order."""
     theta_list: list[sp.Expr] = []
     columns: list[tuple[int, int]] = []  # (k, row)
     phi_rows: list[list[sp.Expr]] = []
     for k, (theta, entries) in enumerate(groups):
-        # Numbers and sign go into phi, so theta is a clean parameter combination.
-        scale, theta = sp.factor_terms(theta).as_coeff_Mul()
-        entries = {rc: expand(scale * x) for rc, x in entries.items()}
         theta_list.append(theta)
         for r in sorted({rc[0] for rc in entries}):
             columns.append((k, r))

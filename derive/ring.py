@@ -54,6 +54,7 @@ class Ring:
         self.work = 0
         self.max_work = max_work
         self._memo: dict[sp.Expr, Poly] = {}
+        self.defined: dict[sp.Symbol, sp.Expr] = {}  # see define
 
     # -- bookkeeping -------------------------------------------------------------------------
     def charge(self, work: int) -> None:
@@ -108,6 +109,13 @@ class Ring:
         raise NotImplementedError
 
     # -- conversion --------------------------------------------------------------------------
+    def define(self, symbol: sp.Symbol, value: sp.Expr) -> None:
+        """Convert ``symbol`` as ``value`` from now on (never a generator): a large expression
+        can enter SymPy products as one symbol and be expanded only here, exactly."""
+        if symbol in self.index:
+            raise ValueError(f"{symbol} is already a generator")
+        self.defined[symbol] = value
+
     def inverse_gen(self, base: sp.Expr) -> int:
         """The generator standing for 1/base (base != 0 by assumption)."""
         k = self.inverse_of.get(base)
@@ -127,6 +135,8 @@ class Ring:
             return hit
         if x.is_Rational:
             out = Poly(self, {0: int(x.p)}, int(x.q)) if x else self.zero()
+        elif x.is_Symbol and x in self.defined:
+            out = self.conv(self.defined[x])
         elif x.is_Symbol or isinstance(x, sp.Function | sp.Derivative):
             out = self.gen(x)
         elif x.is_Add:

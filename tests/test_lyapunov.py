@@ -154,3 +154,24 @@ def test_theorem_2_needs_a_scalar_lambda_for_non_diagonal_inertia(derived) -> No
     R, Rq = loop.residual()
     assert loop.decide(R.select(loop.ring.mask(loop.injection), present=False)).holds is True
     assert loop.decide(Rq).holds is True
+
+
+@pytest.mark.parametrize("name", ["pendulum", "planar_arm2", "spacecraft"])
+def test_stand_ins_give_the_same_residual(name: str, derived, monkeypatch) -> None:
+    """C, G and phi enter the closed loop as symbols the ring converts to the entries: the
+    residual is exactly the one of the closed loop built with the entries themselves."""
+    from derive.algebra import ring_identity
+
+    der = derived(name)
+    regs = {k: der.regressors[k] for k in ("M", "C", "G")}
+    out = {}
+    for flag in (True, False):
+        monkeypatch.setattr(lyapunov, "STAND_INS", flag)
+        loop, _ = lyapunov._leader_loop(der.own, regs, "full")
+        R, Rq = loop.residual()
+        out[flag] = (loop.ring.expr(R), loop.ring.expr(Rq))
+        if flag:
+            assert loop.ring.defined  # the stand-ins were used
+    for a, b in zip(out[True], out[False], strict=True):
+        assert ring_identity(a - b)
+    assert not ring_identity(out[True][0] - out[False][0] + 1)
