@@ -69,6 +69,14 @@ def defines(system: str) -> list[str]:
     return out
 
 
+_MEMO: dict[tuple, Path] = {}
+
+
+def _stat(f: Path) -> tuple:
+    st = f.stat()
+    return (str(f), st.st_ino, st.st_mtime_ns, st.st_size)
+
+
 def library_path(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
     """Path of the compiled runtime for ``system``; compiles it when absent or stale."""
     gen = gen or generated_dir(system)
@@ -76,9 +84,15 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     srcs = _sources(system, gen)
     if shutil.which(cc) is None:
         raise BuildError(system, f"C compiler {cc!r} not found")
+    files = srcs + [gen / f"{system}.h", gen / f"{system}_kernels.h"]
+    # Sources unchanged since the last call (same inode, mtime and size, taken before reading):
+    # the same library, without reading and hashing them again (a campaign asks per run).
+    sig = (cc, str(cache_root()), *(_stat(f) for f in files))
+    known = _MEMO.get(sig)
+    if known is not None and known.is_file():
+        return known
     # Snapshot every source once: the hash and the compile see the same bytes even if
     # generated/<system>/ is being rewritten meanwhile.
-    files = srcs + [gen / f"{system}.h", gen / f"{system}_kernels.h"]
     blobs = {f.name: f.read_bytes() for f in files}
     h = hashlib.sha256()
     for name, data in blobs.items():
@@ -87,6 +101,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     out_dir = cache_root() / f"{system}-{h.hexdigest()[:16]}"
     lib = out_dir / f"libelsnet_{system}.so"
     if lib.is_file():
+        _MEMO[sig] = lib
         return lib
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir) as work:
@@ -105,6 +120,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
         tmp = wd / lib.name
         _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
         os.replace(tmp, lib)
+    _MEMO[sig] = lib
     return lib
 
 
