@@ -9,6 +9,10 @@ The text passes depend on CasADi 3.8.2's layout (checked by the self-test after 
   ``<system>_kernels.h``; ``<SYSTEM>_FLOAT32`` selects float), the export macro is dropped;
 - the broken ``CASADI_CODEGEN_PREFIX`` branch (it pastes ``CODEGEN_PREFIX``) is fixed;
 - ``(void)`` casts silence the unused ``iw``/``w``/``mem`` kernel parameters;
+- CasADi's optional-argument tests (``arg[i]? arg[i][j] : 0``, ``if (res[i]!=0) res[i][j]=``)
+  are dropped: every ``arg[i]`` and ``res[i]`` a kernel reads or writes must point to a buffer of
+  its size (the wrapper always passes them all; the header says so). CasADi 3.8.2 has no option
+  for this (casadi/casadi#2541, open); the tests cost about a sixth of a kernel's instructions;
 - float variant: libm calls become their ``f`` forms and floating literals get an ``f`` suffix,
   so no double operation is left (checked with ``nm`` and the assembly in the self-test).
 """
@@ -21,6 +25,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from .errors import CodegenError
+
 META = ("checkout", "release", "incref", "decref", "n_in", "n_out", "default_in", "name_in",
         "name_out", "sparsity_in", "sparsity_out", "work", "work_bytes")
 CONFIG = ("_casadi_version", "_casadi_int_size", "_casadi_real_size")
@@ -30,6 +36,8 @@ _DEF = re.compile(r"^CASADI_SYMBOL_EXPORT [^(]*?\b(\w+)\(")
 _KERNEL = re.compile(r"^static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
                      r"casadi_int\* iw, casadi_real\* w, int mem\) \{$")
 _LIBM_CALL = re.compile(r"(?<![\w.])(" + "|".join(LIBM) + r")\s*\(")
+_ARG_READ = re.compile(r"\barg\[(\d+)\]\? (arg\[\1\]\[\d+\]) : 0")
+_RES_WRITE = re.compile(r"\bif \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)")
 _LITERAL = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
 
 
@@ -111,6 +119,10 @@ def source(src: str, fnames: list[str], system: str, banner: str, single: bool) 
     s = s.replace("/* Configuration this file was compiled with */\n", "")
     s = re.sub(r"\n{3,}", "\n\n", s)
     s = _types(s, system)
+    s = _RES_WRITE.sub(r"\2", _ARG_READ.sub(r"\2", s))
+    if re.search(r"\b(arg|res)\[\d+\]\s*(\?|!=)", s):
+        raise CodegenError(f"{system}: CasADi's kernel layout changed (an optional-argument "
+                           "test is left after the text pass); see derive.codegen.emit")
     s = _drop_unused_helpers(s)
     s = s.replace("#if __STDC_VERSION__ < 199901L", f"#if !{C99}")
     s = s.replace("static inline ", f"static {system.upper()}_INLINE ")
@@ -195,7 +207,9 @@ def header(hdr: str, fnames: list[str], system: str, banner: str) -> str:
              f"defined (link lib{system}_f32.a), else double (lib{system}.a). */\n"
              f"#ifdef {S}_FLOAT32\ntypedef float {system}_real;\n#else\n"
              f"typedef double {system}_real;\n#endif\n/** Integer type of kernel work arrays. */\n"
-             f"typedef int {system}_int;\n\n")
+             f"typedef int {system}_int;\n\n"
+             "/** Kernels: every arg[i] and res[i] must point to a buffer of its size (no null "
+             "pointer for an unused input or output). */\n")
     body = body.replace('#ifdef __cplusplus\nextern "C" {\n#endif\n',
                         '#ifdef __cplusplus\nextern "C" {\n#endif\n\n' + types, 1)
     guard = f"{S}_KERNELS_H"
