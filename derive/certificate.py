@@ -28,6 +28,7 @@ import sympy as sp
 
 from .agent import Agent
 from .algebra import Decision, Point, decide_zero, from_symengine, to_symengine
+from .products import Products
 from .ring import BudgetExceeded, Poly, Ring
 
 MAX_RESIDUAL_TERMS = 400  # failing parts with more terms keep no expression (witness and why)
@@ -107,6 +108,7 @@ class Loop:
     ring: Ring = field(default_factory=lambda: Ring(MAX_WORK))
     _rules: dict[tuple[int, sp.Symbol], Poly | None] = field(default_factory=dict)
     _powers: list[tuple[int, int]] = field(default_factory=list)  # of the last decide
+    _plans: dict[int, Products] = field(default_factory=dict)  # id(poly) -> its products
 
     def term(
         self, X: sp.Matrix, Y: sp.Matrix, scale: sp.Expr, symbols: list, rates: list
@@ -181,14 +183,20 @@ class Loop:
         Ve = sum((e[r] * Pe[r] for r in range(n2)), R.zero())
         Ae = [sum((A[r][c] * e[c] for c in range(n2) if A[r][c]), R.zero()) for r in range(n2)]
         total = R.zero()  # e^T Q e = -2 e^T P A e, then the chain rule
+        pairs: list[tuple[int, Poly, Poly]] = []  # total = sum k a b (for evaluation)
+
+        def add(k: int, a: Poly, b: Poly) -> None:
+            pairs.append((k, a, b))
+            total.accumulate((a * b).scale(k) if k != 1 else a * b)
+
         for r in range(n2):
-            total.accumulate((Pe[r] * Ae[r]).scale(-2))
+            add(-2, Pe[r], Ae[r])
         flows = {s: R.conv(f) for s, f in self.flows.items()}
         for s, f in flows.items():
             if s not in self.estimates and f:
                 d = self.total_diff(Ve, s)
                 if d:
-                    total.accumulate(d * f)
+                    add(1, d, f)
         Vsum = R.zero()
         for X, Y, scale, syms in self.weights:
             Xr, Yr = _matrix(R, X), _matrix(R, Y)
@@ -201,16 +209,51 @@ class Loop:
             V = V * R.conv(scale)
             for s, d in gradient(R, V, syms).items():
                 if d and flows[s]:
-                    total.accumulate(d * flows[s])
+                    add(1, d, flows[s])
             Vsum.accumulate(V)
         Rq = R.zero()
+        q_pairs: list[tuple[int, Poly, Poly]] = []
         for s in self.weight_states:
             f = flows.get(s)
             if f:
                 d = self.total_diff(Vsum, s)
                 if d:
+                    q_pairs.append((1, d, f))
                     Rq.accumulate(d * f)
+        self._plans[id(total)] = Products(R, pairs)
+        self._plans[id(Rq)] = Products(R, q_pairs)
         return total, Rq
+
+    def split(self, p: Poly, mask: int) -> tuple[Poly, Poly]:
+        """(terms of p holding a generator of ``mask``, terms free of them), each evaluated
+        through p's products when p has them."""
+        holding, free = p.select(mask), p.select(mask, present=False)
+        plan = self._plans.get(id(p))
+        if plan is not None:
+            self._plans[id(holding)] = plan.restricted(mask, True)
+            self._plans[id(free)] = plan.restricted(mask, False)
+        return holding, free
+
+    def _nonzero(self, p: Poly, vals: dict[int, Fraction]) -> bool:
+        """:func:`_nonzero_at`, through p's products when it has them (a large p)."""
+        plan = self._plans.get(id(p))
+        if plan is None or len(p) <= EXACT_TERMS:
+            return _nonzero_at(self.ring, p, vals)
+        for prime in PRIMES:
+            v = plan.mod(vals, prime)
+            if v is not None:
+                return v != 0
+        exact = plan.exact(vals)
+        return _nonzero_at(self.ring, p, vals) if exact is None else exact != 0
+
+    def _exact(self, p: Poly, vals: dict[int, Fraction]) -> Fraction:
+        """The exact value of p at ``vals``, through its products when it has them."""
+        plan = self._plans.get(id(p))
+        if plan is not None and len(p) > EXACT_TERMS:
+            v = plan.exact(vals)
+            if v is not None:
+                return v
+        return self.ring.evaluate(p, vals)
 
     # -- decisions -----------------------------------------------------------------------------
     def decide(self, p: Poly) -> Decision:
@@ -249,7 +292,7 @@ class Loop:
             for k, x in enumerate(R.gens)
             if k not in R.bases
         }
-        return self._inverses(p, vals) and _nonzero_at(R, p, vals)
+        return self._inverses(p, vals) and self._nonzero(p, vals)
 
     def _involved(self, cleared: Poly) -> str:
         R = self.ring
@@ -275,9 +318,9 @@ class Loop:
             for x in plain:
                 num = rng.randint(1, 20) if x.is_positive else rng.randint(-20, 20)
                 vals[R.index[x]] = Fraction(num, 7 if x.is_positive else 11)
-            if not self._inverses(p, vals) or not _nonzero_at(R, p, vals):
+            if not self._inverses(p, vals) or not self._nonzero(p, vals):
                 continue
-            value = R.evaluate(p, vals)
+            value = self._exact(p, vals)
             if value:
                 return _rational(value)
         return None
@@ -375,9 +418,9 @@ class Loop:
         for k, d in self._powers:
             scale *= vals[k] ** d
         if not kept:
-            if not _nonzero_at(R, p, vals):
+            if not self._nonzero(p, vals):
                 return sp.Integer(0)
-            return _rational(R.evaluate(p, vals) * scale)
+            return _rational(self._exact(p, vals) * scale)
         # a polynomial in the angles kept symbolic: non-zero proves non-zero at angle + 2 pi k.
         # A large one is first screened with the kept angles at random values (non-zero there
         # proves the polynomial in them non-zero; zero proves nothing and counts as zero).
@@ -386,7 +429,7 @@ class Loop:
             other = random.Random(23)
             for k in kept:
                 screen[k] = Fraction(other.randint(-97, 97), other.randint(1, 89))
-            if not _nonzero_at(R, p, screen):
+            if not self._nonzero(p, screen):
                 return sp.Integer(0)
         rest: dict[int, Fraction] = {}
         for m, c in p.t.items():

@@ -130,8 +130,8 @@ def _parts(loop: Loop, cross: sp.Expr) -> tuple[dict[str, Decision], bool | None
     named: bool | None = None
     if loop.injection:
         mask = K.mask(loop.injection)
-        pieces["injection"] = Ru = R.select(mask)
-        R = R.select(mask, present=False)
+        Ru, R = loop.split(R, mask)
+        pieces["injection"] = Ru
         try:
             named = K.is_zero(Ru - K.conv(cross)) or None
         except BudgetExceeded:

@@ -97,10 +97,16 @@ class Poly:
             width = max((max(m.bit_length() for m in keys) + 7) // 8, 1) if keys else 1
             raw = b"".join(m.to_bytes(width, "little") for m in keys)
             E = np.frombuffer(raw, dtype=np.uint8).reshape(len(keys), width)
-            cols = []
-            for g in np.nonzero(E.any(axis=0))[0]:
-                rows = np.nonzero(E[:, g])[0]
-                cols.append((int(g), rows, E[rows, g]))
+            rows, gens = np.nonzero(E)  # one contiguous pass, row-major
+            order = np.argsort(gens, kind="stable")  # grouped by generator, rows ascending
+            rows, gens = rows[order], gens[order]
+            exps = E[rows, gens]
+            starts = np.flatnonzero(np.diff(gens)) + 1
+            cols = [
+                (int(gens[a]), rows[a:b], exps[a:b])
+                for a, b in zip(np.r_[0, starts], np.r_[starts, len(gens)], strict=True)
+                if b > a
+            ]
             self._columns = (cols, [self.t[m] for m in keys])
         return self._columns
 

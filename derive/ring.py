@@ -252,10 +252,11 @@ class Ring:
     def evaluate(self, p: Poly, values: dict[int, Fraction]) -> Fraction:
         """p at exact values of its generators (generator index -> value). Integer arithmetic:
         terms are summed per denominator (few distinct ones), one Fraction per group."""
-        nums: dict[int, tuple[int, int]] = {}
-        for g, v in values.items():
-            v = Fraction(v)
-            nums[g] = (v.numerator, v.denominator)
+        return self.evaluate_split(p, split_values(values))
+
+    def evaluate_split(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
+        """:meth:`evaluate` with the values given as (numerator, denominator) pairs
+        (:func:`split_values`, once for many polynomials)."""
         if len(p.t) > 2_000:
             return self._evaluate_columns(p, nums)
         groups: dict[int, int] = {}
@@ -326,6 +327,15 @@ class Ring:
         for m in p.t:
             acc |= m
         return {g for g, _ in self.exponents(acc)} if acc else set()
+
+
+def split_values(values: dict[int, Fraction]) -> dict[int, tuple[int, int]]:
+    """Generator values as exact (numerator, denominator) integer pairs."""
+    out = {}
+    for g, v in values.items():
+        v = Fraction(v)
+        out[g] = (v.numerator, v.denominator)
+    return out
 
 
 def _total(groups: dict[int, int], d: int) -> Fraction:
