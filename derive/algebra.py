@@ -404,6 +404,9 @@ def decide_matrix_zero(E: sp.MatrixBase, **kwargs: object) -> Decision:
     return Decision(holds, residual, witness, why)
 
 
+FACTOR_TERMS = 100  # determinants up to this many terms are factored (see _ring_inverse)
+
+
 def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
     """Fraction-free inverse: returns (A, d) with M^-1 = A / d, A and d without common denominators
     beyond those of M's entries (M = N / c with polynomial N, M^-1 = c adj(N) / det(N)).
@@ -412,8 +415,8 @@ def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
     (:mod:`derive.determinant`): c = prod_b b^K_b over the entries' symbolic denominator bases b
     (K_b the highest power of 1/b in any entry) times the lcm of their number denominators (of a
     polynomial entry only when it is a single term, as ``sp.fraction(sp.cancel(e))`` has it, so
-    that polynomial M gives the same A and d as SymPy's Berkowitz); det N is factored. Entries
-    the ring cannot hold fall back to SymPy."""
+    that polynomial M gives the same A and d as SymPy's Berkowitz); det N is factored when it
+    has at most FACTOR_TERMS terms. Entries the ring cannot hold fall back to SymPy."""
     if M.rows == 1:
         num, den = sp.fraction(sp.cancel(M[0, 0]))
         return sp.ImmutableMatrix([[den]]), num
@@ -441,7 +444,12 @@ def _ring_inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
         raise TypeError("nested denominators")  # a base holding a denominator itself
     c = sp.Integer(scale) * sp.Mul(*[R.bases[k] ** K for k, K in sorted(target.items()) if K])
     minors = Minors(R, N)
-    det = sp.factor(R.expr(minors.det()))
+    det_poly = minors.det()
+    det = R.expr(det_poly)
+    # SymPy's factor takes seconds to minutes on the larger trigonometric determinants (5-link
+    # arm: 180 terms, 4.5 s); above FACTOR_TERMS only the number and monomial content is pulled
+    # out (any exact form serves the certificates and the code).
+    det = sp.factor(det) if len(det_poly) <= FACTOR_TERMS else sp.factor_terms(det)
     adj = sp.Matrix([[R.expr(p) for p in row] for row in minors.adjugate()])
     return sp.ImmutableMatrix(adj * c), det
 

@@ -16,8 +16,10 @@ from .algebra import (
     has_symbolic_denominator,
     tidy,
 )
+from .determinant import Minors
 from .errors import NotPositiveDefiniteError
 from .lagrange import Dynamics
+from .ring import BudgetExceeded, ExponentOverflow, Ring
 
 
 def M_symmetric(dyn: Dynamics) -> Decision:
@@ -46,8 +48,18 @@ def skew_Mdot_minus_2C(dyn: Dynamics) -> Decision:
 
 
 def leading_minors(M: sp.MatrixBase) -> list[sp.Expr]:
-    """The n leading principal minors of M (Sylvester's criterion)."""
-    return [tidy(M[:k, :k].det(method="berkowitz")) for k in range(1, M.rows + 1)]
+    """The n leading principal minors of M (Sylvester's criterion), expanded: computed exactly
+    in the ring (:mod:`derive.determinant`, minors shared between sizes) for polynomial M, else
+    by SymPy's Berkowitz."""
+    R = Ring()
+    try:
+        N = [[R.conv(M[r, c]) for c in range(M.cols)] for r in range(M.rows)]
+    except (TypeError, BudgetExceeded, ExponentOverflow):
+        N = None
+    if N is None or R.bases:
+        return [tidy(M[:k, :k].det(method="berkowitz")) for k in range(1, M.rows + 1)]
+    minors = Minors(R, N)
+    return [R.expr(minors.minor(tuple(range(k)), tuple(range(k)))) for k in range(1, M.rows + 1)]
 
 
 def M_positive_definite(dyn: Dynamics, samples: int = 64, seed: int = 7) -> Decision:

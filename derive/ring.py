@@ -19,19 +19,19 @@ raises :class:`BudgetExceeded`, so a proof is bounded and reproducible (no wall 
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterable
 from fractions import Fraction
 
-import numpy as np
 import sympy as sp
 
+from . import evaluation
+from .evaluation import split_values
 from .polynomial import BITS, BudgetExceeded, Coeff, ExponentOverflow, Poly
 from .polynomial import FIELD as _FIELD
 
 __all__ = ["BITS", "BudgetExceeded", "Coeff", "DEFAULT_MAX_WORK", "ExponentOverflow", "Poly",
-           "Ring"]
+           "Ring", "split_values"]
 
 _NONZERO = re.compile(rb"[^\x00]")
 DEFAULT_MAX_WORK = 400_000_000  # term products per ring (one theorem pair); see BudgetExceeded
@@ -250,76 +250,18 @@ class Ring:
         return not self.clear(p)[0]
 
     def evaluate(self, p: Poly, values: dict[int, Fraction]) -> Fraction:
-        """p at exact values of its generators (generator index -> value). Integer arithmetic:
-        terms are summed per denominator (few distinct ones), one Fraction per group."""
-        return self.evaluate_split(p, split_values(values))
+        """p at exact values of its generators (generator index -> value);
+        :func:`derive.evaluation.exact`."""
+        return evaluation.exact(self, p, split_values(values))
 
     def evaluate_split(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
-        """:meth:`evaluate` with the values given as (numerator, denominator) pairs
+        """:meth:`evaluate` with the values as (numerator, denominator) pairs
         (:func:`split_values`, once for many polynomials)."""
-        if len(p.t) > 2_000:
-            return self._evaluate_columns(p, nums)
-        groups: dict[int, int] = {}
-        cache: dict[tuple[int, int], tuple[int, int]] = {}
-        for m, c in p.t.items():
-            a, d = 1, 1
-            for g, e in self.exponents(m):
-                key = (g, e)
-                f = cache.get(key)
-                if f is None:
-                    n0, d0 = nums[g]
-                    f = cache[key] = (n0**e, d0**e)
-                a *= f[0]
-                d *= f[1]
-            groups[d] = groups.get(d, 0) + c * a
-        return _total(groups, p.d)
-
-    def _evaluate_columns(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
-        """:meth:`evaluate` for large p: numerators and denominators multiplied column by column
-        of the exponent matrix (exact Python ints in NumPy object arrays)."""
-        cols, n_list = p.columns()
-        num = np.array(n_list, dtype=object)
-        den = np.ones(len(n_list), dtype=object)
-        for g, rows, exps in cols:
-            n0, d0 = nums[g]
-            top = int(exps.max())
-            pn = np.array([n0**e for e in range(top + 1)], dtype=object)
-            pd = np.array([d0**e for e in range(top + 1)], dtype=object)
-            num[rows] = num[rows] * pn[exps]
-            den[rows] = den[rows] * pd[exps]
-        groups: dict[int, int] = {}
-        for a, d in zip(num.tolist(), den.tolist(), strict=True):
-            groups[d] = groups.get(d, 0) + a
-        return _total(groups, p.d)
+        return evaluation.exact(self, p, nums)
 
     def evaluate_mod(self, p: Poly, values: dict[int, Fraction], prime: int) -> int | None:
-        """p at ``values`` modulo ``prime`` (< 2**31), vectorized; None when a denominator
-        vanishes modulo prime. A non-zero result proves the exact value non-zero."""
-        if p.d % prime == 0:
-            return None
-        cols, n_list = p.columns()
-        num = np.array([a % prime for a in n_list], dtype=np.int64)
-        den = np.full(len(n_list), p.d % prime, dtype=np.int64)
-        for g, rows, exps in cols:
-            v = Fraction(values[g])
-            n0, d0 = v.numerator % prime, v.denominator % prime
-            if d0 == 0:
-                return None
-            top = int(exps.max())
-            pn = np.array([pow(n0, e, prime) for e in range(top + 1)], dtype=np.int64)
-            pd = np.array([pow(d0, e, prime) for e in range(top + 1)], dtype=np.int64)
-            num[rows] = num[rows] * pn[exps] % prime
-            den[rows] = den[rows] * pd[exps] % prime
-        if np.any(den == 0):
-            return None
-        inv = np.ones_like(den)  # den^(prime - 2) by squaring: the inverses modulo prime
-        base, k = den.copy(), prime - 2
-        while k:
-            if k & 1:
-                inv = inv * base % prime
-            base = base * base % prime
-            k >>= 1
-        return int((num * inv % prime).sum() % prime)
+        """p at ``values`` modulo ``prime``; :func:`derive.evaluation.modular`."""
+        return evaluation.modular(p, values, prime)
 
     def used(self, p: Poly) -> set[int]:
         """Generators occurring in p."""
@@ -327,22 +269,3 @@ class Ring:
         for m in p.t:
             acc |= m
         return {g for g, _ in self.exponents(acc)} if acc else set()
-
-
-def split_values(values: dict[int, Fraction]) -> dict[int, tuple[int, int]]:
-    """Generator values as exact (numerator, denominator) integer pairs."""
-    out = {}
-    for g, v in values.items():
-        v = Fraction(v)
-        out[g] = (v.numerator, v.denominator)
-    return out
-
-
-def _total(groups: dict[int, int], d: int) -> Fraction:
-    """sum_k a_k / k over ``groups`` {k: a_k}, divided by d: one common denominator, one
-    Fraction."""
-    den = 1
-    for k in groups:
-        den = den * k // math.gcd(den, k)
-    top = sum(a * (den // k) for k, a in groups.items())
-    return Fraction(top, den * d)

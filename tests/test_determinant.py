@@ -71,3 +71,15 @@ def test_rational_inverse_is_exact() -> None:
     assert all(R.is_zero(R.conv(e)) for e in E)
     # and the identity is not vacuous: a perturbed A fails it
     assert not R.is_zero(R.conv((M * (A + sp.eye(3)) - d * sp.eye(3))[0, 0]))
+
+
+@pytest.mark.parametrize("name", ["spacecraft_full", "planar_arm2", "planar_arm3", "arm4"])
+def test_leading_minors_are_sympys_term_for_term(name: str) -> None:
+    """Sylvester's minors from the ring equal SymPy's expanded Berkowitz minors (srepr)."""
+    from derive.algebra import tidy
+    from derive.properties import leading_minors
+
+    M = dynamics(_spec(name)).M
+    ours = leading_minors(M)
+    ref = [tidy(M[:k, :k].det(method="berkowitz")) for k in range(1, M.rows + 1)]
+    assert [sp.srepr(a) for a in ours] == [sp.srepr(b) for b in ref]
