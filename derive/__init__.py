@@ -47,6 +47,7 @@ def System(  # noqa: N802 - a constructor-like factory
     description: str = "",
     labels: dict | None = None,
     units: dict | None = None,
+    lambda_form: str = "diagonal",
 ) -> SystemSpec:
     """A validated system from keywords, the same contract as a ``derive/systems/*.py`` module.
 
@@ -64,6 +65,9 @@ def System(  # noqa: N802 - a constructor-like factory
         kind: "lagrangian" or "euler_poincare".
         description: one line.
         labels, units: ``{"q": [n strings], "qd": [n strings]}`` (defaults q_k / qd_k and "").
+        lambda_form: the form of the K_tau gain Lambda the proofs and the library use:
+            "diagonal" (diag(lambda_k), the paper) or "scalar" (lambda I); see
+            ``derive/gain_form.py``.
 
     Raises:
         SystemNameError, SystemDefinitionError, NotLinearInParametersError: naming the
@@ -75,7 +79,7 @@ def System(  # noqa: N802 - a constructor-like factory
              "physical_parameters": physical_parameters, "physical_nominal": physical_nominal}
     return spec_from_fields(
         name, DESCRIPTION=description or name, KIND=kind, q=q, qd=qd, LABELS=labels,
-        UNITS=units, **{k: v for k, v in given.items() if v is not None},
+        UNITS=units, LAMBDA_FORM=lambda_form, **{k: v for k, v in given.items() if v is not None},
     )
 
 

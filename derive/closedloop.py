@@ -16,7 +16,8 @@ matrices; C arrays of a matrix are column-major, entry (r, c) at r + rows * c):
   the rate of masked-out entries is 0.
 - K_tau (n x n): estimate of K_tau* (leader M^-1, follower M_i M_j^-1); never masked.
 - Gains (:class:`Gains`): k_p (1/s^2), k_v (1/s) with K_p = k_p I, K_v = k_v I; gamma (S = gamma
-  I, condition (20)); lambda (n, Lambda = diag(lambda)); q_Q (Q = q_Q I, only for the closed-form
+  I, condition (20)); lambda (n, Lambda = diag(lambda); :mod:`derive.gain_form` says whether the
+  entries are n gains or one); q_Q (Q = q_Q I, only for the closed-form
   P of :func:`closed_form_P`). Limits (:class:`Limits`): tau_max (n), delta (n, 0 < delta <
   tau_max), mu >= 0 (dimensionless).
 - P (2n x 2n): the Lyapunov matrix, P A_m + A_m^T P = -Q. Proofs pass a general symmetric
@@ -49,6 +50,7 @@ from functools import lru_cache
 
 import sympy as sp
 
+from . import gain_form
 from .agent import Agent
 from .algebra import symbol_vector
 from .matching import gains as pd_gains
@@ -70,7 +72,8 @@ FOLLOWER_BLOCKS: tuple[tuple[str, str], ...] = (
 class Gains:
     """Controller gains as SymPy scalars (symbols by default, see :meth:`symbols`).
 
-    kp (1/s^2), kv (1/s), gamma (S = gamma I), lam (n x 1, Lambda = diag(lam)), q_Q (Q = q_Q I,
+    kp (1/s^2), kv (1/s), gamma (S = gamma I), lam (n x 1, Lambda = diag(lam); under the
+    ``"scalar"`` form of :mod:`derive.gain_form` its n entries are one symbol), q_Q (Q = q_Q I,
     used only by :func:`closed_form_P`).
     """
 
@@ -81,14 +84,20 @@ class Gains:
     q_Q: sp.Expr
 
     @classmethod
-    def symbols(cls, n: int) -> Gains:
-        """k_p, k_v (those of :func:`derive.matching.gains`), gamma, lambda_1..n, q_Q; positive."""
+    def symbols(cls, n: int, lambda_form: str = gain_form.DEFAULT) -> Gains:
+        """k_p, k_v (those of :func:`derive.matching.gains`), gamma, lam, q_Q; positive. lam is
+        lambda_1..n (``"diagonal"``) or lambda_1 n times (``"scalar"``,
+        :func:`derive.gain_form.lambda_symbols`).
+
+        Raises:
+            UnknownGainFormError: unknown ``lambda_form``.
+        """
         kp, kv = pd_gains()
         return cls(
             kp,
             kv,
             sp.Symbol("gamma", positive=True),
-            sp.Matrix(sp.symbols(f"lambda_1:{n + 1}", positive=True)),
+            gain_form.lambda_symbols(lambda_form, n),
             sp.Symbol("q_Q", positive=True),
         )
 

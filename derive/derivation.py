@@ -233,7 +233,8 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
     per: dict[str, dict[str, Check]] = {}
     for structure in st.STRUCTURES:
         say(f"theorems ({structure})")
-        per[structure] = _theorems(structure, dyn, own, leader, follower, own_regs, fregs)
+        per[structure] = _theorems(structure, dyn, own, leader, follower, own_regs, fregs,
+                                   spec.lambda_form)
     checks.update(per[st.DEFAULT])
     return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0, per)
 
@@ -254,9 +255,11 @@ def _theorems(
     follower: Agent,
     own_regs: dict[str, Regressor],
     fregs: dict[str, Regressor],
+    lambda_form: str,
 ) -> dict[str, Check]:
     """The :data:`STRUCTURE_CHECKS` under one estimate structure (each pair from one
-    computation: the theorem without the injection is the injection-free part)."""
+    computation: the theorem without the injection is the injection-free part), with Lambda of
+    the system's form (``SystemSpec.lambda_form``, :mod:`derive.gain_form`)."""
     out: dict[str, Check] = {}
 
     def pair(names: tuple[str, str], fn: Callable) -> None:
@@ -268,14 +271,15 @@ def _theorems(
 
     t1 = ("theorem_1", "theorem_1_with_injection")
     if all(r.exists for r in own_regs.values()):
-        pair(t1, lambda: lyapunov.theorem_1_pair(own, own_regs, structure))
+        pair(t1, lambda: lyapunov.theorem_1_pair(own, own_regs, structure, lambda_form))
     else:
         missing = Decision(None, None, why="regressors of M, C or G do not exist")
         for name in t1:
             out[name] = Check(name, missing, note=NOTES.get(name, ""))
     t2 = ("theorem_2", "theorem_2_with_sibling_injection")
     if all(r.exists and r.phi is not None for r in fregs.values()):
-        pair(t2, lambda: lyapunov.theorem_2_pair(leader, follower, fregs, structure))
+        pair(t2, lambda: lyapunov.theorem_2_pair(leader, follower, fregs, structure,
+                                                 lambda_form))
         return out
     absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
     why = f"not formed: regressors {', '.join(absent)} unavailable"

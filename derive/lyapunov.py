@@ -7,7 +7,7 @@ the plant M qdd = tau + (injection) - C qd - G with tau = tau_ad + Delta_tau, th
 symbol (the actuator is not smooth; every value is covered). V adds its state-dependent weights.
 Vdot is the full chain rule over e, Theta_hat, K_hat and q (d/dt of M^-1(q) and of K_tau*(q)
 included). P is a general symmetric matrix and Q := -(P A_m + A_m^T P); S = gamma I (condition
-(20)); Lambda = diag(lambda_k).
+(20)); Lambda = diag(lambda_k) with n gains or one (the system's form, :mod:`derive.gain_form`).
 
 The residual R = Vdot + e^T Q e is split into named parts:
 - ``state_dependent_weights``: the q-derivative of the weights (non-zero when M depends on q);
@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from . import closedloop as cl
+from . import gain_form
 from . import structure as st
 from .agent import Agent
 from .algebra import Decision, symbol_vector
@@ -147,11 +148,12 @@ def _pair(loop: Loop, cross: sp.Expr, label: str) -> tuple[TheoremResult, Theore
 
 
 def _leader_loop(
-    a: Agent, regs: dict[str, Regressor], structure: str | Masks
+    a: Agent, regs: dict[str, Regressor], structure: str | Masks,
+    lambda_form: str = gain_form.DEFAULT,
 ) -> tuple[Loop, sp.Expr]:
     """Theorem 1's loop with a free injection u into the leader's plant, and the cross term."""
     n = a.n
-    g = cl.Gains.symbols(n)
+    g = cl.Gains.symbols(n, lambda_form)
     law = cl.leader(a, regs, _masks(structure, regs, cl.LEADER_BLOCKS, n), g)
     P = cl.general_P(n)
     A, B = cl.reference_matrices(n, g.kp, g.kv)
@@ -174,7 +176,8 @@ def _leader_loop(
 
 
 def theorem_1_pair(
-    a: Agent, regs: dict[str, Regressor], structure: str | Masks = st.DEFAULT
+    a: Agent, regs: dict[str, Regressor], structure: str | Masks = st.DEFAULT,
+    lambda_form: str = gain_form.DEFAULT,
 ) -> tuple[TheoremResult, TheoremResult]:
     """(Theorem 1, Theorem 1 with the injection of eq. (8)) from one computation.
 
@@ -185,11 +188,12 @@ def theorem_1_pair(
         regs: regressors "M", "C", "G" of a (in a's symbols).
         structure: estimate structure name (:data:`derive.structure.STRUCTURES`) or explicit
             0/1 masks per block key "M", "C", "G".
+        lambda_form: the form of Lambda (:data:`derive.gain_form.FORMS`).
 
     Raises:
-        UnknownStructureError: unknown structure name.
+        UnknownStructureError: unknown structure name. UnknownGainFormError: unknown form.
     """
-    loop, cross = _leader_loop(a, regs, structure)
+    loop, cross = _leader_loop(a, regs, structure, lambda_form)
     return _pair(loop, cross, "2 e^T P B_m M^-1 u")
 
 
@@ -205,12 +209,13 @@ def theorem_1(
 
 
 def _follower_loop(
-    leader: Agent, follower: Agent, regs: dict[str, Regressor], structure: str | Masks
+    leader: Agent, follower: Agent, regs: dict[str, Regressor], structure: str | Masks,
+    lambda_form: str = gain_form.DEFAULT,
 ) -> tuple[Loop, sp.Expr]:
     """Theorem 2's loop with a free sibling injection u into the leader's plant, and the cross
     term."""
     n = leader.n
-    g = cl.Gains.symbols(n)
+    g = cl.Gains.symbols(n, lambda_form)
     law = cl.follower(leader, follower, regs, _masks(structure, regs, cl.FOLLOWER_BLOCKS, n), g)
     P = cl.general_P(n)
     A, B = cl.reference_matrices(n, g.kp, g.kv)
@@ -245,6 +250,7 @@ def theorem_2_pair(
     follower: Agent,
     regs: dict[str, Regressor],
     structure: str | Masks = st.DEFAULT,
+    lambda_form: str = gain_form.DEFAULT,
 ) -> tuple[TheoremResult, TheoremResult]:
     """(Theorem 2, Theorem 2 with sibling injections) from one computation.
 
@@ -256,11 +262,13 @@ def theorem_2_pair(
     Args:
         regs: "M", "C", "G" in the follower's symbols; "M2M1", "M2M1C1", "M2M1G1" in both.
         structure: estimate structure name or explicit masks per block key (FOLLOWER_BLOCKS).
+        lambda_form: the form of Lambda (:data:`derive.gain_form.FORMS`); with a non-diagonal
+            M_i the weight M_i^-1 Lambda^-1 of K~_tau is symmetric only for ``"scalar"``.
 
     Raises:
-        UnknownStructureError: unknown structure name.
+        UnknownStructureError: unknown structure name. UnknownGainFormError: unknown form.
     """
-    loop, cross = _follower_loop(leader, follower, regs, structure)
+    loop, cross = _follower_loop(leader, follower, regs, structure, lambda_form)
     return _pair(loop, cross, "-2 e^T P B_m M_i^-1 u")
 
 

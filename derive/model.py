@@ -14,6 +14,9 @@ A system module defines plain SymPy objects at module level:
   coordinates and velocities (defaults ``q_1 ... q_n`` and ``qd_1 ... qd_n``; either key may be
   left out).
 - ``UNITS`` (optional): ``{"q": [n strings], "qd": [n strings]}``, their units (default ``""``).
+- ``LAMBDA_FORM`` (optional): the form of the K_tau gain Lambda the proofs, the C library and the
+  runtime use: ``"diagonal"`` (Lambda = diag(lambda_k), the paper; default) or ``"scalar"``
+  (Lambda = lambda I), see :mod:`derive.gain_form`.
 - ``physical_parameters`` + ``physical_nominal`` (optional, instead of ``parameters`` and
   ``nominal``): the Lagrangian is written in physical parameters (products such as m c^2 allowed)
   and regrouped into base parameters (``derive/base_parameters.py``); ``SystemSpec.physical``
@@ -45,6 +48,7 @@ from typing import Literal
 
 import sympy as sp
 
+from . import gain_form
 from .errors import SystemDefinitionError, SystemNameError
 
 Kind = Literal["lagrangian", "euler_poincare"]
@@ -93,6 +97,7 @@ class SystemSpec:
         nominal: a valid numeric value for every parameter (SI units).
         labels: {"q": [n display names], "qd": [n display names]}.
         units: {"q": [n units], "qd": [n units]}.
+        lambda_form: the form of Lambda (:data:`derive.gain_form.FORMS`).
         origin: the system module file it was loaded from (None: built in Python).
     """
 
@@ -106,6 +111,7 @@ class SystemSpec:
     nominal: dict[sp.Symbol, sp.Rational]
     labels: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     units: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    lambda_form: str = gain_form.DEFAULT
     origin: Path | None = dataclasses.field(default=None, compare=False, repr=False)
     # Regrouping of physical parameters into ``parameters`` (derive/base_parameters.py), if any.
     physical: object | None = dataclasses.field(default=None, compare=False, repr=False)
@@ -209,7 +215,7 @@ def _texts(name: str, field: str, value: object, n: int, default: str) -> dict[s
 
 def spec_from_fields(name: str, **fields: object) -> SystemSpec:
     """Validate system fields given as keywords (DESCRIPTION, KIND, q, qd, parameters,
-    lagrangian, nominal, LABELS, UNITS) and return the :class:`SystemSpec`.
+    lagrangian, nominal, LABELS, UNITS, LAMBDA_FORM) and return the :class:`SystemSpec`.
 
     Raises:
         SystemNameError, SystemDefinitionError.
@@ -278,4 +284,9 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
         raise SystemDefinitionError(name, "DESCRIPTION", "must be a string")
     labels = _texts(name, "LABELS", getattr(module, "LABELS", None), len(q), "{key}_{k}")
     units = _texts(name, "UNITS", getattr(module, "UNITS", None), len(q), "")
-    return SystemSpec(name, description, kind, q, qd, params, lag, values, labels, units)
+    form = getattr(module, "LAMBDA_FORM", gain_form.DEFAULT)
+    if not isinstance(form, str) or form not in gain_form.FORMS:
+        raise SystemDefinitionError(
+            name, "LAMBDA_FORM", f"is {form!r}, not one of {', '.join(map(repr, gain_form.FORMS))}"
+        )
+    return SystemSpec(name, description, kind, q, qd, params, lag, values, labels, units, form)

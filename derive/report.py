@@ -5,7 +5,8 @@ Euler-Poincare systems; the reduced Lagrangian is under reduced_lagrangian), M, 
 regressors (name -> exists, decided, theta, Theta, phi, mask, reason; decided false: existence not
 settled within the budget), checks (name -> holds, residual, why, witness, budget, parts,
 required, note; budget: null, or {max_work, reached} in term products when an undecided check was
-stopped by its deterministic work budget), structures and base_parameters (null, or for a system
+stopped by its deterministic work budget), structures, lambda_form (the form of the K_tau gain
+Lambda, :mod:`derive.gain_form`) and base_parameters (null, or for a system
 written in physical parameters the regrouping of
 :meth:`derive.base_parameters.BaseParameters.document`: physical and base names, each base
 parameter as text, LaTeX and polynomial terms, the physical nominal values and the base
@@ -30,6 +31,7 @@ from typing import Any
 import sympy as sp
 
 from . import closedloop as cl
+from . import gain_form
 from . import structure as st
 from .algebra import Decision
 from .derivation import REQUIRED, STRUCTURE_CHECKS, Derivation
@@ -139,6 +141,7 @@ def to_json(der: Derivation) -> dict[str, Any]:
         "regressors": regs,
         "checks": checks,
         "structures": _structures_json(der),
+        "lambda_form": spec.lambda_form,
         "base_parameters": None if spec.physical is None else spec.physical.document(),
     }
 
@@ -235,6 +238,8 @@ def markdown(der: Derivation, banner: str) -> str:
         "- q: " + ", ".join(f"${sp.latex(s)}$" for s in spec.q),
         "- qd: " + ", ".join(f"${sp.latex(s)}$" for s in spec.qd),
         "- parameters: " + ", ".join(f"${sp.latex(s)}$" for s in spec.parameters),
+        f"- K_tau gain: `{spec.lambda_form}`, {gain_form.DESCRIPTIONS[spec.lambda_form]} "
+        "(the theorems are proved, and the library admits gains, for this form)",
         "",
         *_base_parameters_md(der),
     ]

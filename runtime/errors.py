@@ -103,6 +103,12 @@ class StructureError(ScenarioError):
                          f"unknown structure {name!r}; known structures: {', '.join(known)}")
 
 
+class GainFormError(ParameterError):
+    """``gains.Lambda`` is not admitted by the system's Lambda form (layout.json
+    ``gains[lambda].form``, derive/gain_form.py): e.g. differing entries for a system proved
+    only for Lambda = lambda I."""
+
+
 class SystemNotFoundError(RuntimeElsyncError):
     """A scenario's ``system`` is neither a registered system nor a folder holding an elsync
     layout; or the registered system's generated folder is missing (names the make command)."""

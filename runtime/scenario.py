@@ -14,11 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from derive.gain_form import violation as lambda_violation
 from derive.resources import SCENARIOS
 
 from . import fields as F
 from .agents import agent_params, positive_definite
 from .errors import (
+    GainFormError,
     InertiaError,
     LimitError,
     ParameterError,
@@ -214,6 +216,9 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     lam = F.vec(sc, "gains.Lambda", g.get("Lambda"), n, 1.0)
     for i, x in enumerate(lam):
         F.positive(sc, f"gains.Lambda[{i}]", x)
+    why = lambda_violation(sysi.lambda_form, lam.tolist())
+    if why:
+        raise GainFormError(sc, "gains.Lambda", why)
     tau_max = F.vec(sc, "limits.tau_max", lim.get("tau_max"), n, cls=LimitError)
     delta = F.vec(sc, "limits.delta", lim.get("delta"), n, cls=LimitError)
     mu = F.num(sc, "limits.mu", lim.get("mu"), cls=LimitError)

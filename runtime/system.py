@@ -55,6 +55,8 @@ class SystemInfo:
         folder: the generated folder (sources of the C library).
         physical: the base-parameter map of a system written in physical parameters (an
         agent may give its physical values), else None.
+        lambda_form: the form of the K_tau gain Lambda the system is proved for (layout.json
+        ``gains[lambda].form``, derive/gain_form.py; "diagonal" when a layout has no form).
     """
 
     name: str
@@ -74,6 +76,7 @@ class SystemInfo:
     n_follower: int
     folder: Path
     physical: PhysicalMap | None = None
+    lambda_form: str = "diagonal"
 
     def members(self, leader: bool) -> tuple[Member, ...]:
         """Members of the leader or follower estimate struct."""
@@ -308,7 +311,19 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
     except LayoutMapError as exc:
         raise _bad(folder, "physical_parameters", str(exc)) from None
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
-                      follower, nl, nf, folder, physical)
+                      follower, nl, nf, folder, physical, _lambda_form(folder, lay.get("gains")))
+
+
+def _lambda_form(folder: Path, gains: Any) -> str:
+    """``form`` of the ``lambda`` entry of layout.json ``gains`` (absent: "diagonal")."""
+    from derive.gain_form import DEFAULT, FORMS
+
+    entry = next((g for g in gains if isinstance(g, dict) and g.get("name") == "lambda"),
+                 None) if isinstance(gains, list) else None
+    form = entry.get("form", DEFAULT) if entry is not None else DEFAULT
+    if form not in FORMS:
+        raise _bad(folder, "gains.lambda.form", f"expected one of {list(FORMS)}")
+    return form
 
 
 def _diag_probe(info: SystemInfo) -> bool:

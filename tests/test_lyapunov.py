@@ -139,14 +139,20 @@ def test_unknown_structure_is_a_typed_error(derived) -> None:
 def test_theorem_2_needs_a_scalar_lambda_for_non_diagonal_inertia(derived) -> None:
     """spacecraft_full: Theorem 2 fails with the full estimates for Lambda = diag(lambda_k)
     (the weight M_i^-1 Lambda^-1 of K~ is not symmetric when M_i^-1 and Lambda do not commute)
-    and holds with Lambda = lambda I; Theorem 1 holds (its weight Lambda^-1 is symmetric)."""
+    and holds with Lambda = lambda I; Theorem 1 holds (its weight Lambda^-1 is symmetric). The
+    system declares the scalar form, so its derivation proves both theorems for it."""
     der = derived("spacecraft_full")
-    assert der.checks["theorem_1"].holds is True
-    t2 = der.checks["theorem_2"]
-    assert t2.holds is False and t2.parts["adaptation"].witness not in (None, 0)
-    assert t2.parts["state_dependent_weights"].holds is True
+    assert der.spec.lambda_form == "scalar"
+    assert der.checks["theorem_1"].holds is True and der.checks["theorem_2"].holds is True
+    assert der.failed() == []
     fregs = der.follower_regressors()
-    loop, _ = lyapunov._follower_loop(der.leader, der.follower, fregs, "full")
+    t2, _ = lyapunov.theorem_2_pair(der.leader, der.follower, fregs, "full", "diagonal")
+    assert t2.decision.holds is False and t2.parts["adaptation"].witness not in (None, 0)
+    assert t2.parts["state_dependent_weights"].holds is True
+    own = {k: der.regressors[k] for k in ("M", "C", "G")}
+    assert lyapunov.theorem_1(der.own, own, "full").decision.holds is True  # diagonal Lambda
+    # Independently of derive.gain_form: the diagonal loop with lambda_2, lambda_3 := lambda_1.
+    loop, _ = lyapunov._follower_loop(der.leader, der.follower, fregs, "full", "diagonal")
     lam = sp.Symbol("lambda_1", positive=True)
     scalar = {sp.Symbol(f"lambda_{k}", positive=True): lam for k in (2, 3)}
     loop.flows = {s: f.xreplace(scalar) for s, f in loop.flows.items()}

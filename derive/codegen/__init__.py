@@ -20,7 +20,7 @@ from ..errors import ChecksFailedError
 from ..provenance import banner
 from . import emit, golden, layout, library
 from .errors import CodegenError, SelftestError
-from .laws import Laws, build
+from .laws import INVERTING, Laws, build
 from .selftest import selftest  # the function shadows the submodule name on purpose
 
 __all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
@@ -97,7 +97,9 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
     files["layout.json"] = layout.text(laws, spec, lb.replace("\n# ", " "))
     gb = _banner("derive.codegen.golden", "make") + _override_note(override, "make")
     for entry, f in laws.functions.items():
-        files[f"golden/{entry}.txt"] = golden.text(f, gb)
+        pairs = INVERTING.get(entry)
+        domain = (laws.functions["mass_matrix"], pairs) if pairs else None
+        files[f"golden/{entry}.txt"] = golden.text(f, gb, domain=domain)
     written = []
     for rel, content in sorted(files.items()):
         path = folder / rel

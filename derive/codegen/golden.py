@@ -4,7 +4,11 @@ File ``golden/<kernel>.txt``: comment lines start with ``#`` (the first names th
 input/output layout); then one vector per line, the inputs (each input column-major, in the
 Function's order) then ``|`` then the outputs, every number as C99/Python hex float (``%a``,
 ``float.hex``), so a reader can compare bit for bit. Inputs come from a seeded PCG64 stream per
-kernel (seed = crc32 of the kernel name) over physically valid ranges (:func:`sample`).
+kernel (seed = crc32 of the kernel name) over physically valid ranges (:func:`sample`). Kernels that
+invert mass matrices (``derive.codegen.laws.INVERTING``) get their parameter inputs redrawn until
+every M(p, q) they invert is positive definite (their domain; :func:`on_domain`). A system whose
+M is positive definite for every sampled p (the paper's spacecraft) never redraws, so its
+vectors are those of :func:`sample`.
 """
 
 from __future__ import annotations
@@ -15,7 +19,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .errors import CodegenError
+
 VECTORS = 200
+MAX_DRAWS = 10_000  # parameter draws per vector before giving up on the kernel's domain
 
 _UNIFORM = {"q": 1.5, "qm": 1.5, "q_i": 1.5, "qd": 2.0, "qdm": 2.0, "qd_i": 2.0, "r": 50.0,
             "tau_i": 1.0, "tau": 1.0, "dtau_ad": 1.0, "K_tau": 1.0}
@@ -36,30 +43,66 @@ def sample(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
     """
     vals: dict[str, np.ndarray] = {}
     for i, name in enumerate(f.name_in()):
-        k = f.nnz_in(i)
-        if name in _UNIFORM:
-            x = rng.uniform(-_UNIFORM[name], _UNIFORM[name], k)
-        elif name.startswith("Theta_"):
-            x = rng.uniform(-0.5, 0.5, k)
-        elif name in _LOG:
-            lo, hi = _LOG[name]
-            x = 10.0 ** rng.uniform(lo, hi, k)
-        elif name == "delta":
-            x = rng.uniform(0.01, 0.9, k)  # scaled by tau_max below
-        elif name == "mu":
-            x = np.zeros(k) if rng.random() < 0.1 else 10.0 ** rng.uniform(-2, 2, k)
-        elif name.startswith("mask_"):
-            x = np.ones(k) if rng.random() < 0.3 else rng.integers(0, 2, k).astype(float)
-        elif name == "m_k":
-            x = np.ones(k) if rng.random() < 0.5 else 10.0 ** rng.uniform(-3.0, 0.0, k)
-        elif name == "bound":
-            x = _bound(rng)
-        else:
-            raise KeyError(f"{f.name()}: no sampling rule for input {name}")
-        vals[name] = x
+        vals[name] = _draw(f.name(), name, f.nnz_in(i), rng)
     if "delta" in vals:
         vals["delta"] = vals["delta"] * vals["tau_max"]
     return [vals[name] for name in f.name_in()]
+
+
+def _draw(kernel: str, name: str, k: int, rng: np.random.Generator) -> np.ndarray:
+    """k values of input ``name`` (the rules of :func:`sample`; delta not yet scaled)."""
+    if name in _UNIFORM:
+        return rng.uniform(-_UNIFORM[name], _UNIFORM[name], k)
+    if name.startswith("Theta_"):
+        return rng.uniform(-0.5, 0.5, k)
+    if name in _LOG:
+        lo, hi = _LOG[name]
+        return 10.0 ** rng.uniform(lo, hi, k)
+    if name == "delta":
+        return rng.uniform(0.01, 0.9, k)  # scaled by tau_max in sample()
+    if name == "mu":
+        return np.zeros(k) if rng.random() < 0.1 else 10.0 ** rng.uniform(-2, 2, k)
+    if name.startswith("mask_"):
+        return np.ones(k) if rng.random() < 0.3 else rng.integers(0, 2, k).astype(float)
+    if name == "m_k":
+        return np.ones(k) if rng.random() < 0.5 else 10.0 ** rng.uniform(-3.0, 0.0, k)
+    if name == "bound":
+        return _bound(rng)
+    raise KeyError(f"{kernel}: no sampling rule for input {name}")
+
+
+# (mass_matrix Function, the (parameters, coordinates) input names of each M the kernel inverts)
+Domain = tuple[ca.Function, tuple[tuple[str, str], ...]]
+
+
+def positive_definite(mass_matrix: ca.Function, p: np.ndarray, q: np.ndarray) -> bool:
+    """M(p, q) positive definite by the library's own rule: every LDL^T pivot of
+    ``mass_matrix`` (outputs M, piv) is > 0."""
+    piv = evaluate(mass_matrix, [p, q])[1]
+    return bool(np.all(piv > 0))
+
+
+def on_domain(f: ca.Function, ins: list[np.ndarray], rng: np.random.Generator,
+              domain: Domain) -> list[np.ndarray]:
+    """``ins`` with the parameters of each pair of ``domain`` redrawn (same rule) until M(p, q)
+    is positive definite; nothing is drawn when it already is.
+
+    Raises:
+        CodegenError: no positive definite M in :data:`MAX_DRAWS` draws.
+    """
+    mass_matrix, pairs = domain
+    names = list(f.name_in())
+    out = list(ins)
+    for pname, qname in pairs:
+        i, j = names.index(pname), names.index(qname)
+        for _ in range(MAX_DRAWS):
+            if positive_definite(mass_matrix, out[i], out[j]):
+                break
+            out[i] = _draw(f.name(), pname, f.nnz_in(i), rng)
+        else:
+            raise CodegenError(f"{f.name()}: no {pname} with M({pname}, {qname}) positive "
+                               f"definite in {MAX_DRAWS} draws")
+    return out
 
 
 def evaluate(f: ca.Function, inputs: list[np.ndarray]) -> list[np.ndarray]:
@@ -85,12 +128,15 @@ def _bound(rng: np.random.Generator) -> np.ndarray:
 Vector = tuple[list[np.ndarray], list[np.ndarray]]
 
 
-def vectors(f: ca.Function, count: int = VECTORS) -> list[Vector]:
-    """``count`` (inputs, outputs) pairs from the kernel's own seeded stream."""
+def vectors(f: ca.Function, count: int = VECTORS, domain: Domain | None = None) -> list[Vector]:
+    """``count`` (inputs, outputs) pairs from the kernel's own seeded stream; ``domain``: draw
+    the inputs on it (:func:`on_domain`)."""
     rng = np.random.default_rng(zlib.crc32(f.name().encode()))
     out = []
     for _ in range(count):
         ins = sample(f, rng)
+        if domain is not None:
+            ins = on_domain(f, ins, rng, domain)
         out.append((ins, evaluate(f, ins)))
     return out
 
@@ -101,11 +147,11 @@ def _layout(f: ca.Function, io: str) -> str:
     return " ".join(f"{nm}[{size(i)[0]}x{size(i)[1]}]" for i, nm in enumerate(names))
 
 
-def text(f: ca.Function, banner: str, count: int = VECTORS) -> str:
-    """The golden file of ``f``."""
+def text(f: ca.Function, banner: str, count: int = VECTORS, domain: Domain | None = None) -> str:
+    """The golden file of ``f`` (inputs drawn on ``domain`` when given)."""
     lines = [banner, f"# kernel {f.name()}", f"# in: {_layout(f, 'in')}",
              f"# out: {_layout(f, 'out')}"]
-    for ins, outs in vectors(f, count):
+    for ins, outs in vectors(f, count, domain):
         a = " ".join(float(v).hex() for x in ins for v in x)
         b = " ".join(float(v).hex() for y in outs for v in y)
         lines.append(f"{a} | {b}")

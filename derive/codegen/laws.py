@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import sympy as sp
 
-from .. import closedloop, structure
+from .. import closedloop, gain_form, structure
 from ..derivation import Derivation
 from .casadi_expr import Walker
 from .errors import CodegenError
@@ -41,6 +41,15 @@ from .stability import (
     p_blocks,
     quadratic_bound,
 )
+
+# Numeric kernels that invert mass matrices: entry -> the (parameters, coordinates) input names of
+# each M(p, q) it inverts (ideal_follower: K_tau_j* = M_i M_j^-1 and the Theta* of M_j M_i^-1).
+# Their domain is every such M positive definite (golden vectors are drawn on it) and their float
+# accuracy is bounded relative to the condition number of M (derive.codegen.selftest).
+INVERTING: dict[str, tuple[tuple[str, str], ...]] = {
+    "ideal_leader": (("p", "q"),),
+    "ideal_follower": (("p_j", "q"), ("p_i", "q_i")),
+}
 
 # Entries of the bound vector (then E(0), the g = 0 bound); "u" is the Newton iterate.
 BOUND = ("a2", "a1", "a0", "P", "aQ", "sgn", "hi", "u")
@@ -79,6 +88,9 @@ class Laws:
     functions: dict[str, ca.Function] = field(default_factory=dict)
     sympy: dict[str, dict[str, sp.Matrix]] = field(default_factory=dict)
     inputs_sympy: dict[str, dict[str, sp.Matrix]] = field(default_factory=dict)
+    # The form of Lambda the proofs hold for (derive.gain_form): the kernels compute
+    # diag(lambda); a "scalar" library's gain check admits only equal lambda entries.
+    lambda_form: str = gain_form.DEFAULT
 
 
 def _block(key: str, reg_name: str, der: Derivation, regs: dict) -> Block:
@@ -276,7 +288,8 @@ def build(der: Derivation) -> Laws:
     """
     B = _Builder(der)
     v, sysname = B.v, der.spec.name
-    laws = Laws(sysname, B.n, len(der.spec.parameters), B.lead, B.foll)
+    laws = Laws(sysname, B.n, len(der.spec.parameters), B.lead, B.foll,
+                lambda_form=gain_form.check(der.spec.lambda_form))
     th, mk = B.theta, B.mask
 
     def I(*names: str) -> list[tuple[str, ca.SX]]:  # noqa: E743

@@ -9,7 +9,9 @@ structure: "full" (every entry adapted, the paper's theorems) and "masked" (Rema
 entries that are structurally non-zero in Theta*). ``physical_parameters`` is null, or for a
 system written in physical parameters the regrouping's
 :meth:`derive.base_parameters.BaseParameters.document` (the runtime maps an agent's physical
-values to base values with its ``terms``).
+values to base values with its ``terms``). The ``lambda`` gain carries ``form``: ``"diagonal"``
+(n independent entries) or ``"scalar"`` (the entries must be equal: the proofs hold only for
+Lambda = lambda I), :mod:`derive.gain_form`; the runtime refuses other gains for the system.
 """
 
 from __future__ import annotations
@@ -81,7 +83,8 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "") -> dict:
         "structures": list(STRUCTURES),
         "leader": {"members": leader, "size": lsize},
         "follower": {"members": follower, "size": fsize},
-        "gains": [{"name": k, "size": m or n} for k, m in GAINS],
+        "gains": [{"name": k, "size": m or n,
+                   **({"form": laws.lambda_form} if k == "lambda" else {})} for k, m in GAINS],
         "limits": [{"name": k, "size": m or n} for k, m in LIMITS],
         "kernels": {"mass_matrix": f"{s}_mass_matrix", "ideal_leader": f"{s}_ideal_leader",
                     "ideal_follower": f"{s}_ideal_follower"},

@@ -162,6 +162,7 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "structures": STRUCTURES,
         "default_structure": DEFAULT_STRUCTURE,
         "fast_math_refusal": fast_math_refusal(laws.system),
+        "lambda_scalar": laws.lambda_form == "scalar",
         **der_info,
     }
 

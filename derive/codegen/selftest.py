@@ -1,7 +1,24 @@
 """Self-test of a generated library folder: compile, symbols, example, golden back-to-back.
 
-Needs a C compiler (``cc``/``gcc``), ``make``, ``nm`` and ``ar``; no CasADi (the golden files
-carry CasADi's outputs). Raises :class:`SelftestError` naming the failing stage.
+Needs a C compiler (``cc``/``gcc``), ``make``, ``nm`` and ``ar``; the golden files carry CasADi's
+outputs. Raises :class:`SelftestError` naming the failing stage.
+
+Float build accuracy (the float kernels against the double ones on the same float-representable
+inputs), two rules:
+
+- every kernel except those that invert mass matrices: max |f - d| <= FLOAT_RTOL max |d|, both
+  maxima over all the kernel's vectors and outputs (full scale);
+- the kernels of ``derive.codegen.laws.INVERTING`` (``ideal_leader``, ``ideal_follower``: they
+  compute M^-1 and M_i M_j^-1): per vector and per output y,
+  ``max |y_f - y_d| <= C_n kappa u max |y_d|`` with u = 2^-24 (float unit roundoff),
+  kappa = max 2-norm condition number of the vector's mass matrices M(p, q) (from the double
+  ``mass_matrix`` kernel; every golden vector must have them positive definite, the kernels'
+  domain) and C_n = 8 n (:func:`inverse_constant`). Any algorithm inverting M in float has a
+  forward error of order c_n kappa u with c_n = O(n) (Higham, *Accuracy and Stability of
+  Numerical Algorithms*, ch. 14), so a full-scale bound independent of kappa cannot hold for
+  ill-conditioned inertias; per vector this bound is tighter than the full-scale rule wherever
+  M is well conditioned (C_n kappa u = 1.4e-6 at kappa = 1, n = 3). docs/embedded.md gives the
+  measured ratios (at most 2.1, against C_n >= 8).
 """
 
 from __future__ import annotations
@@ -26,6 +43,13 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts",
 LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
         "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf"}
 FLOAT_RTOL = 1e-5
+FLOAT_U = 2.0 ** -24  # unit roundoff of IEEE 754 single precision
+
+
+def inverse_constant(n: int) -> float:
+    """C_n = 8 n of the float bound of the mass-matrix-inverting kernels (n degrees of
+    freedom; see the module docstring)."""
+    return 8.0 * n
 
 
 def _cc() -> str:
@@ -93,11 +117,51 @@ class KernelLib:
         return outs
 
 
-def _layout_sizes(path: Path, io: str) -> list[int]:
+def _layout(path: Path, io: str) -> list[tuple[str, int]]:
+    """(name, size) of each input or output from the golden file's layout line."""
     for line in path.read_text().splitlines():
         if line.startswith(f"# {io}: "):
-            return [int(a) * int(b) for a, b in re.findall(r"\[(\d+)x(\d+)\]", line)]
+            return [(nm, int(a) * int(b))
+                    for nm, a, b in re.findall(r"(\w+)\[(\d+)x(\d+)\]", line)]
     raise SelftestError(path, "golden", f"no '# {io}:' layout line")
+
+
+def _layout_sizes(path: Path, io: str) -> list[int]:
+    return [k for _, k in _layout(path, io)]
+
+
+def condition(lib: KernelLib, system: str, named: dict[str, np.ndarray],
+              pairs: tuple[tuple[str, str], ...], where: str) -> float:
+    """max 2-norm condition number of the mass matrices M(p, q) of ``pairs`` (input names),
+    evaluated by the ``mass_matrix`` kernel of ``lib``.
+
+    Raises:
+        SelftestError: an M is not positive definite (an LDL^T pivot is not > 0): the vector
+            is outside the inverting kernels' domain.
+    """
+    kappa = 1.0
+    for pname, qname in pairs:
+        n = named[qname].size
+        M, piv = lib.call(f"{system}_kernel_mass_matrix", [named[pname], named[qname]],
+                          [n * n, n])
+        if not np.all(piv > 0):
+            raise SelftestError(where, "golden", f"M({pname}, {qname}) is not positive "
+                                "definite: the vector is outside the kernel's domain")
+        kappa = max(kappa, float(np.linalg.cond(M.reshape(n, n, order="F"))))
+    return kappa
+
+
+def kappa_ratio(ref: list[np.ndarray], got: list[np.ndarray], kappa: float) -> float:
+    """max over outputs y of max |y_f - y_d| / (kappa u max |y_d|) (0 for exact outputs, inf
+    for a non-zero error on an all-zero output)."""
+    worst = 0.0
+    for d, f in zip(ref, got, strict=True):
+        if not d.size:
+            continue
+        err, scale = float(np.max(np.abs(f - d))), float(np.max(np.abs(d)))
+        worst = max(worst, err / (kappa * FLOAT_U * scale) if scale > 0 else
+                    (0.0 if err == 0 else float("inf")))
+    return worst
 
 
 def _split(flat: list[float], sizes: list[int]) -> list[np.ndarray]:
@@ -110,13 +174,21 @@ def _split(flat: list[float], sizes: list[int]) -> list[np.ndarray]:
 
 def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) -> dict:
     """Compare every golden file with the C kernels: bits (double); float build vs double build
-    on the float-rounded inputs: max |f - d| / max |d|, both maxima over all of a kernel's
-    vectors and outputs (error relative to full scale; per vector it is cancellation-limited)."""
+    on the float-rounded inputs (the two rules of the module docstring): ``float_rel`` is
+    max |f - d| / max |d| over all of a kernel's vectors and outputs (every kernel; checked for
+    those not in INVERTING, whose maximum is ``float_max_rel``), ``float_kappa`` the worst
+    :func:`kappa_ratio` of each inverting kernel (checked against :func:`inverse_constant`)."""
+    from .laws import INVERTING
+
+    system = system_of(folder)
     vectors, worst_rel = 0, 0.0
     per: dict[str, float] = {}
+    kappas: dict[str, float] = {}
     for path in sorted((folder / "golden").glob("*.txt")):
         kernel, rows = golden.read(path)
-        in_sizes, out_sizes = _layout_sizes(path, "in"), _layout_sizes(path, "out")
+        in_layout = _layout(path, "in")
+        in_sizes, out_sizes = [k for _, k in in_layout], _layout_sizes(path, "out")
+        pairs = INVERTING.get(kernel.removeprefix(f"{system}_kernel_"))
         err, scale = 0.0, 1e-30
         for flat_in, flat_out in rows:
             ins = _split(flat_in, in_sizes)
@@ -129,15 +201,42 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
             if flib is not None and want.size:
                 # same (float-representable) inputs through both builds
                 ins32 = [x.astype(np.float32).astype(float) for x in ins]
-                ref = np.concatenate(lib.call(kernel, ins32, out_sizes))
-                fgot = np.concatenate(flib.call(kernel, ins32, out_sizes)).astype(float)
+                refs = lib.call(kernel, ins32, out_sizes)
+                fgots = [y.astype(float) for y in flib.call(kernel, ins32, out_sizes)]
+                ref, fgot = np.concatenate(refs), np.concatenate(fgots)
                 scale = max(scale, float(np.max(np.abs(ref))))
                 err = max(err, float(np.max(np.abs(fgot - ref))))
+                if pairs:
+                    named = {nm: x for (nm, _), x in zip(in_layout, ins32, strict=True)}
+                    kappa = condition(lib, system, named, pairs, f"{path.name}: vector "
+                                      f"{vectors}")
+                    kappas[kernel] = max(kappas.get(kernel, 0.0),
+                                         kappa_ratio(refs, fgots, kappa))
             vectors += 1
         rel = err / scale
         per[kernel] = rel
-        worst_rel = max(worst_rel, rel)
-    return {"vectors": vectors, "kernels": len(per), "float_rel": per, "float_max_rel": worst_rel}
+        if not pairs:
+            worst_rel = max(worst_rel, rel)
+    return {"vectors": vectors, "kernels": len(per), "float_rel": per, "float_max_rel": worst_rel,
+            "float_kappa": kappas}
+
+
+def float_failures(b2b: dict, n: int) -> list[str]:
+    """The float rules of the module docstring that ``back_to_back``'s figures break."""
+    out = [f"{k}: {v:.3g} > {FLOAT_RTOL} at full scale" for k, v in b2b["float_rel"].items()
+           if k not in b2b["float_kappa"] and v > FLOAT_RTOL]
+    c = inverse_constant(n)
+    out += [f"{k}: error {v:.3g} kappa u |y| > C_n = {c:g} kappa u |y|"
+            for k, v in b2b["float_kappa"].items() if not v <= c]
+    return out
+
+
+def _nq(folder: Path, system: str) -> int:
+    """n (``<SYS>_NQ`` of the wrapper header)."""
+    m = re.search(rf"#define {system.upper()}_NQ (\d+)", (folder / f"{system}.h").read_text())
+    if m is None:
+        raise SelftestError(folder, "layout", f"no {system.upper()}_NQ in {system}.h")
+    return int(m.group(1))
 
 
 def check_symbols(folder: Path, archive: Path) -> dict:
@@ -204,8 +303,9 @@ def selftest(folder: Path) -> dict:
         lib = KernelLib(shared_object(folder, build / "k64.so", False), False)
         flib = KernelLib(shared_object(folder, build / "k32.so", True), True)
         b2b = back_to_back(folder, lib, flib)
-        if b2b["float_max_rel"] > FLOAT_RTOL:
-            raise SelftestError(folder, "float", f"float vs double {b2b['float_rel']}")
+        bad = float_failures(b2b, _nq(folder, system))
+        if bad:
+            raise SelftestError(folder, "float", "float vs double: " + "; ".join(bad))
     return {
         "system": system,
         "seconds": round(time.perf_counter() - t0, 2),
@@ -214,6 +314,8 @@ def selftest(folder: Path) -> dict:
         "max_ulp": 0,
         "float_max_rel": b2b["float_max_rel"],
         "float_rel": b2b["float_rel"],
+        "float_kappa": b2b["float_kappa"],
+        "float_kappa_bound": inverse_constant(_nq(folder, system)),
         "exported": len(syms["defined"]),
         "undefined": syms["undefined"],
         "undefined_f32": fsyms["undefined"],

@@ -4,13 +4,16 @@ Euler-Poincare form like ``spacecraft.py``: L = 1/2 omega^T J omega with the bod
 as the generalized velocity and q' = omega. J = [[J_xx, J_xy, J_xz], [J_xy, J_yy, J_yz],
 [J_xz, J_yz, J_zz]] (kg m^2) is constant and unknown, products of inertia included. Torques in
 N m, angles in rad, rates in rad/s. Remark 7's masks do not keep the theorems for a non-diagonal
-M: this system needs the ``full`` estimate structure.
+M: this system needs the ``full`` estimate structure. Theorem 2 weighs the follower's K~_tau by
+M_i^-1 Lambda^-1, symmetric for a non-diagonal M_i only when Lambda = lambda I: the proofs, the
+C library and the runtime use the ``scalar`` form of Lambda (docs/derivation.md, finding 8).
 """
 
 import sympy as sp
 
 DESCRIPTION = "rigid spacecraft with a full symmetric inertia, Euler's equations, q' = omega"
 KIND = "euler_poincare"
+LAMBDA_FORM = "scalar"  # Lambda = lambda I (derive/gain_form.py); diag(lambda_k) fails Theorem 2
 
 q = sp.symbols("phi theta psi", real=True)
 qd = sp.symbols("omega_x omega_y omega_z", real=True)
