@@ -15,6 +15,7 @@ typedef double spacecraft_full_real;
 /** Integer type of kernel work arrays. */
 typedef int spacecraft_full_int;
 
+/** Kernels: every arg[i] and res[i] must point to a buffer of its size (no null pointer for an unused input or output). */
 
 int spacecraft_full_kernel_leader_control_rates(const spacecraft_full_real** arg, spacecraft_full_real** res, spacecraft_full_int* iw, spacecraft_full_real* w, int mem);
 #define spacecraft_full_kernel_leader_control_rates_SZ_ARG 18
