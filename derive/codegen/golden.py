@@ -9,6 +9,7 @@ kernel (seed = crc32 of the kernel name) over physically valid ranges (:func:`sa
 
 from __future__ import annotations
 
+import functools
 import zlib
 from pathlib import Path
 
@@ -69,13 +70,20 @@ def evaluate(f: ca.Function, inputs: list[np.ndarray]) -> list[np.ndarray]:
     return [np.asarray(o.full()).ravel(order="F") for o in outs]
 
 
-def _bound(rng: np.random.Generator) -> np.ndarray:
-    """A step-bound state: bound_start of sampled gains, then 0..NEWTON_STEPS Newton steps."""
+@functools.lru_cache(maxsize=1)
+def _bound_kernels() -> tuple[ca.Function, ca.Function]:
+    """(bound_start, bound_newton) for sampling (built once: CasADi construction is seconds)."""
     from .laws import bound_functions
-    from .stability import NEWTON_STEPS
 
     fs = bound_functions("golden")
-    start, newton = fs["bound_start"], fs["bound_newton"]
+    return fs["bound_start"], fs["bound_newton"]
+
+
+def _bound(rng: np.random.Generator) -> np.ndarray:
+    """A step-bound state: bound_start of sampled gains, then 0..NEWTON_STEPS Newton steps."""
+    from .stability import NEWTON_STEPS
+
+    start, newton = _bound_kernels()
     b = evaluate(start, sample(start, rng))[0]
     for _ in range(int(rng.integers(0, NEWTON_STEPS + 1))):
         b[7] = evaluate(newton, [b])[0][0]
