@@ -40,15 +40,22 @@ def estimates_bounded(res: Result) -> bool:
     return True
 
 
-def metrics(res: Result) -> dict:
-    """The metrics dictionary (JSON-serializable)."""
+def all_errors(res: Result) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`errors` of every agent index, in layout order."""
+    return [errors(res, k) for k in range(len(res.layout.ids))]
+
+
+def metrics(res: Result, errs: list[tuple[np.ndarray, np.ndarray]] | None = None) -> dict:
+    """The metrics dictionary (JSON-serializable). ``errs``: :func:`all_errors` of ``res`` when
+    the caller has them already."""
+    errs = all_errors(res) if errs is None else errs
     sc, lay = res.scenario, res.layout
     t_f = float(res.t[-1])
     last = res.t >= t_f - 10.0
     win = res.t >= t_f - sc.window
     agents = {}
     for k, aid in enumerate(lay.ids):
-        sync, ref = errors(res, k)
+        sync, ref = errs[k]
         pk = res.peaks[k]
         agents[str(aid)] = {
             "role": "leader" if lay.leader[k] else "follower",

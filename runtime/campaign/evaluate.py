@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
-from ..metrics import errors, metrics
+from ..metrics import all_errors, metrics
 from ..simulate import Result, simulate
 from .dispersion import realize
 from .spec import Campaign, scenario
@@ -49,17 +49,20 @@ def flatten(d: dict[str, Any], prefix: str) -> dict[str, Any]:
     return out
 
 
-def aggregates(res: Result, m: dict, window: float) -> dict[str, float]:
+def aggregates(res: Result, m: dict, window: float,
+               errs: list[tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, float]:
     """Network-wide figures: peak max|tau_c| / min tau_max (every accepted step; exact for a
     uniform tau_max, conservative otherwise), max saturated fraction, max final sync error, max
     RMS sync error over the last ``window`` s, last sample time with |tau_c| > tau_max (-1: none).
+    ``errs``: runtime.metrics.all_errors of ``res`` when the caller has them already.
     """
+    errs = all_errors(res) if errs is None else errs
     sc = res.scenario
     ag = m["agents"].values()
     last = res.t >= res.t[-1] - window
     rms, t_sat = 0.0, -1.0
     for k in range(len(res.layout.ids)):
-        sync, _ = errors(res, k)
+        sync, _ = errs[k]
         rms = max(rms, float(np.sqrt(np.mean(sync[last] ** 2))))
         over = np.any(np.abs(res.signal("tau_c", k)) > sc.tau_max, axis=1)
         if over.any():
@@ -109,10 +112,11 @@ def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
     try:
         sc = scenario(f"{camp.name}-{run_id}", raw, camp.base_dir)
         res = simulate(sc)
-        m = metrics(res)
+        errs = all_errors(res)
+        m = metrics(res, errs)
         row["traj_sha256"] = trajectory_hash(res)
         row.update(flatten(m, "m."))
-        row.update(aggregates(res, m, camp.criteria.window))
+        row.update(aggregates(res, m, camp.criteria.window, errs))
     except ScenarioError as exc:
         row.update(status="invalid", error=str(exc))
     except SimulationError as exc:
