@@ -60,14 +60,18 @@ clean:  ## remove the virtual environment, caches and build outputs
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
 .PHONY: check-generated update-generated bench-c
-check-generated: $(STAMP)  ## regenerate generated/spacecraft into a temp folder and diff with the committed tree
-	@tmp=$$(mktemp -d); \
-	$(PY) -m derive derive spacecraft --out "$$tmp" --force -q >/dev/null && \
-	diff -r generated/spacecraft "$$tmp/spacecraft" && echo "generated/spacecraft is up to date"; \
-	status=$$?; rm -rf "$$tmp"; exit $$status
+# Systems whose whole generated tree (C library included) is committed under generated/.
+COMMITTED_SYSTEMS := spacecraft spacecraft_full
 
-update-generated: $(STAMP)  ## rewrite the committed generated/spacecraft
-	$(PY) -m derive derive spacecraft --force
+check-generated: $(STAMP)  ## regenerate the committed generated/<system> trees into a temp folder and diff
+	@tmp=$$(mktemp -d); status=0; \
+	for s in $(COMMITTED_SYSTEMS); do \
+	  $(PY) -m derive derive $$s --out "$$tmp" --force -q >/dev/null && \
+	  diff -r generated/$$s "$$tmp/$$s" && echo "generated/$$s is up to date" || status=1; \
+	done; rm -rf "$$tmp"; exit $$status
+
+update-generated: $(STAMP)  ## rewrite the committed generated/spacecraft and generated/spacecraft_full
+	for s in $(COMMITTED_SYSTEMS); do $(PY) -m derive derive $$s --force || exit 1; done
 
 bench-c: $(STAMP)  ## ns per call of the generated C entry points, CasADi instructions, x86 Ir per call (valgrind)
 	$(PY) benchmarks/bench_c.py $(if $(shell command -v valgrind),--ir,)

@@ -2,7 +2,8 @@
 pipeline (every required check holds for the full structure with Lambda = lambda I, C library
 compiled and self-tested), the Lambda form in layout.json and in the C gain check, the float rule
 of the mass-matrix-inverting kernels (and that it catches wrong kernels), the scenario's typed
-error for a non-scalar Lambda, and a short simulated horizon. Bounded: one derivation (about
+error for a non-scalar Lambda, a short simulated horizon, and the committed
+generated/spacecraft_full reproduced byte for byte. Bounded: one derivation (about
 10 s), one self-test (about 25 s), a 1 s horizon."""
 
 from __future__ import annotations
@@ -53,6 +54,15 @@ def test_report_and_layout_carry_the_scalar_lambda(folder: Path) -> None:
     assert lam == {"name": "lambda", "size": 3, "form": "scalar"}
     man = json.loads((folder / "manifest.json").read_text())
     assert man["failed_checks"] == [] and man["library"] == "generated"
+
+
+def test_committed_tree_is_reproduced_byte_for_byte(folder: Path) -> None:
+    committed = pipeline.ROOT / "generated" / NAME
+    fresh = {p.relative_to(folder): p for p in folder.rglob("*") if p.is_file()}
+    old = {p.relative_to(committed): p for p in committed.rglob("*") if p.is_file()}
+    assert sorted(fresh) == sorted(old), "file sets differ: run `make update-generated`"
+    stale = [str(k) for k, p in fresh.items() if p.read_bytes() != old[k].read_bytes()]
+    assert not stale, f"stale generated/{NAME} files (run `make update-generated`): {stale}"
 
 
 def test_c_gain_check_refuses_differing_lambda_entries(folder: Path, libs) -> None:

@@ -86,7 +86,8 @@ def positive_definite(mass_matrix: ca.Function, p: np.ndarray, q: np.ndarray) ->
 def on_domain(f: ca.Function, ins: list[np.ndarray], rng: np.random.Generator,
               domain: Domain) -> list[np.ndarray]:
     """``ins`` with the parameters of each pair of ``domain`` redrawn (same rule) until M(p, q)
-    is positive definite; nothing is drawn when it already is.
+    is positive definite, also with p and q rounded to float (the self-test checks the float
+    build on the rounded inputs); nothing is drawn when it already is.
 
     Raises:
         CodegenError: no positive definite M in :data:`MAX_DRAWS` draws.
@@ -97,7 +98,9 @@ def on_domain(f: ca.Function, ins: list[np.ndarray], rng: np.random.Generator,
     for pname, qname in pairs:
         i, j = names.index(pname), names.index(qname)
         for _ in range(MAX_DRAWS):
-            if positive_definite(mass_matrix, out[i], out[j]):
+            p32, q32 = (x.astype(np.float32).astype(float) for x in (out[i], out[j]))
+            if positive_definite(mass_matrix, out[i], out[j]) and \
+                    positive_definite(mass_matrix, p32, q32):
                 break
             out[i] = _draw(f.name(), pname, f.nnz_in(i), rng)
         else:
