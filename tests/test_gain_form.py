@@ -63,3 +63,29 @@ def test_prover_refuses_an_unknown_form(derived) -> None:
     regs = {k: der.regressors[k] for k in ("M", "C", "G")}
     with pytest.raises(UnknownGainFormError):
         lyapunov.theorem_1_pair(der.own, regs, "full", "identity")
+
+
+def test_runtime_reads_the_form_from_layout(tmp_path) -> None:
+    """layout.json gains[lambda].form: read by the runtime; absent -> diagonal; unknown -> a
+    typed error naming the item."""
+    import json
+
+    from runtime.errors import SystemNotFoundError
+    from runtime.system import ROOT, load_system
+
+    lay = json.loads((ROOT / "generated" / "spacecraft" / "layout.json").read_text())
+    lam = next(g for g in lay["gains"] if g["name"] == "lambda")
+    assert lam["form"] == "diagonal"
+    for form, want in (("scalar", "scalar"), (None, "diagonal"), ("block", None)):
+        if form is None:
+            lam.pop("form", None)
+        else:
+            lam["form"] = form
+        folder = tmp_path / str(form)
+        folder.mkdir()
+        (folder / "layout.json").write_text(json.dumps(lay))
+        if want is None:
+            with pytest.raises(SystemNotFoundError, match=r"gains\.lambda\.form"):
+                load_system(folder)
+        else:
+            assert load_system(folder).lambda_form == want
