@@ -20,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from .errors import StoreError
 from .spec import Campaign
@@ -151,11 +153,15 @@ class Store:
         rows = [r for r in rows if r["run_id"] not in self._done]
         if not rows:
             return
-        df = pd.DataFrame(rows)
+        keys = list(dict.fromkeys(k for r in rows for k in r))  # union, first-seen order
+        table = pa.table({k: [r.get(k) for r in rows] for k in keys})
         name = f"part-{rows[0]['run_id']:09d}-{uuid.uuid4().hex[:8]}.parquet"
         tmp = self.folder / "parts" / f".tmp-{name}"
         try:
-            df.to_parquet(tmp, index=False)
+            # pyarrow directly, uncompressed, no statistics: a part holds a few rows and is
+            # merged into results.parquet by compact(); pandas + compression cost the client
+            # (on the workers' cores) about 4x more per run.
+            pq.write_table(table, tmp, compression="none", write_statistics=False)
             os.replace(tmp, self.folder / "parts" / name)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
