@@ -31,11 +31,23 @@ def estimates_bounded(res: Result) -> bool:
     the last 10 % of the horizon is at most 1.01 times the largest before it."""
     K = len(res.t)
     cut = max(1, int(0.9 * K))
+    # Column extremes of the whole state in four contiguous reductions (max |x| = max(max x,
+    # -min x) exactly; a NaN propagates through max/min, an Inf stays infinite), then per block.
+    parts = [res.y[:cut], res.y[cut:]]
+    ext = [(p.max(axis=0), p.min(axis=0)) if len(p) else None for p in parts]
     for k in range(len(res.layout.ids)):
-        est = np.abs(res.estimates(k))
-        if not np.all(np.isfinite(est)):
-            return False
-        if est[cut:].max(initial=0.0) > 1.01 * est[:cut].max(initial=0.0) + 1e-12:
+        o = res.layout.off[k] + 2 * res.layout.n
+        blk = slice(o, o + res.layout.est_len[k])
+        peak = []
+        for e in ext:
+            if e is None:
+                peak.append(0.0)
+                continue
+            hi, lo = e[0][blk], e[1][blk]
+            if not (np.all(np.isfinite(hi)) and np.all(np.isfinite(lo))):
+                return False
+            peak.append(float(max(hi.max(initial=0.0), -lo.min(initial=0.0), 0.0)))
+        if peak[1] > 1.01 * peak[0] + 1e-12:
             return False
     return True
 

@@ -177,3 +177,43 @@ def test_lock_serializes_two_writers(tmp_path: Path, result) -> None:
     order.append("b-done")
     th.join()
     assert order == ["a-in", "a-out", "b-done"]
+
+
+def test_estimates_bounded_equals_its_definition_on_random_states() -> None:
+    """runtime.metrics.estimates_bounded (column extremes) against the definition written
+    directly: every estimate finite, max |est| over the last 10 % <= 1.01 x the max before."""
+    import types
+
+    import numpy as np
+
+    from runtime.metrics import estimates_bounded
+    from runtime.simulate import Layout
+
+    rng = np.random.default_rng(3)
+    n, est = 3, [7, 5]
+    lay = Layout(n=n, ids=[1, 2], pred=[0, 1], leader=[True, False], off=[6, 19], est_len=est,
+                 state_size=27)
+
+    def definition(y: np.ndarray) -> bool:
+        cut = max(1, int(0.9 * len(y)))
+        for o, L in zip(lay.off, lay.est_len, strict=True):
+            e = np.abs(y[:, o + 2 * n:o + 2 * n + L])
+            if not np.all(np.isfinite(e)):
+                return False
+            if e[cut:].max(initial=0.0) > 1.01 * e[:cut].max(initial=0.0) + 1e-12:
+                return False
+        return True
+
+    seen = set()
+    for trial in range(400):
+        K = int(rng.integers(1, 40))
+        y = rng.standard_normal((K, 27)) * rng.choice([1e-3, 1.0, 1e3])
+        if trial % 3 == 0:  # growth at the end of one block
+            y[-1, int(rng.integers(6, 27))] *= rng.choice([1.0, 1.02, 50.0])
+        if trial % 7 == 0:
+            y[int(rng.integers(K)), int(rng.integers(27))] = rng.choice([np.nan, np.inf, -np.inf])
+        res = types.SimpleNamespace(t=np.arange(K, dtype=float), y=y, layout=lay)
+        want = definition(y)
+        seen.add(want)
+        assert estimates_bounded(res) == want, trial
+    assert seen == {True, False}
