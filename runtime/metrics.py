@@ -31,24 +31,43 @@ def estimates_bounded(res: Result) -> bool:
     the last 10 % of the horizon is at most 1.01 times the largest before it."""
     K = len(res.t)
     cut = max(1, int(0.9 * K))
+    # Column extremes of the whole state in four contiguous reductions (max |x| = max(max x,
+    # -min x) exactly; a NaN propagates through max/min, an Inf stays infinite), then per block.
+    parts = [res.y[:cut], res.y[cut:]]
+    ext = [(p.max(axis=0), p.min(axis=0)) if len(p) else None for p in parts]
     for k in range(len(res.layout.ids)):
-        est = np.abs(res.estimates(k))
-        if not np.all(np.isfinite(est)):
-            return False
-        if est[cut:].max(initial=0.0) > 1.01 * est[:cut].max(initial=0.0) + 1e-12:
+        o = res.layout.off[k] + 2 * res.layout.n
+        blk = slice(o, o + res.layout.est_len[k])
+        peak = []
+        for e in ext:
+            if e is None:
+                peak.append(0.0)
+                continue
+            hi, lo = e[0][blk], e[1][blk]
+            if not (np.all(np.isfinite(hi)) and np.all(np.isfinite(lo))):
+                return False
+            peak.append(float(max(hi.max(initial=0.0), -lo.min(initial=0.0), 0.0)))
+        if peak[1] > 1.01 * peak[0] + 1e-12:
             return False
     return True
 
 
-def metrics(res: Result) -> dict:
-    """The metrics dictionary (JSON-serializable)."""
+def all_errors(res: Result) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`errors` of every agent index, in layout order."""
+    return [errors(res, k) for k in range(len(res.layout.ids))]
+
+
+def metrics(res: Result, errs: list[tuple[np.ndarray, np.ndarray]] | None = None) -> dict:
+    """The metrics dictionary (JSON-serializable). ``errs``: :func:`all_errors` of ``res`` when
+    the caller has them already."""
+    errs = all_errors(res) if errs is None else errs
     sc, lay = res.scenario, res.layout
     t_f = float(res.t[-1])
     last = res.t >= t_f - 10.0
     win = res.t >= t_f - sc.window
     agents = {}
     for k, aid in enumerate(lay.ids):
-        sync, ref = errors(res, k)
+        sync, ref = errs[k]
         pk = res.peaks[k]
         agents[str(aid)] = {
             "role": "leader" if lay.leader[k] else "follower",
