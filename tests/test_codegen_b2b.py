@@ -1,5 +1,6 @@
 """Back-to-back: C kernels vs CasADi (0 ULP, fresh vectors), vs the symbolic model (the
-lambdified derive.closedloop expressions, <= 1e-12 relative), and the float build vs double."""
+lambdified derive.closedloop expressions, <= 1e-12 relative), and the float build vs double;
+for the paper's spacecraft, the pendulum and spacecraft_full (non-diagonal inertia)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,17 @@ import sympy as sp
 
 from derive import systems
 from derive.codegen import generate, golden
-from derive.codegen.laws import build
-from derive.codegen.selftest import KernelLib, shared_object
+from derive.codegen.laws import INVERTING, build
+from derive.codegen.selftest import (
+    KernelLib,
+    condition,
+    inverse_constant,
+    kappa_ratio,
+    shared_object,
+)
 from derive.derivation import derive
 
-SYSTEMS = ("spacecraft", "pendulum")
+SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full")
 N_VECTORS = 200
 
 
@@ -45,18 +52,34 @@ def test_zero_ulp_fresh_vectors(env):
 
 
 def test_float_build_close_to_double(env):
-    """Same float-representable inputs; error relative to the kernel's full-scale output (max |d|
-    over all vectors: a per-vector relative error is cancellation-limited, see REPORT)."""
-    _, laws, lib, flib = env
-    for f in laws.functions.values():
+    """Same float-representable inputs, the self-test's two rules (derive.codegen.selftest):
+    error relative to the kernel's full-scale output (max |d| over all vectors: a per-vector
+    relative error is cancellation-limited) for every kernel except the M-inverting ones
+    (laws.INVERTING), which are drawn on their domain (M positive definite) and bounded per
+    vector by C_n kappa(M) u |y| (fresh vectors, not the golden ones)."""
+    der, laws, lib, flib = env
+    for entry, f in laws.functions.items():
         rng = np.random.default_rng(7)
-        err, scale = 0.0, 1e-30
+        pairs = INVERTING.get(entry)
+        err, scale, worst = 0.0, 1e-30, 0.0
         for _ in range(N_VECTORS):
-            ins = [x.astype(np.float32).astype(float) for x in golden.sample(f, rng)]
-            ref = np.concatenate(lib.call(f.name(), ins, _sizes(f)))
-            got = np.concatenate(flib.call(f.name(), ins, _sizes(f))).astype(float)
+            ins = golden.sample(f, rng)
+            if pairs:
+                ins = golden.on_domain(f, ins, rng, (laws.functions["mass_matrix"], pairs))
+            ins = [x.astype(np.float32).astype(float) for x in ins]
+            refs = lib.call(f.name(), ins, _sizes(f))
+            gots = [y.astype(float) for y in flib.call(f.name(), ins, _sizes(f))]
+            if pairs:
+                named = dict(zip(f.name_in(), ins, strict=True))
+                kappa = condition(lib, der.spec.name, named, pairs, entry)
+                worst = max(worst, kappa_ratio(refs, gots, kappa))
+                continue
+            ref, got = np.concatenate(refs), np.concatenate(gots)
             err, scale = max(err, np.max(np.abs(got - ref))), max(scale, np.max(np.abs(ref)))
-        assert err <= 1e-5 * scale, (f.name(), err / scale)
+        if pairs:
+            assert 0 < worst <= inverse_constant(der.spec.n), (f.name(), worst)
+        else:
+            assert err <= 1e-5 * scale, (f.name(), err / scale)
 
 
 # ---- the symbolic model: the closedloop expressions the proofs consume (derive.closedloop) ----

@@ -16,7 +16,7 @@ from derive.codegen import generate
 from derive.codegen.selftest import shared_object
 from derive.derivation import derive
 
-SYSTEMS = ("spacecraft", "pendulum")
+SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full")
 OK, E_NULL, E_NONFINITE, E_PARAM = 0, 1, 2, 8
 
 
