@@ -131,28 +131,48 @@ def follower_regressors(regs: dict[str, Regressor], follower: Agent) -> dict[str
     return out
 
 
+class _Rows:
+    """Entries of (M_j A) X computed one at a time (row r of M_j A once): a certificate usually
+    needs the first entry only, not the whole (large) product."""
+
+    def __init__(self, Mj: sp.MatrixBase, A: sp.MatrixBase) -> None:
+        self.Mj, self.A = sp.Matrix(Mj), sp.Matrix(A)
+        self._rows: dict[int, sp.Matrix] = {}
+
+    def entry(self, r: int, X: sp.MatrixBase, c: int) -> sp.Expr:
+        """((M_j A) X)[r, c]."""
+        if r not in self._rows:
+            self._rows[r] = self.Mj[r, :] * self.A
+        return (self._rows[r] * sp.Matrix(X)[:, c])[0, 0]
+
+
 def _cross_regressors(
-    leader: Agent, follower: Agent, cross: dict[str, sp.Matrix]
-) -> dict[str, Regressor]:
-    """M2M1, M2M1C1, M2M1G1: existence decided first at exact points, expansion only within
-    ``CROSS_EXPANSION_BUDGET`` (see :func:`derive.regressor.not_separable`)."""
+    leader: Agent, follower: Agent
+) -> tuple[dict[str, Regressor], dict[str, sp.Matrix] | None]:
+    """M2M1, M2M1C1, M2M1G1 and, when their forms were built, the matrices they factor
+    (:func:`derive.agent.cross_terms`, formed only then): existence decided first at exact
+    points, expansion only within ``CROSS_EXPANSION_BUDGET`` (see
+    :func:`derive.regressor.not_separable`)."""
     params = leader.parameters + follower.parameters
     A, d = leader.inverse()
     obstruction = not_separable(d, leader.parameters)
     if obstruction is not None:
         out = {"M2M1": Regressor("M2M1", False, reason=f"M2M1: no finite form: {obstruction}")}
-        L = follower.M * A
+        rows = _Rows(follower.M, A)
         for k, X in (("M2M1C1", leader.C), ("M2M1G1", leader.G)):
-            N = L * X
             why = None
-            for idx, e in enumerate(N):
+            zero = True
+            for idx in range(follower.M.rows * X.cols):
+                r, c = divmod(idx, X.cols)
+                e = rows.entry(r, X, c)
                 if e != 0:
+                    zero = False
                     why = pole_certificate(e, d, leader.parameters)
                     if why:
-                        why = f"entry {divmod(idx, N.cols)}: {why}"
+                        why = f"entry {(r, c)}: {why}"
                         break
-            if all(e == 0 for e in N):
-                out[k] = try_factorize(k, sp.zeros(*N.shape), params)
+            if zero:
+                out[k] = try_factorize(k, sp.zeros(follower.M.rows, X.cols), params)
             elif why:
                 out[k] = Regressor(k, False, reason=f"{k}: no finite form: {why}")
             else:
@@ -163,15 +183,16 @@ def _cross_regressors(
                     "(M2M1 has no finite form, so the follower law cannot be built anyway)",
                     decided=False,
                 )
-        return out
+        return out, None
     size = max(sp.count_ops(follower.M), 1) * max(sp.count_ops(A), 1)
     if size > CROSS_EXPANSION_BUDGET:
         why = (
             f"det M_i = {d} separates (at exact points); Theta* phi not expanded "
             f"(size {size} over the budget {CROSS_EXPANSION_BUDGET})"
         )
-        return {k: Regressor(k, True, reason=why) for k in ("M2M1", "M2M1C1", "M2M1G1")}
-    return {k: try_factorize(k, E, params) for k, E in cross.items()}
+        return {k: Regressor(k, True, reason=why) for k in ("M2M1", "M2M1C1", "M2M1G1")}, None
+    cross = cross_terms(leader, follower)
+    return {k: try_factorize(k, E, params) for k, E in cross.items()}, cross
 
 
 def _regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
@@ -214,12 +235,12 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         k: try_factorize(k, E, spec.parameters)
         for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
     }
-    cross = cross_terms(leader, follower)
-    regs.update(_cross_regressors(leader, follower, cross))
+    cross_regs, cross = _cross_regressors(leader, follower)
+    regs.update(cross_regs)
     for k in ("M", "C", "G"):
         run(f"regressor_{k}", lambda k=k: _regressor_check(regs[k], getattr(dyn, k)))
     for k in ("M2M1", "M2M1C1", "M2M1G1"):
-        E = cross[k] if regs[k].phi is not None else None
+        E = cross[k] if cross is not None and regs[k].phi is not None else None
         run(f"regressor_{k}", lambda k=k, E=E: _regressor_check(regs[k], E))
     run("proposition_1", lambda: matching.proposition_1(own))
     run("proposition_2", lambda: matching.proposition_2(leader, follower))

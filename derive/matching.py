@@ -8,11 +8,13 @@ since M is invertible). Deficiency channels are checked with their ideal gain K_
 from __future__ import annotations
 
 import random
+from dataclasses import replace
 
 import sympy as sp
 
 from .agent import Agent
 from .algebra import (
+    IDENTITY_WORK,
     Decision,
     Point,
     angles_of,
@@ -21,6 +23,7 @@ from .algebra import (
     symbol_vector,
     tidy,
 )
+from .ring import BudgetExceeded, ExponentOverflow, Ring
 
 
 def gains() -> tuple[sp.Symbol, sp.Symbol]:
@@ -107,11 +110,12 @@ def _rational(a: Agent) -> bool:
     return any(has_symbolic_denominator(e) for e in a.M)
 
 
-def _deficiency(agents: list[Agent], product: sp.Matrix) -> Decision:
-    """Decide the deficiency channel ``product == I``, ``product`` a product of M's and W's in
-    which every W = M^-1 stands next to its own M (M_j W_i M_i W_j): proved from the per-agent
-    identity M adj(M) = det(M) I when M is small (symbolic), and checked exactly at rational
-    points (W the exact inverse there) in every case."""
+def _deficiency(agents: list[Agent], factors: list[sp.Matrix]) -> Decision:
+    """Decide the deficiency channel ``product == I``, ``product`` the product of ``factors``
+    (M's and W's in which every W = M^-1 stands next to its own M: M_j W_i M_i W_j): proved
+    from the per-agent identity M adj(M) = det(M) I when M is small (symbolic), and checked
+    exactly at rational points (W the exact inverse there) in every case. The factors are
+    evaluated one by one (the symbolic product is formed only as a failure's residual)."""
     n = agents[0].n
     rng = random.Random(5)
     for _ in range(3):
@@ -120,9 +124,15 @@ def _deficiency(agents: list[Agent], product: sp.Matrix) -> Decision:
         subs = _inverse_values(agents, point)
         if not subs:
             continue
-        value = sp.Matrix(point.evaluate(product.xreplace(subs))) - sp.eye(n)
+        value = sp.eye(n)
+        for f in factors:
+            value = value * sp.Matrix(point.evaluate(f.xreplace(subs)))
+        value -= sp.eye(n)
         if value != sp.zeros(n, n):
             why = "deficiency channel non-zero at a rational point"
+            product = factors[0]
+            for f in factors[1:]:
+                product = product * f
             return Decision(False, product, value, why)
     if all(sp.count_ops(a.M) <= SMALL and not _rational(a) and a.n <= 3 for a in agents) or all(
         not (a.M.free_symbols & set(a.q)) for a in agents
@@ -165,7 +175,7 @@ def proposition_1(a: Agent) -> Decision:
     # M qdd = tau + dtau - C qd - G; reference: qdd_m = -K_p q - K_v qd + r + K dtau, and the
     # deficiency channel matches when M K_tau* = I (K_tau* = W = M^-1).
     state = tau - a.C * qd - a.G - a.M * (-kp * q - kv * qd + r)
-    return _combine(decide_matrix_zero(state), _deficiency([a], a.M * _W(a)))
+    return _combine(decide_matrix_zero(state), _deficiency([a], [a.M, _W(a)]))
 
 
 def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matrix:
@@ -187,21 +197,59 @@ def _follower_residual(leader: Agent, follower: Agent, D: sp.Matrix) -> sp.Matri
     return tau - follower.C * qdj - follower.G - Mj * qdd_i + Mj * (kp * e + kv * ed)
 
 
+def _stand_in(E: sp.MatrixBase, name: str, defs: dict[sp.Symbol, sp.Expr]) -> sp.Matrix:
+    """E with each non-zero entry a fresh symbol standing for it (recorded in ``defs``)."""
+    out = sp.zeros(E.rows, E.cols)
+    for r in range(E.rows):
+        for c in range(E.cols):
+            if E[r, c] != 0:
+                out[r, c] = sp.Dummy(f"{name}_{r}_{c}", real=True)
+                defs[out[r, c]] = E[r, c]
+    return out
+
+
+def _free_W_identity(leader: Agent, follower: Agent, corrected: bool) -> bool:
+    """True when the state part of Proposition 2 (``corrected``: D_j = G_j - M_j W_i G_i, else
+    the paper's D_j = G_j) is an identity in a free W, proved in the exact ring with M_j, C, G
+    entering the SymPy products as symbols expanded only there (:meth:`Ring.define`). False:
+    not proved this way (the caller decides with the entries themselves)."""
+    defs: dict[sp.Symbol, sp.Expr] = {}
+    lead = replace(leader, C=_stand_in(leader.C, "Ci", defs), G=_stand_in(leader.G, "Gi", defs))
+    foll = replace(follower, M=_stand_in(follower.M, "Mj", defs),
+                   C=_stand_in(follower.C, "Cj", defs), G=_stand_in(follower.G, "Gj", defs))
+    D = foll.G - foll.M * _W(leader) * lead.G if corrected else foll.G
+    residual = _follower_residual(lead, foll, D)
+    R = Ring(IDENTITY_WORK * len(residual))
+    for sym, value in defs.items():
+        R.define(sym, value)
+    try:
+        return all(R.is_zero(R.conv(e)) for e in residual)
+    except (TypeError, BudgetExceeded, ExponentOverflow):
+        return False
+
+
 def proposition_2(leader: Agent, follower: Agent) -> Decision:
     """Corrected Proposition 2: D_j* = G_j - M_j M_i^-1 G_i, K_tau_j* = M_i M_j^-1.
 
     Residual (2n x 1): the state part and (M_j^-1 - M_i^-1 K_tau_j*) dtau_j multiplied by M_j."""
+    factors = [follower.M, _W(leader), leader.M, _W(follower)]
+    if _free_W_identity(leader, follower, corrected=True):
+        why = "state part: identity in a free W = M^-1"
+        return _combine(Decision(True, sp.zeros(leader.n, 1), why=why),
+                        _deficiency([leader, follower], factors))
     L = follower.M * _W(leader)
     state = _follower_residual(leader, follower, follower.G - L * leader.G)
     # Deficiency channel: M_j^-1 dtau = M_i^-1 K_tau_j* dtau, i.e. M_j M_i^-1 M_i M_j^-1 = I.
-    product = follower.M * _W(leader) * leader.M * _W(follower)
     return _combine(
         _decide_with_inverse(state, [leader], "state part"),
-        _deficiency([leader, follower], product),
+        _deficiency([leader, follower], factors),
     )
 
 
 def proposition_2_paper_D2(leader: Agent, follower: Agent) -> Decision:
     """The paper's Proposition 2 as printed, D_2* = G_2: fails by M_j M_i^-1 G_i when G != 0."""
+    if _free_W_identity(leader, follower, corrected=False):
+        why = "state part: identity in a free W = M^-1"
+        return Decision(True, sp.zeros(leader.n, 1), why=why)
     residual = _follower_residual(leader, follower, follower.G)
     return _decide_with_inverse(residual, [leader], "state part")
