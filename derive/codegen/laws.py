@@ -13,8 +13,10 @@ q (n, rad or m), qd (n, rad/s or m/s), r (n, rad/s^2: r = K_p q_d or q_d'' + K_v
 tau (n, N m or N). An estimate Theta_k is n x m_k (entry (row, col) at index row + n col); only
 entries with mask 1 are used and adapted (the others are ignored and never change). K_tau is n x n.
 Gains: k_p (1/s^2), k_v (1/s), q (Lyapunov Q = q I), gamma (S = gamma I, condition (20)),
-lambda (n, Lambda = diag(lambda)). Limits: tau_max (n), delta (n, 0 < delta < tau_max), mu >= 0,
-m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step bound only).
+lambda (n, Lambda = diag(lambda); a system of the "scalar" form of derive.gain_form is proved for
+equal entries only, which its wrapper enforces). Limits: tau_max (n), delta (n, 0 < delta <
+tau_max), mu >= 0, m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step
+bound only).
 
 Leader (eqs 7, 17, 18, 21) and follower (eqs 35, 39 with the corrected gravity term) laws are those
 of the project equation spec (``shared/spec/equations.md``); the flight steps use forward
