@@ -103,6 +103,19 @@ class StructureError(ScenarioError):
                          f"unknown structure {name!r}; known structures: {', '.join(known)}")
 
 
+class UnprovedStructureError(ScenarioError):
+    """``[estimates] structure`` names a structure under which required proofs fail (layout.json
+    ``unproved``); ``[estimates] allow_unproved = true`` runs it anyway (recorded in
+    metrics.json). ``checks`` lists the failing checks."""
+
+    def __init__(self, scenario: str, structure: str, checks: list[str]) -> None:
+        self.checks = checks
+        super().__init__(scenario, "estimates.structure",
+                         f"structure {structure!r} is not proved for this system: "
+                         f"{', '.join(checks)} fail under it (derivation.md); set "
+                         "[estimates] allow_unproved = true to run it anyway")
+
+
 class GainFormError(ParameterError):
     """``gains.Lambda`` is not admitted by the system's Lambda form (layout.json
     ``gains[lambda].form``, derive/gain_form.py): e.g. differing entries for a system proved

@@ -82,7 +82,8 @@ def metrics(res: Result, errs: list[tuple[np.ndarray, np.ndarray]] | None = None
             "final_error_to_reference": float(ref[-1]),
         }
     return {"tool": TOOL, "scenario": sc.name, "system": sc.system.name,
-            "structure": sc.structure, "integrator": res.integrator, "mu": float(sc.mu),
+            "structure": sc.structure, "unproved_checks": list(sc.unproved),
+            "integrator": res.integrator, "mu": float(sc.mu),
             "t_final": t_f, "window_s": float(sc.window),
             "wall_s": float(res.wall_s), "estimates_bounded": bool(estimates_bounded(res)),
             "agents": agents}

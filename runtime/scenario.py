@@ -28,6 +28,7 @@ from .errors import (
     SizeLimitError,
     StructureError,
     UnknownScenarioError,
+    UnprovedStructureError,
 )
 from .graph import tree
 from .system import SystemInfo, load_system, resolve
@@ -43,7 +44,7 @@ SECTIONS = {
     "gains": {"k_p", "k_v", "Q", "S", "Lambda"},
     "limits": {"tau_max", "delta", "mu"},
     "reference": {"amplitude", "omega", "phase", "offset", "r_mode", "q0", "qd0"},
-    "estimates": {"init", "fraction", "structure"},
+    "estimates": {"init", "fraction", "structure", "allow_unproved"},
     "integrator": {"method", "rtol", "atol", "h0", "dt", "hmin", "hmax", "max_steps"},
     "output": {"t_final", "dt", "chunk"},
     "metrics": {"window"},
@@ -94,6 +95,7 @@ class Scenario:
     est_init: str
     fraction: float
     structure: str
+    unproved: tuple[str, ...]        # required checks failing under structure (opted in)
     method: str
     rtol: float
     atol: float
@@ -235,6 +237,10 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     structure = est.get("structure", sysi.default_structure)
     if not isinstance(structure, str) or structure not in sysi.structures:
         raise StructureError(sc, F.short(structure), list(sysi.structures))
+    allow_unproved = F.boolean(sc, "estimates.allow_unproved", est.get("allow_unproved"), False)
+    unproved = sysi.unproved_checks(structure)
+    if unproved and not allow_unproved:
+        raise UnprovedStructureError(sc, structure, list(unproved))
     agents = []
     for a in agents_raw:
         item = f"agent {a['id']}"
@@ -291,7 +297,7 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
         est_init=F.choice(sc, "estimates.init", est.get("init"), "zero",
                           ("zero", "truth_fraction")),
         fraction=F.num(sc, "estimates.fraction", est.get("fraction"), 0.0),
-        structure=structure, method=method,
+        structure=structure, unproved=unproved, method=method,
         rtol=F.positive(sc, "integrator.rtol", integ.get("rtol"), 1e-6),
         atol=F.positive(sc, "integrator.atol", integ.get("atol"), 1e-9),
         h0=h0, dt=dt, hmin=hmin, hmax=hmax if "hmax" in integ else 0.0,

@@ -55,6 +55,7 @@ class SystemInfo:
         folder: the generated folder (sources of the C library).
         physical: the base-parameter map of a system written in physical parameters (an
         agent may give its physical values), else None.
+        unproved: (structure, failing required checks) pairs from layout.json ``unproved``.
         lambda_form: the form of the K_tau gain Lambda the system is proved for (layout.json
         ``gains[lambda].form``, derive/gain_form.py; "diagonal" when a layout has no form).
     """
@@ -77,6 +78,11 @@ class SystemInfo:
     folder: Path
     physical: PhysicalMap | None = None
     lambda_form: str = "diagonal"
+    unproved: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    def unproved_checks(self, structure: str) -> tuple[str, ...]:
+        """Required checks that do not hold under ``structure`` (empty: every proof holds)."""
+        return dict(self.unproved).get(structure, ())
 
     def members(self, leader: bool) -> tuple[Member, ...]:
         """Members of the leader or follower estimate struct."""
@@ -311,7 +317,21 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
     except LayoutMapError as exc:
         raise _bad(folder, "physical_parameters", str(exc)) from None
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
-                      follower, nl, nf, folder, physical, _lambda_form(folder, lay.get("gains")))
+                      follower, nl, nf, folder, physical, _lambda_form(folder, lay.get("gains")),
+                      _unproved(folder, lay.get("unproved", {}), structures))
+
+
+def _unproved(folder: Path, d: Any,
+              structures: tuple[str, ...]) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """layout.json ``unproved``: structure -> required checks that fail under it (absent: none)."""
+    if not isinstance(d, dict) or not set(d) <= set(structures):
+        raise _bad(folder, "unproved", f"expected an object keyed by structures {list(structures)}")
+    out = {}
+    for s, names in d.items():
+        if not (isinstance(names, list) and names and all(isinstance(x, str) for x in names)):
+            raise _bad(folder, f"unproved.{s}", "expected a non-empty list of check names")
+        out[s] = tuple(names)
+    return tuple(sorted(out.items()))
 
 
 def _lambda_form(folder: Path, gains: Any) -> str:

@@ -120,3 +120,34 @@ def test_pendulum_network_through_the_public_api(pendulum: Path) -> None:
     assert float(ds.time[-1]) == 60.0
     assert bool((ds.rms_error_window < SYNC).all()) and bool((abs(ds.tau) <= 5.0 + 1e-12).all())
     assert ds.role.sel(agent=5).item() == "follower" and ds.predecessor.sel(agent=5).item() == 4
+
+
+def test_an_unproved_structure_is_refused_unless_opted_in() -> None:
+    """spacecraft_full: Theorems 1 and 2 fail under `masked` (non-diagonal inertia). layout.json
+    and the header say so; the scenario loader refuses it with a typed error naming the checks,
+    and runs it when `allow_unproved = true`, recording the checks in metrics.json."""
+    import json
+
+    from runtime.errors import ScenarioError, UnprovedStructureError
+    from runtime.simulate import simulate
+
+    gen = Path(__file__).resolve().parents[1] / "generated" / "spacecraft_full"
+    lay = json.loads((gen / "layout.json").read_text())
+    assert lay["unproved"] == {"masked": ["theorem_1", "theorem_2"]}
+    head = (gen / "spacecraft_full.h").read_text()
+    assert "#define SPACECRAFT_FULL_STRUCTURE_FULL_PROVED 1" in head
+    assert "#define SPACECRAFT_FULL_STRUCTURE_MASKED_PROVED 0" in head
+    with pytest.raises(UnprovedStructureError) as ex:
+        load("spacecraft_full", {"estimates": {"structure": "masked"}})
+    assert ex.value.item == "estimates.structure" and ex.value.checks == ["theorem_1", "theorem_2"]
+    with pytest.raises(ScenarioError) as ex:
+        load("spacecraft_full", {"estimates": {"structure": "masked", "allow_unproved": "yes"}})
+    assert ex.value.item == "estimates.allow_unproved"
+    sc = load("spacecraft_full", {"estimates": {"structure": "masked", "allow_unproved": True},
+                                  "output": {"t_final": 0.05}})
+    assert sc.unproved == ("theorem_1", "theorem_2")
+    assert metrics(simulate(sc))["unproved_checks"] == ["theorem_1", "theorem_2"]
+    proved = load("spacecraft_full", {"output": {"t_final": 0.05}})
+    assert proved.structure == "full" and proved.unproved == ()
+    spacecraft = json.loads((gen.parent / "spacecraft" / "layout.json").read_text())
+    assert spacecraft["unproved"] == {}

@@ -18,6 +18,7 @@ import numpy as np
 from ..derivation import Derivation
 from ..errors import ChecksFailedError
 from ..provenance import banner
+from ..structure import STRUCTURES
 from . import emit, golden, layout, library
 from .errors import CodegenError, SelftestError
 from .laws import INVERTING, Laws, build
@@ -82,7 +83,12 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
         f"{system}_kernels.h": emit.header(hdr, names, system, kb),
     }
     spec = der.spec
-    info = {"description": spec.description, "q_names": ", ".join(s.name for s in spec.q),
+    # Structures whose required checks do not all hold (the default one only under the
+    # override): layout.json and the header say so; the runtime refuses them unless opted in.
+    unproved = {s: der.failed(structure=s) for s in STRUCTURES}
+    unproved = {s: names for s, names in unproved.items() if names}
+    info = {"description": spec.description, "unproved": unproved,
+            "q_names": ", ".join(s.name for s in spec.q),
             "qd_names": ", ".join(s.name for s in spec.qd),
             "param_names": ", ".join(s.name for s in spec.parameters),
             "example": _example_values(der)}
@@ -94,7 +100,7 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
         ctx = library.context(laws, info, b, override)
         files[out] = library.render(template, ctx)
     lb = _banner("derive.codegen.layout", "make").lstrip("# ") + _override_note(override, "make")
-    files["layout.json"] = layout.text(laws, spec, lb.replace("\n# ", " "))
+    files["layout.json"] = layout.text(laws, spec, lb.replace("\n# ", " "), unproved)
     gb = _banner("derive.codegen.golden", "make") + _override_note(override, "make")
     for entry, f in laws.functions.items():
         pairs = INVERTING.get(entry)

@@ -12,6 +12,9 @@ system written in physical parameters the regrouping's
 values to base values with its ``terms``). The ``lambda`` gain carries ``form``: ``"diagonal"``
 (n independent entries) or ``"scalar"`` (the entries must be equal: the proofs hold only for
 Lambda = lambda I), :mod:`derive.gain_form`; the runtime refuses other gains for the system.
+``unproved`` maps a structure to the required checks that do not hold under it (e.g. the masked
+structure of a non-diagonal inertia, where Theorems 1 and 2 fail); the runtime refuses such a
+structure unless the scenario opts in (``[estimates] allow_unproved = true``).
 """
 
 from __future__ import annotations
@@ -61,9 +64,11 @@ def _names(spec: SystemSpec, attr: str, default: str) -> dict[str, list[str]]:
     return out
 
 
-def layout(laws: Laws, spec: SystemSpec, banner: str = "") -> dict:
+def layout(laws: Laws, spec: SystemSpec, banner: str = "",
+           unproved: dict[str, list[str]] | None = None) -> dict:
     """The layout document of ``laws`` (see module docstring and the team contract); ``banner``
-    (JSON has no comments) goes into the extra key "banner"."""
+    (JSON has no comments) goes into the extra key "banner"; ``unproved``: structure -> the
+    required checks that do not hold under it (only structures with such checks)."""
     n = laws.n
     leader, lsize = _members(laws.leader_blocks, n, ("qm", "qdm"))
     follower, fsize = _members(laws.follower_blocks, n, ())
@@ -81,6 +86,7 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "") -> dict:
         "units": _names(spec, "units", ""),
         "default_structure": DEFAULT_STRUCTURE,
         "structures": list(STRUCTURES),
+        "unproved": {k: list(v) for k, v in (unproved or {}).items()},
         "leader": {"members": leader, "size": lsize},
         "follower": {"members": follower, "size": fsize},
         "gains": [{"name": k, "size": m or n,
@@ -92,6 +98,7 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "") -> dict:
     }
 
 
-def text(laws: Laws, spec: SystemSpec, banner: str = "") -> str:
+def text(laws: Laws, spec: SystemSpec, banner: str = "",
+         unproved: dict[str, list[str]] | None = None) -> str:
     """``layout.json`` content (sorted keys would scramble the member order: kept as built)."""
-    return json.dumps(layout(laws, spec, banner), indent=2) + "\n"
+    return json.dumps(layout(laws, spec, banner, unproved), indent=2) + "\n"

@@ -133,6 +133,11 @@ typedef enum {
   SPACECRAFT_STRUCTURE_MASKED = 1  /**< Remark 7: only the structurally non-zero entries of Theta* */
 } spacecraft_structure_t;
 
+/** Whether every required proof holds under a structure (1) or not (0: the checks that fail are
+ * listed; a controller built on it runs unproved). */
+#define SPACECRAFT_STRUCTURE_FULL_PROVED 1
+#define SPACECRAFT_STRUCTURE_MASKED_PROVED 1
+
 /** Structure mask of a leader: 1 = entry adapted and used, 0 = neither (column-major). */
 typedef struct {
   spacecraft_real Theta_M[SPACECRAFT_THETA_M_LEN]; /**< mask of Theta_M, entries 0 or 1 */

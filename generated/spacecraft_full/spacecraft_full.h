@@ -133,6 +133,11 @@ typedef enum {
   SPACECRAFT_FULL_STRUCTURE_MASKED = 1  /**< Remark 7: only the structurally non-zero entries of Theta* */
 } spacecraft_full_structure_t;
 
+/** Whether every required proof holds under a structure (1) or not (0: the checks that fail are
+ * listed; a controller built on it runs unproved). */
+#define SPACECRAFT_FULL_STRUCTURE_FULL_PROVED 1
+#define SPACECRAFT_FULL_STRUCTURE_MASKED_PROVED 0 /* fails: theorem_1, theorem_2 */
+
 /** Structure mask of a leader: 1 = entry adapted and used, 0 = neither (column-major). */
 typedef struct {
   spacecraft_full_real Theta_M[SPACECRAFT_FULL_THETA_M_LEN]; /**< mask of Theta_M, entries 0 or 1 */
