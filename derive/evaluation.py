@@ -101,6 +101,38 @@ def modular(p: Poly, values: dict[int, Fraction], prime: int) -> int | None:
     return int((num * inv % prime).sum() % prime)
 
 
+def residues(values: dict[int, Fraction], prime: int) -> dict[int, int | None]:
+    """Generator values modulo ``prime`` (None where the denominator vanishes modulo prime)."""
+    out: dict[int, int | None] = {}
+    for g, v in values.items():
+        v = Fraction(v)
+        d = v.denominator % prime
+        out[g] = None if d == 0 else v.numerator * pow(d, prime - 2, prime) % prime
+    return out
+
+
+def modular_terms(R: Ring, p: Poly, res: dict[int, int | None], prime: int) -> int | None:
+    """:func:`modular` term by term in Python ints from :func:`residues` (no NumPy set-up:
+    the fast path for small polynomials evaluated many times)."""
+    if p.d % prime == 0:
+        return None
+    total = 0
+    cache: dict[tuple[int, int], int] = {}
+    for m, c in p.t.items():
+        a = c
+        for g, e in R.exponents(m):
+            key = (g, e)
+            f = cache.get(key)
+            if f is None:
+                v = res[g]
+                if v is None:
+                    return None
+                f = cache[key] = pow(v, e, prime)
+            a = a * f % prime
+        total += a
+    return total * pow(p.d, prime - 2, prime) % prime
+
+
 def _total(groups: dict[int, int], d: int) -> Fraction:
     """sum_k a_k / k over ``groups`` {k: a_k}, divided by d: one common denominator, one
     Fraction."""

@@ -15,8 +15,11 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+from .evaluation import modular_terms, residues
 from .polynomial import BITS, Poly
 from .ring import Ring, split_values
+
+SMALL_TERMS = 2_000  # factors up to this size are evaluated modulo a prime in plain Python ints
 
 
 class Products:
@@ -76,12 +79,15 @@ class Products:
     def _sum(self, vals: dict[int, Fraction], prime: int | None) -> Fraction | int | None:
         memo: dict[int, Fraction | int | None] = {}
         nums = split_values(vals) if prime is None else {}
+        res = residues(vals, prime) if prime is not None else {}
 
         def value(p: Poly) -> Fraction | int | None:
             key = id(p)
             if key not in memo:
                 if prime is None:
                     memo[key] = self.R.evaluate_split(p, nums)
+                elif len(p) <= SMALL_TERMS:
+                    memo[key] = modular_terms(self.R, p, res, prime)
                 else:
                     memo[key] = self.R.evaluate_mod(p, vals, prime)  # columns cached per factor
             return memo[key]

@@ -44,3 +44,16 @@ def test_products_evaluate_like_the_expanded_sum() -> None:
     missing = dict(vals)
     del missing[R.index[z]]
     assert plan.exact(missing) is None  # a factor holds z: no value, never a guess
+
+
+def test_term_by_term_residue_matches_the_vectorized_one() -> None:
+    from derive.evaluation import modular, modular_terms, residues
+
+    rng = random.Random(9)
+    R = Ring()
+    p = R.conv(_poly(rng, 300))
+    vals = {R.index[s]: Fraction(rng.randint(-9, 9), rng.randint(1, 9)) for s in (x, y, z, u)}
+    assert modular_terms(R, p, residues(vals, PRIME), PRIME) == modular(p, vals, PRIME)
+    bad = dict(vals)
+    bad[R.index[x]] = Fraction(1, PRIME)  # a denominator that vanishes modulo the prime
+    assert modular_terms(R, p, residues(bad, PRIME), PRIME) is None
