@@ -38,9 +38,9 @@ def exact(R: Ring, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
         return _exact_columns(p, nums)
     groups: dict[int, int] = {}
     cache: dict[tuple[int, int], tuple[int, int]] = {}
-    for m, c in p.t.items():
+    for c, exps in p.decoded():
         a, d = 1, 1
-        for g, e in R.exponents(m):
+        for g, e in exps:
             key = (g, e)
             f = cache.get(key)
             if f is None:
@@ -118,9 +118,9 @@ def modular_terms(R: Ring, p: Poly, res: dict[int, int | None], prime: int) -> i
         return None
     total = 0
     cache: dict[tuple[int, int], int] = {}
-    for m, c in p.t.items():
+    for c, exps in p.decoded():
         a = c
-        for g, e in R.exponents(m):
+        for g, e in exps:
             key = (g, e)
             f = cache.get(key)
             if f is None:

@@ -15,6 +15,7 @@ ring's ``max_work`` it raises :class:`BudgetExceeded` (no wall clock).
 from __future__ import annotations
 
 import math
+import re
 from fractions import Fraction
 from typing import TYPE_CHECKING
 
@@ -41,6 +42,17 @@ class ExponentOverflow(Exception):
     """An exponent does not fit its packed field."""
 
 
+_NONZERO = re.compile(rb"[^\x00]")
+
+
+def exponents(m: int) -> list[tuple[int, int]]:
+    """(generator, exponent) pairs of packed monomial m."""
+    if not m:
+        return []
+    raw = m.to_bytes((m.bit_length() + 7) // 8, "little")
+    return [(i.start(), raw[i.start()]) for i in _NONZERO.finditer(raw)]
+
+
 def _reduced(t: dict[int, int], d: int) -> tuple[dict[int, int], int]:
     """(t / g, d / g) with g = gcd of d and every coefficient (d stays positive)."""
     if d == 1 or not t:
@@ -61,11 +73,18 @@ class Poly:
         d: the common denominator (int >= 1).
     """
 
-    __slots__ = ("R", "t", "d", "_columns")
+    __slots__ = ("R", "t", "d", "_columns", "_decoded")
 
     def __init__(self, R: Ring, t: dict[int, int], d: int = 1) -> None:
         self.R, self.t, self.d = R, t, d
         self._columns: tuple | None = None
+        self._decoded: list[tuple[int, list[tuple[int, int]]]] | None = None
+
+    def decoded(self) -> list[tuple[int, list[tuple[int, int]]]]:
+        """(numerator, [(generator, exponent), ...]) per term (cached: evaluated many times)."""
+        if self._decoded is None:
+            self._decoded = [(c, exponents(m)) for m, c in self.t.items()]
+        return self._decoded
 
     @classmethod
     def of(cls, R: Ring, coeffs: dict[int, Coeff]) -> Poly:
@@ -127,7 +146,7 @@ class Poly:
         """self += o in place (only for a polynomial the caller owns, e.g. a fresh sum)."""
         if not o.t:
             return
-        self._columns = None
+        self._columns = self._decoded = None
         t = self.t
         if not t:
             self.t, self.d = dict(o.t), o.d

@@ -19,7 +19,6 @@ raises :class:`BudgetExceeded`, so a proof is bounded and reproducible (no wall 
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable
 from fractions import Fraction
 
@@ -27,13 +26,12 @@ import sympy as sp
 
 from . import evaluation
 from .evaluation import split_values
-from .polynomial import BITS, BudgetExceeded, Coeff, ExponentOverflow, Poly
+from .polynomial import BITS, BudgetExceeded, Coeff, ExponentOverflow, Poly, exponents
 from .polynomial import FIELD as _FIELD
 
 __all__ = ["BITS", "BudgetExceeded", "Coeff", "DEFAULT_MAX_WORK", "ExponentOverflow", "Poly",
            "Ring", "split_values"]
 
-_NONZERO = re.compile(rb"[^\x00]")
 DEFAULT_MAX_WORK = 400_000_000  # term products per ring (one theorem pair); see BudgetExceeded
 
 
@@ -101,12 +99,7 @@ class Ring:
 
     def exponents(self, m: int) -> list[tuple[int, int]]:
         """(generator, exponent) pairs of monomial m."""
-        if not m:
-            return []
-        raw = m.to_bytes((m.bit_length() + 7) // 8, "little")
-        if BITS == 8:
-            return [(i.start(), raw[i.start()]) for i in _NONZERO.finditer(raw)]
-        raise NotImplementedError
+        return exponents(m)
 
     # -- conversion --------------------------------------------------------------------------
     def define(self, symbol: sp.Symbol, value: sp.Expr) -> None:
