@@ -11,18 +11,17 @@ SymEngine drops SymPy's assumptions, so results are mapped back onto the origina
 
 from __future__ import annotations
 
-import math
 import random
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import symengine as se
 import sympy as sp
-from symengine.lib.symengine_wrapper import add as _se_add
-from symengine.lib.symengine_wrapper import mul as _se_mul
 from sympy import QQ
 from sympy.polys.fields import field
 
+from .conversion import _to_symengine, from_symengine, to_symengine
+from .determinant import inverse  # noqa: F401  (M^-1 = A / d, read as algebra.inverse)
 from .ring import BudgetExceeded, ExponentOverflow, Ring
 
 
@@ -32,78 +31,6 @@ def has_symbolic_denominator(e: sp.Expr) -> bool:
 
 
 _has_symbolic_denominator = has_symbolic_denominator
-
-
-def to_symengine(e: sp.Expr) -> se.Basic:
-    """The SymEngine form of a SymPy expression (symbols keep their names; assumptions are
-    dropped). Shared subtrees are converted once (SymEngine's own conversion walks them per
-    occurrence)."""
-    return _to_symengine(e)[0]
-
-
-def _to_symengine(e: sp.Expr) -> tuple[se.Basic, dict[str, sp.Symbol]]:
-    """(:func:`to_symengine` of e, its plain symbols by name) in one walk over e's distinct
-    subtrees."""
-    memo: dict[sp.Basic, se.Basic] = {}
-    symbols: dict[str, sp.Symbol] = {}
-
-    def go(a: sp.Basic) -> se.Basic:
-        hit = memo.get(a)
-        if hit is not None:
-            return hit
-        if a.is_Symbol and not isinstance(a, sp.Dummy):
-            out = se.Symbol(a.name)
-            symbols[a.name] = a
-        elif a.is_Mul:
-            out = _se_mul(*[go(x) for x in a.args])
-        elif a.is_Add:
-            out = _se_add(*[go(x) for x in a.args])
-        elif a.is_Pow:
-            b, x = a.as_base_exp()
-            out = go(b) ** go(x)
-        elif a.is_Integer:
-            out = se.Integer(int(a.p))
-        elif a.is_Rational:
-            out = se.Integer(int(a.p)) / se.Integer(int(a.q))
-        else:
-            out = se.sympify(a)
-            symbols.update((x.name, x) for x in a.free_symbols if not isinstance(x, sp.Dummy))
-        memo[a] = out
-        return out
-
-    return go(sp.sympify(e)), symbols
-
-
-def from_symengine(e: se.Basic, symbols: Iterable[sp.Symbol]) -> sp.Expr:
-    """Back to SymPy, restoring the assumptions of ``symbols`` (matched by name). Shared
-    subtrees are converted once, and each symbol is created with its assumptions (no
-    ``xreplace`` pass over the result): the same expression as ``sympify`` then renaming."""
-    by_name = {s.name: s for s in symbols}
-    memo: dict[se.Basic, sp.Expr] = {}
-
-    def go(a: se.Basic) -> sp.Expr:
-        hit = memo.get(a)
-        if hit is not None:
-            return hit
-        if isinstance(a, se.Add):
-            out = sp.Add(*[go(x) for x in a.args])
-        elif isinstance(a, se.Mul):
-            out = sp.Mul(*[go(x) for x in a.args])
-        elif isinstance(a, se.Pow):
-            b, x = a.args
-            out = go(b) ** go(x)
-        elif type(a) is se.Symbol:
-            out = by_name.get(a.name) or sp.Symbol(a.name)
-        elif a.is_Number:
-            out = a._sympy_()
-        else:  # functions, derivatives, constants: SymEngine's conversion, then renamed
-            out = sp.sympify(a)
-            ren = {s: by_name[s.name] for s in out.free_symbols if by_name.get(s.name, s) != s}
-            out = out.xreplace(ren) if ren else out
-        memo[a] = out
-        return out
-
-    return go(se.sympify(e))
 
 
 def expand(e: sp.Expr) -> sp.Expr:
@@ -402,63 +329,3 @@ def decide_matrix_zero(E: sp.MatrixBase, **kwargs: object) -> Decision:
             holds, why = None, d.why
     residual = sp.ImmutableMatrix(E.rows, E.cols, entries)
     return Decision(holds, residual, witness, why)
-
-
-FACTOR_TERMS = 100  # determinants up to this many terms are factored (see _ring_inverse)
-
-
-def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
-    """Fraction-free inverse: returns (A, d) with M^-1 = A / d, A and d without common denominators
-    beyond those of M's entries (M = N / c with polynomial N, M^-1 = c adj(N) / det(N)).
-
-    N, det N and adj N are computed exactly in the ring of :mod:`derive.ring`
-    (:mod:`derive.determinant`): c = prod_b b^K_b over the entries' symbolic denominator bases b
-    (K_b the highest power of 1/b in any entry) times the lcm of their number denominators (of a
-    polynomial entry only when it is a single term, as ``sp.fraction(sp.cancel(e))`` has it, so
-    that polynomial M gives the same A and d as SymPy's Berkowitz); det N is factored when it
-    has at most FACTOR_TERMS terms. Entries the ring cannot hold fall back to SymPy."""
-    if M.rows == 1:
-        num, den = sp.fraction(sp.cancel(M[0, 0]))
-        return sp.ImmutableMatrix([[den]]), num
-    try:
-        return _ring_inverse(M)
-    except (TypeError, BudgetExceeded, ExponentOverflow):
-        return _sympy_inverse(M)
-
-
-def _ring_inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
-    from .determinant import Minors  # late: determinant imports the ring, as this module does
-
-    R = Ring()
-    P = [[R.conv(M[r, c]) for c in range(M.cols)] for r in range(M.rows)]
-    target = {k: max(p.degree(k) for row in P for p in row) for k in R.bases}
-    scale = 1
-    for e, p in zip(M, (p for row in P for p in row), strict=True):
-        if has_symbolic_denominator(e):
-            k = p.d
-        else:
-            k = 1 if e.is_Add else int(sp.fraction(e)[1])
-        scale = scale * k // math.gcd(scale, k)
-    N = [[R.clear_powers(p, target)[0].scale(scale) for p in row] for row in P]
-    if any(R.used(p) & set(R.bases) for row in N for p in row):
-        raise TypeError("nested denominators")  # a base holding a denominator itself
-    c = sp.Integer(scale) * sp.Mul(*[R.bases[k] ** K for k, K in sorted(target.items()) if K])
-    minors = Minors(R, N)
-    det_poly = minors.det()
-    det = R.expr(det_poly)
-    # SymPy's factor takes seconds to minutes on the larger trigonometric determinants (5-link
-    # arm: 180 terms, 4.5 s); above FACTOR_TERMS only the number and monomial content is pulled
-    # out (any exact form serves the certificates and the code).
-    det = sp.factor(det) if len(det_poly) <= FACTOR_TERMS else sp.factor_terms(det)
-    adj = sp.Matrix([[R.expr(p) for p in row] for row in minors.adjugate()])
-    return sp.ImmutableMatrix(adj * c), det
-
-
-def _sympy_inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
-    """:func:`inverse` with SymPy's cancel and Berkowitz (any entries)."""
-    dens = [sp.fraction(sp.cancel(e))[1] for e in M]
-    c = sp.lcm_list(dens) if dens else sp.Integer(1)
-    N = (M * c).applyfunc(sp.cancel)
-    det = sp.factor(expand(N.det(method="berkowitz")))  # expand: sp.expand, in SymEngine
-    adj = N.adjugate(method="berkowitz").applyfunc(expand)
-    return sp.ImmutableMatrix(adj * c), det

@@ -1,4 +1,4 @@
-"""Exact determinants and adjugates of polynomial matrices in the ring of :mod:`derive.ring`.
+"""Exact determinants, adjugates and fraction-free inverses in the ring of :mod:`derive.ring`.
 
 Laplace expansion along the columns with every minor memoized by its (row set, first column):
 division-free, so exact for any entries the ring holds (symbols, sin/cos and other applied
@@ -9,7 +9,11 @@ Berkowitz with ``dotprodsimp`` on trigonometric or rational entries.
 
 from __future__ import annotations
 
-from .ring import Poly, Ring
+import math
+
+import sympy as sp
+
+from .ring import BudgetExceeded, ExponentOverflow, Poly, Ring
 
 Matrix = list[list[Poly]]
 
@@ -64,3 +68,64 @@ class Minors:
                 row.append(-m if (i + j) % 2 else m)
             out.append(row)
         return out
+
+
+FACTOR_TERMS = 100  # determinants up to this many terms are factored (see _ring_inverse)
+
+
+def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
+    """Fraction-free inverse: returns (A, d) with M^-1 = A / d, A and d without common denominators
+    beyond those of M's entries (M = N / c with polynomial N, M^-1 = c adj(N) / det(N)).
+
+    N, det N and adj N are computed exactly in the ring of :mod:`derive.ring`
+    (:mod:`derive.determinant`): c = prod_b b^K_b over the entries' symbolic denominator bases b
+    (K_b the highest power of 1/b in any entry) times the lcm of their number denominators (of a
+    polynomial entry only when it is a single term, as ``sp.fraction(sp.cancel(e))`` has it, so
+    that polynomial M gives the same A and d as SymPy's Berkowitz); det N is factored when it
+    has at most FACTOR_TERMS terms. Entries the ring cannot hold fall back to SymPy."""
+    if M.rows == 1:
+        num, den = sp.fraction(sp.cancel(M[0, 0]))
+        return sp.ImmutableMatrix([[den]]), num
+    try:
+        return _ring_inverse(M)
+    except (TypeError, BudgetExceeded, ExponentOverflow):
+        return _sympy_inverse(M)
+
+
+def _ring_inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
+    from .algebra import has_symbolic_denominator  # late: algebra re-exports inverse
+
+    R = Ring()
+    P = [[R.conv(M[r, c]) for c in range(M.cols)] for r in range(M.rows)]
+    target = {k: max(p.degree(k) for row in P for p in row) for k in R.bases}
+    scale = 1
+    for e, p in zip(M, (p for row in P for p in row), strict=True):
+        if has_symbolic_denominator(e):
+            k = p.d
+        else:
+            k = 1 if e.is_Add else int(sp.fraction(e)[1])
+        scale = scale * k // math.gcd(scale, k)
+    N = [[R.clear_powers(p, target)[0].scale(scale) for p in row] for row in P]
+    if any(R.used(p) & set(R.bases) for row in N for p in row):
+        raise TypeError("nested denominators")  # a base holding a denominator itself
+    c = sp.Integer(scale) * sp.Mul(*[R.bases[k] ** K for k, K in sorted(target.items()) if K])
+    minors = Minors(R, N)
+    det_poly = minors.det()
+    det = R.expr(det_poly)
+    # SymPy's factor takes seconds to minutes on the larger trigonometric determinants (5-link
+    # arm: 180 terms, 4.5 s); above FACTOR_TERMS only the number and monomial content is pulled
+    # out (any exact form serves the certificates and the code).
+    det = sp.factor(det) if len(det_poly) <= FACTOR_TERMS else sp.factor_terms(det)
+    adj = sp.Matrix([[R.expr(p) for p in row] for row in minors.adjugate()])
+    return sp.ImmutableMatrix(adj * c), det
+
+
+def _sympy_inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
+    """:func:`inverse` with SymPy's cancel and Berkowitz (any entries)."""
+    from .algebra import expand  # late: algebra re-exports inverse
+    dens = [sp.fraction(sp.cancel(e))[1] for e in M]
+    c = sp.lcm_list(dens) if dens else sp.Integer(1)
+    N = (M * c).applyfunc(sp.cancel)
+    det = sp.factor(expand(N.det(method="berkowitz")))  # expand: sp.expand, in SymEngine
+    adj = N.adjugate(method="berkowitz").applyfunc(expand)
+    return sp.ImmutableMatrix(adj * c), det

@@ -10,8 +10,8 @@ import sympy as sp
 
 from derive import systems
 from derive.agent import agent
-from derive.algebra import _ring_inverse, _sympy_inverse, inverse
-from derive.determinant import Minors
+from derive.algebra import inverse
+from derive.determinant import Minors, _ring_inverse, _sympy_inverse
 from derive.lagrange import dynamics
 from derive.model import spec_from_fields
 from derive.ring import Ring
