@@ -146,13 +146,19 @@ class Point:
         without a value stay (SymEngine substitution, SymPy result)."""
         sub = self.substitution(expr)
         if isinstance(expr, sp.MatrixBase):
-            vals = [_value(se.sympify(e).subs(sub), e) for e in expr]
+            vals = [_substituted(e, sub) for e in expr]
             return sp.Matrix(expr.rows, expr.cols, vals)
-        return _value(se.sympify(expr).subs(sub), expr)
+        return _substituted(expr, sub)
 
 
-def _value(v: se.Basic, like: sp.Expr) -> sp.Expr:
-    """A SymEngine substitution result back in SymPy; nan when a denominator vanished."""
+def _substituted(e: sp.Expr, sub: dict[se.Basic, se.Basic]) -> sp.Expr:
+    E, symbols = _to_symengine(e)
+    return _value(E.subs(sub), symbols.values())
+
+
+def _value(v: se.Basic, symbols: Iterable[sp.Symbol]) -> sp.Expr:
+    """A SymEngine substitution result back in SymPy (``symbols``: the SymPy symbols it may
+    hold); nan when a denominator vanished."""
     if v.is_Number:
         if v.is_Rational:
             num, den = v.get_num_den()
@@ -160,7 +166,7 @@ def _value(v: se.Basic, like: sp.Expr) -> sp.Expr:
         if isinstance(v, se.RealDouble):
             return sp.Float(float(v))
         return sp.nan
-    out = from_symengine(v, sp.sympify(like).free_symbols)
+    out = from_symengine(v, symbols)
     return out if out.is_finite is not False else sp.nan
 
 

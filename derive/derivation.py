@@ -19,7 +19,7 @@ from .agent import Agent, agent, cross_terms
 from .algebra import Decision, decide_matrix_zero
 from .lagrange import Dynamics, dynamics
 from .model import SystemSpec
-from .regressor import Regressor, not_separable, pole_certificate, try_factorize
+from .regressor import Regressor, not_separable, product_pole_certificate, try_factorize
 
 # Checks a controller needs; code generation refuses when one does not hold.
 REQUIRED = (
@@ -162,15 +162,19 @@ def _cross_regressors(
         for k, X in (("M2M1C1", leader.C), ("M2M1G1", leader.G)):
             why = None
             zero = True
+            X = sp.Matrix(X)
             for idx in range(follower.M.rows * X.cols):
                 r, c = divmod(idx, X.cols)
-                e = rows.entry(r, X, c)
-                if e != 0:
-                    zero = False
-                    why = pole_certificate(e, d, leader.parameters)
-                    if why:
-                        why = f"entry {(r, c)}: {why}"
-                        break
+                if X[:, c].is_zero_matrix:
+                    continue
+                factors = [sp.Matrix(follower.M[r, :]), sp.Matrix(A), X[:, c]]
+                why, seen = product_pole_certificate(factors, d, leader.parameters)
+                if not seen and rows.entry(r, X, c) == 0:
+                    continue  # zero at the points: the entry itself decides
+                zero = False
+                if why:
+                    why = f"entry {(r, c)}: {why}"
+                    break
             if zero:
                 out[k] = try_factorize(k, sp.zeros(follower.M.rows, X.cols), params)
             elif why:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import random
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import sympy as sp
@@ -261,16 +262,49 @@ def pole_certificate(
     N: sp.Expr, d: sp.Expr, params: tuple[sp.Symbol, ...], tries: int = 2
 ) -> str | None:
     """An exact certificate (as text) that N/d has no finite form, or None if none was found."""
-    rng = random.Random(11)
     syms = N.free_symbols | d.free_symbols
     angles = angles_of(N) | angles_of(d)
+    return _pole_search(syms, angles, lambda at: at.evaluate(N), d, params, tries)[0]
+
+
+def product_pole_certificate(
+    factors: list[sp.MatrixBase], d: sp.Expr, params: tuple[sp.Symbol, ...], tries: int = 2
+) -> tuple[str | None, bool]:
+    """:func:`pole_certificate` for N = the 1 x 1 product of ``factors`` (e.g. a row of M_j, the
+    adjugate of M_i and a column of C_i), evaluated factor by factor (the large symbolic
+    product is never formed), and whether N was seen non-zero at a point (False: N may be 0).
+    The symbols and angles are those of the factors (the same as N's unless a symbol cancels)."""
+    syms = set(d.free_symbols).union(*(f.free_symbols for f in factors))
+    angles = angles_of(d).union(*(angles_of(f) for f in factors))
+
+    def value(at: Point) -> sp.Expr:
+        out = sp.Matrix(at.evaluate(factors[0]))
+        for f in factors[1:]:
+            out = out * sp.Matrix(at.evaluate(f))
+        return out[0, 0]
+
+    return _pole_search(syms, angles, value, d, params, tries)
+
+
+def _pole_search(
+    syms: set[sp.Symbol],
+    angles: set[sp.Symbol],
+    value: Callable[[Point], sp.Expr],
+    d: sp.Expr,
+    params: tuple[sp.Symbol, ...],
+    tries: int,
+) -> tuple[str | None, bool]:
+    rng = random.Random(11)
+    nonzero = False
     for v in [p for p in params if p in d.free_symbols]:
         for _ in range(tries):
             X0, X1 = Point(syms, angles, rng), Point(syms, angles, rng)
             keep = frozenset({v})
             at0 = _mixed_point(X0, X0, set(params), keep)
             at1 = _mixed_point(X1, X0, set(params), keep)
-            d0, d1, n0 = at0.evaluate(d), at1.evaluate(d), at0.evaluate(N)
+            d0, d1, n0 = at0.evaluate(d), at1.evaluate(d), value(at0)
+            if n0 is not sp.nan and sp.expand(n0) != 0:
+                nonzero = True
             if d0 == 0 or d1 == 0 or not (d0.free_symbols <= {v} and n0.free_symbols <= {v}):
                 continue
             den = sp.Poly(d0, v).exquo(sp.Poly(d0, v).gcd(sp.Poly(n0, v)))
@@ -278,5 +312,5 @@ def pole_certificate(
                 return (
                     f"its {v}-poles at one state (roots of {den.as_expr()}) are not roots of det "
                     "at another state: the denominator mixes parameters and state (exact points)"
-                )
-    return None
+                ), True
+    return None, nonzero

@@ -108,3 +108,18 @@ def test_separability_certificates() -> None:
     d = a + b * x**2
     assert pole_certificate(sp.Integer(1), d, (a, b)) is not None
     assert pole_certificate(d * x, d, (a, b)) is None
+
+
+def test_product_pole_certificate_equals_the_expanded_one(derived) -> None:
+    """Evaluating M_j adj(M_i) C_i factor by factor gives the certificate of the formed entry."""
+    from derive.regressor import product_pole_certificate
+
+    der = derived("planar_arm2")
+    A, d = der.leader.inverse()
+    factors = [sp.Matrix(der.follower.M[0, :]), sp.Matrix(A), sp.Matrix(der.leader.C[:, 0])]
+    entry = (factors[0] * factors[1] * factors[2])[0, 0]
+    why, seen = product_pole_certificate(factors, d, der.leader.parameters)
+    assert seen and why is not None
+    assert why == pole_certificate(entry, d, der.leader.parameters)
+    zero = [sp.zeros(1, 2), sp.Matrix(A), sp.Matrix(der.leader.C[:, 0])]
+    assert product_pole_certificate(zero, d, der.leader.parameters) == (None, False)
