@@ -106,13 +106,19 @@ def test_every_header_array_documents_layout(lib):
 
 def test_refuses_failed_checks_and_records_override(tmp_path, monkeypatch):
     der = derive(systems.load("pendulum"))
-    monkeypatch.setattr(type(der), "failed", lambda self, names=None: ["theorem_2"])
+    monkeypatch.setattr(type(der), "failed",
+                        lambda self, names=None, structure=None: ["theorem_2"])
     with pytest.raises(ChecksFailedError):
         generate(der, tmp_path / "a", [])
     files = generate(der, tmp_path / "b", ["theorem_2"])
     for f in files:
         if f.suffix in (".c", ".h"):
             assert "theorem_2" in f.read_text(), f.name
+    # the overridden structures are marked unproved for the runtime and in the header
+    lay = json.loads((tmp_path / "b" / "layout.json").read_text())
+    assert lay["unproved"] == {"full": ["theorem_2"], "masked": ["theorem_2"]}
+    head = (tmp_path / "b" / "pendulum.h").read_text()
+    assert "#define PENDULUM_STRUCTURE_FULL_PROVED 0 /* fails: theorem_2 */" in head
 
 
 def test_selftest_isolated_from_callers_makeflags(lib, monkeypatch):
