@@ -77,20 +77,33 @@ def _stat(f: Path) -> tuple:
     return (str(f), st.st_ino, st.st_mtime_ns, st.st_size)
 
 
+def _signature(system: str, gen: Path, cc: str) -> tuple | None:
+    """Memo key: compiler, cache override and the stat of every source (None: one is missing,
+    the slow path reports it)."""
+    files = [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c",
+             gen / f"{system}.h", gen / f"{system}_kernels.h"]
+    try:
+        return (cc, os.environ.get("ELSYNC_RUNTIME_CACHE"), *(_stat(f) for f in files))
+    except OSError:
+        return None
+
+
 def library_path(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
     """Path of the compiled runtime for ``system``; compiles it when absent or stale."""
     gen = gen or generated_dir(system)
     cc = cc or os.environ.get("CC", "cc")
+    # Sources unchanged since the last call (same inode, mtime and size, taken before reading):
+    # the same library, without reading and hashing them again (a campaign asks several times
+    # per run, so this path does nothing but the stats).
+    sig = _signature(system, gen, cc)
+    known = _MEMO.get(sig) if sig is not None else None
+    if known is not None and known.is_file():
+        return known
     srcs = _sources(system, gen)
     if shutil.which(cc) is None:
         raise BuildError(system, f"C compiler {cc!r} not found")
     files = srcs + [gen / f"{system}.h", gen / f"{system}_kernels.h"]
-    # Sources unchanged since the last call (same inode, mtime and size, taken before reading):
-    # the same library, without reading and hashing them again (a campaign asks per run).
-    sig = (cc, str(cache_root()), *(_stat(f) for f in files))
-    known = _MEMO.get(sig)
-    if known is not None and known.is_file():
-        return known
+    sig = sig or (cc, os.environ.get("ELSYNC_RUNTIME_CACHE"), *(_stat(f) for f in files))
     # Snapshot every source once: the hash and the compile see the same bytes even if
     # generated/<system>/ is being rewritten meanwhile.
     blobs = {f.name: f.read_bytes() for f in files}

@@ -8,21 +8,36 @@ from .publish import TOOL
 from .simulate import Result
 
 
+def _columns(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """State columns (2n,) of agent index k's (q, qd) and of what it synchronizes to: its own
+    hedged reference copy x_m for a leader, its predecessor's (q, qd) for a follower."""
+    lay, n = res.layout, res.layout.n
+    own = np.arange(lay.off[k], lay.off[k] + 2 * n)
+    if lay.leader[k]:
+        sl = res.scenario.system.offsets(True)
+        base = lay.off[k] + 2 * n
+        target = np.concatenate([np.arange(base + sl["qm"].start, base + sl["qm"].stop),
+                                 np.arange(base + sl["qdm"].start, base + sl["qdm"].stop)])
+    else:
+        j = lay.ids.index(lay.pred[k])
+        target = np.arange(lay.off[j], lay.off[j] + 2 * n)
+    return own, target
+
+
+def _norms(y: np.ndarray, own: np.ndarray, target: np.ndarray, n: int) -> np.ndarray:
+    """Euclidean norm over the last axis pair (q part, then qd part, each summed in order)."""
+    d = (y[:, own] - y[:, target]).reshape(len(y), -1, 2, n)
+    s = (d ** 2).sum(axis=3)
+    return np.sqrt(s[..., 0] + s[..., 1])
+
+
 def errors(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Error norms (K,) of agent index k: (synchronization error, error to the unhedged reference).
 
     Synchronization error: leaders against their own hedged reference copy x_m, followers
     against their predecessor; Euclidean norm of the 2n-vector (q, qd) difference.
     """
-    lay = res.layout
-    q, qd = res.agent_q(k)
-    if lay.leader[k]:
-        qm, qdm = res.hedged(k)
-    else:
-        qm, qdm = res.agent_q(lay.ids.index(lay.pred[k]))
-    q0, qd0 = res.reference()
-    sync = np.sqrt(np.sum((q - qm) ** 2, axis=1) + np.sum((qd - qdm) ** 2, axis=1))
-    ref = np.sqrt(np.sum((q - q0) ** 2, axis=1) + np.sum((qd - qd0) ** 2, axis=1))
+    sync, ref = all_errors(res, [k])[0]
     return sync, ref
 
 
@@ -52,9 +67,17 @@ def estimates_bounded(res: Result) -> bool:
     return True
 
 
-def all_errors(res: Result) -> list[tuple[np.ndarray, np.ndarray]]:
-    """:func:`errors` of every agent index, in layout order."""
-    return [errors(res, k) for k in range(len(res.layout.ids))]
+def all_errors(res: Result, which: list[int] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`errors` of every agent index (or of ``which``), in that order: one gather and one
+    reduction over all agents (a campaign computes them for every run)."""
+    n = res.layout.n
+    ks = list(range(len(res.layout.ids))) if which is None else which
+    cols = [_columns(res, k) for k in ks]
+    own = np.concatenate([c[0] for c in cols])
+    target = np.concatenate([c[1] for c in cols])
+    ref = np.tile(np.arange(2 * n), len(ks))
+    sync, to_ref = _norms(res.y, own, target, n), _norms(res.y, own, ref, n)
+    return [(sync[:, i], to_ref[:, i]) for i in range(len(ks))]
 
 
 def metrics(res: Result, errs: list[tuple[np.ndarray, np.ndarray]] | None = None) -> dict:

@@ -217,3 +217,32 @@ def test_estimates_bounded_equals_its_definition_on_random_states() -> None:
         seen.add(want)
         assert estimates_bounded(res) == want, trial
     assert seen == {True, False}
+
+
+def test_error_norms_equal_their_definition_bit_for_bit() -> None:
+    """runtime.metrics.all_errors (one gather for every agent) against the definition written
+    per agent: leaders to their hedged copy x_m, followers to their predecessor, both to the
+    unhedged reference; norm of the (q, qd) difference."""
+    import numpy as np
+
+    from runtime.metrics import all_errors, errors
+    from runtime.scenario import load
+    from runtime.simulate import simulate
+
+    res = simulate(load("paper_mu1", {"output": {"t_final": 2.0}}))
+    lay = res.layout
+    got = all_errors(res)
+    assert len(got) == len(lay.ids) == 6
+    for k in range(len(lay.ids)):
+        q, qd = res.agent_q(k)
+        if lay.leader[k]:
+            qm, qdm = res.hedged(k)
+        else:
+            qm, qdm = res.agent_q(lay.ids.index(lay.pred[k]))
+        q0, qd0 = res.reference()
+        sync = np.sqrt(np.sum((q - qm) ** 2, axis=1) + np.sum((qd - qdm) ** 2, axis=1))
+        ref = np.sqrt(np.sum((q - q0) ** 2, axis=1) + np.sum((qd - qd0) ** 2, axis=1))
+        np.testing.assert_array_equal(got[k][0], sync)
+        np.testing.assert_array_equal(got[k][1], ref)
+        np.testing.assert_array_equal(errors(res, k)[0], sync)
+        assert sync[-1] > 0 and ref.max() > 0
