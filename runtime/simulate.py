@@ -174,13 +174,15 @@ def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None,
 
         bar = tqdm(total=K - 1, unit="sample", desc=sc.name, leave=False)
     t, k = 0.0, 1
+    debug = log.isEnabledFor(logging.DEBUG)
     try:
         while k < K:
             j = min(K, k + per)
             t = net.run(y, t, t_s[k:j], Y[k:j], S[k:j])
             if bar is not None:
                 bar.update(j - k)
-            log.debug("t = %.3f s, h = %.3g s, %s", t, net.step_size(), net.stats())
+            if debug:  # the arguments cost a C call each: only when someone listens
+                log.debug("t = %.3f s, h = %.3g s, %s", t, net.step_size(), net.stats())
             k = j
     finally:
         if bar is not None:

@@ -63,14 +63,20 @@ def order_columns(df: pd.DataFrame) -> pd.DataFrame:
     return df[sorted(cols, key=key)]
 
 
-def read_table(folder: Path) -> pd.DataFrame:
-    """Every stored row of a campaign folder, one per run id, sorted by run id."""
+def read_table(folder: Path, known: dict[str, pa.Table] | None = None) -> pd.DataFrame:
+    """Every stored row of a campaign folder, one per run id, sorted by run id. ``known``: part
+    file name -> the table written to it in this process (not read back: reading a one-row
+    Parquet file costs ~12 ms, 12 s for a 1000-run campaign)."""
     files = ([folder / "results.parquet"] if (folder / "results.parquet").is_file() else [])
     files += sorted((folder / "parts").glob("part-*.parquet"))
-    frames = [pd.read_parquet(f) for f in files]
-    if not frames:
+    if not files:
         return pd.DataFrame({c: [] for c in FIRST})
-    df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    known = known or {}
+    tables = [known[f.name] if f.name in known else pq.read_table(f) for f in files]
+    try:
+        df = pa.concat_tables(tables, promote_options="default").to_pandas()
+    except (pa.ArrowInvalid, pa.ArrowTypeError):  # a column typed differently across parts
+        df = pd.concat([t.to_pandas() for t in tables], ignore_index=True)
     df = df.drop_duplicates("run_id", keep="first").sort_values("run_id", kind="stable")
     return order_columns(df.reset_index(drop=True))
 
@@ -83,6 +89,7 @@ class Store:
         self.folder = Path(folder)
         self.camp = camp
         self.library = library  # the runtime library's cache id: regenerated C = new results
+        self._written: dict[str, pa.Table] = {}  # parts written by this process (compact())
         self._open(fresh)
         self._lock = open(self.folder / ".lock", "w")  # noqa: SIM115 - held until close()
         try:
@@ -163,6 +170,7 @@ class Store:
             # (on the workers' cores) about 4x more per run.
             pq.write_table(table, tmp, compression="none", write_statistics=False)
             os.replace(tmp, self.folder / "parts" / name)
+            self._written[name] = table
         except OSError as exc:
             tmp.unlink(missing_ok=True)
             raise StoreError(str(self.folder), f"cannot write results: {exc}") from exc
@@ -174,13 +182,14 @@ class Store:
     def compact(self) -> pd.DataFrame:
         """Merge the parts into results.parquet (renamed into place), then remove them."""
         parts = sorted((self.folder / "parts").glob("part-*.parquet"))
-        df = read_table(self.folder)
+        df = read_table(self.folder, self._written)
         if parts or not (self.folder / "results.parquet").is_file():
             tmp = self.folder / ".results.parquet.tmp"
             df.to_parquet(tmp, index=False)
             os.replace(tmp, self.folder / "results.parquet")
             for p in parts:
                 p.unlink(missing_ok=True)
+            self._written.clear()
         return df
 
     def close(self) -> None:
