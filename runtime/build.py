@@ -50,8 +50,14 @@ def cache_root() -> Path:
     return Path(tempfile.gettempdir()) / "elsync-runtime"
 
 
+def _inputs(system: str, gen: Path) -> list[Path]:
+    """Every file the library is built from: the C sources, then the headers."""
+    return [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c",
+            gen / f"{system}.h", gen / f"{system}_kernels.h"]
+
+
 def _sources(system: str, gen: Path) -> list[Path]:
-    files = [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c"]
+    files = _inputs(system, gen)[:3]
     missing = [str(f) for f in files + [gen / f"{system}.h"] if not f.is_file()]
     if missing:
         raise BuildError(system, "missing " + ", ".join(missing) +
@@ -80,10 +86,9 @@ def _stat(f: Path) -> tuple:
 def _signature(system: str, gen: Path, cc: str) -> tuple | None:
     """Memo key: compiler, cache override and the stat of every source (None: one is missing,
     the slow path reports it)."""
-    files = [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c",
-             gen / f"{system}.h", gen / f"{system}_kernels.h"]
     try:
-        return (cc, os.environ.get("ELSYNC_RUNTIME_CACHE"), *(_stat(f) for f in files))
+        return (cc, os.environ.get("ELSYNC_RUNTIME_CACHE"),
+                *(_stat(f) for f in _inputs(system, gen)))
     except OSError:
         return None
 
@@ -102,8 +107,8 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     srcs = _sources(system, gen)
     if shutil.which(cc) is None:
         raise BuildError(system, f"C compiler {cc!r} not found")
-    files = srcs + [gen / f"{system}.h", gen / f"{system}_kernels.h"]
-    sig = sig or (cc, os.environ.get("ELSYNC_RUNTIME_CACHE"), *(_stat(f) for f in files))
+    files = _inputs(system, gen)
+    sig = sig or _signature(system, gen, cc)
     # Snapshot every source once: the hash and the compile see the same bytes even if
     # generated/<system>/ is being rewritten meanwhile.
     blobs = {f.name: f.read_bytes() for f in files}
