@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from . import lyapunov, matching, properties
+from . import cross_form, lyapunov, matching, properties
 from . import structure as st
 from .agent import Agent, agent, cross_terms
 from .algebra import Decision, decide_matrix_zero
@@ -45,6 +45,11 @@ STRUCTURE_CHECKS = (
 )
 # Above this size (count_ops of M times that of adj M) cross-agent forms are not expanded.
 CROSS_EXPANSION_BUDGET = 2_000_000
+# Theorem 2's closed loop is formed only when the cross-agent phi hold at most this many terms
+# expanded, in all: the MRP spacecraft's (about 330 000, formed in the ring by derive.cross_form)
+# made the follower's Lyapunov identity grow past 24 GB before its term-product budget stopped
+# it. Over it Theorem 2 is decided from its weight part (as without the forms).
+THEOREM_2_PHI_BUDGET = 20_000
 
 
 @dataclass(frozen=True)
@@ -148,13 +153,20 @@ class _Rows:
 
 def _cross_regressors(
     leader: Agent, follower: Agent
-) -> tuple[dict[str, Regressor], dict[str, sp.Matrix] | None]:
-    """M2M1, M2M1C1, M2M1G1 and, when their forms were built, the matrices they factor
-    (:func:`derive.agent.cross_terms`, formed only then): existence decided first at exact
-    points, expansion only within ``CROSS_EXPANSION_BUDGET`` (see
-    :func:`derive.regressor.not_separable`)."""
+) -> tuple[dict[str, Regressor], dict[str, Callable[[], Decision]]]:
+    """M2M1, M2M1C1, M2M1G1 and the checks ``regressor_<name>`` of each: existence decided
+    first at exact points (:func:`derive.regressor.not_separable`); when det M_i is a parameter
+    monomial times a state factor, formed in the ring (:mod:`derive.cross_form`, under its work
+    budget); otherwise expanded in SymPy (:func:`derive.agent.cross_terms`) only within
+    ``CROSS_EXPANSION_BUDGET``."""
     params = leader.parameters + follower.parameters
     A, d = leader.inverse()
+
+    def checks(regs: dict[str, Regressor], cross: dict | None) -> dict:
+        def one(k: str) -> Callable[[], Decision]:
+            E = cross[k] if cross is not None and regs[k].phi is not None else None
+            return lambda: _regressor_check(regs[k], E)
+        return {k: one(k) for k in regs}
     obstruction = not_separable(d, leader.parameters)
     if obstruction is not None:
         out = {"M2M1": Regressor("M2M1", False, reason=f"M2M1: no finite form: {obstruction}")}
@@ -187,16 +199,21 @@ def _cross_regressors(
                     "(M2M1 has no finite form, so the follower law cannot be built anyway)",
                     decided=False,
                 )
-        return out, None
+        return out, checks(out, None)
+    ring = cross_form.forms(leader, follower)
+    if ring is not None:
+        return ring.regressors, cross_form.proofs(ring, leader, follower)
     size = max(sp.count_ops(follower.M), 1) * max(sp.count_ops(A), 1)
     if size > CROSS_EXPANSION_BUDGET:
         why = (
             f"det M_i = {d} separates (at exact points); Theta* phi not expanded "
             f"(size {size} over the budget {CROSS_EXPANSION_BUDGET})"
         )
-        return {k: Regressor(k, True, reason=why) for k in ("M2M1", "M2M1C1", "M2M1G1")}, None
+        out = {k: Regressor(k, True, reason=why) for k in ("M2M1", "M2M1C1", "M2M1G1")}
+        return out, checks(out, None)
     cross = cross_terms(leader, follower)
-    return {k: try_factorize(k, E, params) for k, E in cross.items()}, cross
+    out = {k: try_factorize(k, E, params) for k, E in cross.items()}
+    return out, checks(out, cross)
 
 
 def _regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
@@ -239,13 +256,12 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         k: try_factorize(k, E, spec.parameters)
         for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
     }
-    cross_regs, cross = _cross_regressors(leader, follower)
+    cross_regs, cross_checks = _cross_regressors(leader, follower)
     regs.update(cross_regs)
     for k in ("M", "C", "G"):
         run(f"regressor_{k}", lambda k=k: _regressor_check(regs[k], getattr(dyn, k)))
     for k in ("M2M1", "M2M1C1", "M2M1G1"):
-        E = cross[k] if cross is not None and regs[k].phi is not None else None
-        run(f"regressor_{k}", lambda k=k, E=E: _regressor_check(regs[k], E))
+        run(f"regressor_{k}", cross_checks[k])
     run("proposition_1", lambda: matching.proposition_1(own))
     run("proposition_2", lambda: matching.proposition_2(leader, follower))
     run(
@@ -256,12 +272,18 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
     own_regs = {k: regs[k] for k in ("M", "C", "G")}
     fregs = follower_regressors(regs, follower)
     per: dict[str, dict[str, Check]] = {}
+    phi_ops = phi_size(regs)
     for structure in st.STRUCTURES:
         say(f"theorems ({structure})")
         per[structure] = _theorems(structure, dyn, own, leader, follower, own_regs, fregs,
-                                   spec.lambda_form)
+                                   spec.lambda_form, phi_ops)
     checks.update(per[st.DEFAULT])
     return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0, per)
+
+
+def phi_size(regs: dict[str, Regressor]) -> int:
+    """Terms of the cross-agent regressors' phi expanded, in all."""
+    return sum(regs[k].expanded_terms() for k in ("M2M1", "M2M1C1", "M2M1G1"))
 
 
 NOTES = {
@@ -281,6 +303,7 @@ def _theorems(
     own_regs: dict[str, Regressor],
     fregs: dict[str, Regressor],
     lambda_form: str,
+    phi_ops: int,
 ) -> dict[str, Check]:
     """The :data:`STRUCTURE_CHECKS` under one estimate structure (each pair from one
     computation: the theorem without the injection is the injection-free part), with Lambda of
@@ -302,12 +325,18 @@ def _theorems(
         for name in t1:
             out[name] = Check(name, missing, note=NOTES.get(name, ""))
     t2 = ("theorem_2", "theorem_2_with_sibling_injection")
-    if all(r.exists and r.phi is not None for r in fregs.values()):
+    absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
+    size = phi_ops
+    if not absent and size <= THEOREM_2_PHI_BUDGET:
         pair(t2, lambda: lyapunov.theorem_2_pair(leader, follower, fregs, structure,
                                                  lambda_form))
         return out
-    absent = [k for k, r in fregs.items() if not (r.exists and r.phi is not None)]
-    why = f"not formed: regressors {', '.join(absent)} unavailable"
+    if absent:
+        why = f"not formed: regressors {', '.join(absent)} unavailable"
+    else:
+        why = (f"not formed: the cross-agent phi hold {size} terms expanded, over "
+               f"THEOREM_2_PHI_BUDGET = {THEOREM_2_PHI_BUDGET} (the follower's closed loop is "
+               "not expanded)")
     if fregs["M"].exists and not dyn.M_constant:
         t = time.perf_counter()
         r = lyapunov.theorem_2_weights(follower, fregs["M"], structure)

@@ -35,6 +35,8 @@ class Regressor:
         reason: why no form exists (names the entry and the factor).
         decided: False when existence was not decided within the budget (then exists is False
             and ``reason`` says why; checks report it as undecided).
+        terms: the number of terms of phi expanded, when phi is kept as sums of products
+            (:mod:`derive.cross_form`); None: phi is expanded as it stands.
     """
 
     name: str
@@ -45,6 +47,15 @@ class Regressor:
     mask: sp.ImmutableMatrix | None = None
     reason: str | None = None
     decided: bool = True
+    terms: int | None = None
+
+    def expanded_terms(self) -> int:
+        """Terms of phi expanded (0 without a form)."""
+        if self.phi is None:
+            return 0
+        if self.terms is not None:
+            return self.terms
+        return sum(len(sp.Add.make_args(e)) for e in self.phi if e != 0)
 
     @property
     def m(self) -> int:

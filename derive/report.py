@@ -2,11 +2,12 @@
 
 JSON keys: system, kind, q, qd, parameters (srepr lists), lagrangian (srepr, null for
 Euler-Poincare systems; the reduced Lagrangian is under reduced_lagrangian), M, C, G (srepr),
-regressors (name -> exists, decided, theta, Theta, phi, mask, reason; decided false: existence not
-settled within the budget), checks (name -> holds, residual, why, witness, budget, parts,
-required, note; budget: null, or {max_work, reached} in term products when an undecided check was
-stopped by its deterministic work budget), structures, lambda_form (the form of the K_tau gain
-Lambda, :mod:`derive.gain_form`) and base_parameters (null, or for a system
+regressors (name -> exists, decided, theta, Theta, phi, phi_terms, mask, reason; decided false:
+existence not settled within the budget; phi null with phi_terms set: a form of more than
+MAX_REPORT_TERMS terms expanded, not written), checks (name -> holds, residual, why, witness,
+budget, parts, required, note; budget: null, or {max_work, reached} in term products when an
+undecided check was stopped by its deterministic work budget), structures, lambda_form (the
+form of the K_tau gain Lambda, :mod:`derive.gain_form`) and base_parameters (null, or for a system
 written in physical parameters the regrouping of
 :meth:`derive.base_parameters.BaseParameters.document`: physical and base names, each base
 parameter as text, LaTeX and polynomial terms, the physical nominal values and the base
@@ -40,8 +41,18 @@ MAX_TEXT = 4000  # residual strings longer than this are summarised
 MAX_LATEX = 3000
 
 
+# phi of more terms than this (expanded) is not written into the reports: SymPy's srepr and
+# latex order every sum (spacecraft_mrp's cross-agent phi, about 320 000 terms as sums of
+# products: 30 MB and about 40 s); its size is given instead (``phi_terms``).
+MAX_REPORT_TERMS = 20_000
+
+
 def _srepr(e: Any) -> str | None:
     return None if e is None else sp.srepr(e)
+
+
+def _phi_shown(r: Any) -> bool:
+    return r.phi is not None and r.expanded_terms() <= MAX_REPORT_TERMS
 
 
 def _residual_text(d: Decision) -> str:
@@ -112,7 +123,8 @@ def to_json(der: Derivation) -> dict[str, Any]:
             "decided": r.decided,
             "theta": None if r.phi is None else [sp.srepr(t) for t in r.theta],
             "Theta": _srepr(r.Theta) if r.phi is not None else None,
-            "phi": _srepr(r.phi),
+            "phi": _srepr(r.phi) if _phi_shown(r) else None,
+            "phi_terms": r.expanded_terms() if r.phi is not None else None,
             "mask": None if r.mask is None else [[int(v) for v in row] for row in r.mask.tolist()],
             "reason": r.reason,
         }
@@ -288,7 +300,9 @@ def markdown(der: Derivation, banner: str) -> str:
             "",
             "φ =",
             "",
-            _tex(r.phi),
+            _tex(r.phi) if _phi_shown(r) else (
+                f"_too large to display ({r.expanded_terms()} terms expanded; not written "
+                f"into the reports above {MAX_REPORT_TERMS}; the C kernels compute it)_"),
             "",
         ]
     out += ["## Checks in detail", ""]

@@ -81,3 +81,17 @@ def test_mrp_outcomes(derived) -> None:
         assert t.holds is False and t.parts["state_dependent_weights"].holds is False
     for k in ("M", "C"):
         assert der.checks[f"regressor_{k}"].holds is True
+    # det M_i = 4096 J_x J_y J_z (1 + s^T s)^6 separates: the cross-agent regressors are formed
+    # in the ring (derive.cross_form) and proved; theta over J_j and the leader's 1/J_i.
+    for k in ("M2M1", "M2M1C1", "M2M1G1"):
+        assert der.checks[f"regressor_{k}"].holds is True, der.checks[f"regressor_{k}"].decision
+    Jx, Jy, Jz = der.leader.parameters
+    Jxj, _, _ = der.follower.parameters
+    assert Jxj / Jy in der.regressors["M2M1"].theta and der.regressors["M2M1"].m == 27
+    assert der.regressors["M2M1C1"].m == 63 and der.regressors["M2M1G1"].m == 0  # G = 0
+    assert not (der.regressors["M2M1"].phi.free_symbols
+                & set(der.leader.parameters + der.follower.parameters))
+    # Theorem 2 fails in its weight part (finding 7); the follower's whole closed loop is over
+    # THEOREM_2_PHI_BUDGET, so the sibling variant stays undecided with that reason.
+    sib = der.checks["theorem_2_with_sibling_injection"]
+    assert sib.holds is None and "THEOREM_2_PHI_BUDGET" in sib.decision.why

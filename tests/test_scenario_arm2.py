@@ -48,8 +48,8 @@ def test_simulating_the_arm_network_names_the_missing_regressor(arm2, tmp_path: 
 
 
 def test_undecided_regressor_is_named_as_such(arm2, tmp_path: Path) -> None:
-    """A regressor not formed within the budget (spacecraft_mrp's M2M1 on this main) is not
-    called non-existent."""
+    """A regressor not formed within the budget (``decided: false``; derived for real under a
+    tiny work budget in tests/test_cross_form.py) is not called non-existent."""
     import json
     import shutil
 

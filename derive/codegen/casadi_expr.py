@@ -41,6 +41,37 @@ def _pow(base: ca.SX, e: sp.Expr) -> ca.SX:
     raise CodegenError(f"non-rational exponent {e} is not supported in generated code")
 
 
+# sympy.cse walks and orders every subexpression as a tree (sort keys, node counts): minutes on
+# kernels whose tree is huge though its DAG is small (spacecraft_mrp's follower kernel: 11 000
+# distinct nodes, 45 million as a tree, from the cross-agent phi kept as sums of products). Above
+# this tree size the kernels are converted without it (the memoized walk still shares every
+# repeated subtree). The shipped systems' kernels are far below it (spacecraft_full's largest:
+# 113 000), so their C is unchanged.
+CSE_MAX_TREE = 1_000_000
+
+
+def _tree_over(exprs: list[sp.Basic], limit: int) -> bool:
+    """True when ``exprs`` hold more than ``limit`` nodes counted as trees (shared subtrees
+    counted at every occurrence; computed over the DAG, memoized)."""
+    size: dict[int, int] = {}
+    total = 0
+    for root in exprs:
+        stack = [(root, False)]
+        while stack:
+            e, done = stack.pop()
+            if id(e) in size:
+                continue
+            if done:
+                size[id(e)] = 1 + sum(size[id(a)] for a in e.args)
+                continue
+            stack.append((e, True))
+            stack.extend((a, False) for a in e.args if id(a) not in size)
+        total += size[id(root)]
+        if total > limit:
+            return True
+    return False
+
+
 class Walker:
     """Convert SymPy expressions to SX with one memo shared over all calls.
 
@@ -66,7 +97,11 @@ class Walker:
         result is deterministic); the eliminated subexpressions become memoized symbols."""
         names = list(exprs)
         flat = [sp.sympify(e) for k in names for e in sp.Matrix(exprs[k])]
-        replacements, reduced = sp.cse(flat, symbols=sp.numbered_symbols("cse", cls=sp.Dummy))
+        if _tree_over(flat, CSE_MAX_TREE):
+            replacements, reduced = [], flat  # the memo alone shares the repeated subtrees
+        else:
+            replacements, reduced = sp.cse(flat,
+                                           symbols=sp.numbered_symbols("cse", cls=sp.Dummy))
         for sym, e in replacements:
             self.symbols[sym] = self.scalar(e)
         out: dict[str, ca.SX] = {}

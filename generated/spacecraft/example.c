@@ -51,6 +51,11 @@ int main(void) {
   }
   st = spacecraft_leader_step(&xi, r, &g, &lim, &lmask, dt, &lead, &out_i);
   printf("leader_step status %d, dt %g, dt_max %g\n", (int)st, (double)dt, (double)out_i.dt_max);
+  if (st == SPACECRAFT_E_DT_UNSTABLE) {  /* dt over this step's forward-Euler bound: use half of it */
+    dt = out_i.dt_max / 2;
+    st = spacecraft_leader_step(&xi, r, &g, &lim, &lmask, dt, &lead, &out_i);
+    printf("leader_step status %d, dt %g, dt_max %g\n", (int)st, (double)dt, (double)out_i.dt_max);
+  }
   if (st != SPACECRAFT_OK) {
     return 1;
   }
@@ -58,6 +63,12 @@ int main(void) {
   show("leader tau_c ", out_i.tau_c, SPACECRAFT_NQ);
   st = spacecraft_follower_step(&xj, &xi, out_i.tau, &g, &lim, &fmask, dt, &foll, &out_j);
   printf("follower_step status %d, dt_max %g\n", (int)st, (double)out_j.dt_max);
+  if (st == SPACECRAFT_E_DT_UNSTABLE) {
+    dt = out_j.dt_max / 2;
+    st = spacecraft_follower_step(&xj, &xi, out_i.tau, &g, &lim, &fmask, dt, &foll, &out_j);
+    printf("follower_step status %d, dt %g, dt_max %g\n", (int)st, (double)dt,
+           (double)out_j.dt_max);
+  }
   if (st != SPACECRAFT_OK) {
     return 1;
   }
