@@ -98,6 +98,24 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
         print("  C library: not generated (required checks failed)")
     else:
         print("  C library: not generated (--no-codegen)")
+    absent = _follower_absent(outcome)
+    if absent:
+        print(f"  LEADERS ONLY: no follower side (missing {', '.join(absent['regressors'])}); "
+              "every agent of a network on this library must be a leader")
+
+
+def _follower_absent(outcome: pipeline.Outcome) -> dict | None:
+    """layout.json ``follower_absent`` of a published leaders-only library, else None."""
+    import json
+
+    if outcome.library != "generated":
+        return None
+    try:
+        doc = json.loads((outcome.folder / "layout.json").read_text())
+    except (OSError, ValueError):
+        return None
+    absent = doc.get("follower_absent") if isinstance(doc, dict) else None
+    return absent if isinstance(absent, dict) and absent.get("regressors") else None
 
 
 def _systems() -> int:

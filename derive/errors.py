@@ -61,17 +61,28 @@ class NoFiniteFactorizationError(ElsyncError):
 class ChecksFailedError(ElsyncError):
     """Code generation refused: required symbolic checks failed or were undecided."""
 
-    def __init__(self, system: str, failed: list[str], missing: list[str] | None = None) -> None:
+    def __init__(self, system: str, failed: list[str], missing: list[str] | None = None,
+                 leaders_only: bool = False) -> None:
         self.system = system
         self.failed = failed
         self.missing = list(missing or [])  # regressors code generation cannot form, with why
+        # True: only cross-agent regressors are missing, one provably: the override generates a
+        # leaders-only library (no follower law).
+        self.leaders_only = leaders_only
         self.outcome: object | None = None  # the pipeline's Outcome (report published)
-        hint = (
-            f"no C library can be generated, not even with --allow-failed-checks: the laws "
-            f"need the regressor(s) {', '.join(self.missing)}; see the report"
-            if self.missing
-            else "pass --allow-failed-checks to generate anyway; the override is recorded"
-        )
+        if leaders_only:
+            hint = (
+                f"the follower law cannot exist: it needs the regressor(s) "
+                f"{', '.join(self.missing)}; pass --allow-failed-checks to generate a "
+                f"leaders-only library (no follower side; the override is recorded)"
+            )
+        elif self.missing:
+            hint = (
+                f"no C library can be generated, not even with --allow-failed-checks: the laws "
+                f"need the regressor(s) {', '.join(self.missing)}; see the report"
+            )
+        else:
+            hint = "pass --allow-failed-checks to generate anyway; the override is recorded"
         super().__init__(
             f"system {system!r}: required checks did not hold: {', '.join(failed)} ({hint})"
         )

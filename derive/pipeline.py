@@ -234,8 +234,10 @@ def _locked(spec, source, root, folder, allow_failed, force, codegen, step, deri
     try:
         figures = _build(tmp, der, library, override, step)
         lay = tmp / "layout.json"  # codegen's estimate structures (the mask is data)
-        structures = {k: json.loads(lay.read_text())[k] for k in
-                      ("structures", "default_structure")} if lay.is_file() else {}
+        doc = json.loads(lay.read_text()) if lay.is_file() else {}
+        # leaders-only libraries also record why they have no follower side
+        structures = {k: doc[k] for k in ("structures", "default_structure", "follower_absent")
+                      if k in doc}
         write_manifest(tmp, {**manifest(name, hashes, output_hashes(tmp), override=override,
                                         library=library, failed=failed, complete=True,
                                         checks=list(der.checks)), **structures})
@@ -274,27 +276,32 @@ def _drop_failed(root: Path, name: str) -> None:
         shutil.rmtree(stale, ignore_errors=True)
 
 
-def _missing_regressors(out: Outcome) -> list[str]:
-    """The regressors code generation cannot form, each with why ("no finite form" or "not
-    formed within the budget"), from the derivation or from its JSON."""
-    def why(decided: object) -> str:
-        return "no finite form" if decided is not False else "not formed within the budget"
-
+def _missing_regressors(out: Outcome) -> list[tuple[str, bool]]:
+    """The regressors code generation cannot form, each with whether its absence is decided
+    (True: "no finite form"; False: "not formed within the budget"), from the derivation or
+    from its JSON."""
     if out.derivation is not None:
-        return [f"{n} ({why(r.decided)})" for n, r in out.derivation.regressors.items()
+        return [(n, r.decided is not False) for n, r in out.derivation.regressors.items()
                 if not r.exists]
     try:
         regs = json.loads((out.folder / "derivation.json").read_text()).get("regressors", {})
     except (OSError, ValueError, AttributeError):
         return []
-    return [f"{n} ({why(r.get('decided'))})" for n, r in regs.items()
+    return [(n, r.get("decided") is not False) for n, r in regs.items()
             if isinstance(r, dict) and r.get("exists") is False]
 
 
 def _verdict(out: Outcome, allow_failed: bool) -> Outcome:
     """``out``, or ChecksFailedError (carrying ``out``) when required checks failed unallowed."""
     if out.failed and not allow_failed:
-        err = ChecksFailedError(out.system, out.failed, _missing_regressors(out))
+        missing = _missing_regressors(out)
+        text = [f"{n} ({'no finite form' if d else 'not formed within the budget'})"
+                for n, d in missing]
+        # Only cross-agent regressors missing, one provably: the override gives a leaders-only
+        # library (derive.codegen.laws.follower_absent decides the same from the derivation).
+        own = {"M", "C", "G"}
+        leaders_only = any(d for _, d in missing) and not own & {n for n, _ in missing}
+        err = ChecksFailedError(out.system, out.failed, text, leaders_only)
         err.outcome = out
         raise err
     return out

@@ -64,18 +64,21 @@ def test_failed_checks_refuse_but_write_report(tmp_path: Path, capsys) -> None:
     # Cached: the same verdict (exit 1) and the table again, without re-deriving.
     assert main(["derive", "planar_arm2", "--out", str(tmp_path), "-q"]) == 1
     assert "up to date" in capsys.readouterr().out
-    # Even with the override the arm has no cross-agent regressors: a typed error names them;
-    # the failed run leaves the published tree as it was and keeps its outputs aside.
-    assert (
-        main(["derive", "planar_arm2", "--out", str(tmp_path), "-q", "--allow-failed-checks"]) == 2
-    )
-    err = capsys.readouterr().err
-    assert "M2M1" in err and "planar_arm2.failed" in err
     assert {p: p.read_bytes() for p in (tmp_path / "planar_arm2").rglob("*")} == published
-    manifest = json.loads((tmp_path / "planar_arm2.failed" / "manifest.json").read_text())
+    # The arm has no cross-agent regressors (no follower law): the override publishes a
+    # leaders-only library (tests/test_scenario_arm2.py checks it; a failed run's outputs
+    # set aside: tests/test_pipeline.py).
+    assert (
+        main(["derive", "planar_arm2", "--out", str(tmp_path), "-q", "--allow-failed-checks"]) == 0
+    )
+    out = capsys.readouterr().out
+    assert "LEADERS ONLY" in out and "M2M1" in out
+    manifest = json.loads((tmp_path / "planar_arm2" / "manifest.json").read_text())
     assert "theorem_1" in manifest["override"]["allow_failed_checks"]
-    assert manifest["complete"] is False and manifest["library"] == "failed"
-    assert not list((tmp_path / "planar_arm2").glob("*.c"))
+    assert manifest["complete"] is True and manifest["library"] == "generated"
+    assert manifest["follower_absent"]["regressors"][0] == "M2M1"
+    assert list((tmp_path / "planar_arm2").glob("*.c")) and not (tmp_path / "planar_arm2.failed"
+                                                                 ).exists()
 
 
 def test_override_is_recorded_in_manifest_and_banners(tmp_path: Path, monkeypatch, capsys) -> None:

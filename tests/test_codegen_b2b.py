@@ -1,6 +1,8 @@
 """Back-to-back: C kernels vs CasADi (0 ULP, fresh vectors), vs the symbolic model (the
 lambdified derive.closedloop expressions, <= 1e-12 relative), and the float build vs double;
-for the paper's spacecraft, the pendulum and spacecraft_full (non-diagonal inertia)."""
+for the paper's spacecraft, the pendulum, spacecraft_full (non-diagonal inertia) and the
+leaders-only library of planar_arm2 (generated under the recorded override: its follower law
+needs M2M1, which has no finite form; every kernel it has is checked)."""
 
 from __future__ import annotations
 
@@ -20,7 +22,8 @@ from derive.codegen.selftest import (
 )
 from derive.derivation import derive
 
-SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full")
+SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full", "planar_arm2")
+LEADERS_ONLY = {"planar_arm2"}  # generated with the override (its failed checks allowed)
 N_VECTORS = 200
 
 
@@ -29,8 +32,9 @@ def env(request, tmp_path_factory):
     name = request.param
     der = derive(systems.load(name))
     folder = tmp_path_factory.mktemp(f"b2b_{name}") / name
-    generate(der, folder, [])
+    generate(der, folder, der.failed() if name in LEADERS_ONLY else [])
     laws = build(der)
+    assert laws.has_follower == (name not in LEADERS_ONLY)
     lib = KernelLib(shared_object(folder, folder.parent / "k64.so", False), False)
     flib = KernelLib(shared_object(folder, folder.parent / "k32.so", True), True)
     return der, laws, lib, flib
@@ -102,7 +106,9 @@ def _lambdified(laws, entry):
 
 def test_c_matches_closedloop_expressions(env):
     _, laws, lib, _ = env
-    for entry in ENTRIES:
+    entries = [e for e in ENTRIES if laws.has_follower or not e.startswith("follower")]
+    assert set(entries) <= set(laws.functions)
+    for entry in entries:
         f = laws.functions[entry]
         fns = _lambdified(laws, entry)
         rng = np.random.default_rng(99)

@@ -21,8 +21,9 @@ from ..provenance import banner
 from ..structure import STRUCTURES
 from . import emit, golden, layout, library
 from .errors import CodegenError, SelftestError
-from .laws import INVERTING, Laws, build
+from .laws import BOUND, INVERTING, Laws, build
 from .selftest import selftest  # the function shadows the submodule name on purpose
+from .stability import NEWTON_STEPS
 
 __all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
 
@@ -41,13 +42,46 @@ def _override_note(override: list[str], style: str = "c") -> str:
             else f"\n# Override: required checks that did not hold: {names}")
 
 
-def _example_values(der: Derivation) -> dict:
-    """m_min = smallest eigenvalue of M at the nominal parameters and q = 0 (2 digits, floor)."""
+EXAMPLE_DT = 1e-4  # s, the example's control period unless its leader step bound is smaller
+
+
+def _floor_digits(x: float, keep: int) -> float:
+    """``x`` > 0 rounded down to ``keep`` significant digits."""
+    digits = 10 ** np.floor(np.log10(x) - (keep - 1))
+    return float(np.floor(x / digits) * digits)
+
+
+def _leader_dt_max(laws: Laws, m_min: float) -> float:
+    """The forward-Euler bound of the example's leader step (the inputs of example.c: q = qd =
+    0.1, r = 0, zero estimates, full mask, the paper's gains), from the CasADi Functions."""
+    n = laws.n
+    f = laws.functions["leader_control_rates"]
+    vals = {"q": 0.1, "qd": 0.1, "kp": 50.0, "kv": 10.0, "qlyap": 10.0, "gamma": 10.0,
+            "lambda": 1.0, "tau_max": 1.0, "delta": 0.1, "mu": 1.0}  # filled entrywise
+    args = {name: np.full(f.size_in(i), 1.0 if name.startswith("mask_") else
+                          vals.get(name, 0.0)) for i, name in enumerate(f.name_in())}
+    out = f(**args)
+    w2, dtau2 = float(out["w2"]), float(out["dtau2"])
+    b = laws.functions["bound_start"](kp=50.0, kv=10.0, qlyap=10.0, gamma=10.0,
+                                      **{"lambda": np.ones(n)}, m_min=m_min, m_k=1.0, w2=w2,
+                                      dtau2=dtau2)["bound"]
+    b = np.array(b, dtype=float).reshape(-1)
+    u_at = BOUND.index("u")
+    for _ in range(NEWTON_STEPS):
+        b[u_at] = float(laws.functions["bound_newton"](bound=b)["u"])
+    return float(laws.functions["bound_finish"](bound=b)["dt_max"])
+
+
+def _example_values(der: Derivation, laws: Laws) -> dict:
+    """m_min = smallest eigenvalue of M at the nominal parameters and q = 0 (2 digits, floor);
+    dt = EXAMPLE_DT, or half the example leader step's bound (1 digit, floor) when that bound
+    is below EXAMPLE_DT (the 2-link arm: 4.9e-5 s)."""
     subs = {**der.spec.nominal, **{s: 0 for s in der.spec.q}}
     M = np.array(der.dynamics.M.xreplace(subs).evalf(), dtype=float)
-    low = float(np.linalg.eigvalsh(M).min())
-    digits = 10 ** np.floor(np.log10(low) - 1)
-    return {"dt": "1e-4", "m_min": repr(float(np.floor(low / digits) * digits))}
+    m_min = _floor_digits(float(np.linalg.eigvalsh(M).min()), 2)
+    bound = _leader_dt_max(laws, m_min)
+    dt = "1e-4" if bound >= EXAMPLE_DT else repr(_floor_digits(bound / 2, 1))
+    return {"dt": dt, "m_min": repr(m_min)}
 
 
 def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
@@ -91,7 +125,7 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
             "q_names": ", ".join(s.name for s in spec.q),
             "qd_names": ", ".join(s.name for s in spec.qd),
             "param_names": ", ".join(s.name for s in spec.parameters),
-            "example": _example_values(der)}
+            "example": _example_values(der, laws)}
     for template, out, style in (("system.h", f"{system}.h", "c"), ("system.c", f"{system}.c", "c"),
                                  ("example.c", "example.c", "c"),
                                  ("Makefile.mk", "Makefile", "make")):

@@ -60,6 +60,46 @@ BOUND = ("a2", "a1", "a0", "P", "aQ", "sgn", "hi", "u")
 LEADER_BLOCKS = (("M", "M"), ("C", "C"), ("G", "G"))
 FOLLOWER_BLOCKS = (("M", "M"), ("C", "C"), ("L", "M2M1"), ("MC", "M2M1C1"), ("G", "G"),
                    ("MG", "M2M1G1"))
+# The cross-agent regressors only the follower law (35) needs.
+CROSS = ("M2M1", "M2M1C1", "M2M1G1")
+
+
+@dataclass(frozen=True)
+class FollowerAbsent:
+    """Why a library has no follower side (a leaders-only library).
+
+    Attributes:
+        regressors: the cross-agent regressors that are not available, in CROSS order.
+        reason: one line: which of them provably have no finite linear-in-parameters form
+            (and which are undecided), with the derivation's reason for the first absent one.
+    """
+
+    regressors: tuple[str, ...]
+    reason: str
+
+    def document(self) -> dict:
+        """The layout.json / manifest form: {"regressors": [...], "reason": "..."}."""
+        return {"regressors": list(self.regressors), "reason": self.reason}
+
+
+def follower_absent(der: Derivation) -> FollowerAbsent | None:
+    """Leaders-only decision: a FollowerAbsent when some cross-agent regressor is *decided*
+    absent (no finite linear-in-parameters form, e.g. the 2-link arm's M2M1, finding 7), so
+    the follower law (35) cannot exist; None otherwise (also when a cross regressor is merely
+    undecided: code generation then stops with a CodegenError naming it, as before)."""
+    regs = der.regressors
+    absent = [k for k in CROSS if not regs[k].exists and regs[k].decided]
+    if not absent:
+        return None
+    undecided = [k for k in CROSS if not regs[k].exists and not regs[k].decided]
+    first = " ".join(str(regs[absent[0]].reason or "no finite form").split())
+    first = first if len(first) <= 300 else first[:297] + "..."
+    why = (f"the follower law (35) needs the cross-agent regressor(s) {', '.join(CROSS)}; "
+           f"{', '.join(absent)} {'has' if len(absent) == 1 else 'have'} no finite "
+           f"linear-in-parameters form")
+    if undecided:
+        why += f" ({', '.join(undecided)} undecided)"
+    return FollowerAbsent(tuple(absent + undecided), f"{why}: {first}")
 
 
 @dataclass(frozen=True)
@@ -93,6 +133,13 @@ class Laws:
     # The form of Lambda the proofs hold for (derive.gain_form): the kernels compute
     # diag(lambda); a "scalar" library's gain check admits only equal lambda entries.
     lambda_form: str = gain_form.DEFAULT
+    # Leaders-only library (no follower blocks, kernels or entry points): why; None otherwise.
+    follower_absent: FollowerAbsent | None = None
+
+    @property
+    def has_follower(self) -> bool:
+        """False for a leaders-only library."""
+        return self.follower_absent is None
 
 
 def _block(key: str, reg_name: str, der: Derivation, regs: dict) -> Block:
@@ -118,11 +165,13 @@ class _Builder:
         self.v["K_tau"] = sym("K_tau", n, n)
         self.v["p"] = sym("p", len(der.spec.parameters))
         self.lead = [_block(k, r, der, der.regressors) for k, r in LEADER_BLOCKS]
+        self.absent = follower_absent(der)
         fregs = der.follower_regressors()
-        self.foll = [_block(k, r, der, fregs) for k, r in FOLLOWER_BLOCKS]
+        self.foll = [] if self.absent else [_block(k, r, der, fregs) for k, r in FOLLOWER_BLOCKS]
         self.fregs = fregs
-        self.theta = {b.key: sym(f"Theta_{b.key}", b.rows, b.cols) for b in self.foll}
-        self.mask = {b.key: sym(f"mask_{b.key}", b.rows, b.cols) for b in self.foll}
+        blocks = self.foll or self.lead  # the follower's blocks include the leader's
+        self.theta = {b.key: sym(f"Theta_{b.key}", b.rows, b.cols) for b in blocks}
+        self.mask = {b.key: sym(f"mask_{b.key}", b.rows, b.cols) for b in blocks}
         self.gains = closedloop.Gains.symbols(n)
         self.limits = closedloop.Limits.symbols(n)
 
@@ -181,7 +230,8 @@ class _Builder:
     def numeric(self) -> dict[str, tuple[list, list]]:
         """(inputs, outputs) of mass_matrix, ideal_leader and ideal_follower (layout contract):
         M(p, q) with its LDL^T pivots; Theta* of every leader block and K_tau* = M^-1(q);
-        Theta* of the pair and K_tau_j* = M_i(q_i) M_j(q_j)^-1 with the pivots of M_i, M_j."""
+        Theta* of the pair and K_tau_j* = M_i(q_i) M_j(q_j)^-1 with the pivots of M_i, M_j
+        (not for a leaders-only library)."""
         der, v = self.der, self.v
         spec = der.spec
         pj, pi = ca.SX.sym("p_j", len(spec.parameters)), ca.SX.sym("p_i", len(spec.parameters))
@@ -193,6 +243,13 @@ class _Builder:
         M = sx["M"]
         lead_out = [(f"Theta_{b.key}", sx[f"Theta_{b.key}"]) for b in self.lead if b.size]
         lead_out.append(("K_tau", sx["A"] / sx["d"]))
+        out = {
+            "mass_matrix": ([("p", v["p"]), ("q", v["q"])], [("M", M), ("piv", ldl_pivots(M))]),
+            "ideal_leader": ([("p", v["p"]), ("q", v["q"])],
+                             lead_out + [("piv", ldl_pivots(M))]),
+        }
+        if self.absent:
+            return out
         pair = self.walker((der.follower.q, v["q"]), (der.leader.q, v["q_i"]),
                            (der.follower.parameters, pj), (der.leader.parameters, pi))
         Aj, dj = der.follower.inverse()
@@ -203,14 +260,10 @@ class _Builder:
         Mi, Mj = px["Mi"], px["Mj"]
         foll_out = [(f"Theta_{b.key}", px[f"Theta_{b.key}"]) for b in self.foll if b.size]
         foll_out.append(("K_tau", ca.mtimes(Mi, px["Aj"]) / px["dj"]))
-        return {
-            "mass_matrix": ([("p", v["p"]), ("q", v["q"])], [("M", M), ("piv", ldl_pivots(M))]),
-            "ideal_leader": ([("p", v["p"]), ("q", v["q"])],
-                             lead_out + [("piv", ldl_pivots(M))]),
-            "ideal_follower": ([("p_j", pj), ("p_i", pi), ("q", v["q"]), ("q_i", v["q_i"])],
-                               foll_out + [("piv_i", ldl_pivots(Mi)),
-                                           ("piv_j", ldl_pivots(Mj))]),
-        }
+        out["ideal_follower"] = ([("p_j", pj), ("p_i", pi), ("q", v["q"]), ("q_i", v["q_i"])],
+                                 foll_out + [("piv_i", ldl_pivots(Mi)),
+                                             ("piv_j", ldl_pivots(Mj))])
+        return out
 
     def plant(self) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(q', qd', pivots): closedloop.plant_rates (8) without injection (the caller adds it to
@@ -287,11 +340,15 @@ def build(der: Derivation) -> Laws:
     three kernels (``bound_start``, ``bound_newton``, ``bound_finish``; the wrapper loops the
     Newton step), the forward-Euler update is the wrapper's; then ``plant`` and the numeric
     kernels of the layout contract.
+
+    Leaders-only (:func:`follower_absent`: a cross-agent regressor provably has no finite
+    form): no follower blocks, no ``follower_control_rates`` and no ``ideal_follower``; the
+    leader side is unchanged.
     """
     B = _Builder(der)
     v, sysname = B.v, der.spec.name
     laws = Laws(sysname, B.n, len(der.spec.parameters), B.lead, B.foll,
-                lambda_form=gain_form.check(der.spec.lambda_form))
+                lambda_form=gain_form.check(der.spec.lambda_form), follower_absent=B.absent)
     th, mk = B.theta, B.mask
 
     def I(*names: str) -> list[tuple[str, ca.SX]]:  # noqa: E743
@@ -304,8 +361,9 @@ def build(der: Derivation) -> Laws:
     act = I("tau_max", "delta", "mu")
     gains = I("kp", "kv", "qlyap", "gamma", "lambda")
     # Both agents' laws: the closed loop written once (derive.closedloop), converted.
-    for role, blocks, law in (("leader", B.lead, B.law("leader")),
-                              ("follower", B.foll, B.law("follower"))):
+    roles = [("leader", B.lead)] + ([("follower", B.foll)] if laws.has_follower else [])
+    for role, blocks in roles:
+        law = B.law(role)
         outs = closedloop.kernel(law, B.gains, B.limits)
         walker = B.law_walker(law)
         energy_sp = {"w2": sum((b.w.T * b.w for b in law.blocks if b.m), sp.zeros(1, 1)),

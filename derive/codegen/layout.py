@@ -15,6 +15,11 @@ Lambda = lambda I), :mod:`derive.gain_form`; the runtime refuses other gains for
 ``unproved`` maps a structure to the required checks that do not hold under it (e.g. the masked
 structure of a non-diagonal inertia, where Theorems 1 and 2 fail); the runtime refuses such a
 structure unless the scenario opts in (``[estimates] allow_unproved = true``).
+
+A leaders-only library (:func:`derive.codegen.laws.follower_absent`: a cross-agent regressor has
+no finite linear-in-parameters form, so the follower law cannot exist) has ``"follower": null``,
+``"follower_absent": {"regressors": [...], "reason": "..."}`` and ``kernels.ideal_follower``
+null; the runtime then refuses any follower edge (a node whose predecessor is not node 0).
 """
 
 from __future__ import annotations
@@ -71,7 +76,10 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "",
     required checks that do not hold under it (only structures with such checks)."""
     n = laws.n
     leader, lsize = _members(laws.leader_blocks, n, ("qm", "qdm"))
-    follower, fsize = _members(laws.follower_blocks, n, ())
+    follower = None
+    if laws.has_follower:
+        members, fsize = _members(laws.follower_blocks, n, ())
+        follower = {"members": members, "size": fsize}
     phys = None if spec.physical is None else spec.physical.document()
     s = laws.system
     return {
@@ -88,12 +96,14 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "",
         "structures": list(STRUCTURES),
         "unproved": {k: list(v) for k, v in (unproved or {}).items()},
         "leader": {"members": leader, "size": lsize},
-        "follower": {"members": follower, "size": fsize},
+        "follower": follower,
+        **({} if laws.follower_absent is None else
+           {"follower_absent": laws.follower_absent.document()}),
         "gains": [{"name": k, "size": m or n,
                    **({"form": laws.lambda_form} if k == "lambda" else {})} for k, m in GAINS],
         "limits": [{"name": k, "size": m or n} for k, m in LIMITS],
         "kernels": {"mass_matrix": f"{s}_mass_matrix", "ideal_leader": f"{s}_ideal_leader",
-                    "ideal_follower": f"{s}_ideal_follower"},
+                    "ideal_follower": f"{s}_ideal_follower" if laws.has_follower else None},
         "banner": banner,
     }
 

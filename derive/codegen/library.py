@@ -108,13 +108,12 @@ def _masks(blocks: list[Block]) -> dict[str, str]:
 
 
 def calls(laws: Laws) -> dict[str, Call]:
-    """Every kernel call of the wrapper, keyed by the template's name for it."""
+    """Every kernel call of the wrapper, keyed by the template's name for it (no "follower" and
+    "ideal_follower" for a leaders-only library)."""
     energy = {"w2": "&w2", "dtau2": "&dtau2"}
-    return {
+    out = {
         "leader": _call(laws, "leader_control_rates", {**_LEADER_IN, **_masks(laws.leader_blocks)},
                         {**_OUT, **energy}),
-        "follower": _call(laws, "follower_control_rates",
-                          {**_FOLLOWER_IN, **_masks(laws.follower_blocks)}, {**_OUT, **energy}),
         "bound_start": _call(laws, "bound_start", _GAINS, {"bound": "b"}),
         "bound_newton": _call(laws, "bound_newton", {"bound": "b"}, {"u": "&u"}),
         "bound_finish": _call(laws, "bound_finish", {"bound": "b"}, {"dt_max": "h"}),
@@ -124,11 +123,16 @@ def calls(laws: Laws) -> dict[str, Call]:
                              {"M": "m", "piv": "piv"}),
         "ideal_leader": _call(laws, "ideal_leader", {"p": "p", "q": "q"},
                               {**_ideal(laws.leader_blocks), "piv": "piv"}),
-        "ideal_follower": _call(laws, "ideal_follower",
-                                {"p_j": "p_j", "p_i": "p_i", "q": "q_j", "q_i": "q_i"},
-                                {**_ideal(laws.follower_blocks), "piv_i": "piv_i",
-                                 "piv_j": "piv_j"}),
     }
+    if not laws.has_follower:  # leaders-only library
+        return out
+    out["follower"] = _call(laws, "follower_control_rates",
+                            {**_FOLLOWER_IN, **_masks(laws.follower_blocks)}, {**_OUT, **energy})
+    out["ideal_follower"] = _call(laws, "ideal_follower",
+                                  {"p_j": "p_j", "p_i": "p_i", "q": "q_j", "q_i": "q_i"},
+                                  {**_ideal(laws.follower_blocks), "piv_i": "piv_i",
+                                   "piv_j": "piv_j"})
+    return out
 
 
 def _block(b: Block) -> dict:
@@ -163,6 +167,10 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "default_structure": DEFAULT_STRUCTURE,
         "fast_math_refusal": fast_math_refusal(laws.system),
         "lambda_scalar": laws.lambda_form == "scalar",
+        # Leaders-only library: the follower types and entry points are not emitted.
+        "has_follower": laws.has_follower,
+        "follower_absent": None if laws.follower_absent is None else
+        laws.follower_absent.document(),
         **der_info,
     }
 

@@ -41,7 +41,8 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 OPT = ["-O2", "-ffp-contract=off"]
 FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "abort", "exit")
 LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
-        "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf"}
+        "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf",
+        "sincos"}  # GCC merges sin(x) and cos(x) of one x into glibc's sincos (-O2)
 FLOAT_RTOL = 1e-5
 FLOAT_U = 2.0 ** -24  # unit roundoff of IEEE 754 single precision
 
