@@ -56,6 +56,20 @@ class UnknownNodeError(GraphError):
     """An edge names a node that has no agent entry (or an agent is never used)."""
 
 
+class LeadersOnlyError(ScenarioError):
+    """The graph has a follower edge (a node whose predecessor is not node 0) but the system's
+    library is leaders-only (layout.json ``"follower": null``): the follower law needs
+    cross-agent regressors that have no finite form. ``item`` names the edge, ``regressors``
+    the missing regressors."""
+
+    def __init__(self, scenario: str, item: str, regressors: list[str], reason: str) -> None:
+        self.regressors = regressors
+        super().__init__(scenario, item,
+                         f"a follower edge, but the system's library is leaders-only: no "
+                         f"follower law without the regressor(s) {', '.join(regressors)} "
+                         f"({reason}); connect every agent to node 0")
+
+
 class ParameterError(ScenarioError):
     """A numeric parameter is out of range or has the wrong shape."""
 

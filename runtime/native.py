@@ -156,10 +156,13 @@ class Kernels:
         self._M.argtypes = [_D, _D, _D]
         self._L = lib[f"{s}_ideal_leader"]
         self._L.argtypes = [_D, _D, _D]
-        self._F = lib[f"{s}_ideal_follower"]
-        self._F.argtypes = [_D, _D, _D, _D, _D]
+        self._F = None  # a leaders-only library has no follower kernels
+        if not info.leaders_only:
+            self._F = lib[f"{s}_ideal_follower"]
+            self._F.argtypes = [_D, _D, _D, _D, _D]
         for f in (self._M, self._L, self._F):
-            f.restype = C.c_int
+            if f is not None:
+                f.restype = C.c_int
 
     def _vec(self, v, k: int) -> np.ndarray:
         a = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
@@ -183,6 +186,8 @@ class Kernels:
 
     def ideal_follower(self, p_j, p_i, q_j, q_i) -> np.ndarray:
         """(n_follower,) follower block at the truth of the pair (K_tau* = M_i M_j^-1)."""
+        if self._F is None:
+            raise ValueError("leaders-only library: no follower estimates")
         out = np.zeros(self.nf)
         if self._F(self._vec(p_j, self.np_), self._vec(p_i, self.np_), self._vec(q_j, self.n),
                    self._vec(q_i, self.n), out) != 0:

@@ -22,6 +22,7 @@ from .agents import agent_params, positive_definite
 from .errors import (
     GainFormError,
     InertiaError,
+    LeadersOnlyError,
     LimitError,
     ParameterError,
     ScenarioError,
@@ -195,6 +196,15 @@ def _agents(sc: str, raw: dict) -> tuple[list[dict], list[int]]:
     return agents_raw, ids
 
 
+def _leaders_only(sc: str, sysi: SystemInfo, edges: list) -> None:
+    """A leaders-only library admits only edges from node 0 (a validated tree): else
+    LeadersOnlyError naming the first follower edge and the missing regressors."""
+    for k, (a, b) in enumerate(edges):
+        if a != 0:
+            raise LeadersOnlyError(sc, f"edges[{k}] = [{a}, {b}]", list(sysi.follower_missing),
+                                   sysi.follower_reason)
+
+
 def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
               base: Path | None = None) -> Scenario:
     """Validate a parsed scenario table (see :func:`load`). ``name``: a plain name
@@ -215,6 +225,8 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     if len(edges) > MAX_AGENTS:
         raise SizeLimitError(sc, "edges", f"{len(edges)} edges; at most {MAX_AGENTS}")
     pred, order = tree(sc, edges, ids)
+    if sysi.leaders_only:
+        _leaders_only(sc, sysi, edges)
     lam = F.vec(sc, "gains.Lambda", g.get("Lambda"), n, 1.0)
     for i, x in enumerate(lam):
         F.positive(sc, f"gains.Lambda[{i}]", x)

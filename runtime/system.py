@@ -58,6 +58,9 @@ class SystemInfo:
         unproved: (structure, failing required checks) pairs from layout.json ``unproved``.
         lambda_form: the form of the K_tau gain Lambda the system is proved for (layout.json
         ``gains[lambda].form``, derive/gain_form.py; "diagonal" when a layout has no form).
+        follower_missing / follower_reason: a leaders-only library (layout.json ``"follower":
+        null``): the cross-agent regressors the follower law needs and does not have, and why
+        (``follower`` is then empty and ``n_follower`` 0); empty for a full library.
     """
 
     name: str
@@ -79,6 +82,13 @@ class SystemInfo:
     physical: PhysicalMap | None = None
     lambda_form: str = "diagonal"
     unproved: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    follower_missing: tuple[str, ...] = ()
+    follower_reason: str = ""
+
+    @property
+    def leaders_only(self) -> bool:
+        """True for a library without a follower side: every agent must be a leader."""
+        return bool(self.follower_missing)
 
     def unproved_checks(self, structure: str) -> tuple[str, ...]:
         """Required checks that do not hold under ``structure`` (empty: every proof holds)."""
@@ -191,6 +201,17 @@ def no_library(folder: Path, system: str | None = None) -> str | None:
     missing = sorted(k for k, v in regs.items() if isinstance(v, dict)
                      and v.get("exists") is False) if isinstance(regs, dict) else []
     report = folder / "derivation.md"
+    own = {"M", "C", "G"}
+    decided = [k for k in missing if regs[k].get("decided") is not False]
+    if decided and not own & set(missing):
+        reason = " ".join(str(regs[decided[0]].get("reason") or "").split())
+        reason = reason if len(reason) <= 240 else reason[:237] + "..."
+        cmd = f"`make derive SYSTEM={system} ALLOW_FAILED_CHECKS=1`" if system else \
+            "`elsync derive SYSTEM --out DIR --allow-failed-checks`"
+        return (f"derived, but no C library was generated: the follower law (35) cannot be "
+                f"built, the cross-agent regressor(s) {', '.join(missing)} have no finite "
+                f"linear-in-parameters form ({reason}); {cmd} generates a leaders-only library "
+                f"(every agent a leader; recorded; see {report} and docs/runtime.md)")
     if missing:
         reason = str(regs[missing[0]].get("reason") or "")
         reason = reason if len(reason) <= 240 else reason[:237] + "..."
@@ -306,8 +327,12 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
     if not structures or default not in structures:
         raise _bad(folder, "default_structure", f"must be one of {list(structures)}")
     leader, nl = _members(folder, "leader", lay.get("leader"), structures)
-    follower, nf = _members(folder, "follower", lay.get("follower"), structures)
+    missing, reason = _follower_absent(folder, lay)
+    follower, nf = ((), 0) if missing else _members(folder, "follower", lay.get("follower"),
+                                                     structures)
     for role, mem in (("leader", leader), ("follower", follower)):
+        if role == "follower" and missing:
+            continue
         names = {m.name for m in mem}
         need = {"K_tau", "qm", "qdm"} if role == "leader" else {"K_tau"}
         if not need <= names:
@@ -318,7 +343,25 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
         raise _bad(folder, "physical_parameters", str(exc)) from None
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
                       follower, nl, nf, folder, physical, _lambda_form(folder, lay.get("gains")),
-                      _unproved(folder, lay.get("unproved", {}), structures))
+                      _unproved(folder, lay.get("unproved", {}), structures), missing, reason)
+
+
+def _follower_absent(folder: Path, lay: dict) -> tuple[tuple[str, ...], str]:
+    """(missing regressors, reason) of a leaders-only layout (``"follower": null`` with
+    ``follower_absent``), else ((), "")."""
+    absent = lay.get("follower_absent")
+    if lay.get("follower") is not None:
+        if absent is not None:
+            raise _bad(folder, "follower_absent", "only with \"follower\": null")
+        return (), ""
+    if not isinstance(absent, dict):
+        raise _bad(folder, "follower", "null needs follower_absent {regressors, reason}")
+    regs = _strs(folder, "follower_absent.regressors", absent.get("regressors"), None)
+    why = absent.get("reason")
+    if not regs or not all(C_NAME.fullmatch(r) for r in regs) or not isinstance(why, str) \
+            or len(why) > 4000:
+        raise _bad(folder, "follower_absent", "expected {regressors: [names], reason: text}")
+    return regs, " ".join(why.split())
 
 
 def _unproved(folder: Path, d: Any,

@@ -48,17 +48,29 @@ typedef SYM(_gains_t) gains_t;
 typedef SYM(_limits_t) limits_t;
 typedef SYM(_state_t) state_t;
 typedef SYM(_leader_t) leader_t;
-typedef SYM(_follower_t) follower_t;
 typedef SYM(_output_t) output_t;
+
+/* A leaders-only library (<SYS>_LEADERS_ONLY in its header: the follower law needs cross-agent
+ * regressors that have no finite form) has no follower types or entry points: els_create then
+ * refuses any agent whose predecessor is not node 0. */
+#if MAC(_LEADERS_ONLY)
+#define ELS_FOLLOWERS 0
+#else
+#define ELS_FOLLOWERS 1
+typedef SYM(_follower_t) follower_t;
+#endif
 
 /* Estimate structure: the mask structs of the generated library (PROTOCOL C mask API), one per
  * role for the whole network, filled by <sys>_*_mask_init at els_create and passed right after
  * lim to every leader/follower entry point. structure: 0 = full, 1 = masked (Remark 7). */
 typedef SYM(_leader_mask_t) lmask_t;
-typedef SYM(_follower_mask_t) fmask_t;
-
 #define NL ((int)(sizeof(leader_t) / sizeof(real_t)))
+#if ELS_FOLLOWERS
+typedef SYM(_follower_mask_t) fmask_t;
 #define NF ((int)(sizeof(follower_t) / sizeof(real_t)))
+#else
+#define NF 0
+#endif
 #define NG (6 + 3 * NQ)
 #define NSIG_AGENT (4 * NQ)
 
@@ -90,7 +102,9 @@ typedef struct {
   long n_rhs, n_acc, n_rej;
   int lib_ok;                /* every agent's gains/limits pass check_common */
   lmask_t lmask;
+#if ELS_FOLLOWERS
   fmask_t fmask;
+#endif
   int have_k1;
   int err_agent, err_status, err_where;
 } els_ctx;
@@ -165,7 +179,7 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
   }
   D = 2 * NQ;
   for (a = 1; a <= N; ++a) {
-    if (pred[a] < 0 || pred[a] > N || pred[a] == a) {
+    if (pred[a] < 0 || pred[a] > N || pred[a] == a || (!ELS_FOLLOWERS && pred[a] != 0)) {
       els_destroy(c);
       return 0;
     }
@@ -178,8 +192,11 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
   }
   {
     SYM(_structure_t) s = structure == 0 ? MAC(_STRUCTURE_FULL) : MAC(_STRUCTURE_MASKED);
-    if (SYM(_leader_mask_init)(s, &c->lmask) != MAC(_OK) ||
-        SYM(_follower_mask_init)(s, &c->fmask) != MAC(_OK)) {
+    if (SYM(_leader_mask_init)(s, &c->lmask) != MAC(_OK)
+#if ELS_FOLLOWERS
+        || SYM(_follower_mask_init)(s, &c->fmask) != MAC(_OK)
+#endif
+    ) {
       els_destroy(c);
       return 0;
     }
@@ -333,6 +350,7 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
         memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
       }
     } else {
+#if ELS_FOLLOWERS
       follower_t est, rates;
       state_t xi;
       int ip = c->pred[a];
@@ -358,6 +376,9 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
           c->inj[(size_t)ip * NQ + i] += o.inject[i];
         }
       }
+#else
+      return ELS_E_ARG; /* unreachable: els_create refuses followers */
+#endif
     }
     for (i = 0; i < NQ; ++i) {
       sa[i] = o.tau_ad[i];
