@@ -53,11 +53,11 @@ def cache_root() -> Path:
 def _inputs(system: str, gen: Path) -> list[Path]:
     """Every file the library is built from: the C sources, then the headers."""
     return [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c",
-            gen / f"{system}.h", gen / f"{system}_kernels.h"]
+            CSRC / "digest.c", gen / f"{system}.h", gen / f"{system}_kernels.h"]
 
 
 def _sources(system: str, gen: Path) -> list[Path]:
-    files = _inputs(system, gen)[:3]
+    files = [f for f in _inputs(system, gen) if f.suffix == ".c"]
     missing = [str(f) for f in files + [gen / f"{system}.h"] if not f.is_file()]
     if missing:
         raise BuildError(system, "missing " + ", ".join(missing) +

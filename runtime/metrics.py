@@ -76,7 +76,12 @@ def all_errors(res: Result, which: list[int] | None = None) -> list[tuple[np.nda
     own = np.concatenate([c[0] for c in cols])
     target = np.concatenate([c[1] for c in cols])
     ref = np.tile(np.arange(2 * n), len(ks))
-    sync, to_ref = _norms(res.y, own, target, n), _norms(res.y, own, ref, n)
+    # One gather of the columns used (rows of y are long: most of a row is estimates), then
+    # the same differences on the small copy (same bits).
+    used, pos = np.unique(np.concatenate([own, target, ref]), return_inverse=True)
+    sub = np.take(res.y, used, axis=1)
+    own, target, ref = np.split(pos, [len(own), len(own) + len(target)])
+    sync, to_ref = _norms(sub, own, target, n), _norms(sub, own, ref, n)
     return [(sync[:, i], to_ref[:, i]) for i in range(len(ks))]
 
 

@@ -45,8 +45,17 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
         lib.els_step_size.restype = C.c_double
         lib.els_eval.argtypes = [C.c_void_p, C.c_double, _D, _D, _D]
         lib.els_run.argtypes = [C.c_void_p, _D, C.POINTER(C.c_double), C.c_int, _D, _D, _D]
+        lib.els_xxh64.argtypes = [C.c_void_p, C.c_size_t]
+        lib.els_xxh64.restype = C.c_uint64
         _LIBS[path] = lib
     return _LIBS[path]
+
+
+def xxh64(lib: C.CDLL, a: np.ndarray) -> int:
+    """XXH64 (seed 0, ``csrc/digest.c``) of the bytes of ``a`` in C order (any shape and dtype;
+    a non-contiguous array is hashed as its contiguous copy)."""
+    b = np.ascontiguousarray(a)
+    return int(lib.els_xxh64(b.ctypes.data if b.nbytes else None, b.nbytes))
 
 
 class Network:

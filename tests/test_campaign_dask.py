@@ -96,7 +96,7 @@ def test_two_workers_equal_serial_bit_for_bit(client, serial, tmp_path: Path) ->
     assert (df["status"] == "ok").all(), df["error"].tolist()
     pd.testing.assert_frame_equal(stable(df), stable(serial), check_exact=True)
     # the dispersions and the sweep really vary the runs; the criteria really discriminate
-    assert df["traj_sha256"].nunique() == 12 and set(df["in.limits.mu"]) == {1.0, 100.0}
+    assert df["traj_xxh64"].nunique() == 12 and set(df["in.limits.mu"]) == {1.0, 100.0}
     assert 0 < df["pass.tau_c_ratio"].sum() < 12
 
 

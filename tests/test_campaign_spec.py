@@ -311,3 +311,11 @@ def test_report_when_every_run_passes(tmp_path: Path) -> None:
     assert "| all runs | all criteria | 8/8 | 1.000 |" in md
     assert (tmp_path / "pass_rates.png").stat().st_size > 1000
     assert wilson(8, 8)[1] == pytest.approx(1.0) and wilson(0, 8)[0] == pytest.approx(0.0)
+
+
+def test_auto_batch_is_one_run_per_task_for_small_campaigns_and_bounded_for_large_ones() -> None:
+    from runtime.campaign.execute import MAX_BATCH, auto_batch
+
+    assert auto_batch(12, 2) == 1 and auto_batch(63, 2) == 1 and auto_batch(0, 0) == 1
+    assert auto_batch(64, 2) == 2 and auto_batch(1000, 2) == MAX_BATCH == 16
+    assert auto_batch(1000, 64) == 1                 # many workers: spread, not batch

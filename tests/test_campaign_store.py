@@ -17,7 +17,7 @@ def _camp() -> spec.Campaign:
 
 def test_a_part_with_ok_and_failed_rows_reads_back_as_the_union_of_columns(tmp_path: Path) -> None:
     ok = {"run_id": 0, "seed": 11, "status": "ok", "error": "", "wall_s": 0.25,
-          "traj_sha256": "ab" * 32, "in.q0": 0.125, "m.max_rms_error": 1e-3, "pass": True,
+          "traj_xxh64": "ab" * 8, "in.q0": 0.125, "m.max_rms_error": 1e-3, "pass": True,
           "m.agent.1.role": "leader"}
     bad = {"run_id": 1, "seed": 12, "status": "invalid", "error": "J not positive definite",
            "wall_s": 0.01, "in.q0": -0.5, "pass": False}
@@ -30,9 +30,9 @@ def test_a_part_with_ok_and_failed_rows_reads_back_as_the_union_of_columns(tmp_p
     assert list(df.run_id) == [0, 1, 2]
     assert set(ok) | set(bad) == set(df.columns)
     row0, row1 = df.iloc[0], df.iloc[1]
-    assert row0["m.max_rms_error"] == 1e-3 and row0["traj_sha256"] == "ab" * 32
+    assert row0["m.max_rms_error"] == 1e-3 and row0["traj_xxh64"] == "ab" * 8
     assert bool(row0["pass"]) is True and bool(row1["pass"]) is False
-    assert math.isnan(row1["m.max_rms_error"]) and pd.isna(row1["traj_sha256"])
+    assert math.isnan(row1["m.max_rms_error"]) and pd.isna(row1["traj_xxh64"])
     assert row1["error"] == "J not positive definite" and row0["m.agent.1.role"] == "leader"
     assert df["seed"].dtype == "int64" and df["in.q0"].dtype == "float64"
     # compaction keeps the same table and removes the parts

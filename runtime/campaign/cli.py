@@ -45,7 +45,9 @@ def parser() -> argparse.ArgumentParser:
                    help="address of a running Dask scheduler (nothing is started locally)")
     r.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: the CPUs available)")
-    r.add_argument("--batch", type=int, default=1, help="runs per Dask task (default 1)")
+    r.add_argument("--batch", type=int, default=None,
+                   help="runs per Dask task (default: about 16 tasks per worker, at most 16 "
+                   "runs per task)")
     r.add_argument("--fresh", action="store_true",
                    help="replace the stored results (only an elsync campaign folder)")
     r.add_argument("--no-report", action="store_true", help="skip the report")
@@ -77,7 +79,8 @@ def _run(args: argparse.Namespace) -> int:
     from .report import write_report
     from .store import Store
 
-    if args.batch < 1 or (args.workers is not None and args.workers < 1):
+    if (args.batch is not None and args.batch < 1) or (args.workers is not None and
+                                                          args.workers < 1):
         raise spec.CampaignError("arguments", "--batch/--workers", "must be >= 1")
     camp = spec.load(args.campaign, args.runs)
     folder = _folder(camp, args.root)
@@ -161,7 +164,7 @@ def _rerun(args: argparse.Namespace) -> int:
         raise RerunMismatchError(args.run_id, "seed differs")
     if old["status"] != row["status"]:
         raise RerunMismatchError(args.run_id, f"status {row['status']} != {old['status']}")
-    if row["status"] == "ok" and old["traj_sha256"] != row["traj_sha256"]:
+    if row["status"] == "ok" and old["traj_xxh64"] != row["traj_xxh64"]:
         raise RerunMismatchError(args.run_id, "trajectory hash differs")
     out = folder / "runs" / str(args.run_id)
     from .dispersion import realize
@@ -175,7 +178,7 @@ def _rerun(args: argparse.Namespace) -> int:
                                                  "status": row["status"], "error": row["error"],
                                                  "inputs": inputs}, indent=2) + "\n")
     (out / "scenario.json").write_text(json.dumps(raw, indent=2) + "\n")
-    what = f"trajectory sha256 {row.get('traj_sha256', '-')[:16]}" if res is not None else \
+    what = f"trajectory xxh64 {row.get('traj_xxh64', '-')}" if res is not None else \
         f"status {row['status']}: {row['error']}"
     print(f"run {args.run_id} reproduced bit for bit ({what}) -> {out}/")
     return 0

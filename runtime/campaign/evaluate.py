@@ -2,13 +2,12 @@
 
 Everything that can go wrong inside a run (an invalid dispersed scenario, a SimulationError, a
 non-finite state, any other exception) becomes the row's ``status`` and ``error``; it never
-escapes. Row columns: run_id, seed, status, error, wall_s, traj_sha256, in.* / sweep.* (inputs),
+escapes. Row columns: run_id, seed, status, error, wall_s, traj_xxh64, in.* / sweep.* (inputs),
 m.* (metrics.json flattened, plus the aggregates below), pass.<criterion>, pass.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -16,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import native
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
 from ..metrics import all_errors, metrics
@@ -29,11 +29,14 @@ AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "
 
 
 def trajectory_hash(res: Result) -> str:
-    """SHA-256 of the sampled states, signals and peaks (bit-for-bit identity of a run)."""
-    h = hashlib.sha256()
-    for a in (res.t, res.y, res.sig, res.peaks):
-        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
-    return h.hexdigest()
+    """Bit-for-bit identity of a run: 16 hex digits, the XXH64 (seed 0) of the 32 bytes formed by
+    the XXH64 digests (8 bytes little-endian each) of the sampled times, states, signals and
+    peaks (float64, C order), in that order. Hashed in C (``runtime/csrc/digest.c``) at memory
+    speed; not a cryptographic hash (identity, not authentication)."""
+    lib = native.load(res.scenario.system.name, res.scenario.system.folder)
+    parts = [native.xxh64(lib, np.asarray(a, np.float64)) for a in (res.t, res.y, res.sig,
+                                                                      res.peaks)]
+    return f"{native.xxh64(lib, np.array(parts, dtype='<u8')):016x}"
 
 
 def flatten(d: dict[str, Any], prefix: str) -> dict[str, Any]:
@@ -114,7 +117,7 @@ def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
         res = simulate(sc)
         errs = all_errors(res)
         m = metrics(res, errs)
-        row["traj_sha256"] = trajectory_hash(res)
+        row["traj_xxh64"] = trajectory_hash(res)
         row.update(flatten(m, "m."))
         row.update(aggregates(res, m, camp.criteria.window, errs))
     except ScenarioError as exc:

@@ -96,15 +96,32 @@ def prepare(client: Client, camp: Campaign) -> None:
     client.register_plugin(SystemPlugin(camp, library_id(camp)))
 
 
-def execute(camp: Campaign, client: Client, store: Store, batch: int = 1,
+# Auto batch size: about TASKS_PER_WORKER tasks per worker, at most MAX_BATCH runs per task.
+# Each task costs the scheduler and the client ~15-20 ms of CPU (task bookkeeping, the result's
+# transfer, one Parquet part): with one run per task that is ~10 % of a paper run, taken from the
+# cores the workers run on. Batches of up to 16 runs cut it ~10x; an interrupt or a lost worker
+# costs at most the batches in flight (their runs are redone, never duplicated).
+TASKS_PER_WORKER = 16
+MAX_BATCH = 16
+
+
+def auto_batch(todo: int, workers: int) -> int:
+    """Runs per task for ``todo`` runs on ``workers`` workers (1 for small campaigns)."""
+    return max(1, min(MAX_BATCH, todo // (max(1, workers) * TASKS_PER_WORKER)))
+
+
+def execute(camp: Campaign, client: Client, store: Store, batch: int | None = None,
             progress: bool = True, on_batch: Callable[[int], None] | None = None) -> Outcome:
-    """Run every run id < camp.runs not yet in ``store``. ``on_batch(stored_so_far)`` is called
-    after each stored batch (tests use it to kill a worker or to interrupt)."""
+    """Run every run id < camp.runs not yet in ``store``, ``batch`` runs per Dask task (None:
+    :func:`auto_batch` of the runs left and the workers connected now). ``on_batch(stored_so_far)``
+    is called after each stored batch (tests use it to kill a worker or to interrupt)."""
     todo = sorted(set(range(camp.runs)) - store.done_ids())
     t0 = time.perf_counter()
     out = Outcome(0, 0, [], 0.0, False)
     if not todo:
         return out
+    if batch is None:
+        batch = auto_batch(len(todo), len(client.scheduler_info().get("workers", {})))
     prepare(client, camp)
     spec = client.scatter(camp, broadcast=True, hash=False)
     batches = [todo[i:i + batch] for i in range(0, len(todo), batch)]

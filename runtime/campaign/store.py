@@ -29,7 +29,7 @@ from .spec import Campaign
 MARKER = "campaign.json"
 TOOL = "elsync"
 KIND = "elsync.campaign/1"
-FIRST = ["run_id", "seed", "status", "error", "wall_s", "traj_sha256"]
+FIRST = ["run_id", "seed", "status", "error", "wall_s", "traj_xxh64"]
 
 
 def default_folder(camp: Campaign, root: Path | None = None) -> Path:
