@@ -18,4 +18,4 @@ campaigns:  ## list the shipped campaigns
 	@ls campaigns | sed -n 's/\.toml$$//p'
 
 bench-campaign: $(STAMP)  ## campaign runs/s with 1 and 2 workers, per-run overhead over bare simulate
-	$(PY) benchmarks/bench_campaign.py
+	$(PY) benchmarks/bench_campaign.py --campaign paper_mu1_full

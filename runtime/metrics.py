@@ -81,7 +81,8 @@ def all_errors(res: Result, which: list[int] | None = None) -> list[tuple[np.nda
     used, pos = np.unique(np.concatenate([own, target, ref]), return_inverse=True)
     sub = np.take(res.y, used, axis=1)
     own, target, ref = np.split(pos, [len(own), len(own) + len(target)])
-    sync, to_ref = _norms(sub, own, target, n), _norms(sub, own, ref, n)
+    both = _norms(sub, np.concatenate([own, own]), np.concatenate([target, ref]), n)
+    sync, to_ref = both[:, :len(ks)], both[:, len(ks):]
     return [(sync[:, i], to_ref[:, i]) for i in range(len(ks))]
 
 

@@ -63,13 +63,15 @@ def aggregates(res: Result, m: dict, window: float,
     sc = res.scenario
     ag = m["agents"].values()
     last = res.t >= res.t[-1] - window
-    rms, t_sat = 0.0, -1.0
-    for k in range(len(res.layout.ids)):
-        sync, _ = errs[k]
+    rms = 0.0
+    for sync, _ in errs:
         rms = max(rms, float(np.sqrt(np.mean(sync[last] ** 2))))
-        over = np.any(np.abs(res.signal("tau_c", k)) > sc.tau_max, axis=1)
-        if over.any():
-            t_sat = max(t_sat, float(res.t[np.flatnonzero(over)[-1]]))
+    # Last sample where any agent's |tau_c| exceeds tau_max (the latest over agents): the
+    # tau_c blocks of every agent at once, a (K, N, n) view of the signals (Result.signal).
+    n, N = res.layout.n, len(res.layout.ids)
+    tau_c = res.sig[:, 2 * n:2 * n + 4 * n * N].reshape(len(res.t), N, 4, n)[:, :, 1, :]
+    over = np.flatnonzero((np.abs(tau_c) > sc.tau_max).any(axis=(1, 2)))
+    t_sat = float(res.t[over[-1]]) if len(over) else -1.0
     return {
         "m.peak_tau_c_ratio": max(a["max_abs_tau_c"] for a in ag) / float(sc.tau_max.min()),
         "m.max_saturated_fraction": max(a["saturated_fraction"] for a in ag),
