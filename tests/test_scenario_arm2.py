@@ -107,6 +107,8 @@ def test_leaders_only_network_synchronizes(arm2_lib) -> None:
     folder, _ = arm2_lib
     ds = simulate("arm2_network", generated=folder)
     assert ds.sizes["agent"] == 4 and list(ds.role.values) == ["leader"] * 4
+    # figures and arrays are labelled from the system module's LABELS / UNITS
+    assert ds.attrs["q_labels"] == ["shoulder", "elbow"] and ds.q.attrs["units"] == ["rad"] * 2
     assert ds.attrs["estimates_bounded"] in (True, 1)
     assert "regressor_M2M1" in ds.attrs["unproved_checks"]
     t = ds.time.values

@@ -16,3 +16,5 @@ qd = _fields["qd"]
 parameters = _fields["parameters"]
 lagrangian = _fields["lagrangian"]
 nominal = _fields["nominal"]
+LABELS = {"q": ["shoulder", "elbow"], "qd": ["shoulder rate", "elbow rate"]}
+UNITS = {"q": ["rad", "rad"], "qd": ["rad/s", "rad/s"]}
