@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import native
 from .publish import TOOL
-from .simulate import Result
+from .simulate import Layout, Result
 
 
 def _columns(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -41,46 +42,70 @@ def errors(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
     return sync, ref
 
 
-def estimates_bounded(res: Result) -> bool:
-    """Every estimate finite at every sample, and none still growing: the largest |estimate| over
-    the last 10 % of the horizon is at most 1.01 times the largest before it."""
-    K = len(res.t)
-    cut = max(1, int(0.9 * K))
-    # Column extremes of the whole state in four contiguous reductions (max |x| = max(max x,
-    # -min x) exactly; a NaN propagates through max/min, an Inf stays infinite), then per block.
-    parts = [res.y[:cut], res.y[cut:]]
-    ext = [(p.max(axis=0), p.min(axis=0)) if len(p) else None for p in parts]
-    for k in range(len(res.layout.ids)):
-        o = res.layout.off[k] + 2 * res.layout.n
-        blk = slice(o, o + res.layout.est_len[k])
-        peak = []
-        for e in ext:
-            if e is None:
-                peak.append(0.0)
-                continue
-            hi, lo = e[0][blk], e[1][blk]
-            if not (np.all(np.isfinite(hi)) and np.all(np.isfinite(lo))):
+BOUNDED_CUT = 0.9  # estimates_bounded compares the last 10 % of the samples with the rest
+
+
+def _cut(K: int) -> int:
+    return max(1, int(BOUNDED_CUT * K))
+
+
+def _error_columns(res: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """State columns (own, target, ref), each (N * 2n,), of every agent's error norms."""
+    n = res.layout.n
+    cols = [_columns(res, k) for k in range(len(res.layout.ids))]
+    own = np.concatenate([c[0] for c in cols])
+    target = np.concatenate([c[1] for c in cols])
+    return own, target, np.tile(np.arange(2 * n), len(cols))
+
+
+def scan(res: Result) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """One pass over the sampled states in C (runtime.native.scan), computed once per result
+    (kept in ``res.extra``): (XXH64 of y, column extremes and finiteness (2, 3, D) over the first
+    90 % / last 10 % of the samples, the columns the error norms use (U,), y at them (K, U))."""
+    if "scan" not in res.extra:
+        own, target, ref = _error_columns(res)
+        used = np.unique(np.concatenate([own, target, ref]))
+        lib = native.load(res.scenario.system.name, res.scenario.system.folder)
+        digest, ext, take = native.scan(lib, res.y, _cut(len(res.t)), used)
+        res.extra["scan"] = (digest, ext, used, take)
+    return res.extra["scan"]
+
+
+def bounded(ext: np.ndarray, lay: Layout, K: int) -> bool:
+    """:func:`estimates_bounded` from ``ext`` (2, 3, D) of K samples (runtime.native.scan: per
+    segment [0, cut) and [cut, K), cut = max(1, int(0.9 K)): column max, min, finiteness sum)."""
+    segments = ext[:1] if K <= _cut(K) else ext
+    for k in range(len(lay.ids)):
+        o = lay.off[k] + 2 * lay.n
+        blk = slice(o, o + lay.est_len[k])
+        peak = [0.0, 0.0]
+        for s, (hi, lo, fin) in enumerate(segments):
+            if not np.all(np.isfinite(fin[blk])):
                 return False
-            peak.append(float(max(hi.max(initial=0.0), -lo.min(initial=0.0), 0.0)))
+            peak[s] = float(max(hi[blk].max(initial=0.0), -lo[blk].min(initial=0.0), 0.0))
         if peak[1] > 1.01 * peak[0] + 1e-12:
             return False
     return True
 
 
+def estimates_bounded(res: Result) -> bool:
+    """Every estimate finite at every sample, and none still growing: the largest |estimate| over
+    the last 10 % of the horizon is at most 1.01 times the largest before it. From the column
+    extremes and finiteness sums of the whole state (:func:`scan`; max |x| = max(max x, -min x)
+    exactly)."""
+    return bounded(scan(res)[1], res.layout, len(res.t))
+
+
 def all_errors(res: Result, which: list[int] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """:func:`errors` of every agent index (or of ``which``), in that order: one gather and one
     reduction over all agents (a campaign computes them for every run)."""
-    n = res.layout.n
-    ks = list(range(len(res.layout.ids))) if which is None else which
-    cols = [_columns(res, k) for k in ks]
-    own = np.concatenate([c[0] for c in cols])
-    target = np.concatenate([c[1] for c in cols])
-    ref = np.tile(np.arange(2 * n), len(ks))
-    # One gather of the columns used (rows of y are long: most of a row is estimates), then
-    # the same differences on the small copy (same bits).
-    used, pos = np.unique(np.concatenate([own, target, ref]), return_inverse=True)
-    sub = np.take(res.y, used, axis=1)
-    own, target, ref = np.split(pos, [len(own), len(own) + len(target)])
+    n, N = res.layout.n, len(res.layout.ids)
+    ks = list(range(N)) if which is None else which
+    # The columns used, gathered once by scan (rows of y are long: most of a row is estimates),
+    # then the same differences on the small copy (same bits).
+    _, _, used, sub = scan(res)
+    own, target, ref = (np.searchsorted(used, c).reshape(N, 2 * n)[ks].ravel()
+                        for c in _error_columns(res))
     both = _norms(sub, np.concatenate([own, own]), np.concatenate([target, ref]), n)
     sync, to_ref = both[:, :len(ks)], both[:, len(ks):]
     return [(sync[:, i], to_ref[:, i]) for i in range(len(ks))]

@@ -47,15 +47,34 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
         lib.els_run.argtypes = [C.c_void_p, _D, C.POINTER(C.c_double), C.c_int, _D, _D, _D]
         lib.els_xxh64.argtypes = [C.c_void_p, C.c_size_t]
         lib.els_xxh64.restype = C.c_uint64
+        lib.els_scan.argtypes = [_D, C.c_size_t, C.c_size_t, C.c_size_t, _I, C.c_size_t, _D, _D]
+        lib.els_scan.restype = C.c_uint64
         _LIBS[path] = lib
     return _LIBS[path]
 
 
 def xxh64(lib: C.CDLL, a: np.ndarray) -> int:
-    """XXH64 (seed 0, ``csrc/digest.c``) of the bytes of ``a`` in C order (any shape and dtype;
+    """XXH64 (seed 0, ``csrc/scan.c``) of the bytes of ``a`` in C order (any shape and dtype;
     a non-contiguous array is hashed as its contiguous copy)."""
     b = np.ascontiguousarray(a)
     return int(lib.els_xxh64(b.ctypes.data if b.nbytes else None, b.nbytes))
+
+
+def scan(lib: C.CDLL, y: np.ndarray, cut: int,
+         idx: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """One pass over y (K, D) float64 (``csrc/scan.c``): (XXH64 of y's bytes in C order,
+    ext (2, 3, D): for rows [0, cut) then [cut, K), the column max and min of the non-NaN
+    entries (-inf / +inf when none) and the column sum of x - x (0: all finite; NaN: one is
+    not), take (K, U) = y[:, idx])."""
+    y = np.ascontiguousarray(y, np.float64)
+    idx = np.ascontiguousarray(idx, np.int32)
+    if y.ndim != 2 or not 0 <= cut <= y.shape[0] or idx.ndim != 1 or (
+            idx.size and not (0 <= idx.min() and idx.max() < y.shape[1])):
+        raise ValueError(f"scan: y {y.shape}, cut {cut}, columns out of range")
+    ext = np.empty((2, 3, y.shape[1]))
+    take = np.empty((y.shape[0], idx.size))
+    h = lib.els_scan(y, y.shape[0], y.shape[1], cut, idx, idx.size, ext, take)
+    return int(h), ext, take
 
 
 class Network:

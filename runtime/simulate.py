@@ -88,7 +88,9 @@ def ref_vector(sc: Scenario) -> np.ndarray:
 class Result:
     """Sampled trajectories. t (K,); y (K, D); sig (K, 2n + 4nN): q_d, r, then per agent
     tau_ad, tau_c, tau, u (plant input incl. injection); peaks (N, 5) over every accepted step:
-    max|tau_ad|, max|tau_c|, max|tau|, max|u|, time with any |tau_c| > tau_max (s)."""
+    max|tau_ad|, max|tau_c|, max|tau|, max|u|, time with any |tau_c| > tau_max (s). ``extra``:
+    values derived from the samples, computed once (runtime.metrics.scan keeps its pass there);
+    the arrays are not to be modified after the run."""
 
     scenario: Scenario
     layout: Layout

@@ -180,14 +180,26 @@ def test_lock_serializes_two_writers(tmp_path: Path, result) -> None:
 
 
 def test_estimates_bounded_equals_its_definition_on_random_states() -> None:
-    """runtime.metrics.estimates_bounded (column extremes) against the definition written
-    directly: every estimate finite, max |est| over the last 10 % <= 1.01 x the max before."""
-    import types
-
+    """runtime.metrics.bounded (estimates_bounded from column extremes) against the definition
+    written directly: every estimate finite, max |est| over the last 10 % <= 1.01 x the max
+    before."""
     import numpy as np
 
-    from runtime.metrics import estimates_bounded
+    from runtime.metrics import bounded
     from runtime.simulate import Layout
+
+    def extremes(y: np.ndarray) -> np.ndarray:
+        """Per segment [0, cut), [cut, K): column max/min of the non-NaN entries and the sum of
+        x - x (what runtime.native.scan computes in C; its own test checks it against this)."""
+        cut = max(1, int(0.9 * len(y)))
+        out = []
+        for part in (y[:cut], y[cut:]):
+            nan = np.isnan(part)
+            with np.errstate(invalid="ignore"):
+                fin = (part - part).sum(axis=0)
+            out.append([np.where(nan, -np.inf, part).max(axis=0, initial=-np.inf),
+                        np.where(nan, np.inf, part).min(axis=0, initial=np.inf), fin])
+        return np.array(out)
 
     rng = np.random.default_rng(3)
     n, est = 3, [7, 5]
@@ -212,10 +224,9 @@ def test_estimates_bounded_equals_its_definition_on_random_states() -> None:
             y[-1, int(rng.integers(6, 27))] *= rng.choice([1.0, 1.02, 50.0])
         if trial % 7 == 0:
             y[int(rng.integers(K)), int(rng.integers(27))] = rng.choice([np.nan, np.inf, -np.inf])
-        res = types.SimpleNamespace(t=np.arange(K, dtype=float), y=y, layout=lay)
         want = definition(y)
         seen.add(want)
-        assert estimates_bounded(res) == want, trial
+        assert bounded(extremes(y), lay, K) == want, trial
     assert seen == {True, False}
 
 

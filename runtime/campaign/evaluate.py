@@ -18,7 +18,7 @@ import numpy as np
 from .. import native
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
-from ..metrics import all_errors, metrics
+from ..metrics import all_errors, metrics, scan
 from ..simulate import Result, simulate
 from .dispersion import realize
 from .spec import Campaign, scenario
@@ -31,11 +31,11 @@ AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "
 def trajectory_hash(res: Result) -> str:
     """Bit-for-bit identity of a run: 16 hex digits, the XXH64 (seed 0) of the 32 bytes formed by
     the XXH64 digests (8 bytes little-endian each) of the sampled times, states, signals and
-    peaks (float64, C order), in that order. Hashed in C (``runtime/csrc/digest.c``) at memory
+    peaks (float64, C order), in that order. Hashed in C (``runtime/csrc/scan.c``) at memory
     speed; not a cryptographic hash (identity, not authentication)."""
     lib = native.load(res.scenario.system.name, res.scenario.system.folder)
-    parts = [native.xxh64(lib, np.asarray(a, np.float64)) for a in (res.t, res.y, res.sig,
-                                                                      res.peaks)]
+    parts = [native.xxh64(lib, np.asarray(a, np.float64)) for a in (res.t, res.sig, res.peaks)]
+    parts.insert(1, scan(res)[0])    # y's digest, from the one pass over the states
     return f"{native.xxh64(lib, np.array(parts, dtype='<u8')):016x}"
 
 

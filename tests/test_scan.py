@@ -1,4 +1,4 @@
-"""runtime/csrc/digest.c (XXH64, seed 0) against the xxHash reference and a Python oracle.
+"""runtime/csrc/scan.c (XXH64, seed 0) against the xxHash reference and a Python oracle.
 
 The reference digests were computed with the `xxhash` package (the xxHash project's own C code),
 ``xxhash.xxh64(data, seed=0).hexdigest()``; the oracle below is written from the xxHash
@@ -99,3 +99,33 @@ def test_trajectory_hash_is_the_documented_composition(lib) -> None:
     assert digests[0] == oracle(res.t.tobytes())      # the oracle on a small real array
     want = oracle(b"".join(d.to_bytes(8, "little") for d in digests))
     assert trajectory_hash(res) == f"{want:016x}"
+
+
+def test_scan_equals_numpy_on_random_states_with_nonfinite_entries(lib) -> None:
+    """els_scan (one blocked pass) against numpy: the digest equals XXH64 of y's bytes; over
+    [0, cut) and [cut, K) the column max/min of the non-NaN entries equal numpy's (Inf stays, an
+    empty or all-NaN range is -inf/+inf) and the finiteness sum is 0 exactly when the column is
+    finite there; the gather equals y[:, idx]; row counts around the 16-row block and column
+    counts that do and do not make whole 32-byte stripes."""
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        K, D = int(rng.integers(0, 70)), int(rng.integers(1, 13))
+        y = rng.standard_normal((K, D)) * rng.choice([1e-300, 1.0, 1e300])
+        for _ in range(int(rng.integers(0, 3))):
+            if K:
+                y[rng.integers(K), rng.integers(D)] = rng.choice([np.nan, np.inf, -np.inf, -0.0])
+        cut = int(rng.integers(0, K + 1))
+        idx = rng.integers(0, D, size=int(rng.integers(0, 6)))
+        h, ext, take = native.scan(lib, y, cut, idx)
+        assert h == native.xxh64(lib, y) == oracle(y.tobytes()), trial
+        for s, part in enumerate((y[:cut], y[cut:])):
+            nan = np.isnan(part)
+            hi = np.where(nan, -np.inf, part).max(axis=0, initial=-np.inf)
+            lo = np.where(nan, np.inf, part).min(axis=0, initial=np.inf)
+            np.testing.assert_array_equal(ext[s, 0], hi)
+            np.testing.assert_array_equal(ext[s, 1], lo)
+            np.testing.assert_array_equal(np.isfinite(ext[s, 2]), np.isfinite(part).all(axis=0))
+            assert np.all(ext[s, 2][np.isfinite(ext[s, 2])] == 0)
+        np.testing.assert_array_equal(take, y[:, idx])
+    with pytest.raises(ValueError, match="columns out of range"):
+        native.scan(lib, np.zeros((3, 2)), 1, np.array([2]))
