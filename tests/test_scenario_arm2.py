@@ -103,6 +103,44 @@ def test_leader_kernels_back_to_back(arm2_lib, tmp_path: Path) -> None:
     assert not [s for s in syms if "follower" in s]
 
 
+class _PivotError:
+    """A float library whose mass_matrix pivots are off by a relative 1e-3 on the vectors where
+    ``where(pivots)`` holds."""
+
+    def __init__(self, flib, kernel: str, where) -> None:
+        self.flib, self.kernel, self.where = flib, kernel, where
+        self.hits = 0  # vectors altered
+
+    def call(self, kernel, inputs, out_sizes):
+        outs = self.flib.call(kernel, inputs, out_sizes)
+        if kernel == self.kernel and self.where(outs[1]):
+            outs[1] = (outs[1].astype(float) * (1 + 1e-3)).astype(np.float32)
+            self.hits += 1
+        return outs
+
+
+def test_float_rule_of_the_pivots(arm2_lib, tmp_path: Path) -> None:
+    """The LDL^T pivots of mass_matrix / plant are checked in float per vector against
+    C_n kappa u where M is positive definite, and not where it is not (they are meaningless
+    there by construction; the full-scale rule failed planar_arm3's leaders-only library on
+    them). A 1e-3 error on the positive-definite vectors is caught, the same error on the
+    others is not a failure."""
+    from derive.codegen.selftest import KernelLib, back_to_back, float_failures, shared_object
+
+    folder, _ = arm2_lib
+    lib = KernelLib(shared_object(folder, tmp_path / "k64.so", False), False)
+    flib = KernelLib(shared_object(folder, tmp_path / "k32.so", True), True)
+    kern = "planar_arm2_kernel_mass_matrix"
+    good = back_to_back(folder, lib, flib)
+    assert float_failures(good, 2) == [] and 0 < good["float_pivot_kappa"][kern] <= 16
+    bad = back_to_back(folder, lib, _PivotError(flib, kern, lambda piv: bool(np.all(piv > 0))))
+    assert any("mass_matrix: pivots" in f for f in float_failures(bad, 2))
+    wrong_off = _PivotError(flib, kern, lambda piv: not np.all(piv > 0))
+    off = back_to_back(folder, lib, wrong_off)
+    assert wrong_off.hits > 0  # the golden vectors do include non-positive-definite M
+    assert float_failures(off, 2) == [] and off["float_pivot_kappa"] == good["float_pivot_kappa"]
+
+
 def test_leaders_only_network_synchronizes(arm2_lib) -> None:
     folder, _ = arm2_lib
     ds = simulate("arm2_network", generated=folder)

@@ -19,6 +19,13 @@ inputs), two rules:
   ill-conditioned inertias; per vector this bound is tighter than the full-scale rule wherever
   M is well conditioned (C_n kappa u = 1.4e-6 at kappa = 1, n = 3). docs/embedded.md gives the
   measured ratios (at most 2.1, against C_n >= 8).
+
+The LDL^T pivots ``piv`` that ``mass_matrix`` and ``plant`` return (the positive-definiteness
+test behind ``<SYS>_E_PARAM``) are a factorization of M and follow the second rule, on the
+vectors where M(p, q) is positive definite; where it is not (golden vectors of these two
+kernels are drawn off the domain too) the pivots after the first non-positive one are
+meaningless by construction (``derive.codegen.laws.ldl_pivots``) and are not compared in float
+(the double build still matches them bit for bit). The other outputs keep the full-scale rule.
 """
 
 from __future__ import annotations
@@ -173,23 +180,32 @@ def _split(flat: list[float], sizes: list[int]) -> list[np.ndarray]:
     return out
 
 
+PIVOTS = {"mass_matrix": ("p", "q"), "plant": ("p", "q")}  # kernel -> its M(p, q) inputs
+
+
 def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) -> dict:
     """Compare every golden file with the C kernels: bits (double); float build vs double build
-    on the float-rounded inputs (the two rules of the module docstring): ``float_rel`` is
-    max |f - d| / max |d| over all of a kernel's vectors and outputs (every kernel; checked for
-    those not in INVERTING, whose maximum is ``float_max_rel``), ``float_kappa`` the worst
-    :func:`kappa_ratio` of each inverting kernel (checked against :func:`inverse_constant`)."""
+    on the float-rounded inputs (the rules of the module docstring): ``float_rel`` is
+    max |f - d| / max |d| over all of a kernel's vectors and outputs but the pivots of PIVOTS
+    (every kernel; checked for those not in INVERTING, whose maximum is ``float_max_rel``),
+    ``float_kappa`` the worst :func:`kappa_ratio` of each inverting kernel and
+    ``float_pivot_kappa`` that of the pivots of each PIVOTS kernel on its positive-definite
+    vectors (both checked against :func:`inverse_constant`)."""
     from .laws import INVERTING
 
     system = system_of(folder)
     vectors, worst_rel = 0, 0.0
     per: dict[str, float] = {}
     kappas: dict[str, float] = {}
+    pivots: dict[str, float] = {}
     for path in sorted((folder / "golden").glob("*.txt")):
         kernel, rows = golden.read(path)
         in_layout = _layout(path, "in")
         in_sizes, out_sizes = [k for _, k in in_layout], _layout_sizes(path, "out")
-        pairs = INVERTING.get(kernel.removeprefix(f"{system}_kernel_"))
+        entry = kernel.removeprefix(f"{system}_kernel_")
+        pairs = INVERTING.get(entry)
+        out_names = [nm for nm, _ in _layout(path, "out")]
+        piv_at = out_names.index("piv") if entry in PIVOTS and "piv" in out_names else None
         err, scale = 0.0, 1e-30
         for flat_in, flat_out in rows:
             ins = _split(flat_in, in_sizes)
@@ -204,6 +220,14 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
                 ins32 = [x.astype(np.float32).astype(float) for x in ins]
                 refs = lib.call(kernel, ins32, out_sizes)
                 fgots = [y.astype(float) for y in flib.call(kernel, ins32, out_sizes)]
+                if piv_at is not None:
+                    named = {nm: x for (nm, _), x in zip(in_layout, ins32, strict=True)}
+                    if np.all(refs[piv_at] > 0):  # M(p, q) positive definite
+                        kappa = condition(lib, system, named, (PIVOTS[entry],), path.name)
+                        pivots[kernel] = max(pivots.get(kernel, 0.0), kappa_ratio(
+                            [refs[piv_at]], [fgots[piv_at]], kappa))
+                    refs = refs[:piv_at] + refs[piv_at + 1:]
+                    fgots = fgots[:piv_at] + fgots[piv_at + 1:]
                 ref, fgot = np.concatenate(refs), np.concatenate(fgots)
                 scale = max(scale, float(np.max(np.abs(ref))))
                 err = max(err, float(np.max(np.abs(fgot - ref))))
@@ -219,7 +243,7 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
         if not pairs:
             worst_rel = max(worst_rel, rel)
     return {"vectors": vectors, "kernels": len(per), "float_rel": per, "float_max_rel": worst_rel,
-            "float_kappa": kappas}
+            "float_kappa": kappas, "float_pivot_kappa": pivots}
 
 
 def float_failures(b2b: dict, n: int) -> list[str]:
@@ -229,6 +253,8 @@ def float_failures(b2b: dict, n: int) -> list[str]:
     c = inverse_constant(n)
     out += [f"{k}: error {v:.3g} kappa u |y| > C_n = {c:g} kappa u |y|"
             for k, v in b2b["float_kappa"].items() if not v <= c]
+    out += [f"{k}: pivots: error {v:.3g} kappa u |piv| > C_n = {c:g} kappa u |piv|"
+            for k, v in b2b.get("float_pivot_kappa", {}).items() if not v <= c]
     return out
 
 
@@ -316,6 +342,7 @@ def selftest(folder: Path) -> dict:
         "float_max_rel": b2b["float_max_rel"],
         "float_rel": b2b["float_rel"],
         "float_kappa": b2b["float_kappa"],
+        "float_pivot_kappa": b2b["float_pivot_kappa"],
         "float_kappa_bound": inverse_constant(_nq(folder, system)),
         "exported": len(syms["defined"]),
         "undefined": syms["undefined"],
