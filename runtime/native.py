@@ -45,8 +45,36 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
         lib.els_step_size.restype = C.c_double
         lib.els_eval.argtypes = [C.c_void_p, C.c_double, _D, _D, _D]
         lib.els_run.argtypes = [C.c_void_p, _D, C.POINTER(C.c_double), C.c_int, _D, _D, _D]
+        lib.els_xxh64.argtypes = [C.c_void_p, C.c_size_t]
+        lib.els_xxh64.restype = C.c_uint64
+        lib.els_scan.argtypes = [_D, C.c_size_t, C.c_size_t, C.c_size_t, _I, C.c_size_t, _D, _D]
+        lib.els_scan.restype = C.c_uint64
         _LIBS[path] = lib
     return _LIBS[path]
+
+
+def xxh64(lib: C.CDLL, a: np.ndarray) -> int:
+    """XXH64 (seed 0, ``csrc/scan.c``) of the bytes of ``a`` in C order (any shape and dtype;
+    a non-contiguous array is hashed as its contiguous copy)."""
+    b = np.ascontiguousarray(a)
+    return int(lib.els_xxh64(b.ctypes.data if b.nbytes else None, b.nbytes))
+
+
+def scan(lib: C.CDLL, y: np.ndarray, cut: int,
+         idx: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """One pass over y (K, D) float64 (``csrc/scan.c``): (XXH64 of y's bytes in C order,
+    ext (2, 3, D): for rows [0, cut) then [cut, K), the column max and min of the non-NaN
+    entries (-inf / +inf when none) and the column sum of x - x (0: all finite; NaN: one is
+    not), take (K, U) = y[:, idx])."""
+    y = np.ascontiguousarray(y, np.float64)
+    idx = np.ascontiguousarray(idx, np.int32)
+    if y.ndim != 2 or not 0 <= cut <= y.shape[0] or idx.ndim != 1 or (
+            idx.size and not (0 <= idx.min() and idx.max() < y.shape[1])):
+        raise ValueError(f"scan: y {y.shape}, cut {cut}, columns out of range")
+    ext = np.empty((2, 3, y.shape[1]))
+    take = np.empty((y.shape[0], idx.size))
+    h = lib.els_scan(y, y.shape[0], y.shape[1], cut, idx, idx.size, ext, take)
+    return int(h), ext, take
 
 
 class Network:
@@ -156,10 +184,13 @@ class Kernels:
         self._M.argtypes = [_D, _D, _D]
         self._L = lib[f"{s}_ideal_leader"]
         self._L.argtypes = [_D, _D, _D]
-        self._F = lib[f"{s}_ideal_follower"]
-        self._F.argtypes = [_D, _D, _D, _D, _D]
+        self._F = None  # a leaders-only library has no follower kernels
+        if not info.leaders_only:
+            self._F = lib[f"{s}_ideal_follower"]
+            self._F.argtypes = [_D, _D, _D, _D, _D]
         for f in (self._M, self._L, self._F):
-            f.restype = C.c_int
+            if f is not None:
+                f.restype = C.c_int
 
     def _vec(self, v, k: int) -> np.ndarray:
         a = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
@@ -183,6 +214,8 @@ class Kernels:
 
     def ideal_follower(self, p_j, p_i, q_j, q_i) -> np.ndarray:
         """(n_follower,) follower block at the truth of the pair (K_tau* = M_i M_j^-1)."""
+        if self._F is None:
+            raise ValueError("leaders-only library: no follower estimates")
         out = np.zeros(self.nf)
         if self._F(self._vec(p_j, self.np_), self._vec(p_i, self.np_), self._vec(q_j, self.n),
                    self._vec(q_i, self.n), out) != 0:

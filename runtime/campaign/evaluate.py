@@ -2,13 +2,12 @@
 
 Everything that can go wrong inside a run (an invalid dispersed scenario, a SimulationError, a
 non-finite state, any other exception) becomes the row's ``status`` and ``error``; it never
-escapes. Row columns: run_id, seed, status, error, wall_s, traj_sha256, in.* / sweep.* (inputs),
+escapes. Row columns: run_id, seed, status, error, wall_s, traj_xxh64, in.* / sweep.* (inputs),
 m.* (metrics.json flattened, plus the aggregates below), pass.<criterion>, pass.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -16,9 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import native
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
-from ..metrics import all_errors, metrics
+from ..metrics import all_errors, metrics, scan
 from ..simulate import Result, simulate
 from .dispersion import realize
 from .spec import Campaign, scenario
@@ -29,11 +29,14 @@ AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "
 
 
 def trajectory_hash(res: Result) -> str:
-    """SHA-256 of the sampled states, signals and peaks (bit-for-bit identity of a run)."""
-    h = hashlib.sha256()
-    for a in (res.t, res.y, res.sig, res.peaks):
-        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
-    return h.hexdigest()
+    """Bit-for-bit identity of a run: 16 hex digits, the XXH64 (seed 0) of the 32 bytes formed by
+    the XXH64 digests (8 bytes little-endian each) of the sampled times, states, signals and
+    peaks (float64, C order), in that order. Hashed in C (``runtime/csrc/scan.c``) at memory
+    speed; not a cryptographic hash (identity, not authentication)."""
+    lib = native.load(res.scenario.system.name, res.scenario.system.folder)
+    parts = [native.xxh64(lib, np.asarray(a, np.float64)) for a in (res.t, res.sig, res.peaks)]
+    parts.insert(1, scan(res)[0])    # y's digest, from the one pass over the states
+    return f"{native.xxh64(lib, np.array(parts, dtype='<u8')):016x}"
 
 
 def flatten(d: dict[str, Any], prefix: str) -> dict[str, Any]:
@@ -60,13 +63,15 @@ def aggregates(res: Result, m: dict, window: float,
     sc = res.scenario
     ag = m["agents"].values()
     last = res.t >= res.t[-1] - window
-    rms, t_sat = 0.0, -1.0
-    for k in range(len(res.layout.ids)):
-        sync, _ = errs[k]
+    rms = 0.0
+    for sync, _ in errs:
         rms = max(rms, float(np.sqrt(np.mean(sync[last] ** 2))))
-        over = np.any(np.abs(res.signal("tau_c", k)) > sc.tau_max, axis=1)
-        if over.any():
-            t_sat = max(t_sat, float(res.t[np.flatnonzero(over)[-1]]))
+    # Last sample where any agent's |tau_c| exceeds tau_max (the latest over agents): the
+    # tau_c blocks of every agent at once, a (K, N, n) view of the signals (Result.signal).
+    n, N = res.layout.n, len(res.layout.ids)
+    tau_c = res.sig[:, 2 * n:2 * n + 4 * n * N].reshape(len(res.t), N, 4, n)[:, :, 1, :]
+    over = np.flatnonzero((np.abs(tau_c) > sc.tau_max).any(axis=(1, 2)))
+    t_sat = float(res.t[over[-1]]) if len(over) else -1.0
     return {
         "m.peak_tau_c_ratio": max(a["max_abs_tau_c"] for a in ag) / float(sc.tau_max.min()),
         "m.max_saturated_fraction": max(a["saturated_fraction"] for a in ag),
@@ -114,7 +119,7 @@ def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
         res = simulate(sc)
         errs = all_errors(res)
         m = metrics(res, errs)
-        row["traj_sha256"] = trajectory_hash(res)
+        row["traj_xxh64"] = trajectory_hash(res)
         row.update(flatten(m, "m."))
         row.update(aggregates(res, m, camp.criteria.window, errs))
     except ScenarioError as exc:
