@@ -6,6 +6,8 @@ needs M2M1, which has no finite form; every kernel it has is checked)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -22,8 +24,13 @@ from derive.codegen.selftest import (
 )
 from derive.derivation import derive
 
-SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full", "planar_arm2")
+# spacecraft_mrp (slow: about 3 min): its follower kernel's SymPy laws are a 45e6-node tree
+# over 11 000 distinct nodes (the cross-agent phi as sums of products), so they are evaluated by
+# a memoized walk over the DAG (_DagFunction) instead of lambdify.
+SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full", "planar_arm2",
+           pytest.param("spacecraft_mrp", marks=pytest.mark.slow))
 LEADERS_ONLY = {"planar_arm2"}  # generated with the override (its failed checks allowed)
+OVERRIDE = LEADERS_ONLY | {"spacecraft_mrp"}  # Theorems 1 and 2 fail (findings 6-7)
 N_VECTORS = 200
 
 
@@ -32,7 +39,7 @@ def env(request, tmp_path_factory):
     name = request.param
     der = derive(systems.load(name))
     folder = tmp_path_factory.mktemp(f"b2b_{name}") / name
-    generate(der, folder, der.failed() if name in LEADERS_ONLY else [])
+    generate(der, folder, der.failed() if name in OVERRIDE else [])
     laws = build(der)
     assert laws.has_follower == (name not in LEADERS_ONLY)
     lib = KernelLib(shared_object(folder, folder.parent / "k64.so", False), False)
@@ -101,7 +108,76 @@ def _lambdified(laws, entry):
     args = [[ins[nm][r, c] for c in range(ins[nm].cols) for r in range(ins[nm].rows)]
             for nm in f.name_in()]
     outs = laws.sympy[entry]
-    return {k: sp.lambdify(args, outs[k], modules="numpy") for k in f.name_out() if k in outs}
+    return {k: (_DagFunction(args, outs[k]) if _tree_size(outs[k]) > DAG_TREE else
+                sp.lambdify(args, outs[k], modules="numpy"))
+            for k in f.name_out() if k in outs}
+
+
+DAG_TREE = 1_000_000  # above this tree size (shared subtrees counted each time): _DagFunction
+_FLOAT = {sp.sin: math.sin, sp.cos: math.cos, sp.tan: math.tan, sp.exp: math.exp,
+          sp.log: math.log, sp.Abs: abs, sp.sign: lambda x: float(np.sign(x)),
+          sp.Min: min, sp.Max: max}
+
+
+def _tree_size(E: sp.MatrixBase) -> int:
+    size: dict[int, int] = {}
+    for root in sp.Matrix(E):
+        stack = [(root, False)]
+        while stack:
+            e, done = stack.pop()
+            if id(e) in size:
+                continue
+            if done:
+                size[id(e)] = 1 + sum(size[id(a)] for a in e.args)
+                continue
+            stack.append((e, True))
+            stack.extend((a, False) for a in e.args if id(a) not in size)
+    return sum(size[id(r)] for r in sp.Matrix(E))
+
+
+class _DagFunction:
+    """The matrix E at double inputs by one memoized walk over its DAG (each distinct node once;
+    IEEE double operations in SymPy's argument order), flattened row-major like lambdify's."""
+
+    def __init__(self, args: list[list[sp.Symbol]], E: sp.MatrixBase) -> None:
+        self.symbols = [s for group in args for s in group]
+        self.E = sp.Matrix(E)
+
+    def __call__(self, *values: list[float]) -> np.ndarray:
+        memo: dict[int, float] = {id(s): float(v) for s, v in
+                                  zip(self.symbols, [v for g in values for v in g], strict=True)}
+        out = [self._value(e, memo) for e in self.E]
+        return np.array(out, float).reshape(self.E.rows, self.E.cols)
+
+    @staticmethod
+    def _value(root: sp.Basic, memo: dict[int, float]) -> float:
+        stack = [(root, False)]
+        while stack:
+            e, done = stack.pop()
+            if id(e) in memo:
+                continue
+            if not done and not e.is_Number:
+                stack.append((e, True))
+                stack.extend((a, False) for a in e.args if id(a) not in memo)
+                continue
+            if e.is_Number:
+                memo[id(e)] = float(e)
+                continue
+            vals = [memo[id(a)] for a in e.args]
+            if e.is_Add:
+                memo[id(e)] = sum(vals[1:], vals[0])
+            elif e.is_Mul:
+                v = vals[0]
+                for x in vals[1:]:
+                    v *= x
+                memo[id(e)] = v
+            elif e.is_Pow:
+                memo[id(e)] = vals[0] ** vals[1]
+            elif e.func in _FLOAT:
+                memo[id(e)] = _FLOAT[e.func](*vals)
+            else:
+                raise TypeError(f"no double evaluation for {e.func.__name__}")
+        return memo[id(root)]
 
 
 def test_c_matches_closedloop_expressions(env):
@@ -123,3 +199,14 @@ def test_c_matches_closedloop_expressions(env):
                 scale = max(float(np.max(np.abs(e))), 1.0) if e.size else 1.0
                 err = float(np.max(np.abs(y - e))) / scale if e.size else 0.0
                 assert err <= 1e-12, (entry, k, y, e)
+
+
+def test_dag_function_agrees_with_lambdify():
+    """The oracle of the large kernels against lambdify on a small expression of every kind."""
+    x, y = sp.symbols("x y", real=True)
+    shared = sp.sin(x) * y + sp.Rational(1, 3)
+    E = sp.Matrix([[shared**2 + sp.Min(x, y) * shared, sp.Max(x, -y) / (1 + x**2)],
+                   [sp.sqrt(1 + y**2) * sp.cos(shared), sp.Abs(x - y) * sp.sign(y)]])
+    dag, lam = _DagFunction([[x], [y]], E), sp.lambdify([[x], [y]], E, modules="numpy")
+    for v in ([0.3], [-1.7]), ([2.5], [0.25]), ([-0.5], [-3.0]):
+        np.testing.assert_allclose(dag(*v), lam(*v), rtol=1e-14, atol=1e-15)

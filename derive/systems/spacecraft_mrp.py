@@ -11,6 +11,9 @@ import sympy as sp
 
 DESCRIPTION = "rigid spacecraft, exact attitude in modified Rodrigues parameters"
 KIND = "lagrangian"
+LABELS = {"q": ["sigma_1", "sigma_2", "sigma_3"],
+          "qd": ["sigma_1 rate", "sigma_2 rate", "sigma_3 rate"]}
+UNITS = {"q": ["", "", ""], "qd": ["1/s", "1/s", "1/s"]}  # MRP are dimensionless
 
 q = sp.symbols("sigma_1 sigma_2 sigma_3", real=True)
 qd = sp.symbols("sigmadot_1 sigmadot_2 sigmadot_3", real=True)
