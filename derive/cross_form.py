@@ -15,28 +15,24 @@ number are merged and ordered exactly as :mod:`derive.linear_form` does.
 Every ring product is charged to one work budget (:data:`MAX_WORK` term products): over it the
 regressors are undecided with the budget named, never an unbounded run.
 
-:func:`proof` decides ``Theta* phi == M_j M_i^-1 Y_i`` without any inverse: Theta* phi M_i ==
-M_j (M2M1), and Theta*_Y phi_Y == (Theta* phi)_M2M1 Y_i (M2M1C1, M2M1G1), each an exact identity
-in a fresh ring (denominators cleared), with an exact witness at a rational point when it fails.
+Their checks (``Theta* phi == M_j M_i^-1 Y_i``, proved without an inverse) are
+:mod:`derive.cross_proof`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from fractions import Fraction
 
 import sympy as sp
 
 from .agent import Agent
-from .algebra import Decision, decide_matrix_zero
 from .linear_form import _entry, _key, _rational
 from .polynomial import BITS, FIELD, BudgetExceeded, ExponentOverflow, Poly, _reduced, exponents
 from .regressor import Regressor, _assemble
 from .ring import Ring
 
 MAX_WORK = 20_000_000  # term products for forming the three cross-agent regressors
-PROOF_WORK = 40_000_000  # term products for one identity of :func:`proof`
 NAMES = ("M2M1", "M2M1C1", "M2M1G1")
 
 
@@ -203,7 +199,7 @@ class _Forms:
         return None
 
 
-def _matmul(R: Ring, X: list[list[Poly]], Y: list[list[Poly]]) -> list[list[Poly]]:
+def matmul(R: Ring, X: list[list[Poly]], Y: list[list[Poly]]) -> list[list[Poly]]:
     out = []
     for r in range(len(X)):
         row = []
@@ -219,9 +215,9 @@ def _matmul(R: Ring, X: list[list[Poly]], Y: list[list[Poly]]) -> list[list[Poly
 
 @dataclass
 class Forms:
-    """The cross-agent regressors of one pair and what :func:`proofs` needs: the ring they
-    were formed in and, per name, Z = M_i^-1 Y_i in it (Y = I, C_i, G_i; None when the
-    regressors are undecided)."""
+    """The cross-agent regressors of one pair and what :func:`derive.cross_proof.proofs`
+    needs: the ring they were formed in and, per name, Z = M_i^-1 Y_i in it (Y = I, C_i, G_i;
+    None when the regressors are undecided)."""
 
     regressors: dict[str, Regressor]
     ring: _Forms | None = None
@@ -249,7 +245,7 @@ def forms(leader: Agent, follower: Agent, max_work: int | None = None) -> Forms 
         Mj = [[R.conv(follower.M[r, c]) for c in range(n)] for r in range(n)]
         X = {k: Minv if k == "M2M1" else
              [[F.cancel(p) for p in row] for row in
-              _matmul(R, Minv, [[R.conv(Y[r, c]) for c in range(Y.cols)]
+              matmul(R, Minv, [[R.conv(Y[r, c]) for c in range(Y.cols)]
                                 for r in range(Y.rows)])]
              for k, Y in Ys.items()}
         if F.mixed() is not None:
@@ -318,99 +314,3 @@ def _product_groups(F: _Forms, jg: dict, ig: dict, n: int) -> list:
         group[0] = theta
         group[1] = {rc: scale * e for rc, e in group[1].items()}
     return out, terms
-
-
-def _identity(lhs: list[sp.MatrixBase], rhs: list[sp.MatrixBase], max_work: int) -> Decision:
-    """prod(lhs) == prod(rhs) decided exactly: every entry of the difference is cleared in one
-    fresh ring (a proof); when it does not vanish there, an exact witness at rational points
-    (:func:`derive.algebra.decide_matrix_zero`)."""
-    if any(0 in M.shape for M in lhs + rhs):
-        return decide_matrix_zero(_sympy_product(lhs) - _sympy_product(rhs))
-    R = Ring(max_work)
-
-    def product(ms: list[sp.MatrixBase]) -> list[list[Poly]]:
-        P = [[R.conv(ms[0][r, c]) for c in range(ms[0].cols)] for r in range(ms[0].rows)]
-        for M in ms[1:]:
-            P = _matmul(R, P, [[R.conv(M[r, c]) for c in range(M.cols)] for r in range(M.rows)])
-        return P
-
-    try:
-        L, Q = product(lhs), product(rhs)
-        if all(R.is_zero(a - b) for la, qa in zip(L, Q, strict=True)
-               for a, b in zip(la, qa, strict=True)):
-            return Decision(True, sp.ImmutableMatrix(sp.zeros(len(L), len(L[0]))))
-    except BudgetExceeded as err:
-        return Decision(None, None, why=f"identity over the work budget ({err})",
-                        budget={"max_work": max_work, "reached": err.work})
-    except (TypeError, ExponentOverflow):
-        pass
-    return decide_matrix_zero(_sympy_product(lhs) - _sympy_product(rhs))
-
-
-def _sympy_product(ms: list[sp.MatrixBase]) -> sp.Matrix:
-    out = sp.Matrix(ms[0])
-    for M in ms[1:]:
-        out = out * sp.Matrix(M)
-    return out
-
-
-def proofs(forms: Forms, leader: Agent, follower: Agent, max_work: int | None = None
-           ) -> dict[str, Callable[[], Decision]]:
-    """The checks ``regressor_<name>`` of :data:`NAMES`: Theta* phi == M_j M_i^-1 Y_i.
-
-    Proved in the construction's ring with Z = M_i^-1 Y_i as a certificate: M_i Z == Y_i and
-    Theta* phi == M_j Z (both exact identities, denominators cleared; Theta* and phi converted
-    from their SymPy form, M_i, M_j, Y_i from the dynamics). When that does not prove it,
-    decided without Z (:func:`_identity`: Theta* phi M_i == M_j, then Theta*_Y phi_Y ==
-    (Theta* phi)_M2M1 Y_i), with an exact witness when it fails. A regressor without a form
-    gives its reason (undecided, or fails). ``max_work``: per identity, default
-    :data:`PROOF_WORK`."""
-    regs = forms.regressors
-    max_work = PROOF_WORK if max_work is None else max_work
-
-    def certified(name: str) -> bool:
-        F, Z, Y, reg = forms.ring, forms.Z[name], forms.Y[name], regs[name]
-        R = F.R
-        R.work, R.max_work = 0, max_work
-
-        def mat(M: sp.MatrixBase) -> list[list[Poly]]:
-            return [[R.conv(M[r, c]) for c in range(M.cols)] for r in range(M.rows)]
-
-        try:
-            if not _equal(R, _matmul(R, mat(leader.M), Z), mat(Y)):
-                return False
-            if reg.m == 0:
-                lhs = [[R.zero()] * Y.cols for _ in range(Y.rows)]
-            else:
-                lhs = _matmul(R, mat(reg.Theta), mat(reg.phi))
-            return _equal(R, lhs, _matmul(R, mat(follower.M), Z))
-        except (BudgetExceeded, ExponentOverflow, TypeError):
-            return False
-
-    def run(name: str) -> Decision:
-        for r in (regs[name], regs["M2M1"]):
-            if not r.decided:
-                return Decision(None, None, why=r.reason or "existence undecided")
-            if not r.exists or r.phi is None:
-                return Decision(False, None, why=r.reason or "no form")
-        if certified(name):
-            Y = forms.Y[name]
-            return Decision(True, sp.ImmutableMatrix(sp.zeros(Y.rows, Y.cols)))
-        base = regs["M2M1"]
-        first = _identity([base.Theta, base.phi, leader.M], [follower.M], max_work)
-        if name == "M2M1":
-            return first
-        if first.holds is not True:
-            return Decision(first.holds, None, first.witness,
-                            f"Theta* phi of M2M1 is not proved equal to M_j M_i^-1: {first.why}",
-                            first.budget)
-        r = regs[name]
-        return _identity([r.Theta, r.phi], [base.Theta, base.phi, forms.Y[name]], max_work)
-
-    return {k: (lambda k=k: run(k)) for k in NAMES}
-
-
-def _equal(R: Ring, X: list[list[Poly]], Y: list[list[Poly]]) -> bool:
-    """X == Y entrywise as functions (denominators cleared)."""
-    return all(R.is_zero(a - b) for xa, ya in zip(X, Y, strict=True)
-               for a, b in zip(xa, ya, strict=True))

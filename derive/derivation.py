@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from . import cross_form, lyapunov, matching, properties
+from . import cross_form, cross_proof, lyapunov, matching, properties
 from . import structure as st
 from .agent import Agent, agent, cross_terms
 from .algebra import Decision, decide_matrix_zero
@@ -202,7 +202,7 @@ def _cross_regressors(
         return out, checks(out, None)
     ring = cross_form.forms(leader, follower)
     if ring is not None:
-        return ring.regressors, cross_form.proofs(ring, leader, follower)
+        return ring.regressors, cross_proof.proofs(ring, leader, follower)
     size = max(sp.count_ops(follower.M), 1) * max(sp.count_ops(A), 1)
     if size > CROSS_EXPANSION_BUDGET:
         why = (

@@ -136,48 +136,70 @@ def _tree_size(E: sp.MatrixBase) -> int:
 
 
 class _DagFunction:
-    """The matrix E at double inputs by one memoized walk over its DAG (each distinct node once;
-    IEEE double operations in SymPy's argument order), flattened row-major like lambdify's."""
+    """The matrix E at double inputs by one walk over its DAG (each distinct node once, IEEE
+    double operations in SymPy's argument order), compiled once into a list of operations;
+    returns rows x cols like lambdify."""
 
     def __init__(self, args: list[list[sp.Symbol]], E: sp.MatrixBase) -> None:
-        self.symbols = [s for group in args for s in group]
         self.E = sp.Matrix(E)
+        slot = {id(x): k for k, x in enumerate(s for group in args for s in group)}
+        self.n_in = len(slot)
+        keep: list[sp.Basic] = []  # keeps every node alive, so ids stay unique
+        program: list[tuple] = []
+        for root in self.E:
+            stack = [(root, False)]
+            while stack:
+                e, done = stack.pop()
+                if id(e) in slot:
+                    continue
+                if e.is_Number:
+                    slot[id(e)] = len(slot)
+                    program.append(("const", float(e), ()))
+                    keep.append(e)
+                    continue
+                if not done:
+                    stack.append((e, True))
+                    stack.extend((x, False) for x in e.args if id(x) not in slot)
+                    continue
+                ins = tuple(slot[id(x)] for x in e.args)
+                if e.is_Add:
+                    op = ("add", None, ins)
+                elif e.is_Mul:
+                    op = ("mul", None, ins)
+                elif e.is_Pow:
+                    op = ("pow", None, ins)
+                elif e.func in _FLOAT:
+                    op = ("call", _FLOAT[e.func], ins)
+                else:
+                    raise TypeError(f"no double evaluation for {e.func.__name__}")
+                slot[id(e)] = len(slot)
+                program.append(op)
+                keep.append(e)
+        self.program, self.keep = program, keep
+        self.out = [slot[id(e)] for e in self.E]
 
     def __call__(self, *values: list[float]) -> np.ndarray:
-        memo: dict[int, float] = {id(s): float(v) for s, v in
-                                  zip(self.symbols, [v for g in values for v in g], strict=True)}
-        out = [self._value(e, memo) for e in self.E]
-        return np.array(out, float).reshape(self.E.rows, self.E.cols)
-
-    @staticmethod
-    def _value(root: sp.Basic, memo: dict[int, float]) -> float:
-        stack = [(root, False)]
-        while stack:
-            e, done = stack.pop()
-            if id(e) in memo:
-                continue
-            if not done and not e.is_Number:
-                stack.append((e, True))
-                stack.extend((a, False) for a in e.args if id(a) not in memo)
-                continue
-            if e.is_Number:
-                memo[id(e)] = float(e)
-                continue
-            vals = [memo[id(a)] for a in e.args]
-            if e.is_Add:
-                memo[id(e)] = sum(vals[1:], vals[0])
-            elif e.is_Mul:
-                v = vals[0]
-                for x in vals[1:]:
-                    v *= x
-                memo[id(e)] = v
-            elif e.is_Pow:
-                memo[id(e)] = vals[0] ** vals[1]
-            elif e.func in _FLOAT:
-                memo[id(e)] = _FLOAT[e.func](*vals)
+        v = [float(x) for g in values for x in g]
+        if len(v) != self.n_in:
+            raise ValueError("wrong number of inputs")
+        for kind, f, ins in self.program:
+            if kind == "const":
+                v.append(f)
+            elif kind == "add":
+                acc = v[ins[0]]
+                for k in ins[1:]:
+                    acc += v[k]
+                v.append(acc)
+            elif kind == "mul":
+                acc = v[ins[0]]
+                for k in ins[1:]:
+                    acc *= v[k]
+                v.append(acc)
+            elif kind == "pow":
+                v.append(v[ins[0]] ** v[ins[1]])
             else:
-                raise TypeError(f"no double evaluation for {e.func.__name__}")
-        return memo[id(root)]
+                v.append(f(*[v[k] for k in ins]))
+        return np.array([v[k] for k in self.out], float).reshape(self.E.rows, self.E.cols)
 
 
 def test_c_matches_closedloop_expressions(env):

@@ -13,7 +13,7 @@ from dataclasses import replace
 import pytest
 import sympy as sp
 
-from derive import cross_form, derivation, systems
+from derive import cross_form, cross_proof, derivation, systems
 from derive.agent import agent, cross_terms
 from derive.lagrange import dynamics
 from derive.model import spec_from_fields
@@ -87,7 +87,7 @@ def test_forms_match_the_sympy_path_and_the_exact_values(pair) -> None:
 def test_proofs_hold_and_refute_a_corrupted_phi(pair) -> None:
     leader, follower = pair
     out = cross_form.forms(leader, follower)
-    checks = cross_form.proofs(out, leader, follower)
+    checks = cross_proof.proofs(out, leader, follower)
     for k in cross_form.NAMES:
         assert checks[k]().holds is True, k
     for k in ("M2M1", "M2M1C1"):
@@ -95,13 +95,13 @@ def test_proofs_hold_and_refute_a_corrupted_phi(pair) -> None:
         phi = sp.Matrix(reg.phi)
         phi[0, 0] = 2 * phi[0, 0] + 1
         bad = replace(out, regressors={**out.regressors, k: replace(reg, phi=phi)})
-        d = cross_form.proofs(bad, leader, follower)[k]()
+        d = cross_proof.proofs(bad, leader, follower)[k]()
         assert d.holds is False and d.witness is not None and d.witness != 0, k
     # M2M1C1's proof (M_i Z = C_i, Theta* phi = M_j Z) does not lean on M2M1's phi
     reg = out.regressors["M2M1"]
     bad = replace(out, regressors={**out.regressors,
                                    "M2M1": replace(reg, phi=sp.ImmutableMatrix(2 * reg.phi))})
-    checks = cross_form.proofs(bad, leader, follower)
+    checks = cross_proof.proofs(bad, leader, follower)
     assert checks["M2M1"]().holds is False and checks["M2M1C1"]().holds is True
 
 
@@ -112,7 +112,7 @@ def test_work_budget_gives_undecided_regressors(pair) -> None:
         reg = out.regressors[k]
         assert reg.exists is False and reg.decided is False
         assert "work budget" in reg.reason and "max_work = 10" in reg.reason
-        d = cross_form.proofs(out, leader, follower)[k]()
+        d = cross_proof.proofs(out, leader, follower)[k]()
         assert d.holds is None and "work budget" in d.why
 
 
