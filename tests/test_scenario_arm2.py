@@ -205,8 +205,9 @@ def test_report_only_folder_names_the_override(arm2_report) -> None:
 
 
 def test_undecided_regressor_is_named_as_such(arm2_report, tmp_path: Path) -> None:
-    """A regressor not formed within the budget (spacecraft_mrp's M2M1 on this main) is not
-    called non-existent, and no leaders-only library is offered for it."""
+    """A regressor not formed within the budget (``decided: false``; derived for real under a
+    tiny work budget in tests/test_cross_form.py) is not called non-existent, and no
+    leaders-only library is offered for it."""
     folder, _ = arm2_report
     copy = tmp_path / "planar_arm2"
     shutil.copytree(folder, copy)
