@@ -62,16 +62,25 @@ clean:  ## remove the virtual environment, caches and build outputs
 .PHONY: check-generated update-generated bench-c
 # Systems whose whole generated tree (C library included) is committed under generated/.
 COMMITTED_SYSTEMS := spacecraft spacecraft_full
+# Systems whose derivation reports alone are committed (required checks fail: no C library
+# without the override; `elsync derive` exits 1 and still writes the reports).
+REPORTED_SYSTEMS := planar_arm3
 
-check-generated: $(STAMP)  ## regenerate the committed generated/<system> trees into a temp folder and diff
+check-generated: $(STAMP)  ## regenerate the committed generated/<system> trees (and reports) into a temp folder and diff
 	@tmp=$$(mktemp -d); status=0; \
 	for s in $(COMMITTED_SYSTEMS); do \
 	  $(PY) -m derive derive $$s --out "$$tmp" --force -q >/dev/null && \
 	  diff -r generated/$$s "$$tmp/$$s" && echo "generated/$$s is up to date" || status=1; \
+	done; \
+	for s in $(REPORTED_SYSTEMS); do \
+	  $(PY) -m derive derive $$s --out "$$tmp" --force -q >/dev/null 2>&1; \
+	  diff -r generated/$$s "$$tmp/$$s" && echo "generated/$$s (reports) is up to date" || status=1; \
 	done; rm -rf "$$tmp"; exit $$status
 
-update-generated: $(STAMP)  ## rewrite the committed generated/spacecraft and generated/spacecraft_full
+update-generated: $(STAMP)  ## rewrite the committed generated/ trees (spacecraft, spacecraft_full; planar_arm3's reports)
 	for s in $(COMMITTED_SYSTEMS); do $(PY) -m derive derive $$s --force || exit 1; done
+	for s in $(REPORTED_SYSTEMS); do $(PY) -m derive derive $$s --force -q >/dev/null 2>&1; \
+	  test -f generated/$$s/derivation.md || exit 1; done
 
 bench-c: $(STAMP)  ## ns per call of the generated C entry points, CasADi instructions, x86 Ir per call (valgrind)
 	$(PY) benchmarks/bench_c.py $(if $(shell command -v valgrind),--ir,)
