@@ -142,8 +142,11 @@ class _DagFunction:
 
     def __init__(self, args: list[list[sp.Symbol]], E: sp.MatrixBase) -> None:
         self.E = sp.Matrix(E)
-        slot = {id(x): k for k, x in enumerate(s for group in args for s in group)}
-        self.n_in = len(slot)
+        # inputs by equality (SymPy's cache may hand back an equal symbol object), nodes by id
+        inputs = {x: k for k, x in enumerate(s for group in args for s in group)}
+        self.n_in = len(inputs)
+        slot: dict[int, int] = {}
+        n_slots = self.n_in
         keep: list[sp.Basic] = []  # keeps every node alive, so ids stay unique
         program: list[tuple] = []
         for root in self.E:
@@ -152,8 +155,13 @@ class _DagFunction:
                 e, done = stack.pop()
                 if id(e) in slot:
                     continue
+                if e.is_Symbol:
+                    slot[id(e)] = inputs[e]  # KeyError: a symbol that is not an input
+                    keep.append(e)
+                    continue
                 if e.is_Number:
-                    slot[id(e)] = len(slot)
+                    slot[id(e)] = n_slots
+                    n_slots += 1
                     program.append(("const", float(e), ()))
                     keep.append(e)
                     continue
@@ -172,7 +180,8 @@ class _DagFunction:
                     op = ("call", _FLOAT[e.func], ins)
                 else:
                     raise TypeError(f"no double evaluation for {e.func.__name__}")
-                slot[id(e)] = len(slot)
+                slot[id(e)] = n_slots
+                n_slots += 1
                 program.append(op)
                 keep.append(e)
         self.program, self.keep = program, keep
