@@ -34,6 +34,7 @@ from .ring import Ring
 
 MAX_WORK = 20_000_000  # term products for forming the three cross-agent regressors
 NAMES = ("M2M1", "M2M1C1", "M2M1G1")
+FACTOR_TERMS = 100  # a determinant of at most this many terms is factored if not yet a product
 
 
 @dataclass(frozen=True)
@@ -234,6 +235,8 @@ def forms(leader: Agent, follower: Agent, max_work: int | None = None) -> Forms 
     max_work = MAX_WORK if max_work is None else max_work
     A, d = leader.inverse()
     sep = separation(d, leader.parameters)
+    if sep is None and len(sp.Add.make_args(d)) <= FACTOR_TERMS:
+        sep = separation(sp.factor(d), leader.parameters)  # e.g. a 1 x 1 M: d as cancelled
     if sep is None:
         return None
     F = _Forms(leader, follower, max_work)

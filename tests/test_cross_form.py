@@ -116,6 +116,28 @@ def test_work_budget_gives_undecided_regressors(pair) -> None:
         assert d.holds is None and "work budget" in d.why
 
 
+def test_one_dof_with_gravity() -> None:
+    """1 x 1 M = m (1 + q^2) (det as SymPy's cancel leaves it, unfactored) with G = k q: the
+    forms exist, M2M1G1 = (m_j k_i / m_i) (1 + q_j^2) q_i / (1 + q_i^2), and they are proved."""
+    q, qd = sp.symbols("q qd", real=True)
+    m, k = sp.symbols("m k", positive=True)
+    spec = spec_from_fields("sep1", DESCRIPTION="t", KIND="lagrangian", q=(q,), qd=(qd,),
+                            parameters=(m, k), lagrangian=m * (1 + q**2) * qd**2 / 2 - k * q**2 / 2,
+                            nominal={m: 1, k: 2})
+    dyn = dynamics(spec)
+    leader, follower = agent(dyn, "i"), agent(dyn, "j")
+    out = cross_form.forms(leader, follower)
+    assert out is not None
+    g1 = out.regressors["M2M1G1"]
+    mi, ki = leader.parameters
+    mj, _ = follower.parameters
+    qi, qj = leader.q[0], follower.q[0]
+    assert g1.theta == (ki * mj / mi,)
+    assert sp.simplify(g1.phi[0, 0] - (1 + qj**2) * qi / (1 + qi**2)) == 0
+    checks = cross_proof.proofs(out, leader, follower)
+    assert all(checks[n]().holds is True for n in cross_form.NAMES)
+
+
 def test_derivation_uses_the_ring_path_only_when_det_separates_with_state(monkeypatch) -> None:
     """Constant M (the paper's spacecraft): the SymPy path as before; the arm: certificates."""
     calls = []
