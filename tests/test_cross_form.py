@@ -177,3 +177,14 @@ def test_not_formed_within_budget_is_a_typed_refusal(monkeypatch, tmp_path) -> N
     with pytest.raises(CodegenError, match="regressor M2M1 unavailable.*work budget"):
         generate(der, tmp_path / "sep2", der.failed())
     assert not list((tmp_path / "sep2").glob("*.c"))
+
+
+def test_sympy_path_over_its_expansion_budget_is_undecided(monkeypatch) -> None:
+    """The SymPy expansion path (det without a state factor) keeps its size budget: over it the
+    forms are not expanded and their checks are undecided with the size named."""
+    monkeypatch.setattr(derivation, "CROSS_EXPANSION_BUDGET", 0)
+    der = derivation.derive(systems.load("spacecraft"))
+    for k in cross_form.NAMES:
+        assert der.regressors[k].phi is None
+        c = der.checks[f"regressor_{k}"]
+        assert c.holds is None and "over the budget 0" in c.decision.why, k
