@@ -21,6 +21,7 @@ Their checks (``Theta* phi == M_j M_i^-1 Y_i``, proved without an inverse) are
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, replace
 from fractions import Fraction
 
@@ -72,46 +73,45 @@ def separation(d: sp.Expr, params: tuple[sp.Symbol, ...]) -> Separation | None:
 
 def exquo(p: Poly, f: Poly) -> Poly | None:
     """p / f when f divides p exactly in the polynomial ring of the generators, else None
-    (division by leading terms in the packed order, a lex order; each step charges len(f))."""
+    (division by leading terms in the packed order, a lex order: the leading monomial comes
+    from a heap; each step charges len(f) + 1 to the ring's work budget). A monic integer f
+    (the usual state factor, 1 + s^T s) divides in integers, any other in fractions."""
     R = p.R
     lead = max(f.t)
     need = exponents(lead)
-    if f.d == 1 and f.t[lead] == 1:  # monic with integer coefficients: integer arithmetic
-        rem_i, out_i = dict(p.t), {}
-        fterms_i = list(f.t.items())
-        while rem_i:
-            m = max(rem_i)
-            if any(((m >> (BITS * g)) & FIELD) < e for g, e in need):
-                return None
-            qm, qc = m - lead, rem_i[m]
-            out_i[qm] = qc
-            R.charge(len(fterms_i))
-            for fm, fc in fterms_i:
-                k = fm + qm
-                v = rem_i.get(k, 0) - qc * fc
-                if v:
-                    rem_i[k] = v
-                else:
-                    rem_i.pop(k, None)
-        return Poly(R, *_reduced(out_i, p.d)) if out_i else R.zero()
+    monic = f.d == 1 and f.t[lead] == 1
+    if monic:
+        rem: dict[int, int | Fraction] = dict(p.t)
+        fterms: list[tuple[int, int | Fraction]] = list(f.t.items())
+    else:
+        rem = {m: Fraction(c, p.d) for m, c in p.t.items()}
+        fterms = [(m, Fraction(c, f.d)) for m, c in f.t.items()]
     lead_c = Fraction(f.t[lead], f.d)
-    rem = {m: Fraction(c, p.d) for m, c in p.t.items()}
-    fterms = [(m, Fraction(c, f.d)) for m, c in f.t.items()]
-    out: dict[int, Fraction] = {}
+    heap = [-m for m in rem]
+    heapq.heapify(heap)
+    out: dict[int, int | Fraction] = {}
     while rem:
-        m = max(rem)
+        m = -heapq.heappop(heap)
+        if m not in rem:
+            continue  # cancelled since it was pushed
         if any(((m >> (BITS * g)) & FIELD) < e for g, e in need):
             return None
-        qm, qc = m - lead, rem[m] / lead_c
+        qm = m - lead
+        qc = rem[m] if monic else rem[m] / lead_c
         out[qm] = qc
-        R.charge(len(fterms))
+        R.charge(len(fterms) + 1)
         for fm, fc in fterms:
             k = fm + qm
-            v = rem.get(k, 0) - qc * fc
+            old = rem.get(k)
+            v = (old or 0) - qc * fc
             if v:
+                if old is None:
+                    heapq.heappush(heap, -k)
                 rem[k] = v
             else:
                 rem.pop(k, None)
+    if monic:
+        return Poly(R, *_reduced(out, p.d)) if out else R.zero()
     return Poly.of(R, out)
 
 
