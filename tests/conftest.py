@@ -52,3 +52,14 @@ def dynamics_of(name: str) -> Dynamics:
 def dyn_of():
     """Callable name -> Dynamics, cached for the session."""
     return dynamics_of
+
+
+@pytest.fixture(scope="session")
+def mrp_published(tmp_path_factory):
+    """``elsync derive spacecraft_mrp --allow-failed-checks`` into a session folder, once (about
+    95 s on 2 cores): tests/test_mrp_library.py and the MRP case of tests/test_codegen_b2b.py
+    share it. Returns the pipeline's Outcome (``.folder`` is the published tree)."""
+    from derive import pipeline
+
+    return pipeline.run("spacecraft_mrp", tmp_path_factory.mktemp("mrp"), allow_failed=True,
+                        force=True)

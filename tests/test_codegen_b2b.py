@@ -38,8 +38,11 @@ N_VECTORS = 200
 def env(request, tmp_path_factory):
     name = request.param
     der = derive(systems.load(name))
-    folder = tmp_path_factory.mktemp(f"b2b_{name}") / name
-    generate(der, folder, der.failed() if name in OVERRIDE else [])
+    if name == "spacecraft_mrp":  # the session's published library (tests/conftest.py)
+        folder = request.getfixturevalue("mrp_published").folder
+    else:
+        folder = tmp_path_factory.mktemp(f"b2b_{name}") / name
+        generate(der, folder, der.failed() if name in OVERRIDE else [])
     laws = build(der)
     assert laws.has_follower == (name not in LEADERS_ONLY)
     lib = KernelLib(shared_object(folder, folder.parent / "k64.so", False), False)

@@ -3,7 +3,8 @@
 library (Theorems 1 and 2 fail, findings 6-7: the recorded override) that compiles under the
 strict flags and matches CasADi bit for bit on the golden vectors (the pipeline's self-test, 0
 ULP), and the shipped scenario runs on it. Slow: one derivation and one library (about 3 min on
-2 cores: the cross-agent phi make the follower kernel about 0.9 MB of C), one module fixture."""
+2 cores: the cross-agent phi make the follower kernel about 0.9 MB of C), one session fixture
+shared with tests/test_codegen_b2b.py."""
 
 from __future__ import annotations
 
@@ -21,10 +22,10 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory) -> pipeline.Outcome:
-    out = pipeline.run(NAME, tmp_path_factory.mktemp("mrp"), allow_failed=True, force=True)
-    assert out.library == "generated", out
-    return out
+def run(mrp_published) -> pipeline.Outcome:
+    """The session's published library (tests/conftest.py, shared with test_codegen_b2b)."""
+    assert mrp_published.library == "generated", mrp_published
+    return mrp_published
 
 
 @pytest.fixture(scope="module")
