@@ -14,6 +14,7 @@ import sympy as sp
 
 from derive import systems
 from derive.codegen import generate, golden
+from derive.codegen.casadi_expr import tree_size
 from derive.codegen.laws import INVERTING, build
 from derive.codegen.selftest import (
     KernelLib,
@@ -111,7 +112,8 @@ def _lambdified(laws, entry):
     args = [[ins[nm][r, c] for c in range(ins[nm].cols) for r in range(ins[nm].rows)]
             for nm in f.name_in()]
     outs = laws.sympy[entry]
-    return {k: (_DagFunction(args, outs[k]) if _tree_size(outs[k]) > DAG_TREE else
+    big = {k: tree_size(list(sp.Matrix(outs[k])), DAG_TREE) > DAG_TREE for k in outs}
+    return {k: (_DagFunction(args, outs[k]) if big[k] else
                 sp.lambdify(args, outs[k], modules="numpy"))
             for k in f.name_out() if k in outs}
 
@@ -120,22 +122,6 @@ DAG_TREE = 1_000_000  # above this tree size (shared subtrees counted each time)
 _FLOAT = {sp.sin: math.sin, sp.cos: math.cos, sp.tan: math.tan, sp.exp: math.exp,
           sp.log: math.log, sp.Abs: abs, sp.sign: lambda x: float(np.sign(x)),
           sp.Min: min, sp.Max: max}
-
-
-def _tree_size(E: sp.MatrixBase) -> int:
-    size: dict[int, int] = {}
-    for root in sp.Matrix(E):
-        stack = [(root, False)]
-        while stack:
-            e, done = stack.pop()
-            if id(e) in size:
-                continue
-            if done:
-                size[id(e)] = 1 + sum(size[id(a)] for a in e.args)
-                continue
-            stack.append((e, True))
-            stack.extend((a, False) for a in e.args if id(a) not in size)
-    return sum(size[id(r)] for r in sp.Matrix(E))
 
 
 class _DagFunction:

@@ -50,9 +50,10 @@ def _pow(base: ca.SX, e: sp.Expr) -> ca.SX:
 CSE_MAX_TREE = 1_000_000
 
 
-def _tree_over(exprs: list[sp.Basic], limit: int) -> bool:
-    """True when ``exprs`` hold more than ``limit`` nodes counted as trees (shared subtrees
-    counted at every occurrence; computed over the DAG, memoized)."""
+def tree_size(exprs: list[sp.Basic], limit: int | None = None) -> int:
+    """Nodes of ``exprs`` counted as trees (shared subtrees counted at every occurrence),
+    computed over the DAG (each distinct node visited once). With ``limit``, stops as soon as
+    the running total exceeds it (the value returned is then only known to be > limit)."""
     size: dict[int, int] = {}
     total = 0
     for root in exprs:
@@ -67,9 +68,9 @@ def _tree_over(exprs: list[sp.Basic], limit: int) -> bool:
             stack.append((e, True))
             stack.extend((a, False) for a in e.args if id(a) not in size)
         total += size[id(root)]
-        if total > limit:
-            return True
-    return False
+        if limit is not None and total > limit:
+            break
+    return total
 
 
 class Walker:
@@ -97,7 +98,7 @@ class Walker:
         result is deterministic); the eliminated subexpressions become memoized symbols."""
         names = list(exprs)
         flat = [sp.sympify(e) for k in names for e in sp.Matrix(exprs[k])]
-        if _tree_over(flat, CSE_MAX_TREE):
+        if tree_size(flat, CSE_MAX_TREE) > CSE_MAX_TREE:
             replacements, reduced = [], flat  # the memo alone shares the repeated subtrees
         else:
             replacements, reduced = sp.cse(flat,
