@@ -11,7 +11,8 @@ of the campaign machinery over bare ``simulate`` calls of the same runs.
 * Dask: the same kind of runs through ``execute`` (scatter, tasks, a Parquet part per task) on
   two warm LocalClusters of 1 and 2 single-threaded worker processes, in alternating rounds,
   each round preceded by a bare in-process pass over the same runs; best round of each.
-  Overhead = bare runs/s / 1-worker runs/s - 1; speed-up = 2-worker / 1-worker runs/s.
+  Overhead = bare runs/s / 1-worker runs/s - 1, speed-up = 2-worker / 1-worker runs/s, each
+  per round (measurements minutes apart are not compared) and their median.
 * ``--full N``: an N-run campaign end to end (cluster start, every run, compaction, report) on
   2 workers, as ``make campaign CAMPAIGN=... RUNS=N`` does.
 
@@ -121,13 +122,18 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as td:
         r = dask_rates(dcamp, batch, a.rounds, Path(td))
         best = {k: max(v) for k, v in r.items()}
+        over_r = [b / w - 1 for b, w in zip(r["bare"], r["1"], strict=True)]
+        speed_r = [w2 / w1 for w1, w2 in zip(r["1"], r["2"], strict=True)]
         print(f"Dask, {a.dask_runs} runs, batch {batch}, {a.rounds} alternating rounds; runs/s "
               f"per round: bare {fmt(r['bare'])}, 1 worker {fmt(r['1'])}, 2 workers "
               f"{fmt(r['2'])}")
-        print(f"Dask 1 worker overhead vs bare simulate (best rounds): "
-              f"{100 * (best['bare'] / best['1'] - 1):+.1f} % (goal <= 10 %)")
-        print(f"Dask 2 workers / 1 worker (best rounds): {best['2'] / best['1']:.2f}x "
-              "(goal >= 1.7x)")
+        print(f"Dask 1 worker overhead vs bare simulate: per round "
+              f"{' / '.join(f'{100 * o:+.1f}' for o in over_r)} %, median "
+              f"{100 * float(np.median(over_r)):+.1f} % (best rounds "
+              f"{100 * (best['bare'] / best['1'] - 1):+.1f} %; goal <= 10 %)")
+        print(f"Dask 2 workers / 1 worker: per round {fmt(speed_r)}, median "
+              f"{float(np.median(speed_r)):.2f}x (best rounds {best['2'] / best['1']:.2f}x; "
+              "goal >= 1.7x)")
         if a.full:
             t = full(camp.name, a.full, Path(td))
             print(f"{a.full}-run campaign end to end (2 workers, cluster start, report): "

@@ -7,14 +7,16 @@ import os
 import signal
 from pathlib import Path
 
+import dask
 import pandas as pd
 import psutil
 import pytest
+from dask.utils import parse_timedelta
 from distributed import Client
 
 from runtime.campaign import spec
 from runtime.campaign.evaluate import run_batch
-from runtime.campaign.execute import execute, local_cluster
+from runtime.campaign.execute import LOCAL_DASK_CONFIG, execute, local_cluster
 from runtime.campaign.store import Store, read_table
 
 SHORT = """
@@ -84,6 +86,26 @@ def test_cluster_listens_on_loopback_only(client) -> None:
         for conn in psutil.Process(pid).net_connections(kind="inet"):
             if conn.status == psutil.CONN_LISTEN:
                 assert conn.laddr.ip == "127.0.0.1", (pid, conn)
+
+
+def test_local_cluster_slows_dask_bookkeeping_on_every_process(client) -> None:
+    """LOCAL_DASK_CONFIG is what the scheduler and the worker processes (started by their
+    nannies) really run: no 10 ms profiler on the workers, slow ticks and system monitors."""
+    tick_ms = 1000 * parse_timedelta(LOCAL_DASK_CONFIG["distributed.admin.tick.interval"])
+    mon_ms = 1000 * parse_timedelta(LOCAL_DASK_CONFIG["distributed.admin.system-monitor.interval"])
+    assert tick_ms > 1000 * parse_timedelta(dask.config.get("distributed.admin.tick.interval"))
+
+    def periods(dask_worker=None, dask_scheduler=None) -> dict[str, float]:
+        server = dask_worker or dask_scheduler
+        return {k: pc.callback_time for k, pc in server.periodic_callbacks.items()}
+
+    sched = client.run_on_scheduler(periods)
+    assert (sched["tick"], sched["monitor"]) == (tick_ms, mon_ms), sched
+    workers = client.run(periods)
+    assert len(workers) == 2
+    for addr, pcs in workers.items():
+        assert "profile" not in pcs and "profile-cycle" not in pcs, (addr, sorted(pcs))
+        assert (pcs["tick"], pcs["monitor"]) == (tick_ms, mon_ms), (addr, pcs)
 
 
 def test_two_workers_equal_serial_bit_for_bit(client, serial, tmp_path: Path) -> None:

@@ -17,6 +17,7 @@ import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import dask
 from distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
 
@@ -70,13 +71,29 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+# Dask's periodic bookkeeping, slowed down for a local cluster whose processes share the
+# workers' cores. Defaults: the worker's statistical profiler samples every thread every 10 ms,
+# every server measures its event loop's tick every 20 ms, the system monitor samples CPU and
+# memory every 0.5 s, a nanny polls its worker's memory every 0.1 s. Measured on 2 cores (idle
+# 2-worker LocalCluster, 10 s): 11 % of one core with the defaults, 2 % with these. The
+# dashboard keeps working (its CPU/memory plots update every 2 s; the profile page is empty).
+# A cluster given by --scheduler is the user's: its configuration is left alone.
+LOCAL_DASK_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 def local_cluster(workers: int | None = None) -> LocalCluster:
-    """A LocalCluster of single-threaded worker processes; scheduler, workers and dashboards
-    listen on 127.0.0.1 only."""
+    """A LocalCluster of single-threaded worker processes (:data:`LOCAL_DASK_CONFIG`);
+    scheduler, workers and dashboards listen on 127.0.0.1 only."""
     quiet_logs()
-    return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                        worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    with dask.config.set(LOCAL_DASK_CONFIG):
+        return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                            processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                            worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
 
 @dataclass
