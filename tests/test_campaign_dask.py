@@ -106,6 +106,12 @@ def test_local_cluster_slows_dask_bookkeeping_on_every_process(client) -> None:
     for addr, pcs in workers.items():
         assert "profile" not in pcs and "profile-cycle" not in pcs, (addr, sorted(pcs))
         assert (pcs["tick"], pcs["monitor"]) == (tick_ms, mon_ms), (addr, pcs)
+    # glibc's trim threshold is not forced on the workers (each run's freed trajectory memory is
+    # reused instead of faulted back in); numpy's thread pools stay at one thread
+    env = client.run(lambda: {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_",
+                                                              "OPENBLAS_NUM_THREADS")})
+    assert all(e == {"MALLOC_TRIM_THRESHOLD_": None, "OPENBLAS_NUM_THREADS": "1"}
+               for e in env.values()), env
 
 
 def test_two_workers_equal_serial_bit_for_bit(client, serial, tmp_path: Path) -> None:

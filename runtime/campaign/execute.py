@@ -77,12 +77,17 @@ def default_workers() -> int:
 # memory every 0.5 s, a nanny polls its worker's memory every 0.1 s. Measured on 2 cores (idle
 # 2-worker LocalCluster, 10 s): 11 % of one core with the defaults, 2 % with these. The
 # dashboard keeps working (its CPU/memory plots update every 2 s; the profile page is empty).
+# The nanny's MALLOC_TRIM_THRESHOLD_=65536 is not passed on: with it glibc returns the freed
+# ~20 MB of every run's trajectory to the kernel and takes it back page by page at the next run
+# (6400 page faults, 16 ms of system time per paper run, 7-11 % of its wall time, measured);
+# without it the heap is reused (0 faults). OMP/MKL/OPENBLAS_NUM_THREADS=1 stay.
 # A cluster given by --scheduler is the user's: its configuration is left alone.
 LOCAL_DASK_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "500ms",
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
 }
 
 
