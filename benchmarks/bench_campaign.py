@@ -14,7 +14,8 @@ of the campaign machinery over bare ``simulate`` calls of the same runs.
   Overhead = bare runs/s / 1-worker runs/s - 1, speed-up = 2-worker / 1-worker runs/s, each
   per round (measurements minutes apart are not compared) and their median.
 * ``--full N``: an N-run campaign end to end (cluster start, every run, compaction, report) on
-  2 workers, as ``make campaign CAMPAIGN=... RUNS=N`` does.
+  2 workers, as ``make campaign CAMPAIGN=... RUNS=N`` does, with bare ``simulate`` s/run
+  measured just before and after (8 runs each): ideal = N x bare / 2, efficiency = ideal / time.
 
 The machine load (os.getloadavg) is printed: on a shared box the ratios are what they are.
 """
@@ -135,9 +136,17 @@ def main() -> None:
               f"{float(np.median(speed_r)):.2f}x (best rounds {best['2'] / best['1']:.2f}x; "
               "goal >= 1.7x)")
         if a.full:
+            # this VM's speed drifts by tens of % over minutes: bare s/run just before and after
+            # give the ideal (every run on one of 2 cores, no machinery) the time compares with
+            probe = [scenario_of(dcamp, i)[0] for i in range(8)]
+            before = 1 / bare_rate(probe)
             t = full(camp.name, a.full, Path(td))
+            after = 1 / bare_rate(probe)
+            ideal = a.full * (before + after) / 2 / 2
             print(f"{a.full}-run campaign end to end (2 workers, cluster start, report): "
-                  f"{t:.1f} s ({a.full / t:.2f} runs/s; goal <= 180 s for 1000)")
+                  f"{t:.1f} s ({a.full / t:.2f} runs/s; goal <= 180 s for 1000); bare simulate "
+                  f"{before:.3f} s/run before, {after:.3f} after: ideal {ideal:.1f} s on 2 "
+                  f"cores, efficiency {100 * ideal / t:.0f} %")
     print(f"load average after {os.getloadavg()[0]:.2f}")
 
 
