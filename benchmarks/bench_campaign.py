@@ -14,8 +14,9 @@ of the campaign machinery over bare ``simulate`` calls of the same runs.
   Overhead = bare runs/s / 1-worker runs/s - 1, speed-up = 2-worker / 1-worker runs/s, each
   per round (measurements minutes apart are not compared) and their median.
 * ``--full N``: an N-run campaign end to end (cluster start, every run, compaction, report) on
-  2 workers, as ``make campaign CAMPAIGN=... RUNS=N`` does, with bare ``simulate`` s/run
-  measured just before and after (8 runs each): ideal = N x bare / 2, efficiency = ideal / time.
+  2 workers, as ``make campaign CAMPAIGN=... RUNS=N`` does; printed with the runs' own wall time
+  per worker (how busy the workers were) and bare ``simulate`` s/run of runs 0-7 just before and
+  after (how fast this VM was).
 
 The machine load (os.getloadavg) is printed: on a shared box the ratios are what they are.
 """
@@ -32,6 +33,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 from distributed import Client  # noqa: E402
 
 from runtime.campaign import spec  # noqa: E402
@@ -136,17 +138,20 @@ def main() -> None:
               f"{float(np.median(speed_r)):.2f}x (best rounds {best['2'] / best['1']:.2f}x; "
               "goal >= 1.7x)")
         if a.full:
-            # this VM's speed drifts by tens of % over minutes: bare s/run just before and after
-            # give the ideal (every run on one of 2 cores, no machinery) the time compares with
+            # this VM's speed drifts by tens of % over minutes: bare s/run of runs 0-7 just
+            # before and after say how fast it was; the runs' own wall times (measured in the
+            # workers) say how busy the 2 workers were
             probe = [scenario_of(dcamp, i)[0] for i in range(8)]
             before = 1 / bare_rate(probe)
             t = full(camp.name, a.full, Path(td))
             after = 1 / bare_rate(probe)
-            ideal = a.full * (before + after) / 2 / 2
+            busy = float(pd.read_parquet(Path(td) / "full" / camp.name / "results.parquet")
+                         ["wall_s"].sum()) / 2
             print(f"{a.full}-run campaign end to end (2 workers, cluster start, report): "
-                  f"{t:.1f} s ({a.full / t:.2f} runs/s; goal <= 180 s for 1000); bare simulate "
-                  f"{before:.3f} s/run before, {after:.3f} after: ideal {ideal:.1f} s on 2 "
-                  f"cores, efficiency {100 * ideal / t:.0f} %")
+                  f"{t:.1f} s ({a.full / t:.2f} runs/s; goal <= 180 s for 1000); the runs' own "
+                  f"wall time {busy:.1f} s per worker ({100 * busy / t:.0f} % of the elapsed "
+                  f"time); bare simulate of runs 0-7: {before:.3f} s/run before, {after:.3f} "
+                  "after")
     print(f"load average after {os.getloadavg()[0]:.2f}")
 
 
