@@ -308,9 +308,7 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
   spacecraft_real b[SPACECRAFT_BOUND_LEN];
   spacecraft_real it[SPACECRAFT_NEWTON_STEPS + 1];
   spacecraft_real u = 0;
-  int k, p, done = 0;
   set_zero(b, SPACECRAFT_BOUND_LEN);
-  set_zero(it, SPACECRAFT_NEWTON_STEPS + 1);
   {
     const spacecraft_real *arg[spacecraft_kernel_bound_start_SZ_ARG] = {0};
     spacecraft_real *res[spacecraft_kernel_bound_start_SZ_RES] = {0};
@@ -330,28 +328,27 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
   }
 
   it[0] = b[SPACECRAFT_BOUND_U];
-  for (k = 0; st == SPACECRAFT_OK && k < SPACECRAFT_NEWTON_STEPS && done == 0; ++k) {
-    b[SPACECRAFT_BOUND_U] = it[k];
-  if (st == SPACECRAFT_OK) {
+  {
+    int k, p, done = 0;
     const spacecraft_real *arg[spacecraft_kernel_bound_newton_SZ_ARG] = {0};
     spacecraft_real *res[spacecraft_kernel_bound_newton_SZ_RES] = {0};
     arg[0] = b;
     res[0] = &u;
-    if (run_bound_newton(arg, res) != 0) {
-      st = SPACECRAFT_E_KERNEL;
-    }
-  }
-
-    it[k + 1] = u;
-    for (p = 1; p <= 4 && p <= k + 1 && done == 0; ++p) {
-      if (u == it[k + 1 - p] && u != 0) {
-        int base = k + 1 - p;
-        u = it[base + ((SPACECRAFT_NEWTON_STEPS - base) % p)];
-        done = 1;
+    for (k = 0; st == SPACECRAFT_OK && k < SPACECRAFT_NEWTON_STEPS && done == 0; ++k) {
+      if (run_bound_newton(arg, res) != 0) {
+        st = SPACECRAFT_E_KERNEL;
       }
+      it[k + 1] = u;
+      for (p = 1; p <= 4 && p <= k + 1 && done == 0; ++p) {
+        if (u == it[k + 1 - p] && u != 0) {
+          int base = k + 1 - p;
+          u = it[base + ((SPACECRAFT_NEWTON_STEPS - base) % p)];
+          done = 1;
+        }
+      }
+      b[SPACECRAFT_BOUND_U] = u;  /* the next step's iterate, or the result for finish */
     }
   }
-  b[SPACECRAFT_BOUND_U] = u;
   if (st == SPACECRAFT_OK) {
     const spacecraft_real *arg[spacecraft_kernel_bound_finish_SZ_ARG] = {0};
     spacecraft_real *res[spacecraft_kernel_bound_finish_SZ_RES] = {0};
@@ -368,17 +365,20 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
 /* ---- public API ---- */
 
 /* The leader kernel after every input check, then the result check. Writes the caller's
- * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). */
+ * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). for_step: the step
+ * checks the estimates once, after its update (see leader_refusal), and uses the rates only
+ * through it, so neither the estimates nor the rates are checked here. */
 static spacecraft_status_t leader_eval(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
     const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
     const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
-    spacecraft_output_t *o, spacecraft_leader_t *d, spacecraft_real *w2, spacecraft_real *dtau2) {
+    spacecraft_output_t *o, spacecraft_leader_t *d, spacecraft_real *w2, spacecraft_real *dtau2,
+    int for_step) {
   spacecraft_status_t st = SPACECRAFT_OK;
   if (!leader_mask_ok(mask)) {
     return SPACECRAFT_E_MASK;
   }
   st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !leader_finite(est)) {
+  if (st == SPACECRAFT_OK && !for_step && !leader_finite(est)) {
     st = SPACECRAFT_E_NONFINITE;
   }
   if (st == SPACECRAFT_OK && !all_finite(x->q, SPACECRAFT_NQ)) {
@@ -432,7 +432,8 @@ static spacecraft_status_t leader_eval(const spacecraft_state_t *x, const spacec
   }
   set_zero(o->inject, SPACECRAFT_NQ);
   o->dt_max = 0;
-  if (!output_finite(o) || !leader_finite(d) || !is_finite(*w2) || !is_finite(*dtau2)) {
+  if (!output_finite(o) || (!for_step && !leader_finite(d)) || !is_finite(*w2) ||
+      !is_finite(*dtau2)) {
     return SPACECRAFT_E_RESULT;
   }
   return SPACECRAFT_OK;
@@ -441,13 +442,14 @@ static spacecraft_status_t leader_eval(const spacecraft_state_t *x, const spacec
 static spacecraft_status_t follower_eval(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
     const spacecraft_real tau_i[SPACECRAFT_NQ], const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
     const spacecraft_follower_mask_t *mask, const spacecraft_follower_t *est,
-    spacecraft_output_t *o, spacecraft_follower_t *d, spacecraft_real *w2, spacecraft_real *dtau2) {
+    spacecraft_output_t *o, spacecraft_follower_t *d, spacecraft_real *w2, spacecraft_real *dtau2,
+    int for_step) {
   spacecraft_status_t st = SPACECRAFT_OK;
   if (!follower_mask_ok(mask)) {
     return SPACECRAFT_E_MASK;
   }
   st = check_common(g, lim);
-  if (st == SPACECRAFT_OK && !follower_finite(est)) {
+  if (st == SPACECRAFT_OK && !for_step && !follower_finite(est)) {
     st = SPACECRAFT_E_NONFINITE;
   }
   if (st == SPACECRAFT_OK && !all_finite(xj->q, SPACECRAFT_NQ)) {
@@ -511,7 +513,8 @@ static spacecraft_status_t follower_eval(const spacecraft_state_t *xj, const spa
     return st;
   }
   o->dt_max = 0;
-  if (!output_finite(o) || !follower_finite(d) || !is_finite(*w2) || !is_finite(*dtau2)) {
+  if (!output_finite(o) || (!for_step && !follower_finite(d)) || !is_finite(*w2) ||
+      !is_finite(*dtau2)) {
     return SPACECRAFT_E_RESULT;
   }
   return SPACECRAFT_OK;
@@ -532,7 +535,7 @@ spacecraft_status_t spacecraft_leader_control(const spacecraft_state_t *x, const
     zero_output(out);
     return SPACECRAFT_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_OK) {
     zero_output(out);
     return st;
@@ -552,7 +555,7 @@ spacecraft_status_t spacecraft_leader_rates(const spacecraft_state_t *x, const s
   if (x == 0 || r == 0 || g == 0 || lim == 0 || mask == 0 || est == 0 || rates == 0) {
     return SPACECRAFT_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st == SPACECRAFT_OK) {
     copy_leader(rates, &d);
   }
@@ -574,7 +577,7 @@ spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x,
     zero_output(out);
     return SPACECRAFT_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_OK) {
     zero_output(out);
     return st;
@@ -582,6 +585,18 @@ spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x,
   copy_output(out, &o);
   copy_leader(rates, &d);
   return SPACECRAFT_OK;
+}
+
+/* The step checks the estimates once, after its update: a non-finite estimate makes its update
+ * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
+ * estimates. A refusal after the gain/limit checks is reported as the other entry points report
+ * it: E_NONFINITE when an estimate is not finite. */
+static spacecraft_status_t leader_refusal(spacecraft_status_t st, const spacecraft_leader_t *est) {
+  if ((st == SPACECRAFT_E_RESULT || st == SPACECRAFT_E_KERNEL || st == SPACECRAFT_E_DT ||
+       st == SPACECRAFT_E_DT_UNSTABLE) && !leader_finite(est)) {
+    return SPACECRAFT_E_NONFINITE;
+  }
+  return st;
 }
 
 spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
@@ -599,7 +614,7 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
     zero_output(out);
     return SPACECRAFT_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 1);
   if (st == SPACECRAFT_OK && !is_finite(dt)) {
     st = SPACECRAFT_E_NONFINITE;
   }
@@ -613,9 +628,12 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
     st = SPACECRAFT_E_RESULT;
   }
   if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
+    st = leader_refusal(SPACECRAFT_E_DT_UNSTABLE, est);
     zero_output(out);
-    out->dt_max = o.dt_max;
-    return SPACECRAFT_E_DT_UNSTABLE;
+    if (st == SPACECRAFT_E_DT_UNSTABLE) {
+      out->dt_max = o.dt_max;
+    }
+    return st;
   }
   if (st == SPACECRAFT_OK) {
     euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
@@ -629,7 +647,7 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
   }
   if (st != SPACECRAFT_OK) {
     zero_output(out);
-    return st;
+    return leader_refusal(st, est);
   }
   copy_output(out, &o);
   copy_leader(est, &d);
@@ -651,7 +669,7 @@ spacecraft_status_t spacecraft_follower_control(const spacecraft_state_t *xj, co
     zero_output(out);
     return SPACECRAFT_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_OK) {
     zero_output(out);
     return st;
@@ -672,7 +690,7 @@ spacecraft_status_t spacecraft_follower_rates(const spacecraft_state_t *xj, cons
       rates == 0) {
     return SPACECRAFT_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st == SPACECRAFT_OK) {
     copy_follower(rates, &d);
   }
@@ -695,7 +713,7 @@ spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *
     zero_output(out);
     return SPACECRAFT_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_OK) {
     zero_output(out);
     return st;
@@ -703,6 +721,18 @@ spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *
   copy_output(out, &o);
   copy_follower(rates, &d);
   return SPACECRAFT_OK;
+}
+
+/* The step checks the estimates once, after its update: a non-finite estimate makes its update
+ * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
+ * estimates. A refusal after the gain/limit checks is reported as the other entry points report
+ * it: E_NONFINITE when an estimate is not finite. */
+static spacecraft_status_t follower_refusal(spacecraft_status_t st, const spacecraft_follower_t *est) {
+  if ((st == SPACECRAFT_E_RESULT || st == SPACECRAFT_E_KERNEL || st == SPACECRAFT_E_DT ||
+       st == SPACECRAFT_E_DT_UNSTABLE) && !follower_finite(est)) {
+    return SPACECRAFT_E_NONFINITE;
+  }
+  return st;
 }
 
 spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const spacecraft_state_t *xi,
@@ -720,7 +750,7 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
     zero_output(out);
     return SPACECRAFT_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 1);
   if (st == SPACECRAFT_OK && !is_finite(dt)) {
     st = SPACECRAFT_E_NONFINITE;
   }
@@ -735,9 +765,12 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
     st = SPACECRAFT_E_RESULT;
   }
   if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
+    st = follower_refusal(SPACECRAFT_E_DT_UNSTABLE, est);
     zero_output(out);
-    out->dt_max = o.dt_max;
-    return SPACECRAFT_E_DT_UNSTABLE;
+    if (st == SPACECRAFT_E_DT_UNSTABLE) {
+      out->dt_max = o.dt_max;
+    }
+    return st;
   }
   if (st == SPACECRAFT_OK) {
     euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
@@ -751,7 +784,7 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
   }
   if (st != SPACECRAFT_OK) {
     zero_output(out);
-    return st;
+    return follower_refusal(st, est);
   }
   copy_output(out, &o);
   copy_follower(est, &d);

@@ -317,9 +317,7 @@ static int step_bound(const spacecraft_full_gains_t *g, const spacecraft_full_li
   spacecraft_full_real b[SPACECRAFT_FULL_BOUND_LEN];
   spacecraft_full_real it[SPACECRAFT_FULL_NEWTON_STEPS + 1];
   spacecraft_full_real u = 0;
-  int k, p, done = 0;
   set_zero(b, SPACECRAFT_FULL_BOUND_LEN);
-  set_zero(it, SPACECRAFT_FULL_NEWTON_STEPS + 1);
   {
     const spacecraft_full_real *arg[spacecraft_full_kernel_bound_start_SZ_ARG] = {0};
     spacecraft_full_real *res[spacecraft_full_kernel_bound_start_SZ_RES] = {0};
@@ -339,28 +337,27 @@ static int step_bound(const spacecraft_full_gains_t *g, const spacecraft_full_li
   }
 
   it[0] = b[SPACECRAFT_FULL_BOUND_U];
-  for (k = 0; st == SPACECRAFT_FULL_OK && k < SPACECRAFT_FULL_NEWTON_STEPS && done == 0; ++k) {
-    b[SPACECRAFT_FULL_BOUND_U] = it[k];
-  if (st == SPACECRAFT_FULL_OK) {
+  {
+    int k, p, done = 0;
     const spacecraft_full_real *arg[spacecraft_full_kernel_bound_newton_SZ_ARG] = {0};
     spacecraft_full_real *res[spacecraft_full_kernel_bound_newton_SZ_RES] = {0};
     arg[0] = b;
     res[0] = &u;
-    if (run_bound_newton(arg, res) != 0) {
-      st = SPACECRAFT_FULL_E_KERNEL;
-    }
-  }
-
-    it[k + 1] = u;
-    for (p = 1; p <= 4 && p <= k + 1 && done == 0; ++p) {
-      if (u == it[k + 1 - p] && u != 0) {
-        int base = k + 1 - p;
-        u = it[base + ((SPACECRAFT_FULL_NEWTON_STEPS - base) % p)];
-        done = 1;
+    for (k = 0; st == SPACECRAFT_FULL_OK && k < SPACECRAFT_FULL_NEWTON_STEPS && done == 0; ++k) {
+      if (run_bound_newton(arg, res) != 0) {
+        st = SPACECRAFT_FULL_E_KERNEL;
       }
+      it[k + 1] = u;
+      for (p = 1; p <= 4 && p <= k + 1 && done == 0; ++p) {
+        if (u == it[k + 1 - p] && u != 0) {
+          int base = k + 1 - p;
+          u = it[base + ((SPACECRAFT_FULL_NEWTON_STEPS - base) % p)];
+          done = 1;
+        }
+      }
+      b[SPACECRAFT_FULL_BOUND_U] = u;  /* the next step's iterate, or the result for finish */
     }
   }
-  b[SPACECRAFT_FULL_BOUND_U] = u;
   if (st == SPACECRAFT_FULL_OK) {
     const spacecraft_full_real *arg[spacecraft_full_kernel_bound_finish_SZ_ARG] = {0};
     spacecraft_full_real *res[spacecraft_full_kernel_bound_finish_SZ_RES] = {0};
@@ -377,17 +374,20 @@ static int step_bound(const spacecraft_full_gains_t *g, const spacecraft_full_li
 /* ---- public API ---- */
 
 /* The leader kernel after every input check, then the result check. Writes the caller's
- * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). */
+ * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). for_step: the step
+ * checks the estimates once, after its update (see leader_refusal), and uses the rates only
+ * through it, so neither the estimates nor the rates are checked here. */
 static spacecraft_full_status_t leader_eval(const spacecraft_full_state_t *x, const spacecraft_full_real r[SPACECRAFT_FULL_NQ],
     const spacecraft_full_gains_t *g, const spacecraft_full_limits_t *lim,
     const spacecraft_full_leader_mask_t *mask, const spacecraft_full_leader_t *est,
-    spacecraft_full_output_t *o, spacecraft_full_leader_t *d, spacecraft_full_real *w2, spacecraft_full_real *dtau2) {
+    spacecraft_full_output_t *o, spacecraft_full_leader_t *d, spacecraft_full_real *w2, spacecraft_full_real *dtau2,
+    int for_step) {
   spacecraft_full_status_t st = SPACECRAFT_FULL_OK;
   if (!leader_mask_ok(mask)) {
     return SPACECRAFT_FULL_E_MASK;
   }
   st = check_common(g, lim);
-  if (st == SPACECRAFT_FULL_OK && !leader_finite(est)) {
+  if (st == SPACECRAFT_FULL_OK && !for_step && !leader_finite(est)) {
     st = SPACECRAFT_FULL_E_NONFINITE;
   }
   if (st == SPACECRAFT_FULL_OK && !all_finite(x->q, SPACECRAFT_FULL_NQ)) {
@@ -441,7 +441,8 @@ static spacecraft_full_status_t leader_eval(const spacecraft_full_state_t *x, co
   }
   set_zero(o->inject, SPACECRAFT_FULL_NQ);
   o->dt_max = 0;
-  if (!output_finite(o) || !leader_finite(d) || !is_finite(*w2) || !is_finite(*dtau2)) {
+  if (!output_finite(o) || (!for_step && !leader_finite(d)) || !is_finite(*w2) ||
+      !is_finite(*dtau2)) {
     return SPACECRAFT_FULL_E_RESULT;
   }
   return SPACECRAFT_FULL_OK;
@@ -450,13 +451,14 @@ static spacecraft_full_status_t leader_eval(const spacecraft_full_state_t *x, co
 static spacecraft_full_status_t follower_eval(const spacecraft_full_state_t *xj, const spacecraft_full_state_t *xi,
     const spacecraft_full_real tau_i[SPACECRAFT_FULL_NQ], const spacecraft_full_gains_t *g, const spacecraft_full_limits_t *lim,
     const spacecraft_full_follower_mask_t *mask, const spacecraft_full_follower_t *est,
-    spacecraft_full_output_t *o, spacecraft_full_follower_t *d, spacecraft_full_real *w2, spacecraft_full_real *dtau2) {
+    spacecraft_full_output_t *o, spacecraft_full_follower_t *d, spacecraft_full_real *w2, spacecraft_full_real *dtau2,
+    int for_step) {
   spacecraft_full_status_t st = SPACECRAFT_FULL_OK;
   if (!follower_mask_ok(mask)) {
     return SPACECRAFT_FULL_E_MASK;
   }
   st = check_common(g, lim);
-  if (st == SPACECRAFT_FULL_OK && !follower_finite(est)) {
+  if (st == SPACECRAFT_FULL_OK && !for_step && !follower_finite(est)) {
     st = SPACECRAFT_FULL_E_NONFINITE;
   }
   if (st == SPACECRAFT_FULL_OK && !all_finite(xj->q, SPACECRAFT_FULL_NQ)) {
@@ -520,7 +522,8 @@ static spacecraft_full_status_t follower_eval(const spacecraft_full_state_t *xj,
     return st;
   }
   o->dt_max = 0;
-  if (!output_finite(o) || !follower_finite(d) || !is_finite(*w2) || !is_finite(*dtau2)) {
+  if (!output_finite(o) || (!for_step && !follower_finite(d)) || !is_finite(*w2) ||
+      !is_finite(*dtau2)) {
     return SPACECRAFT_FULL_E_RESULT;
   }
   return SPACECRAFT_FULL_OK;
@@ -541,7 +544,7 @@ spacecraft_full_status_t spacecraft_full_leader_control(const spacecraft_full_st
     zero_output(out);
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
     return st;
@@ -561,7 +564,7 @@ spacecraft_full_status_t spacecraft_full_leader_rates(const spacecraft_full_stat
   if (x == 0 || r == 0 || g == 0 || lim == 0 || mask == 0 || est == 0 || rates == 0) {
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st == SPACECRAFT_FULL_OK) {
     copy_leader(rates, &d);
   }
@@ -583,7 +586,7 @@ spacecraft_full_status_t spacecraft_full_leader_control_rates(const spacecraft_f
     zero_output(out);
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
     return st;
@@ -591,6 +594,18 @@ spacecraft_full_status_t spacecraft_full_leader_control_rates(const spacecraft_f
   copy_output(out, &o);
   copy_leader(rates, &d);
   return SPACECRAFT_FULL_OK;
+}
+
+/* The step checks the estimates once, after its update: a non-finite estimate makes its update
+ * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
+ * estimates. A refusal after the gain/limit checks is reported as the other entry points report
+ * it: E_NONFINITE when an estimate is not finite. */
+static spacecraft_full_status_t leader_refusal(spacecraft_full_status_t st, const spacecraft_full_leader_t *est) {
+  if ((st == SPACECRAFT_FULL_E_RESULT || st == SPACECRAFT_FULL_E_KERNEL || st == SPACECRAFT_FULL_E_DT ||
+       st == SPACECRAFT_FULL_E_DT_UNSTABLE) && !leader_finite(est)) {
+    return SPACECRAFT_FULL_E_NONFINITE;
+  }
+  return st;
 }
 
 spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state_t *x, const spacecraft_full_real r[SPACECRAFT_FULL_NQ],
@@ -608,7 +623,7 @@ spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state
     zero_output(out);
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = leader_eval(x, r, g, lim, mask, est, &o, &d, &w2, &dtau2, 1);
   if (st == SPACECRAFT_FULL_OK && !is_finite(dt)) {
     st = SPACECRAFT_FULL_E_NONFINITE;
   }
@@ -622,9 +637,12 @@ spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state
     st = SPACECRAFT_FULL_E_RESULT;
   }
   if (st == SPACECRAFT_FULL_OK && !(dt <= o.dt_max)) {
+    st = leader_refusal(SPACECRAFT_FULL_E_DT_UNSTABLE, est);
     zero_output(out);
-    out->dt_max = o.dt_max;
-    return SPACECRAFT_FULL_E_DT_UNSTABLE;
+    if (st == SPACECRAFT_FULL_E_DT_UNSTABLE) {
+      out->dt_max = o.dt_max;
+    }
+    return st;
   }
   if (st == SPACECRAFT_FULL_OK) {
     euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_FULL_THETA_M_LEN);
@@ -638,7 +656,7 @@ spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state
   }
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
-    return st;
+    return leader_refusal(st, est);
   }
   copy_output(out, &o);
   copy_leader(est, &d);
@@ -660,7 +678,7 @@ spacecraft_full_status_t spacecraft_full_follower_control(const spacecraft_full_
     zero_output(out);
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
     return st;
@@ -681,7 +699,7 @@ spacecraft_full_status_t spacecraft_full_follower_rates(const spacecraft_full_st
       rates == 0) {
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st == SPACECRAFT_FULL_OK) {
     copy_follower(rates, &d);
   }
@@ -704,7 +722,7 @@ spacecraft_full_status_t spacecraft_full_follower_control_rates(const spacecraft
     zero_output(out);
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 0);
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
     return st;
@@ -712,6 +730,18 @@ spacecraft_full_status_t spacecraft_full_follower_control_rates(const spacecraft
   copy_output(out, &o);
   copy_follower(rates, &d);
   return SPACECRAFT_FULL_OK;
+}
+
+/* The step checks the estimates once, after its update: a non-finite estimate makes its update
+ * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
+ * estimates. A refusal after the gain/limit checks is reported as the other entry points report
+ * it: E_NONFINITE when an estimate is not finite. */
+static spacecraft_full_status_t follower_refusal(spacecraft_full_status_t st, const spacecraft_full_follower_t *est) {
+  if ((st == SPACECRAFT_FULL_E_RESULT || st == SPACECRAFT_FULL_E_KERNEL || st == SPACECRAFT_FULL_E_DT ||
+       st == SPACECRAFT_FULL_E_DT_UNSTABLE) && !follower_finite(est)) {
+    return SPACECRAFT_FULL_E_NONFINITE;
+  }
+  return st;
 }
 
 spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_state_t *xj, const spacecraft_full_state_t *xi,
@@ -729,7 +759,7 @@ spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_sta
     zero_output(out);
     return SPACECRAFT_FULL_E_NULL;
   }
-  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2);
+  st = follower_eval(xj, xi, tau_i, g, lim, mask, est, &o, &d, &w2, &dtau2, 1);
   if (st == SPACECRAFT_FULL_OK && !is_finite(dt)) {
     st = SPACECRAFT_FULL_E_NONFINITE;
   }
@@ -744,9 +774,12 @@ spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_sta
     st = SPACECRAFT_FULL_E_RESULT;
   }
   if (st == SPACECRAFT_FULL_OK && !(dt <= o.dt_max)) {
+    st = follower_refusal(SPACECRAFT_FULL_E_DT_UNSTABLE, est);
     zero_output(out);
-    out->dt_max = o.dt_max;
-    return SPACECRAFT_FULL_E_DT_UNSTABLE;
+    if (st == SPACECRAFT_FULL_E_DT_UNSTABLE) {
+      out->dt_max = o.dt_max;
+    }
+    return st;
   }
   if (st == SPACECRAFT_FULL_OK) {
     euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_FULL_THETA_M_LEN);
@@ -760,7 +793,7 @@ spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_sta
   }
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
-    return st;
+    return follower_refusal(st, est);
   }
   copy_output(out, &o);
   copy_follower(est, &d);

@@ -10,7 +10,8 @@
  * afterwards (memcmp) and that the output torque is the safe zero. Subnormal states, signals and
  * estimates are accepted (status OK, finite torque). Structure masks: both structures
  * ("full", "masked") run the whole matrix; a mask entry other than 0/1 gives E_MASK; masked-out
- * entries survive a step bit-identical. Extreme but finite inputs (1e154 / 1e19, the largest
+ * entries survive a step bit-identical. Precedence in the steps: a non-finite estimate with a bad
+ * dt is E_NONFINITE, with a bad gain E_GAIN. Extreme but finite inputs (1e154 / 1e19, the largest
  * finite): OK only with finite outputs, else E_RESULT / E_DT_UNSTABLE with the safe outputs.
  * C89 as well as C99 (-std=c89 -pedantic):
  * no NAN/INFINITY/isfinite macros, the special values are built at run time.
@@ -247,6 +248,47 @@ static void bad_values(int which) {
     poke(which, &dt, 1, 10, ST(E_DT_UNSTABLE), what);
     poke(which, &dt, 1, (real)1e30, ST(E_DT_UNSTABLE), what);
     poke(which, &dt, 1, (real)(sizeof(real) == 8 ? DBL_MAX : FLT_MAX), ST(E_DT_UNSTABLE), what);
+  }
+}
+
+/* Precedence in the steps (which check reports first), as in the other entry points: a
+ * non-finite estimate with a bad dt (0, negative, over the step bound) is E_NONFINITE with
+ * dt_max 0 (the steps check the estimates after their update, then classify a refusal); with
+ * a bad gain it is E_GAIN (gains and limits are checked first). */
+static void precedence(int which) {
+  real dts[4];
+  int b, k, len = which == 0 ? LEN(lead) : LEN(foll);
+  char what[96];
+  dts[0] = 0; dts[1] = (real)-1e-3; dts[2] = 10; dts[3] = (real)1e30;
+  sprintf(what, "%s precedence", NAMES[which]);
+  for (b = 0; b < 5; ++b) {
+    for (k = 0; k < len; ++k) {
+      leader_t lead0;
+      follower_t foll0;
+      output_t o;
+      status_t st;
+      real *est = which == 0 ? (real *)&lead : (real *)&foll;
+      real v = b == 0 ? v_nan : b == 1 ? v_inf : b == 2 ? -v_inf : b == 3 ? v_snan : -v_nan;
+      int d;
+      for (d = 0; d < 5; ++d) {
+        reset();
+        est[k] = v;
+        if (d < 4) {
+          dt = dts[d];
+        } else {
+          g.kp = 0;
+        }
+        memcpy(&lead0, &lead, sizeof lead);
+        memcpy(&foll0, &foll, sizeof foll);
+        fill(o.tau, NQ, 9.0, 0.0);
+        o.dt_max = 9;
+        st = call(which, &o);
+        expect(st == (d < 4 ? ST(E_NONFINITE) : ST(E_GAIN)), what, k, (int)st);
+        expect(zero_torque(&o) && o.dt_max == 0, "precedence: outputs not safe", k, (int)st);
+        expect(memcmp(&lead0, &lead, sizeof lead) == 0, "precedence: estimates changed", k, st);
+        expect(memcmp(&foll0, &foll, sizeof foll) == 0, "precedence: estimates changed", k, st);
+      }
+    }
   }
 }
 
@@ -599,6 +641,9 @@ int main(void) {
       bad_masks(which);
       subnormals(which);
       extremes(which);
+      if (which < 2) {
+        precedence(which);
+      }
     }
     nulls();
     others();
