@@ -13,6 +13,13 @@ The text passes depend on CasADi 3.8.2's layout (checked by the self-test after 
   are dropped: every ``arg[i]`` and ``res[i]`` a kernel reads or writes must point to a buffer of
   its size (the wrapper always passes them all; the header says so). CasADi 3.8.2 has no option
   for this (casadi/casadi#2541, open); the tests cost about a sixth of a kernel's instructions;
+- CasADi's ``casadi_fmax``/``casadi_fmin`` call libm's ``fmax``/``fmin`` in C99 (GCC does not
+  inline them without ``-ffinite-math-only``: a call per saturation bound, about a tenth of
+  ``leader_step``'s instructions) and use a NaN-incorrect ``x>y ? x : y`` in C90. Both bodies
+  become one written-out IEEE 754 maxNum/minNum (:data:`MAXMIN`): a NaN operand gives the other
+  one, equal operands (+0 and -0 included) give ``x``, as glibc and CasADi's own evaluation (the
+  golden vectors) do. newlib's fmax gives ``y`` there, so host and target could differ on a
+  signed-zero tie before; now both run the same expression and no libm call is left for them;
 - float variant: libm calls become their ``f`` forms and floating literals get an ``f`` suffix,
   so no double operation is left (checked with ``nm`` and the assembly in the self-test).
 """
@@ -123,7 +130,7 @@ def source(src: str, fnames: list[str], system: str, banner: str, single: bool) 
     if re.search(r"\b(arg|res)\[\d+\]\s*(\?|!=)", s):
         raise CodegenError(f"{system}: CasADi's kernel layout changed (an optional-argument "
                            "test is left after the text pass); see derive.codegen.emit")
-    s = _drop_unused_helpers(s)
+    s = _maxmin(_drop_unused_helpers(s), system)
     s = s.replace("#if __STDC_VERSION__ < 199901L", f"#if !{C99}")
     s = s.replace("static inline ", f"static {system.upper()}_INLINE ")
     if single:
@@ -133,6 +140,27 @@ def source(src: str, fnames: list[str], system: str, banner: str, single: bool) 
 
 
 C99 = "(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))"
+
+# CasADi 3.8.2's helper (after the type pass) and its written-out replacement (module docstring).
+_MAXMIN = re.compile(r"^(static inline \w+ casadi_(fmax|fmin)\((\w+) x, \3 y\) \{\n)"
+                     r"/\* Pre-c99 compatibility \*/\n#if __STDC_VERSION__ < 199901L\n"
+                     r"  return x[<>]y \? x : y;\n#else\n"
+                     r"  return f(?:max|min)\(x, y\);\n#endif\n\}", re.M)
+MAXMIN = {"fmax": ">=", "fmin": "<="}
+
+
+def _maxmin(s: str, system: str) -> str:
+    """casadi_fmax/casadi_fmin written out (see the module docstring); a CasADi helper of another
+    layout is a CodegenError."""
+    def body(m: re.Match) -> str:
+        return (m.group(1) + "  /* IEEE 754 " + ("maxNum" if m.group(2) == "fmax" else "minNum")
+                + " as C99 " + m.group(2) + ": a NaN operand gives the other one, equal operands"
+                " give x. */\n" f"  return (x {MAXMIN[m.group(2)]} y || y != y) ? x : y;\n}}")
+    s, n = _MAXMIN.subn(body, s)
+    if n != len(re.findall(r"^static inline \w+ casadi_(?:fmax|fmin)\(", s, re.M)):
+        raise CodegenError(f"{system}: CasADi's casadi_fmax/casadi_fmin layout changed; see "
+                           "derive.codegen.emit")
+    return s
 
 
 def refusal(name: str, condition: str) -> str:

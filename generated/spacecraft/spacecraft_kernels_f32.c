@@ -32,8 +32,6 @@ typedef char spacecraft_refuses_fast_math_or_finite_math_only[-1];
 /* C90 <math.h> declares only the double forms; the float forms are in every C99 libm. */
 #if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
 extern float fabsf(float);
-extern float fmaxf(float, float);
-extern float fminf(float, float);
 extern float sqrtf(float);
 #endif
 
@@ -53,21 +51,13 @@ extern float sqrtf(float);
 #define casadi_sq CASADI_PREFIX(sq)
 
 static SPACECRAFT_INLINE spacecraft_real casadi_fmax(spacecraft_real x, spacecraft_real y) {
-/* Pre-c99 compatibility */
-#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
-  return x>y ? x : y;
-#else
-  return fmaxf(x, y);
-#endif
+  /* IEEE 754 maxNum as C99 fmax: a NaN operand gives the other one, equal operands give x. */
+  return (x >= y || y != y) ? x : y;
 }
 
 static SPACECRAFT_INLINE spacecraft_real casadi_fmin(spacecraft_real x, spacecraft_real y) {
-/* Pre-c99 compatibility */
-#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
-  return x<y ? x : y;
-#else
-  return fminf(x, y);
-#endif
+  /* IEEE 754 minNum as C99 fmin: a NaN operand gives the other one, equal operands give x. */
+  return (x <= y || y != y) ? x : y;
 }
 
 static SPACECRAFT_INLINE spacecraft_real casadi_sq(spacecraft_real x) { return x*x;}

@@ -48,21 +48,13 @@ typedef char spacecraft_full_refuses_fast_math_or_finite_math_only[-1];
 static SPACECRAFT_FULL_INLINE spacecraft_full_real casadi_sq(spacecraft_full_real x) { return x*x;}
 
 static SPACECRAFT_FULL_INLINE spacecraft_full_real casadi_fmax(spacecraft_full_real x, spacecraft_full_real y) {
-/* Pre-c99 compatibility */
-#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
-  return x>y ? x : y;
-#else
-  return fmax(x, y);
-#endif
+  /* IEEE 754 maxNum as C99 fmax: a NaN operand gives the other one, equal operands give x. */
+  return (x >= y || y != y) ? x : y;
 }
 
 static SPACECRAFT_FULL_INLINE spacecraft_full_real casadi_fmin(spacecraft_full_real x, spacecraft_full_real y) {
-/* Pre-c99 compatibility */
-#if !(defined(__STDC_VERSION__) && (__STDC_VERSION__ >= 199901L))
-  return x<y ? x : y;
-#else
-  return fmin(x, y);
-#endif
+  /* IEEE 754 minNum as C99 fmin: a NaN operand gives the other one, equal operands give x. */
+  return (x <= y || y != y) ? x : y;
 }
 
 static SPACECRAFT_FULL_INLINE spacecraft_full_real casadi_fabs(spacecraft_full_real x) {
