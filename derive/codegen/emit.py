@@ -13,13 +13,15 @@ The text passes depend on CasADi 3.8.2's layout (checked by the self-test after 
   are dropped: every ``arg[i]`` and ``res[i]`` a kernel reads or writes must point to a buffer of
   its size (the wrapper always passes them all; the header says so). CasADi 3.8.2 has no option
   for this (casadi/casadi#2541, open); the tests cost about a sixth of a kernel's instructions;
-- CasADi's ``casadi_fmax``/``casadi_fmin`` call libm's ``fmax``/``fmin`` in C99 (GCC does not
+- CasADi's ``casadi_fmax``/``casadi_fmin`` (hard-coded in CasADi 3.8.2's runtime text, no
+  ``CodeGenerator`` option changes them) call libm's ``fmax``/``fmin`` in C99 (GCC does not
   inline them without ``-ffinite-math-only``: a call per saturation bound, about a tenth of
   ``leader_step``'s instructions) and use a NaN-incorrect ``x>y ? x : y`` in C90. Both bodies
   become one written-out IEEE 754 maxNum/minNum (:data:`MAXMIN`): a NaN operand gives the other
-  one, equal operands (+0 and -0 included) give ``x``, as glibc and CasADi's own evaluation (the
-  golden vectors) do. newlib's fmax gives ``y`` there, so host and target could differ on a
-  signed-zero tie before; now both run the same expression and no libm call is left for them;
+  one, equal operands (+0 and -0 included) give ``x``, as CasADi's own evaluation (the golden
+  vectors) does. C99 leaves the sign of that tie open (glibc's fmax answers either way depending
+  on how the compiler orders the operands, newlib's gives ``y``), so host and target could
+  differ on it before; now both run the same expression and no libm call is left for them;
 - float variant: libm calls become their ``f`` forms and floating literals get an ``f`` suffix,
   so no double operation is left (checked with ``nm`` and the assembly in the self-test).
 """
