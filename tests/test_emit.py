@@ -13,7 +13,6 @@ import subprocess
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 import pytest
 
 from derive.codegen import emit
@@ -83,9 +82,9 @@ def test_written_out_maxmin_give_casadis_bits(tmp_path: Path, prec: str, std: st
     for row in filter(None, rows):
         a, b, mx, mn = (float.fromhex(t) for t in row.split())
         want = [float(v) for v in ref(a, b)]
+        # fmax/fmin return an operand: no rounding to float needed (and none done here, so
+        # the test process's own FTZ/DAZ state, which some loaded library may set, is moot)
         for got, w in zip((mx, mn), want, strict=True):
-            if prec == "float" and not math.isnan(w):
-                w = float(np.float32(w))
             assert (math.isnan(got) and math.isnan(w)) or \
                 struct.pack("<d", got) == struct.pack("<d", w), (row, want)
         seen += 1
