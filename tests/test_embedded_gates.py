@@ -10,6 +10,7 @@ import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,6 +96,9 @@ def test_analysis_gates(out):
     a = part["analysis"]
     assert all(a["flag_hygiene"]["refused"].values())
     assert a["flag_hygiene"]["fast_math_breaks_0ulp"]
+    # the -ffast-math library was loaded in a child: this process still keeps float subnormals
+    # (crtfastmath would have switched it to flush-to-zero for the rest of the session)
+    assert np.float32(1e-40) != 0 and np.float64(1e-310) != 0
 
 
 def test_misra_verdict_rules():

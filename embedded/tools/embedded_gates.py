@@ -400,20 +400,34 @@ def flag_hygiene(folder: Path, system: str, tmp: Path) -> dict:
         proc = run(["make", "-s", "-C", folder, f"BUILD={tmp / 'mk'}", f"OPT=-O2 {flag}"],
                    check=False)
         refused[f"Makefile {flag}"] = proc.returncode != 0 and "IEEE 754" in proc.stderr
-    # tripwire: the bypass compiles, and the 0-ULP back-to-back check must then fail
-    sys.path.insert(0, str(ROOT))
-    from derive.codegen.errors import SelftestError
-    from derive.codegen.selftest import KernelLib, back_to_back, shared_object
+    return {"refused": refused, "fast_math_breaks_0ulp": fast_math_tripwire(folder, system, tmp)}
 
-    lib = KernelLib(shared_object(folder, tmp / "fast_math.so", False,
-                                  ["-ffast-math", f"-D{system.upper()}_UNSAFE_ALLOW_FAST_MATH"]),
-                    False)
-    try:
-        back_to_back(folder, lib)
-        tripwire = False
-    except SelftestError as exc:
-        tripwire = "golden" in str(exc)
-    return {"refused": refused, "fast_math_breaks_0ulp": tripwire}
+
+# Run in a child process: a shared object linked with -ffast-math brings crtfastmath, whose
+# constructor switches the loading process to flush-to-zero / denormals-are-zero for good (it
+# did so to the whole test session, which then flushed float subnormals to zero).
+_TRIPWIRE = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from pathlib import Path
+from derive.codegen.errors import SelftestError
+from derive.codegen.selftest import KernelLib, back_to_back, shared_object
+folder, so = Path(sys.argv[2]), Path(sys.argv[3])
+lib = KernelLib(shared_object(folder, so, False, ["-ffast-math", sys.argv[4]]), False)
+try:
+    back_to_back(folder, lib)
+    print("0ulp-held")
+except SelftestError as exc:
+    print("golden-broken" if "golden" in str(exc) else "other-error")
+"""
+
+
+def fast_math_tripwire(folder: Path, system: str, tmp: Path) -> bool:
+    """The bypass (-ffast-math with <SYS>_UNSAFE_ALLOW_FAST_MATH) compiles, and the 0-ULP
+    back-to-back check against the golden vectors must then fail (in a child process)."""
+    proc = run([sys.executable, "-c", _TRIPWIRE, str(ROOT), str(folder), str(tmp / "fast_math.so"),
+                f"-D{system.upper()}_UNSAFE_ALLOW_FAST_MATH"], check=False)
+    return proc.returncode == 0 and proc.stdout.strip().endswith("golden-broken")
 
 
 def analysis(system: str, out: Path) -> dict:
