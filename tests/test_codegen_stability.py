@@ -7,7 +7,8 @@ import numpy as np
 import sympy as sp
 
 from derive import closedloop
-from derive.codegen.stability import euler_bound, p_blocks
+from derive.codegen.laws import BOUND, bound_functions
+from derive.codegen.stability import NEWTON_STEPS, STATE, euler_bound, p_blocks
 
 
 def test_closed_form_P_solves_block_lyapunov():
@@ -128,3 +129,68 @@ def test_generated_kernels_use_no_transcendental_libm():
         bad = calls & {"sin", "cos", "tan", "acos", "asin", "atan", "atan2", "pow", "exp", "log",
                        "cbrt", "sinf", "cosf", "acosf", "powf", "expf", "logf", "cbrtf"}
         assert not bad, (name, bad)
+
+
+def _double_root_cases(count):
+    """(kp, kv, q, g) with g a relative 1e-10 .. 1e-4 away from a double root of the cubic (the
+    other slow case for Newton: linear convergence until the distance reaches the separation)."""
+    rng = np.random.default_rng(9)
+    gs = sp.Symbol("g")
+    out = []
+    while len(out) < count:
+        kp, kv, q = (sp.Rational(10 ** float(rng.uniform(lo, hi))).limit_denominator(10**6)
+                     for lo, hi in ((-2, 4), (-2, 3), (-2, 2)))
+        p12, p22 = q / (2 * kp), q * (1 + kp) / (2 * kp * kv)
+        b, c, d = kv, kp + gs * p22, gs * p12
+        disc = sp.Poly(18 * b * c * d - 4 * b**3 * d + b**2 * c**2 - 4 * c**3 - 27 * d**2, gs)
+        for r in np.roots([float(x) for x in disc.all_coeffs()]):
+            if abs(r.imag) < 1e-9 * abs(r) and r.real > 0:
+                for rel in (1e-4, 1e-7, 1e-10):
+                    out.append((float(kp), float(kv), float(q),
+                                float(r.real) * (1 + rel * rng.choice([-1, 1]))))
+    return out
+
+
+def test_euler_bound_near_double_root():
+    """Two close real roots: within 1e-8 of the 40-digit bound (the convergence test must not
+    stop in Newton's linear phase)."""
+    f = _bound_fn()
+    worst = 0.0
+    for kp, kv, q, g in _double_root_cases(150):
+        exact = _mp_bound(kp, kv, q, g)
+        worst = max(worst, abs(float(f(kp, kv, q, g)) - exact) / exact)
+    assert worst <= 1e-8, worst
+
+
+def _newton_steps(kp, kv, q, g, eps=2.0**-52):
+    """Newton steps the wrapper's loop runs (bound_newton calls until done)."""
+    fs = bound_functions("t", 1)
+    b = np.array(fs["bound_start"](kp=kp, kv=kv, qlyap=q, gamma=1.0, **{"lambda": 0.0},
+                                   m_min=1.0, m_k=1.0, w2=g, dtau2=0.0, eps=eps)["bound"],
+                 dtype=float).ravel()
+    at, steps = BOUND.index(STATE[0]), 0
+    while b[BOUND.index("done")] == 0:
+        out = fs["bound_newton"](bound=b)
+        b[at:at + len(STATE)] = np.r_[np.array(out["state"]).ravel(), float(out["done"])]
+        steps += 1
+        assert steps <= NEWTON_STEPS
+    again = fs["bound_newton"](bound=b)  # a done state no longer changes
+    assert np.array_equal(np.array(again["state"]).ravel(), b[at:at + 2])
+    return steps
+
+
+def test_newton_steps_are_few_and_done_states_are_fixed():
+    """From the start next to the real root the loop is short: over random gains and g in
+    [1e-6, 1e10], median 1 step and at most 12 (the old bracketed start needed 8 and 32);
+    next to a triple root, where Newton is linear, still well within NEWTON_STEPS."""
+    rng = np.random.default_rng(3)
+    steps = []
+    for _ in range(400):
+        kp, kv, q = 10 ** rng.uniform(-2, 4), 10 ** rng.uniform(-2, 3), 10 ** rng.uniform(-2, 2)
+        steps.append(_newton_steps(kp, kv, q, 10 ** rng.uniform(-6, 10)))
+    assert np.median(steps) <= 2 and max(steps) <= 12, (np.median(steps), max(steps))
+    kv = 3.0
+    a = kv / 3
+    kp = (3 * a * a - a**3 / kv) / (1 + a**3 / kv)
+    assert _newton_steps(kp, kv, 1.0, 2 * kp * a**3) <= NEWTON_STEPS - 8  # a triple root
+    assert _newton_steps(50.0, 10.0, 10.0, 1e3, eps=2.0**-23) <= 12  # float tolerance

@@ -23,7 +23,7 @@ from . import emit, golden, layout, library
 from .errors import CodegenError, SelftestError
 from .laws import BOUND, INVERTING, Laws, build
 from .selftest import selftest  # the function shadows the submodule name on purpose
-from .stability import NEWTON_STEPS
+from .stability import EPS_DOUBLE, NEWTON_STEPS, STATE
 
 __all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
 
@@ -64,11 +64,13 @@ def _leader_dt_max(laws: Laws, m_min: float) -> float:
     w2, dtau2 = float(out["w2"]), float(out["dtau2"])
     b = laws.functions["bound_start"](kp=50.0, kv=10.0, qlyap=10.0, gamma=10.0,
                                       **{"lambda": np.ones(n)}, m_min=m_min, m_k=1.0, w2=w2,
-                                      dtau2=dtau2)["bound"]
+                                      dtau2=dtau2, eps=EPS_DOUBLE)["bound"]
     b = np.array(b, dtype=float).reshape(-1)
-    u_at = BOUND.index("u")
+    at = BOUND.index(STATE[0])
     for _ in range(NEWTON_STEPS):
-        b[u_at] = float(laws.functions["bound_newton"](bound=b)["u"])
+        out = laws.functions["bound_newton"](bound=b)
+        b[at:at + len(STATE)] = np.r_[np.array(out["state"], dtype=float).ravel(),
+                                      float(out["done"])]
     return float(laws.functions["bound_finish"](bound=b)["dt_max"])
 
 

@@ -39,8 +39,8 @@ def sample(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
     Ranges: q +-1.5 rad, qd +-2 rad/s, r +-50, torques +-1, Theta +-0.5, K_tau +-1; gains,
     tau_max, m_min, dt, p log-uniform (see ``_LOG``); delta = tau_max * U(0.01, 0.9);
     mu = 0 with probability 0.1, else 10^U(-2, 2); masks all ones with probability 0.3, else
-    0/1 entries; m_k = 1 (leader) or 10^U(-3, 0); a step-bound state from sampled gains after a
-    random number of Newton steps.
+    0/1 entries; m_k = 1 (leader) or 10^U(-3, 0); eps the double or the float machine epsilon;
+    a step-bound state from sampled gains after a random number of Newton steps.
     """
     vals: dict[str, np.ndarray] = {}
     for i, name in enumerate(f.name_in()):
@@ -67,6 +67,8 @@ def _draw(kernel: str, name: str, k: int, rng: np.random.Generator) -> np.ndarra
         return np.ones(k) if rng.random() < 0.3 else rng.integers(0, 2, k).astype(float)
     if name == "m_k":
         return np.ones(k) if rng.random() < 0.5 else 10.0 ** rng.uniform(-3.0, 0.0, k)
+    if name == "eps":  # machine epsilon of the double or the float library
+        return np.full(k, 2.0**-52 if rng.random() < 0.5 else 2.0**-23)
     if name == "bound":
         return _bound(rng)
     raise KeyError(f"{kernel}: no sampling rule for input {name}")
@@ -126,13 +128,16 @@ def _bound_kernels() -> tuple[ca.Function, ca.Function]:
 
 
 def _bound(rng: np.random.Generator) -> np.ndarray:
-    """A step-bound state: bound_start of sampled gains, then 0..NEWTON_STEPS Newton steps."""
-    from .stability import NEWTON_STEPS
+    """A step-bound state: bound_start of sampled gains, then 0..3 Newton steps (the state
+    converges in a few; once done it no longer changes)."""
+    from .laws import BOUND
+    from .stability import STATE
 
     start, newton = _bound_kernels()
     b = evaluate(start, sample(start, rng))[0]
-    for _ in range(int(rng.integers(0, NEWTON_STEPS + 1))):
-        b[7] = evaluate(newton, [b])[0][0]
+    at = BOUND.index(STATE[0])
+    for _ in range(int(rng.integers(0, 4))):
+        b[at:at + len(STATE)] = np.concatenate(evaluate(newton, [b]))
     return b
 
 

@@ -36,6 +36,7 @@ from ..derivation import Derivation
 from .casadi_expr import Walker
 from .errors import CodegenError
 from .stability import (
+    STATE,
     bound_finish,
     bound_newton,
     bound_start,
@@ -53,8 +54,9 @@ INVERTING: dict[str, tuple[tuple[str, str], ...]] = {
     "ideal_follower": (("p_j", "q"), ("p_i", "q_i")),
 }
 
-# Entries of the bound vector (then E(0), the g = 0 bound); "u" is the Newton iterate.
-BOUND = ("a2", "a1", "a0", "P", "aQ", "sgn", "hi", "u")
+# Entries of the bound vector (then E(0), the g = 0 bound); its last three are the Newton state
+# that bound_newton returns (stability.STATE).
+BOUND = ("a2", "a1", "a0", "sig", "tol", *STATE)
 
 # (block key, regressor name, signal) of the leader (17) and the follower (35) laws.
 LEADER_BLOCKS = (("M", "M"), ("C", "C"), ("G", "G"))
@@ -312,22 +314,23 @@ def bound_functions(prefix: str, n: int = 3) -> dict[str, ca.Function]:
     """The step-bound kernels ``<prefix>_kernel_bound_{start,newton,finish}`` (n: length of
     lambda). The bound vector is BOUND, then E(0) (the g = 0 bound, closed form)."""
     sym = ca.SX.sym
-    v = {k: sym(k) for k in ("kp", "kv", "qlyap", "gamma", "m_min", "m_k", "w2", "dtau2")}
+    v = {k: sym(k) for k in ("kp", "kv", "qlyap", "gamma", "m_min", "m_k", "w2", "dtau2",
+                             "eps")}
     v["lambda"] = sym("lambda", n)
     p12, p22 = p_blocks(v["kp"], v["kv"], v["qlyap"])
     g = g_upper(v["gamma"], v["lambda"], v["m_min"], v["m_k"], v["w2"], v["dtau2"])
-    st = bound_start(v["kv"], v["kp"], p12, p22, g)
+    st = bound_start(v["kv"], v["kp"], p12, p22, g, v["eps"])
     bvec = ca.vertcat(*[st[k] for k in BOUND], quadratic_bound(v["kv"], v["kp"]))
-    names = ("kp", "kv", "qlyap", "gamma", "lambda", "m_min", "m_k", "w2", "dtau2")
+    names = ("kp", "kv", "qlyap", "gamma", "lambda", "m_min", "m_k", "w2", "dtau2", "eps")
     bsym = sym("bound", len(BOUND) + 1)
     bd = dict(zip(BOUND, ca.vertsplit(bsym), strict=False))
     return {
         "bound_start": _fn(f"{prefix}_kernel_bound_start", [(k, v[k]) for k in names],
                            [("bound", bvec)]),
         "bound_newton": _fn(f"{prefix}_kernel_bound_newton", [("bound", bsym)],
-                            [("u", bound_newton(bd["u"], bd["P"], bd["aQ"], bd["hi"]))]),
+                            list(zip(("state", "done"), bound_newton(bd), strict=True))),
         "bound_finish": _fn(f"{prefix}_kernel_bound_finish", [("bound", bsym)],
-                            [("dt_max", ca.fmin(bound_finish(bd, bd["u"]), bsym[len(BOUND)]))]),
+                            [("dt_max", ca.fmin(bound_finish(bd), bsym[len(BOUND)]))]),
     }
 
 

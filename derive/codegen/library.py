@@ -16,7 +16,7 @@ from ..resources import TEMPLATES
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws
 from .layout import DEFAULT_STRUCTURE, STRUCTURES, masks
-from .stability import NEWTON_STEPS
+from .stability import NEWTON_STEPS, STATE
 
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
 # Checked as a whole before any kernel call (check_gains/check_limits, leader/follower_finite).
@@ -26,7 +26,7 @@ CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->", "mask->")
 _GAINS = {"kp": "&g->kp", "kv": "&g->kv", "qlyap": "&g->q", "gamma": "&g->gamma",
           "lambda": "g->lambda", "tau_max": "lim->tau_max", "delta": "lim->delta",
           "mu": "&lim->mu", "m_min": "&lim->m_min", "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2",
-          "m_k": "&m_k"}
+          "m_k": "&m_k", "eps": "&eps"}
 _LEADER_IN = {"q": "x->q", "qd": "x->qd", "r": "r", "qm": "est->qm", "qdm": "est->qdm",
               "K_tau": "est->K_tau", **_GAINS}
 _FOLLOWER_IN = {"q": "xj->q", "qd": "xj->qd", "q_i": "xi->q", "qd_i": "xi->qd",
@@ -115,7 +115,8 @@ def calls(laws: Laws) -> dict[str, Call]:
         "leader": _call(laws, "leader_control_rates", {**_LEADER_IN, **_masks(laws.leader_blocks)},
                         {**_OUT, **energy}),
         "bound_start": _call(laws, "bound_start", _GAINS, {"bound": "b"}),
-        "bound_newton": _call(laws, "bound_newton", {"bound": "b"}, {"u": "&u"}),
+        "bound_newton": _call(laws, "bound_newton", {"bound": "b"},
+                              {"state": "next", "done": f"&next[{len(STATE) - 1}]"}),
         "bound_finish": _call(laws, "bound_finish", {"bound": "b"}, {"dt_max": "h"}),
         "plant": _call(laws, "plant", {"q": "x->q", "qd": "x->qd", "tau": "tau", "p": "p"},
                        {"dq": "d.q", "dqd": "d.qd", "piv": "piv"}),
@@ -162,7 +163,9 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "c99": C99,
         "newton_steps": NEWTON_STEPS,
         "bound_len": len(BOUND) + 1,
-        "bound_u": BOUND.index("u"),
+        "bound_state": BOUND.index(STATE[0]),
+        "bound_done": BOUND.index("done"),
+        "state_len": len(STATE),
         "structures": STRUCTURES,
         "default_structure": DEFAULT_STRUCTURE,
         "fast_math_refusal": fast_math_refusal(laws.system),

@@ -26,6 +26,8 @@ vectors where M(p, q) is positive definite; where it is not (golden vectors of t
 kernels are drawn off the domain too) the pivots after the first non-positive one are
 meaningless by construction (``derive.codegen.laws.ldl_pivots``) and are not compared in float
 (the double build still matches them bit for bit). The other outputs keep the full-scale rule.
+Decision outputs (``DECISIONS``: the 0/1 convergence test of the step bound's Newton step) are
+threshold tests that float rounding may flip; they too are matched bit for bit in double only.
 """
 
 from __future__ import annotations
@@ -181,6 +183,10 @@ def _split(flat: list[float], sizes: list[int]) -> list[np.ndarray]:
 
 
 PIVOTS = {"mass_matrix": ("p", "q"), "plant": ("p", "q")}  # kernel -> its M(p, q) inputs
+# Decisions (0/1 outputs): a threshold test that float rounding may flip; bit for bit in double,
+# not compared in float (the step bound's convergence test: its float loop is checked end to end
+# by the PIL, host against target).
+DECISIONS = {"bound_newton": "done"}
 
 
 def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) -> dict:
@@ -228,6 +234,9 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
                             [refs[piv_at]], [fgots[piv_at]], kappa))
                     refs = refs[:piv_at] + refs[piv_at + 1:]
                     fgots = fgots[:piv_at] + fgots[piv_at + 1:]
+                if entry in DECISIONS:
+                    at = out_names.index(DECISIONS[entry])
+                    refs, fgots = refs[:at] + refs[at + 1:], fgots[:at] + fgots[at + 1:]
                 ref, fgot = np.concatenate(refs), np.concatenate(fgots)
                 scale = max(scale, float(np.max(np.abs(ref))))
                 err = max(err, float(np.max(np.abs(fgot - ref))))

@@ -15,11 +15,12 @@ reach y are pure integrators (eigenvalue 0). Per eigenvalue g of G the character
 
 which is Hurwitz for every g >= 0 (k_v p22 > p12). Forward Euler with step h is stable for a root
 lambda iff |1 + h lambda| < 1, i.e. h < 2 Re(-lambda) / |lambda|^2; the bound is the minimum over
-the three roots, found without libm transcendentals (a fixed number of monotone Newton steps on
-the depressed cubic, then deflation; see :func:`euler_bound`). Accuracy, tested against 40-digit
-mpmath roots: relative error <= 1e-8 (observed 1.4e-9) over random gains and g in
-[1e-6, 1e10]; <= 1e-8 also 1e-6 away from a triple root, where the roots themselves are
-ill-conditioned (observed 1.2e-10). G is bounded by
+the three roots, found without libm transcendentals (monotone Newton steps on the cubic from a
+start next to its real root, stopped by a convergence test, then deflation; see
+:func:`euler_bound`). Accuracy, tested against 40-digit mpmath roots: relative error <= 1e-8
+(observed 1.8e-9) over random gains and g in [1e-6, 1e10]; <= 1e-8 also 1e-6 away from a triple
+root and 1e-10 to 1e-4 away from a double root, where the roots themselves are ill-conditioned.
+G is bounded by
 g <= gamma W2 / m_min + lambda_max |Delta_tau|^2 / m_K with W2 = sum_k |w_k|^2 and m_K = 1 for a
 leader, m_min for a follower (its K~ enters through M_i^-1). The bound is evaluated at that upper
 g and at g = 0 (the reference model alone: h < k_v / k_p when k_v^2 < 4 k_p) and the minimum is
@@ -48,38 +49,52 @@ def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
     return walker.scalar(p12), walker.scalar(p22)
 
 
-NEWTON_STEPS = 32  # fixed count; monotone convergence (see euler_bound), accuracy in the tests
+NEWTON_STEPS = 48  # loop cap (observed: median 1, at most 9; 20 next to a triple root, 33 on it)
+TOL_ULPS = 64  # convergence test: predicted remaining error <= TOL_ULPS * eps * |s|
+EPS_DOUBLE = 2.0**-52  # DBL_EPSILON: the eps of the double library (FLT_EPSILON for float)
+
+# The Newton state of the bound vector: iterate s, last step, done flag (0/1).
+STATE = ("s", "prev", "done")
 
 
-def bound_start(kv: ca.SX, kp: ca.SX, p12: ca.SX, p22: ca.SX, g: ca.SX) -> dict[str, ca.SX]:
-    """Coefficients and Newton start of :func:`euler_bound` (see there): a2, a1, a0, P, |Q|,
-    sign(Q), the bracket end hi and u0."""
+def bound_start(kv: ca.SX, kp: ca.SX, p12: ca.SX, p22: ca.SX, g: ca.SX,
+                eps: ca.SX) -> dict[str, ca.SX]:
+    """Coefficients a2, a1, a0 of the cubic, the side sig of its Newton iteration, the
+    convergence tolerance tol = TOL_ULPS eps, and the Newton state after the first step
+    (see :func:`euler_bound`)."""
     a2, a1, a0 = kv, kp + g * p22, g * p12
-    P = a1 - a2 * a2 / 3
-    Qc = 2 * a2 * a2 * a2 / 27 - a2 * a1 / 3 + a0
-    return {"a2": a2, "a1": a1, "a0": a0, "P": P, "aQ": ca.fabs(Qc),
-            "sgn": ca.if_else(Qc >= 0, 1, -1), "hi": -ca.sqrt(ca.fmax(-P, 0) / 3),
-            "u": -(ca.fmax(2 * a2, a0 / ca.fmax(a1, TINY)) + a2 / 3)}
+    up = 2 * a2 * a2 * a2 / 27 - a2 * a1 / 3 + a0 >= 0  # p(-a2/3) >= 0: real root left of it
+    step_up = (a0 - a1 * a2) / (a2 * a2 + a1)  # p(-a2) / p'(-a2)
+    step_down = a0 / ca.fmax(a1, TINY)  # p(0) / p'(0)
+    return {"a2": a2, "a1": a1, "a0": a0, "sig": ca.if_else(up, 1, -1), "tol": TOL_ULPS * eps,
+            "s": ca.if_else(up, -a2 - step_up, -step_down),
+            "prev": ca.if_else(up, step_up, step_down), "done": ca.SX(0)}
 
 
-def bound_newton(u: ca.SX, P: ca.SX, aQ: ca.SX, hi: ca.SX) -> ca.SX:
-    """One monotone step on f(u) = u^3 + P u + |Q| (triple step when it stays bracketed)."""
-    f = (u * u + P) * u + aQ
-    step = f / ca.fmax(3 * u * u + P, TINY)
-    ut = u - 3 * step
-    ft = (ut * ut + P) * ut + aQ
-    return ca.if_else(ca.logic_and(ut <= hi, ft <= 0), ut, u - step)
+def bound_newton(b: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """One Newton step on the cubic: the next state ((s, prev), done), unchanged once done.
+
+    Done when the step no longer moves toward the root (sig step >= 0: converged to rounding)
+    or when its predicted remaining error |step|^3 / prev^2 (quadratic convergence: step^2 K
+    with K = |step| / prev^2; linear convergence with ratio rho: rho |step|) is at most
+    tol |s|."""
+    s, a2, a1, a0 = b["s"], b["a2"], b["a1"], b["a0"]
+    p = ((s + a2) * s + a1) * s + a0
+    dp = (3 * s + 2 * a2) * s + a1
+    step = p / ca.fmax(dp, TINY)
+    s1 = s - step
+    prev = b["prev"]
+    conv = ca.logic_or(ca.logic_not(b["sig"] * step < 0),
+                       ca.fabs(step) * step * step <= b["tol"] * ca.fabs(s1) * prev * prev)
+    done = b["done"] != 0
+    return (ca.vertcat(ca.if_else(done, s, s1), ca.if_else(done, b["prev"], step)),
+            ca.if_else(ca.logic_or(done, conv), 1, 0))
 
 
-def bound_finish(b: dict[str, ca.SX], u: ca.SX) -> ca.SX:
-    """Polish the real root, deflate, and return the step bound (see :func:`euler_bound`)."""
+def bound_finish(b: dict[str, ca.SX]) -> ca.SX:
+    """Deflate the real root s and return the step bound (see :func:`euler_bound`)."""
     a2, a1, a0 = b["a2"], b["a1"], b["a0"]
-    lam1 = b["sgn"] * u - a2 / 3
-    for _ in range(2):  # Newton polish on the original cubic
-        dp = (3 * lam1 + 2 * a2) * lam1 + a1
-        lam1 = lam1 - ((lam1 + a2) * lam1 * lam1 + a1 * lam1 + a0) / ca.if_else(
-            ca.fabs(dp) > TINY, dp, TINY)
-    lam1 = ca.fmin(lam1, -TINY)  # real roots are negative (Hurwitz)
+    lam1 = ca.fmin(b["s"], -TINY)  # real roots are negative (Hurwitz)
     h_real = 2 / ca.fabs(lam1)
     # deflated quadratic s^2 + b s + c (b = a2 + r > 0, c = -a0 / r > 0 for a Hurwitz cubic)
     bb = ca.fabs(a2 + lam1)
@@ -98,31 +113,31 @@ def quadratic_bound(a2: ca.SX, a1: ca.SX) -> ca.SX:
     return ca.if_else(disc < 0, a2 / a1, 4 / (a2 + ca.sqrt(ca.fmax(disc, 0))))
 
 
-def euler_bound(kv: ca.SX, kp: ca.SX, p12: ca.SX, p22: ca.SX, g: ca.SX) -> ca.SX:
-    """Largest forward-Euler step (s) for s^3 + k_v s^2 + (k_p + g p22) s + g p12 (see module).
+def euler_bound(kv: ca.SX, kp: ca.SX, p12: ca.SX, p22: ca.SX, g: ca.SX,
+                eps: ca.SX | float = EPS_DOUBLE) -> ca.SX:
+    """Largest forward-Euler step (s) for p(s) = s^3 + k_v s^2 + (k_p + g p22) s + g p12 (see
+    module); eps: the machine epsilon of the real type the kernels run in.
 
     Only +, -, *, /, sqrt, fabs, fmin, fmax (correctly rounded in IEEE 754, so the generated C
-    gives the same bits with any libm). One real root r: with t = s + a2/3 the depressed cubic
-    t^3 + P t + Q, sign-normalized to f(u) = u^3 + P u + |Q| (t = sign(Q) u), has its
-    largest-magnitude root u* < 0 left of its local maximum, where f is concave and increasing.
-    All real roots of the cubic lie in (-B, 0), B = max(2 a2, a0 / a1) (for x >= B,
-    p(-x) < 0), so u0 = -(B + a2/3) <= u*, and Newton from u0 increases monotonically to u*
-    without overshoot. Each of the NEWTON_STEPS steps tries the triple step u - 3 f/f' (exact for
-    a pure cube, the slow near-triple-root case) and keeps it only if it stays in the bracket
-    (u <= -sqrt(max(-P, 0)/3), f(u) <= 0, hence still <= u*), else takes the Newton step. Two
-    Newton steps on the original cubic polish r (P, Q lose digits by cancellation); the other two
-    roots are those of the deflated s^2 + (a2 + r) s - a0 / r.
+    gives the same bits with any libm). The real roots lie in (-a2, 0) (Hurwitz: each real root
+    is -a2 minus the real parts of the other two). p is convex right of its inflection point
+    -a2/3 and concave left of it. If p(-a2/3) >= 0 the real root r wanted (the only one, or the
+    leftmost) is left of -a2/3, where p is concave and increasing: Newton from -a2 increases
+    monotonically to r. Otherwise r (the only one, or the rightmost) is right of -a2/3, where p
+    is convex and increasing: Newton from 0 decreases monotonically to r. The first step is
+    done in :func:`bound_start`; each :func:`bound_newton` step stops by its convergence test;
+    the other two roots are those of the deflated s^2 + (a2 + r) s - a0 / r.
 
     This unrolled composition of :func:`bound_start`, NEWTON_STEPS x :func:`bound_newton` and
     :func:`bound_finish` is the reference; the generated C runs the same three kernels with the
-    Newton steps as a loop in the wrapper that stops at a fixed point u_{k+1} == u_k (every
-    further step would return the same bits), so both give identical results (tested).
+    Newton steps as a loop in the wrapper that stops once done (every further step returns the
+    same state), so both give identical results (tested).
     """
-    b = bound_start(kv, kp, p12, p22, g)
-    u = b["u"]
+    b = bound_start(kv, kp, p12, p22, g, ca.SX(eps) if isinstance(eps, float) else eps)
     for _ in range(NEWTON_STEPS):
-        u = bound_newton(u, b["P"], b["aQ"], b["hi"])
-    return bound_finish(b, u)
+        state, done = bound_newton(b)
+        b = {**b, **dict(zip(STATE, [*ca.vertsplit(state), done], strict=True))}
+    return bound_finish(b)
 
 
 def g_upper(gamma: ca.SX, lam: ca.SX, m_min: ca.SX, m_k: ca.SX, w2: ca.SX,
@@ -137,9 +152,9 @@ def g_upper(gamma: ca.SX, lam: ca.SX, m_min: ca.SX, m_k: ca.SX, w2: ca.SX,
 
 
 def step_bound(kp: ca.SX, kv: ca.SX, qq: ca.SX, gamma: ca.SX, lam: ca.SX, m_min: ca.SX,
-               w2: ca.SX, dtau2: ca.SX, follower: bool) -> ca.SX:
+               w2: ca.SX, dtau2: ca.SX, follower: bool, eps: float = EPS_DOUBLE) -> ca.SX:
     """dt_max (s) for gains, lambda (n), m_min (lower bound of eig M over the parameter set),
     W2 = sum_k |w_k|^2 and |Delta_tau_ad|^2 (see module docstring)."""
     p12, p22 = p_blocks(kp, kv, qq)
     g = g_upper(gamma, lam, m_min, m_min if follower else ca.SX(1), w2, dtau2)
-    return ca.fmin(euler_bound(kv, kp, p12, p22, g), euler_bound(kv, kp, p12, p22, ca.SX(0)))
+    return ca.fmin(euler_bound(kv, kp, p12, p22, g, eps), quadratic_bound(kv, kp))

@@ -28,13 +28,13 @@ int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacec
 #define spacecraft_kernel_follower_control_rates_SZ_IW 0
 #define spacecraft_kernel_follower_control_rates_SZ_W 0
 int spacecraft_kernel_bound_start(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
-#define spacecraft_kernel_bound_start_SZ_ARG 9
+#define spacecraft_kernel_bound_start_SZ_ARG 10
 #define spacecraft_kernel_bound_start_SZ_RES 1
 #define spacecraft_kernel_bound_start_SZ_IW 0
 #define spacecraft_kernel_bound_start_SZ_W 0
 int spacecraft_kernel_bound_newton(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
 #define spacecraft_kernel_bound_newton_SZ_ARG 1
-#define spacecraft_kernel_bound_newton_SZ_RES 1
+#define spacecraft_kernel_bound_newton_SZ_RES 2
 #define spacecraft_kernel_bound_newton_SZ_IW 0
 #define spacecraft_kernel_bound_newton_SZ_W 0
 int spacecraft_kernel_bound_finish(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem);
