@@ -50,7 +50,7 @@ def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 NEWTON_STEPS = 48  # loop cap (observed: median 1, at most 9; 20 next to a triple root, 33 on it)
-TOL_ULPS = 64  # convergence test: predicted remaining error <= TOL_ULPS * eps * |s|
+TOL_ULPS = 256  # convergence test: predicted remaining error <= TOL_ULPS * eps * |s|
 EPS_DOUBLE = 2.0**-52  # DBL_EPSILON: the eps of the double library (FLT_EPSILON for float)
 
 # The Newton state of the bound vector: iterate s, last step, done flag (0/1).
@@ -144,11 +144,12 @@ def g_upper(gamma: ca.SX, lam: ca.SX, m_min: ca.SX, m_k: ca.SX, w2: ca.SX,
             dtau2: ca.SX) -> ca.SX:
     """Upper bound of the eigenvalues of G: gamma W2 / m_min + lambda_max |dtau|^2 / m_K
     (m_K = 1 for a leader, m_min for a follower; x / 1 == x exactly, so one expression serves
-    both)."""
+    both). The divisions involve gains only, so they run before the kernel's W2 and |dtau|^2
+    arrive (off the step's critical path)."""
     lam_max = lam[0]
     for i in range(1, lam.numel()):
         lam_max = ca.fmax(lam_max, lam[i])
-    return gamma * w2 / m_min + lam_max * dtau2 / m_k
+    return w2 * (gamma / m_min) + dtau2 * (lam_max / m_k)
 
 
 def step_bound(kp: ca.SX, kv: ca.SX, qq: ca.SX, gamma: ca.SX, lam: ca.SX, m_min: ca.SX,

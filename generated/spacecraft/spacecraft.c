@@ -274,20 +274,31 @@ spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spac
 }
 
 /* Forward Euler x + dt dx of the adapted entries (mask 1); masked-out entries keep their bits.
- * next may be dx (in place). */
-static void euler_masked(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, const spacecraft_real *mask,
-                         spacecraft_real dt, int len) {
-  int i;
+ * next may be dx (in place). Returns 1 if a new entry is not finite (checked as it is written),
+ * else 0. */
+static int euler_masked(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, const spacecraft_real *mask,
+                        spacecraft_real dt, int len) {
+  int i, bad = 0;
   for (i = 0; i < len; ++i) {
-    next[i] = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+    spacecraft_real v = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+    next[i] = v;
+    if (!is_finite(v)) {
+      bad = 1;
+    }
   }
+  return bad;
 }
 
-static void euler(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, spacecraft_real dt, int len) {
-  int i;
+static int euler(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, spacecraft_real dt, int len) {
+  int i, bad = 0;
   for (i = 0; i < len; ++i) {
-    next[i] = x[i] + dt * dx[i];
+    spacecraft_real v = x[i] + dt * dx[i];
+    next[i] = v;
+    if (!is_finite(v)) {
+      bad = 1;
+    }
   }
+  return bad;
 }
 
 static int output_finite(const spacecraft_output_t *o) {
@@ -636,12 +647,13 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
     return st;
   }
   if (st == SPACECRAFT_OK) {
-    euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
-    euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_THETA_C_LEN);
-    euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_NQ * SPACECRAFT_NQ);
-    euler(d.qm, est->qm, d.qm, dt, SPACECRAFT_NQ);
-    euler(d.qdm, est->qdm, d.qdm, dt, SPACECRAFT_NQ);
-    if (!leader_finite(&d)) {  /* d now holds the new estimates */
+    int bad = 0;
+    bad += euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
+    bad += euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_THETA_C_LEN);
+    bad += euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_NQ * SPACECRAFT_NQ);
+    bad += euler(d.qm, est->qm, d.qm, dt, SPACECRAFT_NQ);
+    bad += euler(d.qdm, est->qdm, d.qdm, dt, SPACECRAFT_NQ);
+    if (bad != 0) {  /* d now holds the new estimates, one of them not finite */
       st = SPACECRAFT_E_RESULT;
     }
   }
@@ -773,12 +785,13 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
     return st;
   }
   if (st == SPACECRAFT_OK) {
-    euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
-    euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_THETA_C_LEN);
-    euler_masked(d.Theta_L, est->Theta_L, d.Theta_L, mask->Theta_L, dt, SPACECRAFT_THETA_L_LEN);
-    euler_masked(d.Theta_MC, est->Theta_MC, d.Theta_MC, mask->Theta_MC, dt, SPACECRAFT_THETA_MC_LEN);
-    euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_NQ * SPACECRAFT_NQ);
-    if (!follower_finite(&d)) {  /* d now holds the new estimates */
+    int bad = 0;
+    bad += euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_THETA_M_LEN);
+    bad += euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_THETA_C_LEN);
+    bad += euler_masked(d.Theta_L, est->Theta_L, d.Theta_L, mask->Theta_L, dt, SPACECRAFT_THETA_L_LEN);
+    bad += euler_masked(d.Theta_MC, est->Theta_MC, d.Theta_MC, mask->Theta_MC, dt, SPACECRAFT_THETA_MC_LEN);
+    bad += euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_NQ * SPACECRAFT_NQ);
+    if (bad != 0) {  /* d now holds the new estimates, one of them not finite */
       st = SPACECRAFT_E_RESULT;
     }
   }

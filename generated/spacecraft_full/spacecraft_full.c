@@ -283,20 +283,31 @@ spacecraft_full_status_t spacecraft_full_follower_mask_init(spacecraft_full_stru
 }
 
 /* Forward Euler x + dt dx of the adapted entries (mask 1); masked-out entries keep their bits.
- * next may be dx (in place). */
-static void euler_masked(spacecraft_full_real *next, const spacecraft_full_real *x, const spacecraft_full_real *dx, const spacecraft_full_real *mask,
-                         spacecraft_full_real dt, int len) {
-  int i;
+ * next may be dx (in place). Returns 1 if a new entry is not finite (checked as it is written),
+ * else 0. */
+static int euler_masked(spacecraft_full_real *next, const spacecraft_full_real *x, const spacecraft_full_real *dx, const spacecraft_full_real *mask,
+                        spacecraft_full_real dt, int len) {
+  int i, bad = 0;
   for (i = 0; i < len; ++i) {
-    next[i] = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+    spacecraft_full_real v = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+    next[i] = v;
+    if (!is_finite(v)) {
+      bad = 1;
+    }
   }
+  return bad;
 }
 
-static void euler(spacecraft_full_real *next, const spacecraft_full_real *x, const spacecraft_full_real *dx, spacecraft_full_real dt, int len) {
-  int i;
+static int euler(spacecraft_full_real *next, const spacecraft_full_real *x, const spacecraft_full_real *dx, spacecraft_full_real dt, int len) {
+  int i, bad = 0;
   for (i = 0; i < len; ++i) {
-    next[i] = x[i] + dt * dx[i];
+    spacecraft_full_real v = x[i] + dt * dx[i];
+    next[i] = v;
+    if (!is_finite(v)) {
+      bad = 1;
+    }
   }
+  return bad;
 }
 
 static int output_finite(const spacecraft_full_output_t *o) {
@@ -645,12 +656,13 @@ spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state
     return st;
   }
   if (st == SPACECRAFT_FULL_OK) {
-    euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_FULL_THETA_M_LEN);
-    euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_FULL_THETA_C_LEN);
-    euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_FULL_NQ * SPACECRAFT_FULL_NQ);
-    euler(d.qm, est->qm, d.qm, dt, SPACECRAFT_FULL_NQ);
-    euler(d.qdm, est->qdm, d.qdm, dt, SPACECRAFT_FULL_NQ);
-    if (!leader_finite(&d)) {  /* d now holds the new estimates */
+    int bad = 0;
+    bad += euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_FULL_THETA_M_LEN);
+    bad += euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_FULL_THETA_C_LEN);
+    bad += euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_FULL_NQ * SPACECRAFT_FULL_NQ);
+    bad += euler(d.qm, est->qm, d.qm, dt, SPACECRAFT_FULL_NQ);
+    bad += euler(d.qdm, est->qdm, d.qdm, dt, SPACECRAFT_FULL_NQ);
+    if (bad != 0) {  /* d now holds the new estimates, one of them not finite */
       st = SPACECRAFT_FULL_E_RESULT;
     }
   }
@@ -782,12 +794,13 @@ spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_sta
     return st;
   }
   if (st == SPACECRAFT_FULL_OK) {
-    euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_FULL_THETA_M_LEN);
-    euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_FULL_THETA_C_LEN);
-    euler_masked(d.Theta_L, est->Theta_L, d.Theta_L, mask->Theta_L, dt, SPACECRAFT_FULL_THETA_L_LEN);
-    euler_masked(d.Theta_MC, est->Theta_MC, d.Theta_MC, mask->Theta_MC, dt, SPACECRAFT_FULL_THETA_MC_LEN);
-    euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_FULL_NQ * SPACECRAFT_FULL_NQ);
-    if (!follower_finite(&d)) {  /* d now holds the new estimates */
+    int bad = 0;
+    bad += euler_masked(d.Theta_M, est->Theta_M, d.Theta_M, mask->Theta_M, dt, SPACECRAFT_FULL_THETA_M_LEN);
+    bad += euler_masked(d.Theta_C, est->Theta_C, d.Theta_C, mask->Theta_C, dt, SPACECRAFT_FULL_THETA_C_LEN);
+    bad += euler_masked(d.Theta_L, est->Theta_L, d.Theta_L, mask->Theta_L, dt, SPACECRAFT_FULL_THETA_L_LEN);
+    bad += euler_masked(d.Theta_MC, est->Theta_MC, d.Theta_MC, mask->Theta_MC, dt, SPACECRAFT_FULL_THETA_MC_LEN);
+    bad += euler(d.K_tau, est->K_tau, d.K_tau, dt, SPACECRAFT_FULL_NQ * SPACECRAFT_FULL_NQ);
+    if (bad != 0) {  /* d now holds the new estimates, one of them not finite */
       st = SPACECRAFT_FULL_E_RESULT;
     }
   }
