@@ -59,7 +59,7 @@ clean:  ## remove the virtual environment, caches and build outputs
 	rm -rf $(VENV) out build .pytest_cache .ruff_cache *.egg-info
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
-.PHONY: check-generated update-generated bench-c
+.PHONY: check-generated update-generated bench-c bench-step
 # Systems whose whole generated tree (C library included) is committed under generated/.
 COMMITTED_SYSTEMS := spacecraft spacecraft_full
 # Systems whose derivation reports alone are committed (required checks fail: no C library
@@ -84,6 +84,9 @@ update-generated: $(STAMP)  ## rewrite the committed generated/ trees (spacecraf
 
 bench-c: $(STAMP)  ## ns per call of the generated C entry points, CasADi instructions, x86 Ir per call (valgrind)
 	$(PY) benchmarks/bench_c.py $(if $(shell command -v valgrind),--ir,)
+
+bench-step: $(STAMP)  ## leader_step against the code issue 8 measured at 127 ns (git history), interleaved, ratio
+	$(PY) benchmarks/bench_step.py $(if $(shell command -v valgrind),--ir,)
 
 # Feature fragments (runtime, embedded gates) add their own targets here.
 -include $(sort $(wildcard mk/*.mk))

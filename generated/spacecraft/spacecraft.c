@@ -274,13 +274,20 @@ spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spac
 }
 
 /* Forward Euler x + dt dx of the adapted entries (mask 1); masked-out entries keep their bits.
- * next may be dx (in place). Returns 1 if a new entry is not finite (checked as it is written),
+ * next may be dx (in place). Returns 1 if a new entry is not finite (checked as it is written)
+ * or a mask entry is neither 0 nor 1 (the steps check their mask here, see leader_refusal),
  * else 0. */
 static int euler_masked(spacecraft_real *next, const spacecraft_real *x, const spacecraft_real *dx, const spacecraft_real *mask,
                         spacecraft_real dt, int len) {
   int i, bad = 0;
   for (i = 0; i < len; ++i) {
-    spacecraft_real v = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+    spacecraft_real v = x[i];
+    if (mask[i] != 0) {
+      v = x[i] + dt * dx[i];
+      if (!(mask[i] == 1)) {
+        bad = 1;
+      }
+    }
     next[i] = v;
     if (!is_finite(v)) {
       bad = 1;
@@ -377,15 +384,15 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
 
 /* The leader kernel after every input check, then the result check. Writes the caller's
  * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). for_step: the step
- * checks the estimates once, after its update (see leader_refusal), and uses the rates only
- * through it, so neither the estimates nor the rates are checked here. */
+ * checks its mask and the estimates once, in its update (see leader_refusal), and uses the
+ * rates only through it, so neither the mask, the estimates nor the rates are checked here. */
 static spacecraft_status_t leader_eval(const spacecraft_state_t *x, const spacecraft_real r[SPACECRAFT_NQ],
     const spacecraft_gains_t *g, const spacecraft_limits_t *lim,
     const spacecraft_leader_mask_t *mask, const spacecraft_leader_t *est,
     spacecraft_output_t *o, spacecraft_leader_t *d, spacecraft_real *w2, spacecraft_real *dtau2,
     int for_step) {
   spacecraft_status_t st = SPACECRAFT_OK;
-  if (!leader_mask_ok(mask)) {
+  if (!for_step && !leader_mask_ok(mask)) {
     return SPACECRAFT_E_MASK;
   }
   st = check_common(g, lim);
@@ -456,7 +463,7 @@ static spacecraft_status_t follower_eval(const spacecraft_state_t *xj, const spa
     spacecraft_output_t *o, spacecraft_follower_t *d, spacecraft_real *w2, spacecraft_real *dtau2,
     int for_step) {
   spacecraft_status_t st = SPACECRAFT_OK;
-  if (!follower_mask_ok(mask)) {
+  if (!for_step && !follower_mask_ok(mask)) {
     return SPACECRAFT_E_MASK;
   }
   st = check_common(g, lim);
@@ -598,11 +605,16 @@ spacecraft_status_t spacecraft_leader_control_rates(const spacecraft_state_t *x,
   return SPACECRAFT_OK;
 }
 
-/* The step checks the estimates once, after its update: a non-finite estimate makes its update
- * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
- * estimates. A refusal after the gain/limit checks is reported as the other entry points report
- * it: E_NONFINITE when an estimate is not finite. */
-static spacecraft_status_t leader_refusal(spacecraft_status_t st, const spacecraft_leader_t *est) {
+/* The step checks its mask and the estimates once, in its update: a mask entry other than 0 or
+ * 1 fails there, and a non-finite estimate makes its update non-finite (x + dt dx where adapted,
+ * x kept where masked out), so an OK step had a valid mask and finite estimates. Every refusal
+ * is reported as the other entry points report it: E_MASK when the mask is invalid, else, after
+ * the gain/limit checks, E_NONFINITE when an estimate is not finite. */
+static spacecraft_status_t leader_refusal(spacecraft_status_t st, const spacecraft_leader_mask_t *mask,
+                                   const spacecraft_leader_t *est) {
+  if (!leader_mask_ok(mask)) {
+    return SPACECRAFT_E_MASK;
+  }
   if ((st == SPACECRAFT_E_RESULT || st == SPACECRAFT_E_KERNEL || st == SPACECRAFT_E_DT ||
        st == SPACECRAFT_E_DT_UNSTABLE) && !leader_finite(est)) {
     return SPACECRAFT_E_NONFINITE;
@@ -639,7 +651,7 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
     st = SPACECRAFT_E_RESULT;
   }
   if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
-    st = leader_refusal(SPACECRAFT_E_DT_UNSTABLE, est);
+    st = leader_refusal(SPACECRAFT_E_DT_UNSTABLE, mask, est);
     zero_output(out);
     if (st == SPACECRAFT_E_DT_UNSTABLE) {
       out->dt_max = o.dt_max;
@@ -659,7 +671,7 @@ spacecraft_status_t spacecraft_leader_step(const spacecraft_state_t *x, const sp
   }
   if (st != SPACECRAFT_OK) {
     zero_output(out);
-    return leader_refusal(st, est);
+    return leader_refusal(st, mask, est);
   }
   copy_output(out, &o);
   copy_leader(est, &d);
@@ -735,11 +747,16 @@ spacecraft_status_t spacecraft_follower_control_rates(const spacecraft_state_t *
   return SPACECRAFT_OK;
 }
 
-/* The step checks the estimates once, after its update: a non-finite estimate makes its update
- * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
- * estimates. A refusal after the gain/limit checks is reported as the other entry points report
- * it: E_NONFINITE when an estimate is not finite. */
-static spacecraft_status_t follower_refusal(spacecraft_status_t st, const spacecraft_follower_t *est) {
+/* The step checks its mask and the estimates once, in its update: a mask entry other than 0 or
+ * 1 fails there, and a non-finite estimate makes its update non-finite (x + dt dx where adapted,
+ * x kept where masked out), so an OK step had a valid mask and finite estimates. Every refusal
+ * is reported as the other entry points report it: E_MASK when the mask is invalid, else, after
+ * the gain/limit checks, E_NONFINITE when an estimate is not finite. */
+static spacecraft_status_t follower_refusal(spacecraft_status_t st, const spacecraft_follower_mask_t *mask,
+                                   const spacecraft_follower_t *est) {
+  if (!follower_mask_ok(mask)) {
+    return SPACECRAFT_E_MASK;
+  }
   if ((st == SPACECRAFT_E_RESULT || st == SPACECRAFT_E_KERNEL || st == SPACECRAFT_E_DT ||
        st == SPACECRAFT_E_DT_UNSTABLE) && !follower_finite(est)) {
     return SPACECRAFT_E_NONFINITE;
@@ -777,7 +794,7 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
     st = SPACECRAFT_E_RESULT;
   }
   if (st == SPACECRAFT_OK && !(dt <= o.dt_max)) {
-    st = follower_refusal(SPACECRAFT_E_DT_UNSTABLE, est);
+    st = follower_refusal(SPACECRAFT_E_DT_UNSTABLE, mask, est);
     zero_output(out);
     if (st == SPACECRAFT_E_DT_UNSTABLE) {
       out->dt_max = o.dt_max;
@@ -797,7 +814,7 @@ spacecraft_status_t spacecraft_follower_step(const spacecraft_state_t *xj, const
   }
   if (st != SPACECRAFT_OK) {
     zero_output(out);
-    return follower_refusal(st, est);
+    return follower_refusal(st, mask, est);
   }
   copy_output(out, &o);
   copy_follower(est, &d);

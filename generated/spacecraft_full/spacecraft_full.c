@@ -283,13 +283,20 @@ spacecraft_full_status_t spacecraft_full_follower_mask_init(spacecraft_full_stru
 }
 
 /* Forward Euler x + dt dx of the adapted entries (mask 1); masked-out entries keep their bits.
- * next may be dx (in place). Returns 1 if a new entry is not finite (checked as it is written),
+ * next may be dx (in place). Returns 1 if a new entry is not finite (checked as it is written)
+ * or a mask entry is neither 0 nor 1 (the steps check their mask here, see leader_refusal),
  * else 0. */
 static int euler_masked(spacecraft_full_real *next, const spacecraft_full_real *x, const spacecraft_full_real *dx, const spacecraft_full_real *mask,
                         spacecraft_full_real dt, int len) {
   int i, bad = 0;
   for (i = 0; i < len; ++i) {
-    spacecraft_full_real v = mask[i] != 0 ? x[i] + dt * dx[i] : x[i];
+    spacecraft_full_real v = x[i];
+    if (mask[i] != 0) {
+      v = x[i] + dt * dx[i];
+      if (!(mask[i] == 1)) {
+        bad = 1;
+      }
+    }
     next[i] = v;
     if (!is_finite(v)) {
       bad = 1;
@@ -386,15 +393,15 @@ static int step_bound(const spacecraft_full_gains_t *g, const spacecraft_full_li
 
 /* The leader kernel after every input check, then the result check. Writes the caller's
  * scratch buffers o, d, w2, dtau2 (the caller commits them only on OK). for_step: the step
- * checks the estimates once, after its update (see leader_refusal), and uses the rates only
- * through it, so neither the estimates nor the rates are checked here. */
+ * checks its mask and the estimates once, in its update (see leader_refusal), and uses the
+ * rates only through it, so neither the mask, the estimates nor the rates are checked here. */
 static spacecraft_full_status_t leader_eval(const spacecraft_full_state_t *x, const spacecraft_full_real r[SPACECRAFT_FULL_NQ],
     const spacecraft_full_gains_t *g, const spacecraft_full_limits_t *lim,
     const spacecraft_full_leader_mask_t *mask, const spacecraft_full_leader_t *est,
     spacecraft_full_output_t *o, spacecraft_full_leader_t *d, spacecraft_full_real *w2, spacecraft_full_real *dtau2,
     int for_step) {
   spacecraft_full_status_t st = SPACECRAFT_FULL_OK;
-  if (!leader_mask_ok(mask)) {
+  if (!for_step && !leader_mask_ok(mask)) {
     return SPACECRAFT_FULL_E_MASK;
   }
   st = check_common(g, lim);
@@ -465,7 +472,7 @@ static spacecraft_full_status_t follower_eval(const spacecraft_full_state_t *xj,
     spacecraft_full_output_t *o, spacecraft_full_follower_t *d, spacecraft_full_real *w2, spacecraft_full_real *dtau2,
     int for_step) {
   spacecraft_full_status_t st = SPACECRAFT_FULL_OK;
-  if (!follower_mask_ok(mask)) {
+  if (!for_step && !follower_mask_ok(mask)) {
     return SPACECRAFT_FULL_E_MASK;
   }
   st = check_common(g, lim);
@@ -607,11 +614,16 @@ spacecraft_full_status_t spacecraft_full_leader_control_rates(const spacecraft_f
   return SPACECRAFT_FULL_OK;
 }
 
-/* The step checks the estimates once, after its update: a non-finite estimate makes its update
- * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
- * estimates. A refusal after the gain/limit checks is reported as the other entry points report
- * it: E_NONFINITE when an estimate is not finite. */
-static spacecraft_full_status_t leader_refusal(spacecraft_full_status_t st, const spacecraft_full_leader_t *est) {
+/* The step checks its mask and the estimates once, in its update: a mask entry other than 0 or
+ * 1 fails there, and a non-finite estimate makes its update non-finite (x + dt dx where adapted,
+ * x kept where masked out), so an OK step had a valid mask and finite estimates. Every refusal
+ * is reported as the other entry points report it: E_MASK when the mask is invalid, else, after
+ * the gain/limit checks, E_NONFINITE when an estimate is not finite. */
+static spacecraft_full_status_t leader_refusal(spacecraft_full_status_t st, const spacecraft_full_leader_mask_t *mask,
+                                   const spacecraft_full_leader_t *est) {
+  if (!leader_mask_ok(mask)) {
+    return SPACECRAFT_FULL_E_MASK;
+  }
   if ((st == SPACECRAFT_FULL_E_RESULT || st == SPACECRAFT_FULL_E_KERNEL || st == SPACECRAFT_FULL_E_DT ||
        st == SPACECRAFT_FULL_E_DT_UNSTABLE) && !leader_finite(est)) {
     return SPACECRAFT_FULL_E_NONFINITE;
@@ -648,7 +660,7 @@ spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state
     st = SPACECRAFT_FULL_E_RESULT;
   }
   if (st == SPACECRAFT_FULL_OK && !(dt <= o.dt_max)) {
-    st = leader_refusal(SPACECRAFT_FULL_E_DT_UNSTABLE, est);
+    st = leader_refusal(SPACECRAFT_FULL_E_DT_UNSTABLE, mask, est);
     zero_output(out);
     if (st == SPACECRAFT_FULL_E_DT_UNSTABLE) {
       out->dt_max = o.dt_max;
@@ -668,7 +680,7 @@ spacecraft_full_status_t spacecraft_full_leader_step(const spacecraft_full_state
   }
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
-    return leader_refusal(st, est);
+    return leader_refusal(st, mask, est);
   }
   copy_output(out, &o);
   copy_leader(est, &d);
@@ -744,11 +756,16 @@ spacecraft_full_status_t spacecraft_full_follower_control_rates(const spacecraft
   return SPACECRAFT_FULL_OK;
 }
 
-/* The step checks the estimates once, after its update: a non-finite estimate makes its update
- * non-finite (x + dt dx where adapted, x kept where masked out), so an OK step had finite
- * estimates. A refusal after the gain/limit checks is reported as the other entry points report
- * it: E_NONFINITE when an estimate is not finite. */
-static spacecraft_full_status_t follower_refusal(spacecraft_full_status_t st, const spacecraft_full_follower_t *est) {
+/* The step checks its mask and the estimates once, in its update: a mask entry other than 0 or
+ * 1 fails there, and a non-finite estimate makes its update non-finite (x + dt dx where adapted,
+ * x kept where masked out), so an OK step had a valid mask and finite estimates. Every refusal
+ * is reported as the other entry points report it: E_MASK when the mask is invalid, else, after
+ * the gain/limit checks, E_NONFINITE when an estimate is not finite. */
+static spacecraft_full_status_t follower_refusal(spacecraft_full_status_t st, const spacecraft_full_follower_mask_t *mask,
+                                   const spacecraft_full_follower_t *est) {
+  if (!follower_mask_ok(mask)) {
+    return SPACECRAFT_FULL_E_MASK;
+  }
   if ((st == SPACECRAFT_FULL_E_RESULT || st == SPACECRAFT_FULL_E_KERNEL || st == SPACECRAFT_FULL_E_DT ||
        st == SPACECRAFT_FULL_E_DT_UNSTABLE) && !follower_finite(est)) {
     return SPACECRAFT_FULL_E_NONFINITE;
@@ -786,7 +803,7 @@ spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_sta
     st = SPACECRAFT_FULL_E_RESULT;
   }
   if (st == SPACECRAFT_FULL_OK && !(dt <= o.dt_max)) {
-    st = follower_refusal(SPACECRAFT_FULL_E_DT_UNSTABLE, est);
+    st = follower_refusal(SPACECRAFT_FULL_E_DT_UNSTABLE, mask, est);
     zero_output(out);
     if (st == SPACECRAFT_FULL_E_DT_UNSTABLE) {
       out->dt_max = o.dt_max;
@@ -806,7 +823,7 @@ spacecraft_full_status_t spacecraft_full_follower_step(const spacecraft_full_sta
   }
   if (st != SPACECRAFT_FULL_OK) {
     zero_output(out);
-    return follower_refusal(st, est);
+    return follower_refusal(st, mask, est);
   }
   copy_output(out, &o);
   copy_follower(est, &d);

@@ -308,6 +308,57 @@ static void bad_masks(int which) {
   }
 }
 
+/* A bad mask reports first, whatever else is wrong (the steps check their mask in their
+ * update and classify every refusal): a mask entry of 0.5 or NaN together with a bad gain, a
+ * NaN state, a NaN estimate, dt = 0 or dt over the step bound gives E_MASK, zero torque,
+ * dt_max 0 and the estimates bit-identical, in every entry point. */
+static void mask_precedence(int which) {
+  int b, k, c, len = which % 2 == 0 ? LEN(lmask) : LEN(fmask);
+  char what[96];
+  sprintf(what, "%s mask precedence", NAMES[which]);
+  for (b = 0; b < 2; ++b) {
+    for (k = 0; k < len; ++k) {
+      for (c = 0; c < 5; ++c) {
+        leader_t lead0;
+        follower_t foll0;
+        output_t o;
+        status_t st;
+        reset();
+        if (which % 2 == 0) {
+          ((real *)&lmask)[k] = b == 0 ? (real)0.5 : v_nan;
+        } else {
+          ((real *)&fmask)[k] = b == 0 ? (real)0.5 : v_nan;
+        }
+        if (c == 0) {
+          g.kp = 0;
+        } else if (c == 1) {
+          xi.q[0] = v_nan;
+          xj.q[0] = v_nan;
+        } else if (c == 2) {
+          ((real *)&lead)[0] = v_nan;
+          ((real *)&foll)[0] = v_nan;
+        } else {
+          dt = c == 3 ? 0 : (real)1e30;
+        }
+        memcpy(&lead0, &lead, sizeof lead);
+        memcpy(&foll0, &foll, sizeof foll);
+        fill(o.tau, NQ, 9.0, 0.0);
+        o.dt_max = 9;
+        st = call(which, &o);
+        expect(st == ST(E_MASK), what, k, (int)st);
+        expect(memcmp(&lead0, &lead, sizeof lead) == 0, "mask precedence: estimates changed", k,
+               (int)st);
+        expect(memcmp(&foll0, &foll, sizeof foll) == 0, "mask precedence: estimates changed", k,
+               (int)st);
+        if (which < 4 || which > 5) {
+          expect(zero_torque(&o) && o.dt_max == 0, "mask precedence: outputs not safe", k,
+                 (int)st);
+        }
+      }
+    }
+  }
+}
+
 /* Extreme but finite inputs (|x| up to 1e154 double, 1e19 float, and the largest finite):
  * either OK with every output finite and |tau| <= tau_max, or a refusal (E_RESULT,
  * E_DT_UNSTABLE) with zero torque and estimates bit-identical. Never OK with NaN/Inf. */
@@ -639,6 +690,7 @@ int main(void) {
       nonfinite(which);
       bad_values(which);
       bad_masks(which);
+      mask_precedence(which);
       subnormals(which);
       extremes(which);
       if (which < 2) {
