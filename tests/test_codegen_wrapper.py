@@ -1,5 +1,6 @@
 """The C wrapper's own computations, bit for bit against CasADi: the step bound (Newton steps as a
-loop with a fixed-point/cycle exit) against the unrolled reference ``stability.step_bound``, and
+loop that stops once its state is done) against the unrolled reference ``stability.step_bound``
+(and the float build's bound against the double one), and
 ``<role>_step`` (one kernel + forward Euler + bound) against CasADi's evaluation of the same
 pieces, for both estimate structures; masked-out entries stay bit-identical."""
 
@@ -20,6 +21,7 @@ from derive.codegen.stability import step_bound
 from derive.derivation import derive
 
 N = 300
+FOLDERS = {}  # system -> its generated library folder (the env fixture's)
 P = ctypes.POINTER(ctypes.c_double)
 
 
@@ -30,6 +32,7 @@ def env(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(f"wrap_{name}") / name
     generate(der, folder, [])
     lib = ctypes.CDLL(str(shared_object(folder, folder.parent / "w.so", False)))
+    FOLDERS[name] = folder
     return der, build(der), lib, json.loads((folder / "layout.json").read_text())
 
 
@@ -75,6 +78,34 @@ def test_step_bound_loop_equals_unrolled_reference(env):
             assert st == 0
             want = float(ref[fol](g[0], g[1], g[2], g[3], g[4:], lim[-1], w2, dtau2))
             assert h[0].tobytes() == np.float64(want).tobytes(), (role, h[0], want)
+
+
+def test_float_step_bound_within_float_accuracy_of_the_double_one(env):
+    """The float library's dt_max (its Newton loop runs to float rounding) against the double
+    library's on the same float-representable inputs: relative error <= 1e-5 (the float rule of
+    the self-test; measured 6.2e-6 at most over 20 000 inputs, against 5.4e-4 when the loop's
+    convergence test used the double tolerance of 256 ulps in float)."""
+    der, _, lib, _ = env
+    n, s = der.spec.n, der.spec.name
+    folder = FOLDERS[s]
+    flib = ctypes.CDLL(str(shared_object(folder, folder.parent / "w32.so", True)))
+    F = ctypes.POINTER(ctypes.c_float)
+    rng = np.random.default_rng(12)
+    worst = 0.0
+    for k in range(2000):
+        g, lim = (x.astype(np.float32) for x in _gains_limits(rng, n))
+        w2 = np.float32(0.0 if k % 20 == 0 else 10 ** rng.uniform(-3, 5))
+        dtau2 = np.float32(10 ** rng.uniform(-4, 1))
+        for role in ("leader", "follower"):
+            h, h32 = np.zeros(1), np.zeros(1, np.float32)
+            assert lib[f"{s}_{role}_dt_max"](_p(g.astype(float)), _p(lim.astype(float)),
+                                             ctypes.c_double(w2), ctypes.c_double(dtau2),
+                                             _p(h)) == 0
+            assert flib[f"{s}_{role}_dt_max"](g.ctypes.data_as(F), lim.ctypes.data_as(F),
+                                              ctypes.c_float(w2), ctypes.c_float(dtau2),
+                                              h32.ctypes.data_as(F)) == 0
+            worst = max(worst, abs(float(h32[0]) - h[0]) / h[0])
+    assert worst <= 1e-5, worst
 
 
 def _flat(ins):

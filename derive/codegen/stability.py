@@ -50,7 +50,12 @@ def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 NEWTON_STEPS = 48  # loop cap (observed: median 1, at most 9; 20 next to a triple root, 33 on it)
-TOL_ULPS = 256  # convergence test: predicted remaining error <= TOL_ULPS * eps * |s|
+# Convergence test: predicted remaining error <= tol |s|, tol = max(TOL_REL, eps / 4). In double
+# TOL_REL (256 ulps) leaves 5 orders of margin to the stated 1e-8 for the predictor's misses near
+# multiple roots; in float it is below one ulp, so the float loop runs to rounding (eps / 4:
+# measured, a 4-ulp tolerance let float dt_max drift 2.5e-5 from double, against 6.2e-6 at
+# rounding).
+TOL_REL = 2.0**-44
 EPS_DOUBLE = 2.0**-52  # DBL_EPSILON: the eps of the double library (FLT_EPSILON for float)
 
 # The Newton state of the bound vector: iterate s, last step, done flag (0/1).
@@ -60,14 +65,14 @@ STATE = ("s", "prev", "done")
 def bound_start(kv: ca.SX, kp: ca.SX, p12: ca.SX, p22: ca.SX, g: ca.SX,
                 eps: ca.SX) -> dict[str, ca.SX]:
     """Coefficients a2, a1, a0 of the cubic, the side sig of its Newton iteration, the
-    convergence tolerance tol = TOL_ULPS eps, and the Newton state after the first step
+    convergence tolerance tol = max(TOL_REL, eps / 4), and the Newton state after the first step
     (see :func:`euler_bound`)."""
     a2, a1, a0 = kv, kp + g * p22, g * p12
     up = 2 * a2 * a2 * a2 / 27 - a2 * a1 / 3 + a0 >= 0  # p(-a2/3) >= 0: real root left of it
     step_up = (a0 - a1 * a2) / (a2 * a2 + a1)  # p(-a2) / p'(-a2)
     step_down = a0 / ca.fmax(a1, TINY)  # p(0) / p'(0)
-    return {"a2": a2, "a1": a1, "a0": a0, "sig": ca.if_else(up, 1, -1), "tol": TOL_ULPS * eps,
-            "s": ca.if_else(up, -a2 - step_up, -step_down),
+    return {"a2": a2, "a1": a1, "a0": a0, "sig": ca.if_else(up, 1, -1),
+            "tol": ca.fmax(TOL_REL, eps / 4), "s": ca.if_else(up, -a2 - step_up, -step_down),
             "prev": ca.if_else(up, step_up, step_down), "done": ca.SX(0)}
 
 
