@@ -12,7 +12,9 @@ in ``bench_c.py``), and times them in interleaved rounds: each round runs each p
 each program reports the fastest of 400 blocks of 1000 calls (the minimum filters out the
 neighbours' bursts). It prints ns per call per round, the best of each, their ratio, and the
 goal expressed as the same ratio (150 / 127 = 1.18). ``--ir`` adds x86-64 instructions per
-call under callgrind for both (load-independent).
+call under callgrind for both (load-independent); ``--also 6bbd465`` times a further old
+revision with the baseline's API (6bbd465 introduced the libm-free bound; the issue measured it
+at 423 ns, 3.3x the baseline).
 
 The baseline's API has no mask argument (estimate structures came later); its program calls it
 as it was. gcc -O2 -ffp-contract=off for both.
@@ -132,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     ap.add_argument("--baseline", default=BASELINE,
                     help=f"git revision of the baseline (default {BASELINE})")
+    ap.add_argument("--also", action="append", default=[], metavar="REV",
+                    help="also time this older revision (same API as the baseline: no mask "
+                         "argument), e.g. 6bbd465, the libm-free bound the issue measured at 423 "
+                         "ns; repeatable")
     ap.add_argument("--ir", action="store_true", help="also instructions per call (callgrind)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -144,19 +150,28 @@ def main(argv: list[str] | None = None) -> int:
         _sources(None, Path(tmp) / "now")
         exes = {"baseline": _build(Path(tmp) / "base", False, 1000, 400, False),
                 "this tree": _build(Path(tmp) / "now", True, 1000, 400, False)}
+        for rev in args.also:
+            _sources(rev, Path(tmp) / rev)
+            exes[rev] = _build(Path(tmp) / rev, False, 1000, 400, False)
         best = {k: float("inf") for k in exes}
         print(f"leader_step, ns per call (fastest of 400 x 1000 calls), baseline {args.baseline}")
-        print(f"{'round':>5} {'baseline':>10} {'this tree':>10} {'ratio':>7}")
+        extra = "".join(f" {rev:>10} {'ratio':>7}" for rev in args.also)
+        print(f"{'round':>5} {'baseline':>10} {'this tree':>10} {'ratio':>7}{extra}")
+
+        def row(label: str, t: dict[str, float]) -> str:
+            more = "".join(f" {t[rev]:10.1f} {t[rev] / t['baseline']:7.3f}" for rev in args.also)
+            return (f"{label:>5} {t['baseline']:10.1f} {t['this tree']:10.1f} "
+                    f"{t['this tree'] / t['baseline']:7.3f}{more}")
+
         for r in range(args.rounds):
             t = {}
             for name, exe in exes.items():
                 t[name] = float(subprocess.run([str(exe)], check=True, capture_output=True,
                                                text=True).stdout.split()[0])
                 best[name] = min(best[name], t[name])
-            print(f"{r + 1:5d} {t['baseline']:10.1f} {t['this tree']:10.1f} "
-                  f"{t['this tree'] / t['baseline']:7.3f}")
+            print(row(str(r + 1), t))
         ratio = best["this tree"] / best["baseline"]
-        print(f"{'best':>5} {best['baseline']:10.1f} {best['this tree']:10.1f} {ratio:7.3f}")
+        print(row("best", best))
         goal = GOAL_NS / BASELINE_NS
         print(f"goal: {GOAL_NS:.0f} ns where the baseline took {BASELINE_NS:.0f} ns, i.e. a ratio "
               f"<= {goal:.3f}: {'met' if ratio <= goal else 'not met'}; this tree at the "
