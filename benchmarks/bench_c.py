@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/bench_c.py [SYSTEM ...] [--calls N]
 
 Generates the library into a temporary folder, writes a C timing program (inputs: the first
-golden vector of each kernel), builds it with -O2 (double and float) and prints ns/call,
+golden vector of each kernel), builds it with -O2 (double and float) and prints ns/call (the
+fastest of 20 blocks of calls: the minimum filters out the neighbours' bursts),
 ``f.n_instructions()`` (includes input/output instructions) and ns per instruction. Products in the
 laws are bracketed vectors-first (Theta (phi v)), so n_instructions is the straight-line op count.
 Wrapper entry points are timed for both estimate structures (full, masked) with their ratio.
@@ -45,10 +46,17 @@ static double now(void) {
   struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec * 1e9 + t.tv_nsec;
 }
 static volatile %(system)s_real sink;
+/* ns per call: the fastest of BLOCKS blocks of n / BLOCKS calls (the minimum filters out the
+ * neighbours' bursts on a shared machine); under callgrind all n calls count. */
+#define BLOCKS 20
+#define TIME(best, body) do { int blk_; best = 1e30; \
+    for (blk_ = 0; blk_ < BLOCKS; ++blk_) { double t_ = now(); \
+      for (i = 0; i < n / BLOCKS; ++i) { body; } \
+      t_ = (now() - t_) / (n / BLOCKS); if (t_ < best) best = t_; } } while (0)
 %(data)s
 int main(void) {
   long i, n = %(calls)d;
-  double t0;
+  double best;
 %(body)s
   return 0;
 }
@@ -60,10 +68,10 @@ KERNEL = r"""  {
     %(system)s_int iw[%(k)s_SZ_IW + 1];
     %(system)s_real w[%(k)s_SZ_W + 1];
 %(bind)s
-    t0 = now(); IR_BEGIN();
-    for (i = 0; i < n; ++i) { %(k)s(arg, res, iw, w, 0); sink = res[0][0]; }
+    IR_BEGIN();
+    TIME(best, %(k)s(arg, res, iw, w, 0); sink = res[0][0]);
     IR_END("%(entry)s");
-    printf("%(entry)s %%.1f\n", (now() - t0) / n);
+    printf("%(entry)s %%.1f\n", best);
   }
 """
 
@@ -88,34 +96,26 @@ STEP = r"""  {
       const char *tag = s == 0 ? "full" : "masked";
       %(system)s_leader_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &lm);
       %(system)s_follower_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &fm);
-      t0 = now(); IR_BEGIN();
-      for (i = 0; i < n; ++i) {
-        %(system)s_leader_step(&xi, r, &g, &lim, &lm, 1e-7f, &lead, &o);
-        sink = o.tau[0];
-      }
+      IR_BEGIN();
+      TIME(best, %(system)s_leader_step(&xi, r, &g, &lim, &lm, 1e-7f, &lead, &o); sink = o.tau[0]);
       snprintf(mark, sizeof mark, "wrapper:leader_step:%%s", tag); IR_END(mark);
-      printf("wrapper:leader_step:%%s %%.1f\n", tag, (now() - t0) / n);
-      t0 = now(); IR_BEGIN();
-      for (i = 0; i < n; ++i) {
-        %(system)s_follower_step(&xj, &xi, o.tau, &g, &lim, &fm, 1e-7f, &foll, &o);
-        sink = o.tau[0];
-      }
+      printf("wrapper:leader_step:%%s %%.1f\n", tag, best);
+      IR_BEGIN();
+      TIME(best, %(system)s_follower_step(&xj, &xi, o.tau, &g, &lim, &fm, 1e-7f, &foll, &o);
+           sink = o.tau[0]);
       snprintf(mark, sizeof mark, "wrapper:follower_step:%%s", tag); IR_END(mark);
-      printf("wrapper:follower_step:%%s %%.1f\n", tag, (now() - t0) / n);
-      t0 = now(); IR_BEGIN();
-      for (i = 0; i < n; ++i) {
-        %(system)s_leader_control_rates(&xi, r, &g, &lim, &lm, &lead, &o, &dl);
-        sink = o.tau[0];
-      }
+      printf("wrapper:follower_step:%%s %%.1f\n", tag, best);
+      IR_BEGIN();
+      TIME(best, %(system)s_leader_control_rates(&xi, r, &g, &lim, &lm, &lead, &o, &dl);
+           sink = o.tau[0]);
       snprintf(mark, sizeof mark, "wrapper:leader_control_rates:%%s", tag); IR_END(mark);
-      printf("wrapper:leader_control_rates:%%s %%.1f\n", tag, (now() - t0) / n);
-      t0 = now(); IR_BEGIN();
-      for (i = 0; i < n; ++i) {
-        %(system)s_follower_control_rates(&xj, &xi, o.tau, &g, &lim, &fm, &foll, &o, &df);
-        sink = o.tau[0];
-      }
+      printf("wrapper:leader_control_rates:%%s %%.1f\n", tag, best);
+      IR_BEGIN();
+      TIME(best, %(system)s_follower_control_rates(&xj, &xi, o.tau, &g, &lim, &fm, &foll, &o,
+                                                  &df);
+           sink = o.tau[0]);
       snprintf(mark, sizeof mark, "wrapper:follower_control_rates:%%s", tag); IR_END(mark);
-      printf("wrapper:follower_control_rates:%%s %%.1f\n", tag, (now() - t0) / n);
+      printf("wrapper:follower_control_rates:%%s %%.1f\n", tag, best);
     }
   }
 """
