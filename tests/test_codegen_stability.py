@@ -7,8 +7,8 @@ import numpy as np
 import sympy as sp
 
 from derive import closedloop
-from derive.codegen.laws import BOUND, bound_functions
-from derive.codegen.stability import NEWTON_STEPS, STATE, euler_bound, p_blocks
+from derive.codegen.laws import BOUND, bound_functions, newton_step
+from derive.codegen.stability import NEWTON_STEPS, euler_bound, p_blocks
 
 
 def test_closed_form_P_solves_block_lyapunov():
@@ -168,14 +168,12 @@ def _newton_steps(kp, kv, q, g, eps=2.0**-52):
     b = np.array(fs["bound_start"](kp=kp, kv=kv, qlyap=q, gamma=1.0, **{"lambda": 0.0},
                                    m_min=1.0, m_k=1.0, w2=g, dtau2=0.0, eps=eps)["bound"],
                  dtype=float).ravel()
-    at, steps = BOUND.index(STATE[0]), 0
+    steps = 0
     while b[BOUND.index("done")] == 0:
-        out = fs["bound_newton"](bound=b)
-        b[at:at + len(STATE)] = np.r_[np.array(out["state"]).ravel(), float(out["done"])]
+        b = newton_step(fs["bound_newton"], b)
         steps += 1
         assert steps <= NEWTON_STEPS
-    again = fs["bound_newton"](bound=b)  # a done state no longer changes
-    assert np.array_equal(np.array(again["state"]).ravel(), b[at:at + 2])
+    assert np.array_equal(newton_step(fs["bound_newton"], b), b)  # a done state is kept
     return steps
 
 

@@ -21,9 +21,9 @@ from ..provenance import banner
 from ..structure import STRUCTURES
 from . import emit, golden, layout, library
 from .errors import CodegenError, SelftestError
-from .laws import BOUND, INVERTING, Laws, build
+from .laws import INVERTING, Laws, build, newton_step
 from .selftest import selftest  # the function shadows the submodule name on purpose
-from .stability import EPS_DOUBLE, NEWTON_STEPS, STATE
+from .stability import EPS_DOUBLE, NEWTON_STEPS
 
 __all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
 
@@ -66,11 +66,8 @@ def _leader_dt_max(laws: Laws, m_min: float) -> float:
                                       **{"lambda": np.ones(n)}, m_min=m_min, m_k=1.0, w2=w2,
                                       dtau2=dtau2, eps=EPS_DOUBLE)["bound"]
     b = np.array(b, dtype=float).reshape(-1)
-    at = BOUND.index(STATE[0])
     for _ in range(NEWTON_STEPS):
-        out = laws.functions["bound_newton"](bound=b)
-        b[at:at + len(STATE)] = np.r_[np.array(out["state"], dtype=float).ravel(),
-                                      float(out["done"])]
+        b = newton_step(laws.functions["bound_newton"], b)
     return float(laws.functions["bound_finish"](bound=b)["dt_max"])
 
 

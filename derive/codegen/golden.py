@@ -130,14 +130,12 @@ def _bound_kernels() -> tuple[ca.Function, ca.Function]:
 def _bound(rng: np.random.Generator) -> np.ndarray:
     """A step-bound state: bound_start of sampled gains, then 0..3 Newton steps (the state
     converges in a few; once done it no longer changes)."""
-    from .laws import BOUND
-    from .stability import STATE
+    from .laws import newton_step
 
     start, newton = _bound_kernels()
     b = evaluate(start, sample(start, rng))[0]
-    at = BOUND.index(STATE[0])
     for _ in range(int(rng.integers(0, 4))):
-        b[at:at + len(STATE)] = np.concatenate(evaluate(newton, [b]))
+        b = newton_step(newton, b)
     return b
 
 

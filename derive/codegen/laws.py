@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import casadi as ca
+import numpy as np
 import sympy as sp
 
 from .. import closedloop, gain_form, structure
@@ -332,6 +333,18 @@ def bound_functions(prefix: str, n: int = 3) -> dict[str, ca.Function]:
         "bound_finish": _fn(f"{prefix}_kernel_bound_finish", [("bound", bsym)],
                             [("dt_max", ca.fmin(bound_finish(bd), bsym[len(BOUND)]))]),
     }
+
+
+def newton_step(newton: ca.Function, b: np.ndarray) -> np.ndarray:
+    """The bound vector ``b`` (BOUND, then E(0); float array) after one ``bound_newton`` step,
+    as the wrapper's loop writes it: the kernel's state and done flag into the STATE entries
+    (CasADi's evaluation, the same bits as the C kernel)."""
+    out = newton(bound=b)
+    at = BOUND.index(STATE[0])
+    nxt = np.array(b, dtype=float)
+    nxt[at:at + len(STATE)] = np.r_[np.array(out["state"], dtype=float).ravel(),
+                                    float(out["done"])]
+    return nxt
 
 
 def build(der: Derivation) -> Laws:
