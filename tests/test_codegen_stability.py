@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 import sympy as sp
@@ -162,9 +164,14 @@ def test_euler_bound_near_double_root():
     assert worst <= 1e-8, worst
 
 
+@functools.lru_cache(maxsize=1)
+def _bound_kernels():
+    return bound_functions("t", 1)  # built once: CasADi construction dominates a step
+
+
 def _newton_steps(kp, kv, q, g, eps=2.0**-52):
     """Newton steps the wrapper's loop runs (bound_newton calls until done)."""
-    fs = bound_functions("t", 1)
+    fs = _bound_kernels()
     b = np.array(fs["bound_start"](kp=kp, kv=kv, qlyap=q, gamma=1.0, **{"lambda": 0.0},
                                    m_min=1.0, m_k=1.0, w2=g, dtau2=0.0, eps=eps)["bound"],
                  dtype=float).ravel()

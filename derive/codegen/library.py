@@ -164,7 +164,7 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "newton_steps": NEWTON_STEPS,
         "bound_len": len(BOUND) + 1,
         "bound_state": BOUND.index(STATE[0]),
-        "bound_done": BOUND.index("done"),
+        "bound_done": BOUND.index(STATE[-1]),
         "state_len": len(STATE),
         "structures": STRUCTURES,
         "default_structure": DEFAULT_STRUCTURE,

@@ -92,7 +92,7 @@ def bound_newton(b: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
     conv = ca.logic_or(ca.logic_not(b["sig"] * step < 0),
                        ca.fabs(step) * step * step <= b["tol"] * ca.fabs(s1) * prev * prev)
     done = b["done"] != 0
-    return (ca.vertcat(ca.if_else(done, s, s1), ca.if_else(done, b["prev"], step)),
+    return (ca.vertcat(ca.if_else(done, s, s1), ca.if_else(done, prev, step)),
             ca.if_else(ca.logic_or(done, conv), 1, 0))
 
 
