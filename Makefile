@@ -60,27 +60,17 @@ clean:  ## remove the virtual environment, caches and build outputs
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
 .PHONY: check-generated update-generated bench-c bench-step
-# Systems whose whole generated tree (C library included) is committed under generated/.
-COMMITTED_SYSTEMS := spacecraft spacecraft_full
-# Systems whose derivation reports alone are committed (required checks fail: no C library
-# without the override; `elsync derive` exits 1 and still writes the reports).
-REPORTED_SYSTEMS := planar_arm3
+# The committed trees are the folders of generated/ that carry an elsync manifest (C libraries:
+# spacecraft, spacecraft_full, the leaders-only planar_arm2 under its recorded override, whose
+# kernels call sin and cos; planar_arm3's derivation reports alone). Each manifest says how it
+# was made, so `check-tree --update` regenerates it the same way.
+GENERATED_TREES = $(patsubst %/manifest.json,%,$(sort $(wildcard generated/*/manifest.json)))
 
-check-generated: $(STAMP)  ## regenerate the committed generated/<system> trees (and reports) into a temp folder and diff
-	@tmp=$$(mktemp -d); status=0; \
-	for s in $(COMMITTED_SYSTEMS); do \
-	  $(PY) -m derive derive $$s --out "$$tmp" --force -q >/dev/null && \
-	  diff -r generated/$$s "$$tmp/$$s" && echo "generated/$$s is up to date" || status=1; \
-	done; \
-	for s in $(REPORTED_SYSTEMS); do \
-	  $(PY) -m derive derive $$s --out "$$tmp" --force -q >/dev/null 2>&1; \
-	  diff -r generated/$$s "$$tmp/$$s" && echo "generated/$$s (reports) is up to date" || status=1; \
-	done; rm -rf "$$tmp"; exit $$status
+check-generated: $(STAMP)  ## regenerate the committed generated/ trees in a temp folder; per differing file: stale or machine-dependent
+	$(PY) -m derive check-tree $(GENERATED_TREES)
 
-update-generated: $(STAMP)  ## rewrite the committed generated/ trees (spacecraft, spacecraft_full; planar_arm3's reports)
-	for s in $(COMMITTED_SYSTEMS); do $(PY) -m derive derive $$s --force || exit 1; done
-	for s in $(REPORTED_SYSTEMS); do $(PY) -m derive derive $$s --force -q >/dev/null 2>&1; \
-	  test -f generated/$$s/derivation.md || exit 1; done
+update-generated: $(STAMP)  ## rewrite the committed generated/ trees the way their manifests say they were made
+	$(PY) -m derive check-tree --update $(GENERATED_TREES)
 
 bench-c: $(STAMP)  ## ns per call of the generated C entry points, CasADi instructions, x86 Ir per call (valgrind)
 	$(PY) benchmarks/bench_c.py $(if $(shell command -v valgrind),--ir,)

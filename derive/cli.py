@@ -56,7 +56,44 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--no-codegen", action="store_true", help="stop after the derivation report")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     sub.add_parser("systems", help="list the known systems (broken modules are marked)")
+    c = sub.add_parser(
+        "check-tree",
+        help="regenerate elsync trees and say why each differing file differs",
+        description="Regenerate each TREE (its manifest names the system and any override) in "
+        "a temporary folder and compare byte for byte. Each differing file is `stale` (the "
+        "inputs changed: run `make update-generated`) or `machine` (same inputs, different "
+        "bytes: machine-dependent content, a defect to report).",
+        epilog="exit status: 0 every tree up to date, 1 some file differs, 2 bad input. "
+        "Example: elsync check-tree generated/spacecraft generated/spacecraft_full",
+    )
+    c.add_argument("trees", nargs="+", type=Path, metavar="TREE", help="an elsync tree")
+    c.add_argument("--against", type=Path, metavar="FRESH",
+                   help="compare the one TREE with this tree instead of regenerating it")
+    c.add_argument("--update", action="store_true",
+                   help="regenerate each TREE in place instead (what `make update-generated` "
+                   "runs)")
     return p
+
+
+def _check_tree(args: argparse.Namespace) -> int:
+    from . import treecheck
+
+    if args.against is not None and len(args.trees) != 1:
+        print("elsync: error: --against takes exactly one TREE", file=sys.stderr)
+        return 2
+    differ = False
+    for tree in args.trees:
+        if args.update:
+            treecheck.regenerate(tree, tree.parent)
+            print(f"{tree}: regenerated")
+            continue
+        if args.against is not None:
+            found = treecheck.compare(tree, args.against)
+        else:
+            found = treecheck.check(tree)
+        differ = differ or bool(found)
+        print(treecheck.report(found, str(tree)))
+    return 1 if differ else 0
 
 
 def _table(outcome: pipeline.Outcome) -> None:
@@ -144,6 +181,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "systems":
         return _systems()
     pipeline.isolate_from_make()
+    if args.command == "check-tree":
+        try:
+            return _check_tree(args)
+        except ElsyncError as err:
+            print(f"elsync: error: {err}", file=sys.stderr)
+            return 2
     # SIGTERM unwinds like Ctrl-C: the staging folder is removed, the published tree untouched.
     signal.signal(signal.SIGTERM, _terminate)
     t0 = time.perf_counter()

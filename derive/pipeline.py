@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import report, staging, systems
+from . import checkpoint, report, staging, systems
 from .derivation import REQUIRED, Derivation, derive
 from .errors import ChecksFailedError, ElsyncError, OutputError, RunFailedError
 from .model import SystemSpec
@@ -150,9 +150,9 @@ def _build(tmp: Path, der: Derivation, library: str, override: list[str], step) 
     from . import codegen as cg  # late: CasADi emission is not needed to derive
 
     step("generate C")
-    cg.generate(der, tmp, override)
+    lib = cg.emit_library(der, tmp, override)
     step("compile and self-test")
-    return cg.selftest(tmp)
+    return cg.selftest(tmp, lib.kernels)
 
 
 def _os_error(err: OSError, fallback: Path) -> OutputError:
@@ -201,7 +201,12 @@ def run(
     name = spec.name
     root = Path(out_root)
     folder = root / name
-    step = progress or (lambda _m: None)
+    report_step = progress or (lambda _m: None)
+
+    def step(msg: str) -> None:
+        report_step(msg)
+        checkpoint.reached(f"stage:{msg.split()[0] if msg.startswith('publish ') else msg}")
+
     staging.check_case(root, name)
     staging.check_root(root)
     try:

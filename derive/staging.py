@@ -28,6 +28,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from . import checkpoint
 from .errors import OutputError, SystemNameError
 from .provenance import read_manifest
 
@@ -217,6 +218,7 @@ def publish(staging: Path, target: Path) -> None:
     if target.exists():
         old = target.with_name(f".{target.name}.old-{secrets.token_hex(4)}")
         target.rename(old)
+        checkpoint.reached("publish:aside")
     try:
         staging.rename(target)
     except OSError:
@@ -224,6 +226,7 @@ def publish(staging: Path, target: Path) -> None:
             old.rename(target)
         raise
     if old is not None:
+        checkpoint.reached("publish:swapped")
         shutil.rmtree(old, ignore_errors=True)
 
 

@@ -1,7 +1,10 @@
-"""Real processes, real kills: SIGKILL ``derive spacecraft --force`` at spread moments (one per
-stage, several inside compile/self-test and at publish), then re-run. Every time the published
-tree must be complete and byte-identical to a fresh regeneration (old and new trees are equal by
-determinism), no temporary folder may be left, and the re-run answers from the cache.
+"""Real processes, real kills: SIGKILL ``derive spacecraft --force`` at named points (every
+stage, inside the self-test, and both sides of the publishing rename), then re-run. Every time
+the published tree must be complete and byte-identical to a fresh regeneration (old and new
+trees are equal by determinism), no temporary folder may be left, and the re-run answers from
+the cache. Each kill is placed by a checkpoint the child reports (``ELSYNC_STOP_AT``,
+:mod:`derive.checkpoint`: it stops itself there), not by a clock, so a loaded machine cannot move
+a kill past the point it names.
 """
 
 from __future__ import annotations
@@ -11,23 +14,19 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from derive import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "generated" / "spacecraft"
 CMD = [sys.executable, "-m", "derive", "derive", "spacecraft"]
-# (progress line to wait for, extra delay in seconds) -> the moment of the kill.
+# The checkpoints a run is killed at (derive.checkpoint).
 KILL_POINTS = [
-    ("dynamics", 0.0),
-    ("regressor_M2M1", 0.0),
-    ("theorem_1", 0.05),
-    ("generate C", 0.2),
-    ("compile and self-test", 0.0),
-    ("compile and self-test", 1.0),
-    ("compile and self-test", 3.0),
-    ("publish", 0.0),
-    ("publish", 0.002),
+    "stage:dynamics", "stage:regressor_M2M1", "stage:theorems (full)", "stage:theorems (masked)",
+    "stage:generate C",
+    "stage:compile and self-test", "selftest:compiled", "selftest:examples", "selftest:golden",
+    "stage:publish", "publish:aside", "publish:swapped",
 ]
 
 
@@ -37,25 +36,25 @@ def _tree(folder: Path) -> dict[str, bytes]:
     }
 
 
-def _kill_at(out: Path, line: str, delay: float) -> bool:
-    """Start a forced run, SIGKILL it ``delay`` s after progress line ``line``; True if killed
-    before it finished on its own."""
-    proc = subprocess.Popen([*CMD, "--out", str(out), "--force"], cwd=ROOT,
+def _kill_at(out: Path, point: str) -> bool:
+    """Start a forced run that stops itself at ``point``, SIGKILL it there; True if it was
+    stopped at the point (False: it ended without reaching it)."""
+    env = {**os.environ, checkpoint.VARIABLE: point}
+    proc = subprocess.Popen([*CMD, "--out", str(out), "--force"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     assert proc.stderr is not None
+    reached = False
     for text in proc.stderr:
-        if text.rstrip().endswith(f"] {line}") or f"] {line} " in text:
+        if text.strip() == f"elsync: stopped at {point}":
+            reached = True
             break
-    if delay:
-        time.sleep(delay)
-    finished = proc.poll() is not None
     try:
-        os.killpg(proc.pid, signal.SIGKILL)  # the run and its compilers
+        os.killpg(proc.pid, signal.SIGKILL)  # the stopped run and any child it has
     except ProcessLookupError:
-        finished = True  # the whole group had already exited: not a kill
+        pass
     proc.wait(timeout=60)
-    return not finished
+    return reached
 
 
 def test_sigkill_at_spread_moments_keeps_a_complete_tree(tmp_path: Path) -> None:
@@ -69,17 +68,18 @@ def test_sigkill_at_spread_moments_keeps_a_complete_tree(tmp_path: Path) -> None
     assert fresh.returncode == 0, fresh.stderr
     reference = _tree(out / "spacecraft")
     killed = 0
-    for line, delay in KILL_POINTS:
-        killed += _kill_at(out, line, delay)
+    for line in KILL_POINTS:
+        killed += _kill_at(out, line)
         again = subprocess.run([*CMD, "--out", str(out)], cwd=ROOT, capture_output=True,
                                text=True, timeout=600)
         assert again.returncode == 0, again.stderr
         assert "Traceback" not in again.stderr
+        assert "up to date" in again.stdout, f"not answered from the cache after {line}"
         assert _tree(out / "spacecraft") == reference, f"tree changed after a kill at {line}"
         assert sorted(p.name for p in out.iterdir()) == ["spacecraft"], f"leftover at {line}"
-    print(f"SIGKILL: {killed} of {len(KILL_POINTS)} runs killed before their end; every one "
+    print(f"SIGKILL: {killed} of {len(KILL_POINTS)} runs killed at their checkpoint; every one "
           "left the complete tree")
-    assert killed >= 8, f"only {killed} of {len(KILL_POINTS)} runs were killed before the end"
+    assert killed == len(KILL_POINTS), "a run ended without reaching its checkpoint"
     # Regenerate and diff: the survivor equals the committed tree (`make update-generated` if
     # this alone fails after a change of the derive code).
     assert reference == _tree(COMMITTED), "generated/spacecraft is stale"

@@ -57,12 +57,11 @@ def test_report_and_layout_carry_the_scalar_lambda(folder: Path) -> None:
 
 
 def test_committed_tree_is_reproduced_byte_for_byte(folder: Path) -> None:
+    from derive import treecheck
+
     committed = pipeline.ROOT / "generated" / NAME
-    fresh = {p.relative_to(folder): p for p in folder.rglob("*") if p.is_file()}
-    old = {p.relative_to(committed): p for p in committed.rglob("*") if p.is_file()}
-    assert sorted(fresh) == sorted(old), "file sets differ: run `make update-generated`"
-    stale = [str(k) for k, p in fresh.items() if p.read_bytes() != old[k].read_bytes()]
-    assert not stale, f"stale generated/{NAME} files (run `make update-generated`): {stale}"
+    found = treecheck.compare(committed, folder)
+    assert not found, treecheck.report(found, f"generated/{NAME}")
 
 
 def test_c_gain_check_refuses_differing_lambda_entries(folder: Path, libs) -> None:

@@ -11,21 +11,27 @@ Entry points (the pipeline wires them):
 
 from __future__ import annotations
 
+import decimal
+from dataclasses import dataclass
 from pathlib import Path
 
+import casadi as ca
+import mpmath
 import numpy as np
+import sympy as sp
 
 from ..derivation import Derivation
 from ..errors import ChecksFailedError
 from ..provenance import banner
 from ..structure import STRUCTURES
-from . import emit, golden, layout, library
+from . import emit, golden, layout, library, reference
 from .errors import CodegenError, SelftestError
 from .laws import INVERTING, Laws, build, newton_step
 from .selftest import selftest  # the function shadows the submodule name on purpose
 from .stability import EPS_DOUBLE, NEWTON_STEPS
 
-__all__ = ["generate", "selftest", "build", "Laws", "CodegenError", "SelftestError"]
+__all__ = ["generate", "emit_library", "Library", "selftest", "build", "Laws", "CodegenError",
+           "SelftestError"]
 
 
 def _banner(producer: str, style: str = "c") -> str:
@@ -46,29 +52,43 @@ EXAMPLE_DT = 1e-4  # s, the example's control period unless its leader step boun
 
 
 def _floor_digits(x: float, keep: int) -> float:
-    """``x`` > 0 rounded down to ``keep`` significant digits."""
-    digits = 10 ** np.floor(np.log10(x) - (keep - 1))
-    return float(np.floor(x / digits) * digits)
+    """``x`` > 0 rounded down to ``keep`` significant decimal digits, exactly (``decimal``; the
+    result is the double nearest that decimal, as ``float(str)``), the same on every host."""
+    with decimal.localcontext() as ctx:
+        ctx.prec = 1100  # a double's exact decimal expansion has at most 767 digits
+        d = decimal.Decimal(x)
+        quantum = decimal.Decimal(1).scaleb(d.adjusted() - keep + 1)
+        return float(d.quantize(quantum, rounding=decimal.ROUND_FLOOR))
 
 
 def _leader_dt_max(laws: Laws, m_min: float) -> float:
     """The forward-Euler bound of the example's leader step (the inputs of example.c: q = qd =
-    0.1, r = 0, zero estimates, full mask, the paper's gains), from the CasADi Functions."""
-    n = laws.n
+    0.1, r = 0, zero estimates, full mask, the paper's gains), by the portable evaluation of
+    the CasADi Functions (:mod:`derive.codegen.reference`)."""
     f = laws.functions["leader_control_rates"]
     vals = {"q": 0.1, "qd": 0.1, "kp": 50.0, "kv": 10.0, "qlyap": 10.0, "gamma": 10.0,
             "lambda": 1.0, "tau_max": 1.0, "delta": 0.1, "mu": 1.0}  # filled entrywise
-    args = {name: np.full(f.size_in(i), 1.0 if name.startswith("mask_") else
-                          vals.get(name, 0.0)) for i, name in enumerate(f.name_in())}
-    out = f(**args)
-    w2, dtau2 = float(out["w2"]), float(out["dtau2"])
-    b = laws.functions["bound_start"](kp=50.0, kv=10.0, qlyap=10.0, gamma=10.0,
-                                      **{"lambda": np.ones(n)}, m_min=m_min, m_k=1.0, w2=w2,
-                                      dtau2=dtau2, eps=EPS_DOUBLE)["bound"]
-    b = np.array(b, dtype=float).reshape(-1)
+    args = [np.full(f.nnz_in(i), 1.0 if name.startswith("mask_") else vals.get(name, 0.0))
+            for i, name in enumerate(f.name_in())]
+    out = dict(zip(f.name_out(), reference.evaluate_one(f, args), strict=True))
+    w2, dtau2 = float(out["w2"][0]), float(out["dtau2"][0])
+    start = laws.functions["bound_start"]
+    svals = {"kp": 50.0, "kv": 10.0, "qlyap": 10.0, "gamma": 10.0, "lambda": 1.0,
+             "m_min": m_min, "m_k": 1.0, "w2": w2, "dtau2": dtau2, "eps": EPS_DOUBLE}
+    b = reference.evaluate_one(start, [np.full(start.nnz_in(i), svals[name])
+                                       for i, name in enumerate(start.name_in())])[0]
     for _ in range(NEWTON_STEPS):
         b = newton_step(laws.functions["bound_newton"], b)
-    return float(laws.functions["bound_finish"](bound=b)["dt_max"])
+    return float(reference.evaluate_one(laws.functions["bound_finish"], [b])[0][0])
+
+
+def _smallest_eigenvalue(M: sp.MatrixBase) -> float:
+    """The smallest eigenvalue of the symmetric numeric SymPy matrix ``M`` (mpmath at 50
+    digits: no LAPACK, whose kernels differ by CPU)."""
+    with mpmath.workdps(50):
+        A = mpmath.matrix([[mpmath.mpf(str(sp.N(M[i, j], 60))) for j in range(M.cols)]
+                           for i in range(M.rows)])
+        return float(min(mpmath.eigsy(A, eigvals_only=True)))
 
 
 def _example_values(der: Derivation, laws: Laws) -> dict:
@@ -76,14 +96,27 @@ def _example_values(der: Derivation, laws: Laws) -> dict:
     dt = EXAMPLE_DT, or half the example leader step's bound (1 digit, floor) when that bound
     is below EXAMPLE_DT (the 2-link arm: 4.9e-5 s)."""
     subs = {**der.spec.nominal, **{s: 0 for s in der.spec.q}}
-    M = np.array(der.dynamics.M.xreplace(subs).evalf(), dtype=float)
-    m_min = _floor_digits(float(np.linalg.eigvalsh(M).min()), 2)
+    m_min = _floor_digits(_smallest_eigenvalue(der.dynamics.M.xreplace(subs)), 2)
     bound = _leader_dt_max(laws, m_min)
     dt = "1e-4" if bound >= EXAMPLE_DT else repr(_floor_digits(bound / 2, 1))
     return {"dt": dt, "m_min": repr(m_min)}
 
 
+@dataclass(frozen=True)
+class Library:
+    """What :func:`emit_library` wrote: the files (sorted) and the CasADi Function of every
+    kernel by its C name (for the self-test's same-machine comparison)."""
+
+    files: list[Path]
+    kernels: dict[str, ca.Function]
+
+
 def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
+    """The files :func:`emit_library` writes (see there)."""
+    return emit_library(der, folder, override).files
+
+
+def emit_library(der: Derivation, folder: Path, override: list[str]) -> Library:
     """Write the C library of ``der``'s system into ``folder`` (a fresh staging directory).
 
     Args:
@@ -144,5 +177,5 @@ def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
         path = folder / rel
         path.write_text(content)
         written.append(path)
-    return written
+    return Library(written, {f.name(): f for f in functions})
 

@@ -338,12 +338,15 @@ def bound_functions(prefix: str, n: int = 3) -> dict[str, ca.Function]:
 def newton_step(newton: ca.Function, b: np.ndarray) -> np.ndarray:
     """The bound vector ``b`` (BOUND, then E(0); float array) after one ``bound_newton`` step,
     as the wrapper's loop writes it: the kernel's state and done flag into the STATE entries
-    (CasADi's evaluation, the same bits as the C kernel)."""
-    out = newton(bound=b)
+    (the portable evaluation, :mod:`derive.codegen.reference`: the kernel calls no libm, so
+    these are the C kernel's bits on any host)."""
+    from .reference import evaluate_one
+
+    out = dict(zip(newton.name_out(), evaluate_one(newton, [np.asarray(b, dtype=float)]),
+                   strict=True))
     at = BOUND.index(STATE[0])
     nxt = np.array(b, dtype=float)
-    nxt[at:at + len(STATE)] = np.r_[np.array(out["state"], dtype=float).ravel(),
-                                    float(out["done"])]
+    nxt[at:at + len(STATE)] = np.r_[out["state"].ravel(), float(out["done"][0])]
     return nxt
 
 

@@ -39,12 +39,15 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .. import checkpoint
 from . import golden
-from .errors import SelftestError
+from .errors import CodegenError, SelftestError
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 OPT = ["-O2", "-ffp-contract=off"]
@@ -53,6 +56,9 @@ LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "t
         "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf",
         "sincos"}  # GCC merges sin(x) and cos(x) of one x into glibc's sincos (-O2)
 FLOAT_RTOL = 1e-5
+# Kernels calling libm-dependent functions (``# libm: sin cos`` ...): the host libm against the
+# correctly rounded golden reference, at full scale (a few ulps of each call, propagated).
+LIBM_RTOL = 1e-10
 FLOAT_U = 2.0 ** -24  # unit roundoff of IEEE 754 single precision
 
 
@@ -127,19 +133,6 @@ class KernelLib:
         return outs
 
 
-def _layout(path: Path, io: str) -> list[tuple[str, int]]:
-    """(name, size) of each input or output from the golden file's layout line."""
-    for line in path.read_text().splitlines():
-        if line.startswith(f"# {io}: "):
-            return [(nm, int(a) * int(b))
-                    for nm, a, b in re.findall(r"(\w+)\[(\d+)x(\d+)\]", line)]
-    raise SelftestError(path, "golden", f"no '# {io}:' layout line")
-
-
-def _layout_sizes(path: Path, io: str) -> list[int]:
-    return [k for _, k in _layout(path, io)]
-
-
 def condition(lib: KernelLib, system: str, named: dict[str, np.ndarray],
               pairs: tuple[tuple[str, str], ...], where: str) -> float:
     """max 2-norm condition number of the mass matrices M(p, q) of ``pairs`` (input names),
@@ -189,14 +182,28 @@ PIVOTS = {"mass_matrix": ("p", "q"), "plant": ("p", "q")}  # kernel -> its M(p, 
 DECISIONS = {"bound_newton": "done"}
 
 
-def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) -> dict:
-    """Compare every golden file with the C kernels: bits (double); float build vs double build
-    on the float-rounded inputs (the rules of the module docstring): ``float_rel`` is
-    max |f - d| / max |d| over all of a kernel's vectors and outputs but the pivots of PIVOTS
-    (every kernel; checked for those not in INVERTING, whose maximum is ``float_max_rel``),
-    ``float_kappa`` the worst :func:`kappa_ratio` of each inverting kernel and
-    ``float_pivot_kappa`` that of the pivots of each PIVOTS kernel on its positive-definite
-    vectors (both checked against :func:`inverse_constant`)."""
+def _bits_differ(got: np.ndarray, want: np.ndarray) -> int | None:
+    """The first output index whose bits differ, or None."""
+    g, w = got.view(np.uint64), want.view(np.uint64)
+    return None if np.array_equal(g, w) else int(np.argmax(g != w))
+
+
+def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
+                 casadi: Mapping[str, Any] | None = None) -> dict:
+    """Compare every golden file with the C kernels.
+
+    Double: a kernel calling no libm-dependent function (``# libm: none``) must give the
+    golden bits (0 ULP, on any host: both follow IEEE 754 operation by operation); one calling
+    ``sin``... (the golden outputs are the correctly rounded reference) must stay within
+    :data:`LIBM_RTOL` of them at full scale (``libm_rel``), and with ``casadi`` (kernel name ->
+    CasADi Function, the pipeline's own) every kernel must also give CasADi's bits on this
+    machine (0 ULP, same libm). Float build vs double build on the float-rounded inputs: the
+    rules of the module docstring: ``float_rel`` is max |f - d| / max |d| over all of a
+    kernel's vectors and outputs but the pivots of PIVOTS (every kernel; checked for those not
+    in INVERTING, whose maximum is ``float_max_rel``), ``float_kappa`` the worst
+    :func:`kappa_ratio` of each inverting kernel and ``float_pivot_kappa`` that of the pivots
+    of each PIVOTS kernel on its positive-definite vectors (both checked against
+    :func:`inverse_constant`)."""
     from .laws import INVERTING
 
     system = system_of(folder)
@@ -204,23 +211,41 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
     per: dict[str, float] = {}
     kappas: dict[str, float] = {}
     pivots: dict[str, float] = {}
+    libm_rel: dict[str, float] = {}
     for path in sorted((folder / "golden").glob("*.txt")):
-        kernel, rows = golden.read(path)
-        in_layout = _layout(path, "in")
-        in_sizes, out_sizes = [k for _, k in in_layout], _layout_sizes(path, "out")
+        try:
+            g = golden.parse(path)
+        except CodegenError as err:
+            raise SelftestError(folder, "golden", str(err)) from None
+        kernel = g.kernel
+        in_layout = list(g.inputs)
+        in_sizes, out_sizes = [k for _, k in in_layout], [k for _, k in g.outputs]
         entry = kernel.removeprefix(f"{system}_kernel_")
         pairs = INVERTING.get(entry)
-        out_names = [nm for nm, _ in _layout(path, "out")]
+        out_names = [nm for nm, _ in g.outputs]
         piv_at = out_names.index("piv") if entry in PIVOTS and "piv" in out_names else None
+        vm = casadi.get(kernel) if casadi is not None else None
         err, scale = 0.0, 1e-30
-        for flat_in, flat_out in rows:
+        lerr, lscale = 0.0, 0.0
+        for flat_in, flat_out in g.rows:
             ins = _split(flat_in, in_sizes)
-            got = np.concatenate(lib.call(kernel, ins, out_sizes))
+            got = np.concatenate(lib.call(kernel, ins, out_sizes)) if out_sizes else \
+                np.zeros(0)
             want = np.array(flat_out)
-            if got.view(np.uint64).tolist() != want.view(np.uint64).tolist():
-                i = int(np.argmax(got.view(np.uint64) != want.view(np.uint64)))
-                raise SelftestError(folder, "golden",
-                                    f"{kernel}: output {i}: C {got[i]!r} != CasADi {want[i]!r}")
+            if not g.libm:
+                i = _bits_differ(got, want)
+                if i is not None:
+                    raise SelftestError(folder, "golden", f"{kernel}: output {i}: C "
+                                        f"{got[i]!r} != reference {want[i]!r}")
+            else:
+                lerr = max(lerr, float(np.max(np.abs(got - want), initial=0.0)))
+                lscale = max(lscale, float(np.max(np.abs(want), initial=0.0)))
+            if vm is not None:
+                here = np.concatenate(golden.evaluate(vm, ins)) if out_sizes else np.zeros(0)
+                i = _bits_differ(got, here)
+                if i is not None:
+                    raise SelftestError(folder, "golden", f"{kernel}: output {i}: C "
+                                        f"{got[i]!r} != CasADi {here[i]!r} on this machine")
             if flib is not None and want.size:
                 # same (float-representable) inputs through both builds
                 ins32 = [x.astype(np.float32).astype(float) for x in ins]
@@ -247,12 +272,19 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None) ->
                     kappas[kernel] = max(kappas.get(kernel, 0.0),
                                          kappa_ratio(refs, fgots, kappa))
             vectors += 1
+        if g.libm:
+            libm_rel[kernel] = lerr / lscale if lscale > 0 else (0.0 if lerr == 0 else np.inf)
+            if not libm_rel[kernel] <= LIBM_RTOL:
+                raise SelftestError(folder, "golden", f"{kernel} (calls {', '.join(g.libm)}): "
+                                    f"C differs from the correctly rounded reference by "
+                                    f"{libm_rel[kernel]:.3g} > {LIBM_RTOL:g} at full scale")
         rel = err / scale
         per[kernel] = rel
         if not pairs:
             worst_rel = max(worst_rel, rel)
     return {"vectors": vectors, "kernels": len(per), "float_rel": per, "float_max_rel": worst_rel,
-            "float_kappa": kappas, "float_pivot_kappa": pivots}
+            "float_kappa": kappas, "float_pivot_kappa": pivots, "libm_rel": libm_rel,
+            "casadi_checked": casadi is not None}
 
 
 def float_failures(b2b: dict, n: int) -> list[str]:
@@ -313,11 +345,17 @@ def float_clean(folder: Path) -> int:
     return count
 
 
-def selftest(folder: Path) -> dict:
+def selftest(folder: Path, casadi: Mapping[str, Any] | None = None) -> dict:
     """Compile (strict, double + float), check symbols, run the examples, compare golden vectors.
 
+    Args:
+        casadi: kernel name -> CasADi Function (the generator's own): every kernel is then also
+            compared with CasADi's evaluation on this machine, bit for bit (not committed).
+
     Returns:
-        Figures: seconds, vectors compared (0 ULP), float max relative error, symbol counts.
+        Figures: seconds, vectors compared (0 ULP against the golden outputs of every kernel
+        calling no libm-dependent function; ``libm_rel`` for the others), float max relative
+        error, symbol counts.
 
     Raises:
         SelftestError: naming the stage (compile, symbols, example, golden, float).
@@ -328,9 +366,11 @@ def selftest(folder: Path) -> dict:
     with tempfile.TemporaryDirectory(prefix=f"{system}_selftest_") as tmp:
         build = Path(tmp)
         _run(["make", "-s", "-C", str(folder), f"BUILD={build}", f"CC={_cc()}"], "compile", folder)
+        checkpoint.reached("selftest:compiled")
         examples = {}
         for exe in ("example", "example_f32"):
             examples[exe] = _run([str(build / exe)], "example", folder)
+        checkpoint.reached("selftest:examples")
         syms = check_symbols(folder, build / f"lib{system}.a")
         fsyms = check_symbols(folder, build / f"lib{system}_f32.a")
         doubles = float_clean(folder)
@@ -338,7 +378,8 @@ def selftest(folder: Path) -> dict:
             raise SelftestError(folder, "float", f"{doubles} double instructions in float build")
         lib = KernelLib(shared_object(folder, build / "k64.so", False), False)
         flib = KernelLib(shared_object(folder, build / "k32.so", True), True)
-        b2b = back_to_back(folder, lib, flib)
+        checkpoint.reached("selftest:golden")
+        b2b = back_to_back(folder, lib, flib, casadi)
         bad = float_failures(b2b, _nq(folder, system))
         if bad:
             raise SelftestError(folder, "float", "float vs double: " + "; ".join(bad))
@@ -348,6 +389,8 @@ def selftest(folder: Path) -> dict:
         "golden_vectors": b2b["vectors"],
         "kernels": b2b["kernels"],
         "max_ulp": 0,
+        "libm_rel": b2b["libm_rel"],
+        "casadi_0ulp_here": b2b["casadi_checked"],
         "float_max_rel": b2b["float_max_rel"],
         "float_rel": b2b["float_rel"],
         "float_kappa": b2b["float_kappa"],

@@ -1,0 +1,27 @@
+"""Named points of a run where a test can stop it, to kill it exactly there.
+
+A kill test cannot place a SIGKILL by a clock: on a loaded machine the run may be far past the
+moment the test meant. Instead the test starts the run with ``ELSYNC_STOP_AT=<point>``; on
+reaching that point the run prints ``elsync: stopped at <point>`` on stderr and stops itself
+(SIGSTOP), and the test kills the stopped process group. Without the variable a checkpoint does
+nothing. The points: ``stage:<name>`` at every progress stage of ``elsync derive``
+(``stage:dynamics`` ... ``stage:publish``), ``selftest:compiled``, ``selftest:examples``,
+``selftest:golden``, ``publish:aside`` (the old tree renamed aside, the new one not yet in) and
+``publish:swapped`` (the new tree in, the old one not yet deleted).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+VARIABLE = "ELSYNC_STOP_AT"
+
+
+def reached(point: str) -> None:
+    """Stop here when :data:`VARIABLE` names ``point`` (see the module docstring)."""
+    if os.environ.get(VARIABLE) != point or not hasattr(signal, "SIGSTOP"):
+        return
+    print(f"elsync: stopped at {point}", file=sys.stderr, flush=True)
+    os.kill(os.getpid(), signal.SIGSTOP)
