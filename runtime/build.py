@@ -53,7 +53,8 @@ def cache_root() -> Path:
 def _inputs(system: str, gen: Path) -> list[Path]:
     """Every file the library is built from: the C sources, then the headers."""
     return [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c",
-            CSRC / "scan.c", gen / f"{system}.h", gen / f"{system}_kernels.h"]
+            CSRC / "scan.c", gen / f"{system}.h", gen / f"{system}_kernels.h",
+            CSRC / "portable_math.h"]
 
 
 def _sources(system: str, gen: Path) -> list[Path]:

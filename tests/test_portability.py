@@ -154,3 +154,26 @@ def test_committed_trees_regenerate_identically_on_another_cpu_path() -> None:
         timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("up to date") == 2
+
+
+TRAJECTORY = """
+import hashlib
+from runtime.scenario import load
+from runtime.simulate import simulate
+r = simulate(load("paper_mu100", {"output": {"t_final": 5.0}}))
+print(hashlib.sha256(r.y.tobytes() + r.sig.tobytes() + r.peaks.tobytes()).hexdigest(), r.stats)
+"""
+
+
+@pytest.mark.skipif(platform.system() != "Linux", reason="glibc tunables")
+def test_trajectories_are_the_same_bits_on_another_cpu_path() -> None:
+    """The paper's saturated mu = 100 start, on the committed spacecraft library: trajectory,
+    signals and peaks hash the same with glibc's other libm variants and NumPy's baseline
+    loops (the runtime's sin, cos and step-controller power are its own,
+    runtime/csrc/portable_math.h). Before issue 19 the hashes differed after 5 s."""
+    runs = [subprocess.run([sys.executable, "-c", TRAJECTORY], cwd=ROOT, env=env,
+                           capture_output=True, text=True, timeout=600)
+            for env in (dict(os.environ), {**os.environ, **OTHER_CPU_PATH})]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    assert runs[0].stdout == runs[1].stdout

@@ -30,6 +30,7 @@
 #include <string.h>
 #include <stddef.h>
 #include <stdint.h>
+#include "portable_math.h"
 #include ELS_HEADER
 /* The generated wrapper source, in this translation unit (build.py does not compile it
  * separately): with -D<SYS>_INTERNAL_UNCHECKED it adds the static, never exported
@@ -269,7 +270,8 @@ static void reference(const els_ctx *c, double t, double kp, double kv, double *
   int i;
   for (i = 0; i < NQ; ++i) {
     double amp = c->ref[1 + i], w = c->ref[1 + NQ + i], ph = c->ref[1 + 2 * NQ + i];
-    double s = sin(w * t + ph), co = cos(w * t + ph);
+    double s, co;
+    els_sincos(w * t + ph, &s, &co);
     double q = c->ref[1 + 3 * NQ + i] + amp * s;
     qd_out[i] = q;
     r[i] = kp * q;
@@ -550,14 +552,14 @@ int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double 
       err = dopri_try(c, *t, y, h);
       if (err > 1.0) {
         c->n_rej++;
-        fac = isfinite(err) ? 0.9 * pow(err, -0.2) : 0.1;
+        fac = isfinite(err) ? 0.9 * els_pow_m1_5(err) : 0.1;
         if (fac < 0.1) fac = 0.1;
         c->h = h * fac;
         if (!(c->h > c->hmin) || c->h < 1e-14 * fabs(*t)) return ELS_E_STEP;
         continue;
       }
       c->n_acc++;
-      fac = err > 0 ? 0.9 * pow(err, -0.2) : 5.0;
+      fac = err > 0 ? 0.9 * els_pow_m1_5(err) : 5.0;
       if (fac > 5.0) fac = 5.0;
       if (fac < 0.2) fac = 0.2;
       /* a step shortened to hit a sample does not shrink the proposal */
