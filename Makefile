@@ -46,8 +46,8 @@ derive: $(STAMP)  ## derive, prove and generate SYSTEM (name or my_arm.py; defau
 systems: $(STAMP)  ## list the known systems (broken modules marked)
 	$(PY) -m derive systems
 
-test: $(STAMP)  ## run the test suite
-	$(PY) -m pytest -q
+test: $(STAMP)  ## run the test suite (every core: pytest-xdist; the slowest 25 tests are listed)
+	$(PY) -m pytest -q -n auto --dist loadgroup --durations=25
 
 lint: $(STAMP)  ## ruff
 	$(VENV)/bin/ruff check derive runtime tests benchmarks embedded/tools setup.py

@@ -133,8 +133,8 @@ BAD = [  # (path, value, error type, item named)
 ]
 
 
-@pytest.mark.parametrize(("path", "value", "err", "item"), BAD, ids=[b[0] + "=" + repr(b[1])
-                                                                     for b in BAD])
+@pytest.mark.parametrize(("path", "value", "err", "item"), BAD, ids=[
+    b[0] + "=" + ("<deleted>" if b[1] is _DEL else repr(b[1])) for b in BAD])
 def test_bad_campaign_gets_its_typed_error(path, value, err, item) -> None:
     raw = _set(good(), path, value)
     with pytest.raises(err) as ex:

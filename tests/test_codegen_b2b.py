@@ -17,6 +17,7 @@ from derive.codegen import generate, golden
 from derive.codegen.casadi_expr import tree_size
 from derive.codegen.laws import INVERTING, build
 from derive.codegen.selftest import (
+    PIVOTS,
     KernelLib,
     condition,
     inverse_constant,
@@ -29,7 +30,7 @@ from derive.derivation import derive
 # over 11 000 distinct nodes (the cross-agent phi as sums of products), so they are evaluated by
 # a memoized walk over the DAG (_DagFunction) instead of lambdify.
 SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full", "planar_arm2",
-           pytest.param("spacecraft_mrp", marks=pytest.mark.slow))
+           pytest.param("spacecraft_mrp", marks=[pytest.mark.slow, pytest.mark.xdist_group("mrp")]))
 LEADERS_ONLY = {"planar_arm2"}  # generated with the override (its failed checks allowed)
 OVERRIDE = LEADERS_ONLY | {"spacecraft_mrp"}  # Theorems 1 and 2 fail (findings 6-7)
 N_VECTORS = 200
@@ -67,16 +68,19 @@ def test_zero_ulp_fresh_vectors(env):
 
 
 def test_float_build_close_to_double(env):
-    """Same float-representable inputs, the self-test's two rules (derive.codegen.selftest):
+    """Same float-representable inputs, the self-test's rules (derive.codegen.selftest):
     error relative to the kernel's full-scale output (max |d| over all vectors: a per-vector
-    relative error is cancellation-limited) for every kernel except the M-inverting ones
+    relative error is cancellation-limited) for every kernel but the M-inverting ones
     (laws.INVERTING), which are drawn on their domain (M positive definite) and bounded per
-    vector by C_n kappa(M) u |y| (fresh vectors, not the golden ones)."""
+    vector by C_n kappa(M) u |y|; the M-factorizing ones (selftest.PIVOTS) are compared where
+    M is positive definite, their pivots by the kappa rule, their other outputs at full scale
+    with each vector's error over kappa(M) (fresh vectors, not the golden ones)."""
     der, laws, lib, flib = env
     for entry, f in laws.functions.items():
         rng = np.random.default_rng(7)
         pairs = INVERTING.get(entry)
-        err, scale, worst = 0.0, 1e-30, 0.0
+        names = list(f.name_out())
+        err, scale, worst, piv_worst = 0.0, 1e-30, 0.0, 0.0
         for _ in range(N_VECTORS):
             ins = golden.sample(f, rng)
             if pairs:
@@ -84,17 +88,28 @@ def test_float_build_close_to_double(env):
             ins = [x.astype(np.float32).astype(float) for x in ins]
             refs = lib.call(f.name(), ins, _sizes(f))
             gots = [y.astype(float) for y in flib.call(f.name(), ins, _sizes(f))]
+            solve = 1.0
+            if entry in PIVOTS:
+                at = names.index("piv")
+                if not np.all(refs[at] > 0):
+                    continue  # M not positive definite: the pivots are meaningless in float
+                named = dict(zip(f.name_in(), ins, strict=True))
+                solve = condition(lib, der.spec.name, named, (PIVOTS[entry],), entry)
+                piv_worst = max(piv_worst, kappa_ratio([refs[at]], [gots[at]], solve))
+                refs, gots = refs[:at] + refs[at + 1:], gots[:at] + gots[at + 1:]
             if pairs:
                 named = dict(zip(f.name_in(), ins, strict=True))
                 kappa = condition(lib, der.spec.name, named, pairs, entry)
                 worst = max(worst, kappa_ratio(refs, gots, kappa))
                 continue
             ref, got = np.concatenate(refs), np.concatenate(gots)
-            err, scale = max(err, np.max(np.abs(got - ref))), max(scale, np.max(np.abs(ref)))
+            err = max(err, np.max(np.abs(got - ref)) / solve)
+            scale = max(scale, np.max(np.abs(ref)))
         if pairs:
             assert 0 < worst <= inverse_constant(der.spec.n), (f.name(), worst)
         else:
             assert err <= 1e-5 * scale, (f.name(), err / scale)
+        assert piv_worst <= inverse_constant(der.spec.n), (f.name(), piv_worst)
 
 
 # ---- the symbolic model: the closedloop expressions the proofs consume (derive.closedloop) ----

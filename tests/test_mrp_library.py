@@ -18,7 +18,8 @@ from derive import pipeline
 from runtime import simulate
 
 NAME = "spacecraft_mrp"
-pytestmark = pytest.mark.slow
+# one worker builds the session's MRP library for both modules (tests/conftest.py)
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("mrp")]
 
 
 @pytest.fixture(scope="module")

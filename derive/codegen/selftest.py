@@ -20,12 +20,16 @@ inputs), two rules:
   M is well conditioned (C_n kappa u = 1.4e-6 at kappa = 1, n = 3). docs/embedded.md gives the
   measured ratios (at most 2.1, against C_n >= 8).
 
-The LDL^T pivots ``piv`` that ``mass_matrix`` and ``plant`` return (the positive-definiteness
-test behind ``<SYS>_E_PARAM``) are a factorization of M and follow the second rule, on the
-vectors where M(p, q) is positive definite; where it is not (golden vectors of these two
-kernels are drawn off the domain too) the pivots after the first non-positive one are
-meaningless by construction (``derive.codegen.laws.ldl_pivots``) and are not compared in float
-(the double build still matches them bit for bit). The other outputs keep the full-scale rule.
+The kernels that factorize M (``PIVOTS``: ``mass_matrix`` and ``plant``) are compared in float
+only on the vectors where M(p, q) is positive definite: there their LDL^T pivots ``piv`` (the
+positive-definiteness test behind ``<SYS>_E_PARAM``) follow the second rule, and their other
+outputs the full-scale rule with each vector's error divided by kappa(M): ``plant`` solves with
+M for qdd, and a solve with an ill-conditioned M loses kappa u in float whatever the algorithm
+(spacecraft_full's plant: 2e-5 at full scale on a near-singular inertia), while the right-hand
+side's cancellation is what the full scale measures. Where M is not positive definite (golden
+vectors of these two kernels are drawn off the domain too) the pivots after the first
+non-positive one are meaningless by construction (``derive.codegen.laws.ldl_pivots``) and
+nothing is compared in float (the double build still matches every output bit for bit).
 Decision outputs (``DECISIONS``: the 0/1 convergence test of the step bound's Newton step) are
 threshold tests that float rounding may flip; they too are matched bit for bit in double only.
 """
@@ -202,7 +206,8 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
     kernel's vectors and outputs but the pivots of PIVOTS (every kernel; checked for those not
     in INVERTING, whose maximum is ``float_max_rel``), ``float_kappa`` the worst
     :func:`kappa_ratio` of each inverting kernel and ``float_pivot_kappa`` that of the pivots
-    of each PIVOTS kernel on its positive-definite vectors (both checked against
+    of each PIVOTS kernel on its positive-definite vectors (its other outputs: ``float_rel``
+    with each vector's error over kappa) (both checked against
     :func:`inverse_constant`)."""
     from .laws import INVERTING
 
@@ -251,12 +256,15 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
                 ins32 = [x.astype(np.float32).astype(float) for x in ins]
                 refs = lib.call(kernel, ins32, out_sizes)
                 fgots = [y.astype(float) for y in flib.call(kernel, ins32, out_sizes)]
+                solve = 1.0  # the kappa of the M a PIVOTS kernel factorizes (and solves with)
                 if piv_at is not None:
+                    if not np.all(refs[piv_at] > 0):  # M(p, q) not positive definite
+                        vectors += 1
+                        continue
                     named = {nm: x for (nm, _), x in zip(in_layout, ins32, strict=True)}
-                    if np.all(refs[piv_at] > 0):  # M(p, q) positive definite
-                        kappa = condition(lib, system, named, (PIVOTS[entry],), path.name)
-                        pivots[kernel] = max(pivots.get(kernel, 0.0), kappa_ratio(
-                            [refs[piv_at]], [fgots[piv_at]], kappa))
+                    solve = condition(lib, system, named, (PIVOTS[entry],), path.name)
+                    pivots[kernel] = max(pivots.get(kernel, 0.0), kappa_ratio(
+                        [refs[piv_at]], [fgots[piv_at]], solve))
                     refs = refs[:piv_at] + refs[piv_at + 1:]
                     fgots = fgots[:piv_at] + fgots[piv_at + 1:]
                 if entry in DECISIONS:
@@ -264,7 +272,7 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
                     refs, fgots = refs[:at] + refs[at + 1:], fgots[:at] + fgots[at + 1:]
                 ref, fgot = np.concatenate(refs), np.concatenate(fgots)
                 scale = max(scale, float(np.max(np.abs(ref))))
-                err = max(err, float(np.max(np.abs(fgot - ref))))
+                err = max(err, float(np.max(np.abs(fgot - ref))) / solve)
                 if pairs:
                     named = {nm: x for (nm, _), x in zip(in_layout, ins32, strict=True)}
                     kappa = condition(lib, system, named, pairs, f"{path.name}: vector "
