@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import fcntl
 import functools
+import json
+import os
+from pathlib import Path
 
 import pytest
 
@@ -63,3 +69,61 @@ def mrp_published(tmp_path_factory):
 
     return pipeline.run("spacecraft_mrp", tmp_path_factory.mktemp("mrp"), allow_failed=True,
                         force=True)
+
+
+@contextlib.contextmanager
+def _exclusive(path: Path):
+    """An exclusive advisory lock on ``path`` (across the xdist workers)."""
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def shared_root(tmp_path_factory) -> Path:
+    """A folder every xdist worker of this test run sees (the workers' common base temp)."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared"
+    root.mkdir(exist_ok=True)
+    return root
+
+
+@dataclasses.dataclass(frozen=True)
+class Published:
+    """A tree ``elsync derive NAME --force`` published for this test run: read it, never write
+    into it (other tests and workers share it). ``selftest``: the run's self-test figures."""
+
+    folder: Path
+    library: str
+    failed: list[str]
+    selftest: dict
+
+
+@pytest.fixture(scope="session")
+def published(tmp_path_factory):
+    """Callable (name, allow_failed=False) -> Published: the system derived, generated and
+    self-tested once per test run, shared by every xdist worker (one lock per system)."""
+    from derive import pipeline
+    from derive.errors import ChecksFailedError
+
+    root = shared_root(tmp_path_factory)
+
+    def get(name: str, allow_failed: bool = False) -> Published:
+        key = f"{name}{'-override' if allow_failed else ''}"
+        record = root / f"{key}.json"
+        with _exclusive(root / f".{key}.testlock"):
+            if not record.is_file():
+                out_root = root / key
+                try:
+                    out = pipeline.run(name, out_root, allow_failed=allow_failed, force=True,
+                                       derivation=derivation(name))
+                except ChecksFailedError as err:
+                    out = err.outcome
+                record.write_text(json.dumps({"folder": str(out.folder), "library": out.library,
+                                              "failed": out.failed, "selftest": out.selftest}))
+        data = json.loads(record.read_text())
+        return Published(Path(data["folder"]), data["library"], data["failed"], data["selftest"])
+
+    return get

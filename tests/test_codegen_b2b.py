@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import derivation
 
-from derive import systems
-from derive.codegen import generate, golden
+from derive.codegen import golden
 from derive.codegen.casadi_expr import tree_size
 from derive.codegen.laws import INVERTING, build
 from derive.codegen.selftest import (
@@ -24,7 +24,6 @@ from derive.codegen.selftest import (
     kappa_ratio,
     shared_object,
 )
-from derive.derivation import derive
 
 # spacecraft_mrp (slow: about 3 min): its follower kernel's SymPy laws are a 45e6-node tree
 # over 11 000 distinct nodes (the cross-agent phi as sums of products), so they are evaluated by
@@ -38,17 +37,19 @@ N_VECTORS = 200
 
 @pytest.fixture(scope="module", params=SYSTEMS)
 def env(request, tmp_path_factory):
+    """(derivation, laws, double library, float library) on the test run's published tree of
+    the system (tests/conftest.py; the MRP one is the session's mrp_published)."""
     name = request.param
-    der = derive(systems.load(name))
-    if name == "spacecraft_mrp":  # the session's published library (tests/conftest.py)
+    der = derivation(name)
+    if name == "spacecraft_mrp":
         folder = request.getfixturevalue("mrp_published").folder
     else:
-        folder = tmp_path_factory.mktemp(f"b2b_{name}") / name
-        generate(der, folder, der.failed() if name in OVERRIDE else [])
+        folder = request.getfixturevalue("published")(name, name in OVERRIDE).folder
     laws = build(der)
     assert laws.has_follower == (name not in LEADERS_ONLY)
-    lib = KernelLib(shared_object(folder, folder.parent / "k64.so", False), False)
-    flib = KernelLib(shared_object(folder, folder.parent / "k32.so", True), True)
+    so = tmp_path_factory.mktemp(f"b2b_{name}")
+    lib = KernelLib(shared_object(folder, so / "k64.so", False), False)
+    flib = KernelLib(shared_object(folder, so / "k32.so", True), True)
     return der, laws, lib, flib
 
 

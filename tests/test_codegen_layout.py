@@ -10,11 +10,9 @@ import subprocess
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import derivation
 
-from derive import systems
-from derive.codegen import generate
 from derive.codegen.selftest import shared_object
-from derive.derivation import derive
 
 SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full")
 OK, E_NULL, E_NONFINITE, E_PARAM = 0, 1, 2, 8
@@ -22,11 +20,13 @@ OK, E_NULL, E_NONFINITE, E_PARAM = 0, 1, 2, 8
 
 @pytest.fixture(scope="module", params=SYSTEMS)
 def env(request, tmp_path_factory):
+    """(derivation, published tree, wrapper library, layout) of the system (the test run's
+    shared tree, tests/conftest.py: read only)."""
     name = request.param
-    der = derive(systems.load(name))
-    folder = tmp_path_factory.mktemp(f"layout_{name}") / name
-    generate(der, folder, [])
-    lib = ctypes.CDLL(str(shared_object(folder, folder.parent / "w64.so", False)))
+    der = derivation(name)
+    folder = request.getfixturevalue("published")(name).folder
+    so = tmp_path_factory.mktemp(f"layout_{name}")
+    lib = ctypes.CDLL(str(shared_object(folder, so / "w64.so", False)))
     layout = json.loads((folder / "layout.json").read_text())
     return der, folder, lib, layout
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import tempfile
-from pathlib import Path
 
 import pytest
 
@@ -29,8 +28,11 @@ def test_the_committed_trees_are_the_ones_the_docs_name() -> None:
 
 
 @pytest.mark.parametrize("tree", TREES)
-def test_committed_tree_is_reproduced_byte_for_byte(tree: str, tmp_path: Path) -> None:
-    fresh = treecheck.regenerate(GENERATED / tree, tmp_path)
+def test_committed_tree_is_reproduced_byte_for_byte(tree: str, published) -> None:
+    """Regenerated (forced, with the override the manifest records) and compared; the fresh
+    tree is the test run's shared one (tests/conftest.py), so other tests reuse it."""
+    data = json.loads((GENERATED / tree / "manifest.json").read_text())
+    fresh = published(tree, bool((data.get("override") or {}).get("allow_failed_checks"))).folder
     found = treecheck.compare(GENERATED / tree, fresh)
     assert not found, treecheck.report(found, f"generated/{tree}")
 

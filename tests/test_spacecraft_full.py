@@ -29,8 +29,8 @@ P = ctypes.POINTER(ctypes.c_double)
 
 
 @pytest.fixture(scope="module")
-def folder(tmp_path_factory) -> Path:
-    out = pipeline.run(NAME, tmp_path_factory.mktemp("full"), force=True)
+def folder(published) -> Path:
+    out = published(NAME)  # the test run's shared tree (tests/conftest.py): read only
     assert out.failed == [] and out.library == "generated", out.failed
     assert out.selftest["max_ulp"] == 0
     assert out.selftest["float_kappa"] and all(
@@ -39,9 +39,10 @@ def folder(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def libs(folder: Path) -> tuple[KernelLib, KernelLib]:
-    return (KernelLib(shared_object(folder, folder.parent / "k64.so", False), False),
-            KernelLib(shared_object(folder, folder.parent / "k32.so", True), True))
+def libs(folder: Path, tmp_path_factory) -> tuple[KernelLib, KernelLib]:
+    build = tmp_path_factory.mktemp("full_so")
+    return (KernelLib(shared_object(folder, build / "k64.so", False), False),
+            KernelLib(shared_object(folder, build / "k32.so", True), True))
 
 
 def test_report_and_layout_carry_the_scalar_lambda(folder: Path) -> None:
