@@ -14,15 +14,19 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from derive.codegen import toolchain
+
 from .errors import BuildError
 
 ROOT = Path(__file__).resolve().parents[1]
 # A checkout has its pyproject.toml beside the packages; an installed copy (site-packages) does not.
 IN_CHECKOUT = (ROOT / "pyproject.toml").is_file()
 CSRC = Path(__file__).resolve().parent / "csrc"
-STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
-# No -ffast-math and no FMA contraction: results stay bit-reproducible on one machine.
-DEFAULT_OPT = "-O3 -march=native -ffp-contract=off"
+STRICT = list(toolchain.STRICT)
+# No -ffast-math and no FMA contraction (toolchain.FP): results are the same bits on every host
+# for libm-free kernels (docs/runtime.md, "Reproducibility"); -march=native changes instructions,
+# not results.
+DEFAULT_OPT = " ".join(["-O3", "-march=native", *toolchain.FP])
 OPT = os.environ.get("ELSYNC_RUNTIME_CFLAGS", DEFAULT_OPT).split() + ["-fPIC"]
 
 

@@ -11,13 +11,13 @@ from pathlib import Path
 import pytest
 
 from derive import systems
-from derive.codegen import generate, selftest
+from derive.codegen import generate, selftest, toolchain
 from derive.codegen.selftest import check_symbols, float_clean
 from derive.derivation import derive
 from derive.errors import ChecksFailedError
 
 SYSTEMS = ("spacecraft", "pendulum")
-STRICT = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
+STRICT = ["gcc", *toolchain.STRICT, "-O2"]
 FLOAT_STRICT = ["-Wdouble-promotion", "-Wfloat-conversion"]
 
 # Paths of the machine that generated the files: none may appear in them.

@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 
 from derive import systems
-from derive.codegen import generate
+from derive.codegen import generate, toolchain
 from derive.derivation import derive
 
 HARNESS = Path(__file__).parent / "c" / "harness_bad_inputs.c"
-FLAGS = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-g", "-O1",
+FLAGS = ["gcc", *toolchain.STRICT, "-g", "-O1",
          "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
 
 

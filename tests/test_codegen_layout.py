@@ -12,6 +12,7 @@ import pytest
 import sympy as sp
 from conftest import derivation
 
+from derive.codegen import toolchain
 from derive.codegen.selftest import shared_object
 
 SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full")
@@ -61,7 +62,7 @@ def test_layout_matches_compiled_structs(env, tmp_path):
     src = tmp_path / "offsets.c"
     src.write_text(_offsets_program(name, layout))
     exe = tmp_path / "offsets"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(folder), str(src), "-o",
+    subprocess.run(["gcc", *toolchain.STRICT, "-I", str(folder), str(src), "-o",
                     str(exe)], check=True)
     got = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split("\n")
     table = {tuple(ln.split()[:2]): [int(x) for x in ln.split()[2:]] for ln in got if ln}

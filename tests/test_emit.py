@@ -15,7 +15,7 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from derive.codegen import emit
+from derive.codegen import emit, toolchain
 from derive.codegen.errors import CodegenError
 
 ROOT = Path(__file__).resolve().parent.parent / "generated" / "spacecraft"
@@ -73,8 +73,8 @@ def test_written_out_maxmin_give_casadis_bits(tmp_path: Path, prec: str, std: st
                               "helpers": helpers((ROOT / KERNELS[prec]).read_text())})
     exe = tmp_path / "maxmin"
     # printf's %a is C99; the helpers alone are also compiled as C90 by the embedded gates
-    subprocess.run(["gcc", f"-std={std}", "-O2", "-Wall", "-Wextra", "-Werror",
-                    "-Wno-format", str(src), "-o", str(exe)], check=True)
+    subprocess.run(["gcc", *toolchain.strict(std), "-O2", "-Wno-format", str(src), "-o",
+                    str(exe)], check=True)
     rows = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
     ref = ca.Function("ref", [x, y], [ca.fmax(x, y), ca.fmin(x, y)])

@@ -34,13 +34,13 @@ from pathlib import Path
 
 import casadi as ca
 
+from . import toolchain
 from .errors import CodegenError
 
 META = ("checkout", "release", "incref", "decref", "n_in", "n_out", "default_in", "name_in",
         "name_out", "sparsity_in", "sparsity_out", "work", "work_bytes")
 CONFIG = ("_casadi_version", "_casadi_int_size", "_casadi_real_size")
-LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp",
-        "log", "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf")
+LIBM = toolchain.LIBM
 _DEF = re.compile(r"^CASADI_SYMBOL_EXPORT [^(]*?\b(\w+)\(")
 _KERNEL = re.compile(r"^static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
                      r"casadi_int\* iw, casadi_real\* w, int mem\) \{$")

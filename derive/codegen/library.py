@@ -13,6 +13,7 @@ import casadi as ca
 import jinja2
 
 from ..resources import TEMPLATES
+from . import toolchain
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws
 from .layout import DEFAULT_STRUCTURE, STRUCTURES, masks
@@ -169,6 +170,9 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "structures": STRUCTURES,
         "default_structure": DEFAULT_STRUCTURE,
         "fast_math_refusal": fast_math_refusal(laws.system),
+        "strict_flags": " ".join(toolchain.STRICT),
+        "opt_flags": " ".join(toolchain.OPT),
+        "unsafe_math_flags": " ".join(toolchain.UNSAFE_MATH),
         "lambda_scalar": laws.lambda_form == "scalar",
         # Leaders-only library: the follower types and entry points are not emitted.
         "has_follower": laws.has_follower,

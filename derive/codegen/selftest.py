@@ -39,7 +39,6 @@ from __future__ import annotations
 import ctypes
 import os
 import re
-import shutil
 import subprocess
 import tempfile
 import time
@@ -50,15 +49,13 @@ from typing import Any
 import numpy as np
 
 from .. import checkpoint
-from . import golden
+from . import golden, toolchain
 from .errors import CodegenError, SelftestError
 
-STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
-OPT = ["-O2", "-ffp-contract=off"]
-FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "abort", "exit")
-LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
-        "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf",
-        "sincos"}  # GCC merges sin(x) and cos(x) of one x into glibc's sincos (-O2)
+STRICT = list(toolchain.STRICT)
+OPT = list(toolchain.OPT)
+FORBIDDEN = toolchain.FORBIDDEN
+LIBM = toolchain.LIBM_UNDEFINED
 FLOAT_RTOL = 1e-5
 # Kernels calling libm-dependent functions (``# libm: sin cos`` ...): the host libm against the
 # correctly rounded golden reference, at full scale (a few ulps of each call, propagated).
@@ -73,7 +70,7 @@ def inverse_constant(n: int) -> float:
 
 
 def _cc() -> str:
-    return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc") or "cc"
+    return toolchain.cc()
 
 
 # make variables of a calling make (``make derive SYSTEM=`` exports them through MAKEFLAGS):

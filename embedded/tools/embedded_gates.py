@@ -27,16 +27,16 @@ EMB = ROOT / "embedded"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pil_table  # noqa: E402
 
+from derive.codegen import toolchain  # noqa: E402
+
 ARM = "arm-none-eabi-"
 CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
-TARGET_FLAGS = [*CPU, "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
-                "-pedantic", "-ffunction-sections", "-fdata-sections"]
-HOST_FLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
+TARGET_FLAGS = [*CPU, *toolchain.OPT, *toolchain.STRICT, "-ffunction-sections",
+                "-fdata-sections"]
+HOST_FLAGS = [*toolchain.OPT, *toolchain.STRICT]
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none",
         "-monitor", "none", "-serial", "none", "-semihosting-config", "enable=on,target=native"]
-LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp",
-        "log", "sqrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "copysign", "erf", "cbrt",
-        "hypot", "fmod", "exp2", "log2", "log10", "expm1", "log1p", "round", "trunc")
+LIBM = toolchain.LIBM_DOUBLE
 FORBIDDEN_MISRA = ("17.2", "21.3", "1.3")
 GREP = re.compile(r"\b(malloc|calloc|realloc|free|alloca|printf)\s*\(|^\s*#\s*error\b", re.M)
 PRECISIONS = ("double", "float")
@@ -375,7 +375,7 @@ def misra_counts(folder: Path, system: str) -> dict[str, int]:
 def harness_build(folder: Path, system: str, prec: str, exe: Path, std: str,
                   extra: list[str]) -> None:
     S = system.upper()
-    run(["gcc", f"-std={std}", "-pedantic", "-Wall", "-Wextra", "-Werror", "-g", *extra,
+    run(["gcc", *toolchain.strict(std), "-g", *extra,
          *pflags(system, prec), f"-DSYS={system}", f"-DSYSU={S}", "-I", folder,
          ROOT / "tests" / "c" / "harness_bad_inputs.c", folder / f"{system}.c",
          kernel_source(folder, system, prec), "-lm", "-o", exe])
@@ -518,7 +518,7 @@ def analysis(system: str, out: Path) -> dict:
             need(ARM + "gcc")
             for prec in PRECISIONS:
                 for src in (folder / f"{system}.c", kernel_source(folder, system, prec)):
-                    run([ARM + "gcc", *CPU, "-std=c89", "-pedantic", "-Wall", "-Wextra", "-Werror",
+                    run([ARM + "gcc", *CPU, *toolchain.strict("c89"),
                          "-Wno-unused-parameter", "-O2", *pflags(system, prec), "-I", folder,
                          "-c", src, "-o", tmp / "c89.o"])
             G["c89_target_compile"] = True

@@ -12,15 +12,16 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+from derive.codegen import toolchain
+
 ROOT = Path(__file__).resolve().parent.parent.parent
 SOURCE = ROOT / "tests" / "c" / "fuzz_entry_points.c"
-FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-g", "-O1",
+FLAGS = [*toolchain.STRICT, "-g", "-O1",
          "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
 
 
@@ -29,7 +30,7 @@ def run(folder: Path, system: str, single: bool, calls: int, seed: int = 1) -> d
     "failures": int, "log": str}."""
     S = system.upper()
     kern = folder / f"{system}_kernels{'_f32' if single else ''}.c"
-    cc = os.environ.get("CC") or shutil.which("gcc") or "cc"
+    cc = toolchain.cc()
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(tmp) / "fuzz"
         cmd = [cc, *FLAGS, *([f"-D{S}_FLOAT32"] if single else []), f"-DSYS={system}",

@@ -16,25 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.codegen import golden
+
 Rows = list[tuple[list[float], list[float]]]
 
 
 def read_golden(path: Path) -> tuple[str, list[int], list[int], Rows]:
-    """(kernel, input sizes, output sizes, rows) of one golden file."""
-    kernel, ins, outs, rows = "", [], [], []
-    for line in path.read_text().splitlines():
-        if line.startswith("# kernel "):
-            kernel = line.split()[2]
-        elif line.startswith(("# in: ", "# out: ")):
-            sizes = [int(a) * int(b) for a, b in re.findall(r"\[(\d+)x(\d+)\]", line)]
-            (ins if line.startswith("# in: ") else outs).extend(sizes)
-        elif line and not line.startswith("#"):
-            a, b = line.split("|")
-            rows.append(([float.fromhex(t) for t in a.split()],
-                         [float.fromhex(t) for t in b.split()]))
-    if not kernel or not rows:
-        raise ValueError(f"{path}: not a golden file")
-    return kernel, ins, outs, rows
+    """(kernel, input sizes, output sizes, rows) of one golden file (derive.codegen.golden's
+    parser: the one reader of the format)."""
+    g = golden.parse(path)
+    if not g.rows:
+        raise ValueError(f"{path}: no vectors")
+    return g.kernel, [k for _, k in g.inputs], [k for _, k in g.outputs], list(g.rows)
 
 
 def _lit64(v: float) -> str:
