@@ -104,6 +104,8 @@ def _table(outcome: pipeline.Outcome) -> None:
         print(f"  {MARK[row.holds]} {row.name:<34} {need} {took}  {row.note}".rstrip())
         if row.required and row.holds is not True and row.reason:
             print(f"       reason: {row.reason}")
+        if row.required and row.holds is not True and row.fix:
+            print(f"       fix: {row.fix}")
 
 
 def _summary(outcome: pipeline.Outcome, seconds: float) -> None:

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from . import cross_form, cross_proof, lyapunov, matching, properties
+from . import checks as checks_registry
+from . import cross_form, cross_proof, lyapunov
 from . import structure as st
 from .agent import Agent, agent, cross_terms
 from .algebra import Decision, decide_matrix_zero
@@ -21,28 +22,9 @@ from .lagrange import Dynamics, dynamics
 from .model import SystemSpec
 from .regressor import Regressor, not_separable, product_pole_certificate, try_factorize
 
-# Checks a controller needs; code generation refuses when one does not hold.
-REQUIRED = (
-    "M_symmetric",
-    "skew_Mdot_minus_2C",
-    "regressor_M",
-    "regressor_C",
-    "regressor_G",
-    "regressor_M2M1",
-    "regressor_M2M1C1",
-    "regressor_M2M1G1",
-    "proposition_1",
-    "proposition_2",
-    "theorem_1",
-    "theorem_2",
-)
-# Checks whose outcome depends on the estimate structure (derive.structure): run per structure.
-STRUCTURE_CHECKS = (
-    "theorem_1",
-    "theorem_1_with_injection",
-    "theorem_2",
-    "theorem_2_with_sibling_injection",
-)
+# The registry (derive.checks) is the one home of the check names and their properties.
+REQUIRED = checks_registry.REQUIRED
+STRUCTURE_CHECKS = checks_registry.STRUCTURE_CHECKS
 # Above this size (count_ops of M times that of adj M) cross-agent forms are not expanded.
 CROSS_EXPANSION_BUDGET = 2_000_000
 # Theorem 2's closed loop is formed only when the cross-agent phi hold at most this many terms
@@ -165,7 +147,7 @@ def _cross_regressors(
     def checks(regs: dict[str, Regressor], cross: dict | None) -> dict:
         def one(k: str) -> Callable[[], Decision]:
             E = cross[k] if cross is not None and regs[k].phi is not None else None
-            return lambda: _regressor_check(regs[k], E)
+            return lambda: regressor_check(regs[k], E)
         return {k: one(k) for k in regs}
     obstruction = not_separable(d, leader.parameters)
     if obstruction is not None:
@@ -216,7 +198,7 @@ def _cross_regressors(
     return out, checks(out, cross)
 
 
-def _regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
+def regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
     if not reg.decided:
         return Decision(None, None, why=reg.reason or "existence undecided")
     if not reg.exists:
@@ -248,27 +230,23 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         else:
             checks[name] = Check(name, out, {}, time.perf_counter() - t, note)
 
-    run("M_symmetric", lambda: properties.M_symmetric(dyn))
-    run("M_positive_definite", lambda: properties.M_positive_definite(dyn))
-    run("skew_Mdot_minus_2C", lambda: properties.skew_Mdot_minus_2C(dyn))
-    say("regressors")
-    regs = {
-        k: try_factorize(k, E, spec.parameters)
-        for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
-    }
-    cross_regs, cross_checks = _cross_regressors(leader, follower)
-    regs.update(cross_regs)
-    for k in ("M", "C", "G"):
-        run(f"regressor_{k}", lambda k=k: _regressor_check(regs[k], getattr(dyn, k)))
-    for k in ("M2M1", "M2M1C1", "M2M1G1"):
-        run(f"regressor_{k}", cross_checks[k])
-    run("proposition_1", lambda: matching.proposition_1(own))
-    run("proposition_2", lambda: matching.proposition_2(leader, follower))
-    run(
-        "proposition_2_paper_D2",
-        lambda: matching.proposition_2_paper_D2(leader, follower),
-        "the paper's D_2* = G_2; holds only when G = 0",
-    )
+    def load() -> tuple[dict[str, Regressor], dict]:
+        say("regressors")
+        regs = {
+            k: try_factorize(k, E, spec.parameters)
+            for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
+        }
+        cross_regs, cross_checks = _cross_regressors(leader, follower)
+        regs.update(cross_regs)
+        return regs, cross_checks
+
+    ctx = checks_registry.Context(dyn, own, leader, follower, load)
+    for c in checks_registry.REGISTRY:
+        if c.compute is not None:
+            if c.needs_regressors:
+                _ = ctx.regs
+            run(c.name, lambda c=c: c.compute(ctx), c.note)
+    regs = ctx.regs
     own_regs = {k: regs[k] for k in ("M", "C", "G")}
     fregs = follower_regressors(regs, follower)
     per: dict[str, dict[str, Check]] = {}
@@ -286,12 +264,7 @@ def phi_size(regs: dict[str, Regressor]) -> int:
     return sum(regs[k].expanded_terms() for k in ("M2M1", "M2M1C1", "M2M1G1"))
 
 
-NOTES = {
-    "theorem_1_with_injection": "follower deficiencies fed into the leader's plant, eq. (8)",
-    "theorem_2_with_sibling_injection": (
-        "the leader has further followers whose deficiencies enter its plant"
-    ),
-}
+NOTES = checks_registry.NOTES
 
 
 def _theorems(

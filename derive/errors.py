@@ -62,7 +62,7 @@ class ChecksFailedError(ElsyncError):
     """Code generation refused: required symbolic checks failed or were undecided."""
 
     def __init__(self, system: str, failed: list[str], missing: list[str] | None = None,
-                 leaders_only: bool = False) -> None:
+                 leaders_only: bool = False, fix: str | None = None) -> None:
         self.system = system
         self.failed = failed
         self.missing = list(missing or [])  # regressors code generation cannot form, with why
@@ -81,6 +81,8 @@ class ChecksFailedError(ElsyncError):
                 f"no C library can be generated, not even with --allow-failed-checks: the laws "
                 f"need the regressor(s) {', '.join(self.missing)}; see the report"
             )
+        elif fix:
+            hint = f"known fix: {fix}; or pass --allow-failed-checks to generate anyway (recorded)"
         else:
             hint = "pass --allow-failed-checks to generate anyway; the override is recorded"
         super().__init__(

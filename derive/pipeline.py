@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import checkpoint, report, staging, systems
+from . import checkpoint, checks, report, staging, systems
 from .derivation import REQUIRED, Derivation, derive
 from .errors import ChecksFailedError, ElsyncError, OutputError, RunFailedError
 from .model import SystemSpec
@@ -48,6 +48,7 @@ class CheckRow:
     note: str
     reason: str
     seconds: float | None = None
+    fix: str = ""  # the registry's one-line known fix of a failed required check (derive.checks)
 
 
 @dataclass
@@ -79,10 +80,12 @@ def _one_line(text: object, limit: int = 160) -> str:
 
 def _rows_from_derivation(der: Derivation) -> list[CheckRow]:
     rows = []
+    fixes = checks.fixes(der)
     for name, c in der.checks.items():
         d = c.decision
         reason = d.why or ("" if d.residual is None else f"residual {d.residual}")
-        rows.append(CheckRow(name, c.holds, name in REQUIRED, c.note, _one_line(reason), c.seconds))
+        rows.append(CheckRow(name, c.holds, name in REQUIRED, c.note, _one_line(reason),
+                             c.seconds, fixes.get(name, "")))
     return rows
 
 
@@ -95,7 +98,7 @@ def _rows_from_json(folder: Path, order: list[str]) -> list[CheckRow]:
         c = checks[name]
         reason = c.get("why") or (f"residual {c['residual']}" if c.get("residual") else "")
         rows.append(CheckRow(name, c.get("holds"), bool(c.get("required")), c.get("note", ""),
-                             _one_line(reason)))
+                             _one_line(reason), None, c.get("fix") or ""))
     return rows
 
 
@@ -306,7 +309,9 @@ def _verdict(out: Outcome, allow_failed: bool) -> Outcome:
         # library (derive.codegen.laws.follower_absent decides the same from the derivation).
         own = {"M", "C", "G"}
         leaders_only = any(d for _, d in missing) and not own & {n for n, _ in missing}
-        err = ChecksFailedError(out.system, out.failed, text, leaders_only)
+        fixes = [r.fix for r in out.checks if r.fix and r.name in out.failed]
+        err = ChecksFailedError(out.system, out.failed, text, leaders_only,
+                                fixes[0] if fixes and not text else None)
         err.outcome = out
         raise err
     return out

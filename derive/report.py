@@ -31,6 +31,7 @@ from typing import Any
 
 import sympy as sp
 
+from . import checks as checks_registry
 from . import closedloop as cl
 from . import gain_form
 from . import structure as st
@@ -129,10 +130,13 @@ def to_json(der: Derivation) -> dict[str, Any]:
             "reason": r.reason,
         }
     checks = {}
+    fixes = checks_registry.fixes(der)
     for name, c in der.checks.items():
         entry = _check_json(c)
         entry["required"] = name in REQUIRED
         entry["note"] = c.note
+        if name in fixes:
+            entry["fix"] = fixes[name]
         if name in STRUCTURE_CHECKS and der.structures:
             entry["structures"] = {s: _check_json(der.structures[s][name]) for s in der.structures}
         checks[name] = entry
@@ -274,6 +278,10 @@ def markdown(der: Derivation, banner: str) -> str:
         out.append(
             f"| `{name}` | {_status(c.holds)} | {'yes' if name in REQUIRED else 'no'} | {note} |"
         )
+    fixes = checks_registry.fixes(der)
+    if fixes:
+        out += ["", "Known fixes of the failed required checks:", ""]
+        out += [f"- `{name}`: {text}" for name, text in fixes.items()]
     out += ["", *_structures_md(der), "## Lagrangian", "", _tex(spec.lagrangian), ""]
     for name in ("M", "C", "G"):
         out += [f"## {name}", "", _tex(getattr(dyn, name)), ""]
