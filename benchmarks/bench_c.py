@@ -29,6 +29,7 @@ from derive import systems
 from derive.codegen import generate, golden
 from derive.codegen.laws import build
 from derive.derivation import derive
+from derive.structure import STRUCTURES
 
 C_MAIN = r"""
 #include <stdio.h>
@@ -92,10 +93,11 @@ STEP = r"""  {
       xi.q[k] = 0.1f; xi.qd[k] = 0.1f; xj.q[k] = 0.2f; xj.qd[k] = -0.1f;
     }
     lim.mu = 1; lim.m_min = 0.01f;
-    for (s = 0; s < 2; ++s) {
-      const char *tag = s == 0 ? "full" : "masked";
-      %(system)s_leader_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &lm);
-      %(system)s_follower_mask_init(s == 0 ? %(S)s_STRUCTURE_FULL : %(S)s_STRUCTURE_MASKED, &fm);
+    static const char *const tags[] = {%(tags)s};
+    for (s = 0; s < %(S)s_N_STRUCTURES; ++s) {
+      const char *tag = tags[s];
+      %(system)s_leader_mask_init((%(system)s_structure_t)s, &lm);
+      %(system)s_follower_mask_init((%(system)s_structure_t)s, &fm);
       IR_BEGIN();
       TIME(best, %(system)s_leader_step(&xi, r, &g, &lim, &lm, 1e-7f, &lead, &o); sink = o.tau[0]);
       snprintf(mark, sizeof mark, "wrapper:leader_step:%%s", tag); IR_END(mark);
@@ -136,7 +138,8 @@ def program(system: str, laws, calls: int) -> str:
             bind.append(f"    res[{j}] = out_{entry}_{j};")
         body.append(KERNEL % {"system": system, "k": f.name(), "entry": entry,
                               "bind": "\n".join(bind)})
-    body.append(STEP % {"system": system, "S": system.upper()})
+    tags = ", ".join(f"\"{s}\"" for s in STRUCTURES)  # in code order (derive.structure)
+    body.append(STEP % {"system": system, "S": system.upper(), "tags": tags})
     return C_MAIN % {"system": system, "data": "\n".join(data), "body": "".join(body),
                      "calls": calls}
 

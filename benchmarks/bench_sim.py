@@ -12,7 +12,6 @@ Goals on the 2-core machine: paper 60 s <= 0.2 s; 700 agents x 60 s <= 40 s; ove
 from __future__ import annotations
 
 import argparse
-import struct
 import subprocess
 import tempfile
 import time
@@ -20,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime import native
 from runtime.build import bench_executable
-from runtime.native import STRUCTURES
 from runtime.oracle import simulate_oracle
 from runtime.scenario import Scenario, load
-from runtime.simulate import gain_rows, initial_state, ref_vector, simulate
+from runtime.simulate import config, initial_state, simulate
 from runtime.synthetic import paper_like
 
 
@@ -48,25 +47,13 @@ def _cpu(fn) -> float:
 def bare_c(sc: Scenario, repeat: int) -> float:
     """Wall time (s, best of ``repeat``) of the bare C loop over the whole horizon."""
     exe = bench_executable(sc.system.name)
-    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
-    N = len(sc.agents)
-    pred = np.array([0] + [0 if a.leader else idx[a.pred] for a in sc.agents], np.int32)
-    order = np.array([idx[a] for a in sc.order], np.int32)
-    params = np.vstack([np.zeros(len(sc.system.params))] + [a.params for a in sc.agents])
-    gains, ref = gain_rows(sc), ref_vector(sc)
     K = int(round(sc.t_final / sc.dt_out)) + 1
     t_s = np.arange(K) * sc.dt_out
-    method = 1 if sc.method == "rk4" else 0
-    h0 = sc.dt if method else sc.h0
-    hmax = sc.dt if method else sc.hmax
     with tempfile.TemporaryDirectory() as d:
         dump = Path(d) / "net.bin"
-        with dump.open("wb") as f:
-            f.write(struct.pack("8i", N, params.shape[1], gains.shape[1], ref.size, K, method,
-                                int(sc.inject), STRUCTURES[sc.structure]))
-            f.write(struct.pack("5d", sc.rtol, sc.atol, h0, sc.hmin, hmax))
-            for arr in (pred, order, params, gains, ref, t_s, initial_state(sc)):
-                f.write(np.ascontiguousarray(arr).tobytes())
+        with dump.open("wb") as f:  # the same els_config as the runtime's (csrc/config.def)
+            native.write_dump({**config(sc), "max_steps": 100_000_000}, [t_s, initial_state(sc)],
+                              f)
         walls = []
         for _ in range(repeat):
             out = subprocess.run([str(exe), str(dump)], capture_output=True, text=True,

@@ -10,21 +10,35 @@ law nor changed by the adaptive law (their rate is 0); K_tau (n x n) is never ma
 - ``"masked"``: Remark 7: only the structural non-zeros of Theta_k* are adapted, i.e. the
   regressor's ``mask`` (one non-zero per column, see :mod:`derive.regressor`).
 
-This module is the one home of the structure names and of the mask of a structure for a
-regressor; the prover (:mod:`derive.lyapunov` via :mod:`derive.derivation`), the code generator
-and the reports read it. For code generation the mask can also be a matrix of symbols
-(:func:`mask_symbols`): the mask is then kernel data and the same expressions serve every
-structure.
+This module is the one home of the structures: their names, their codes (a structure's code is
+its index in :data:`STRUCTURES`: the C enum ``<SYS>_STRUCTURE_<NAME>``, ``layout.json``'s
+``structures`` list in code order, the runtime's ``els_create`` argument) and the rule giving a
+structure's mask from a block's structural mask (:data:`RULES`). The prover (:mod:`derive.lyapunov`
+via :mod:`derive.derivation`), the code generator (the masks tables of ``<sys>_*_mask_init``,
+``layout.json``), the reports and the runtime (through ``layout.json``) read it. For code
+generation the mask can also be a matrix of symbols (:func:`mask_symbols`): the mask is then
+kernel data and the same expressions serve every structure.
+
+Adding a structure: one entry in :data:`RULES` and :data:`DESCRIPTIONS` (at the end: codes stay
+stable), plus its test; the proofs run per structure, the C library gets its enum value and mask
+tables, scenarios may select it.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import sympy as sp
 
 from .errors import ElsyncError
 from .regressor import Regressor
 
-STRUCTURES: tuple[str, ...] = ("full", "masked")
+# structure -> its mask of a block from the block's structural 0/1 mask (rows x m)
+RULES: dict[str, Callable[[sp.MatrixBase], sp.MatrixBase]] = {
+    "full": lambda structural: sp.ones(*structural.shape),
+    "masked": lambda structural: sp.Matrix(structural),
+}
+STRUCTURES: tuple[str, ...] = tuple(RULES)  # in code order
 DEFAULT = "full"
 DESCRIPTIONS = {
     "full": "every entry of every Theta_k adapted (the paper's Theorems 1-2, eqs. 47-50)",
@@ -65,9 +79,21 @@ def mask(structure: str, reg: Regressor, rows: int) -> sp.ImmutableMatrix:
     check(structure)
     if reg.phi is None:
         raise ValueError(f"regressor {reg.name} has no Theta* phi form: {reg.reason}")
-    if structure == "full" or reg.m == 0:
-        return sp.ImmutableMatrix(sp.ones(rows, reg.m) if reg.m else sp.zeros(rows, 0))
-    return sp.ImmutableMatrix(reg.mask)
+    if reg.m == 0:
+        return sp.ImmutableMatrix(sp.zeros(rows, 0))
+    return sp.ImmutableMatrix(RULES[structure](sp.Matrix(reg.mask)))
+
+
+def code(structure: str) -> int:
+    """The structure's code (its index in :data:`STRUCTURES`)."""
+    return STRUCTURES.index(check(structure))
+
+
+def pattern(structure: str, structural: sp.MatrixBase | list) -> list[int]:
+    """Column-major 0/1 list of a block's mask under ``structure``, from the block's structural
+    mask (a matrix, or rows as lists)."""
+    m = RULES[check(structure)](sp.Matrix(structural))
+    return [int(m[r, c]) for c in range(m.cols) for r in range(m.rows)]
 
 
 def masks(

@@ -54,15 +54,20 @@ def cache_root() -> Path:
     return Path(tempfile.gettempdir()) / "elsync-runtime"
 
 
+# Runtime sources #included by elsnet.c (one translation unit), not compiled on their own.
+INCLUDED = ("integrators.c", "config.def", "portable_math.h")
+
+
 def _inputs(system: str, gen: Path) -> list[Path]:
-    """Every file the library is built from: the C sources, then the headers."""
+    """Every file the library is built from: the C sources, then the headers and the files
+    elsnet.c includes."""
     return [gen / f"{system}.c", gen / f"{system}_kernels.c", CSRC / "elsnet.c",
             CSRC / "scan.c", gen / f"{system}.h", gen / f"{system}_kernels.h",
-            CSRC / "portable_math.h"]
+            *(CSRC / name for name in INCLUDED)]
 
 
 def _sources(system: str, gen: Path) -> list[Path]:
-    files = [f for f in _inputs(system, gen) if f.suffix == ".c"]
+    files = [f for f in _inputs(system, gen) if f.suffix == ".c" and f.name not in INCLUDED]
     missing = [str(f) for f in files + [gen / f"{system}.h"] if not f.is_file()]
     if missing:
         raise BuildError(system, "missing " + ", ".join(missing) +
@@ -156,7 +161,8 @@ def _run(system: str, cmd: list[str]) -> None:
 def bench_executable(system: str, gen: Path | None = None, cc: str | None = None) -> Path:
     """``csrc/bench_main.c`` linked against the cached runtime library (benchmarks only)."""
     lib = library_path(system, gen, cc)
-    tag = hashlib.sha256((CSRC / "bench_main.c").read_bytes()).hexdigest()[:8]
+    tag = hashlib.sha256((CSRC / "bench_main.c").read_bytes() +
+                         (CSRC / "config.def").read_bytes()).hexdigest()[:8]
     exe = lib.parent / f"bench_main_{system}_{tag}"
     if not exe.is_file():
         cc = cc or os.environ.get("CC", "cc")

@@ -7,10 +7,14 @@ rest of the runtime never sees ctypes.
 from __future__ import annotations
 
 import ctypes as C
+import functools
+import re
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
+from . import integrators
 from .build import library_path
 from .errors import SimulationError
 
@@ -19,22 +23,67 @@ _I = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
 _STATUS = {1: "bad argument", 2: "the generated library returned an error",
            3: "step size underflow", 4: "too many steps in one chunk", 5: "non-finite state"}
 _WHERE = {1: "leader_control_rates", 3: "follower_control_rates", 5: "plant"}
-METHODS = {"dopri5": 0, "rk4": 1}
-STRUCTURES = {"full": 0, "masked": 1}  # els_create's structure code (csrc/elsnet.c)
+CONFIG_DEF = Path(__file__).resolve().parent / "csrc" / "config.def"
+_FIELD = re.compile(r"^ELS_(SCALAR|ARRAY)\((\w+), (\w+)\)", re.M)
+_SCALARS = {"int": (C.c_int, np.int32), "long": (C.c_long, np.int64),
+            "double": (C.c_double, np.float64)}
+
+
+@functools.cache
+def config_fields() -> tuple[tuple[str, str, str], ...]:
+    """(kind "scalar" | "array", C element type, name) of every els_config field, in order,
+    from ``csrc/config.def`` (the one home of the layout)."""
+    rows = tuple((k.lower(), t, n) for k, t, n in _FIELD.findall(CONFIG_DEF.read_text()))
+    for _, t, n in rows:
+        if t not in _SCALARS:
+            raise RuntimeError(f"{CONFIG_DEF}: field {n}: type {t} has no ctypes counterpart")
+    return rows
+
+
+@functools.cache
+def config_type() -> type[C.Structure]:
+    """The ctypes Structure of els_config, built from :func:`config_fields`."""
+    fields = [(n, _SCALARS[t][0] if k == "scalar" else C.POINTER(_SCALARS[t][0]))
+              for k, t, n in config_fields()]
+    return type("ElsConfig", (C.Structure,), {"_fields_": fields})
+
+
+def array_dtype(name: str) -> type:
+    """The NumPy dtype of array field ``name``."""
+    return next(_SCALARS[t][1] for k, t, n in config_fields() if n == name and k == "array")
+
+
+def write_dump(values: dict, extra: list[np.ndarray], f: BinaryIO) -> None:
+    """The benchmark dump ``csrc/bench_main.c`` reads: every els_config field in order (a scalar
+    as its bytes, an array as an int64 count then its elements), then each of ``extra`` as an
+    int64 count then float64 values."""
+    for kind, t, name in config_fields():
+        if kind == "scalar":
+            f.write(np.array(values[name], dtype=_SCALARS[t][1]).tobytes())
+        else:
+            a = np.ascontiguousarray(values[name], dtype=_SCALARS[t][1]).ravel()
+            f.write(np.int64(a.size).tobytes() + a.tobytes())
+    for a in extra:
+        a = np.ascontiguousarray(a, dtype=np.float64).ravel()
+        f.write(np.int64(a.size).tobytes() + a.tobytes())
 
 
 _LIBS: dict[str, C.CDLL] = {}
 
 
 def load(system: str, gen: Path | None = None) -> C.CDLL:
-    """Compile (cached) and load the runtime of ``system``."""
+    """Compile (cached) and load the runtime of ``system``; its els_config and integrator
+    table are checked against config.def and integrators.c."""
     path = str(library_path(system, gen))
     if path not in _LIBS:
         lib = C.CDLL(path)
+        lib.els_config_size.restype = C.c_size_t
+        if lib.els_config_size() != C.sizeof(config_type()):
+            raise RuntimeError(f"{path}: els_config is {lib.els_config_size()} bytes, "
+                               f"{CONFIG_DEF.name} gives {C.sizeof(config_type())}")
+        integrators.check_library(lib)
         lib.els_create.restype = C.c_void_p
-        lib.els_create.argtypes = [C.c_int, _I, _I, _D, _D, _D, C.c_int, C.c_int, C.c_double,
-                                   C.c_double, C.c_double, C.c_double, C.c_double, C.c_long,
-                                   C.c_int]
+        lib.els_create.argtypes = [C.POINTER(config_type())]
         lib.els_destroy.argtypes = [C.c_void_p]
         lib.els_set_checked.argtypes = [C.c_void_p, C.c_int]
         lib.els_state_size.argtypes = [C.c_void_p]
@@ -81,35 +130,35 @@ class Network:
     """A network integrator living in C.
 
     Args:
-        pred: (N+1,) int, predecessor of agent a (index a = 1..N; 0 = leader; entry 0 unused).
-        order: (N,) int, agents with every predecessor before its successors.
-        params: (N+1, n_params) true plant parameters per agent.
-        gains: (N+1, n_gains) kp, kv, q, gamma, lambda[n], tau_max[n], delta[n], mu, m_min.
-        ref: (1 + 4n,) mode, amp[n], omega[n] (rad/s), phase[n] (rad), offset[n].
+        values: every els_config field by name (``csrc/config.def``: arrays as NumPy arrays,
+            e.g. ``gains`` (N+1, n_gains) in layout.json's "gains" then "limits" order,
+            ``integrator`` an integer code of :mod:`runtime.integrators`, ``structure`` the
+            code of layout.json's "structures").
     """
 
-    def __init__(self, lib: C.CDLL, pred: np.ndarray, order: np.ndarray, params: np.ndarray,
-                 gains: np.ndarray, ref: np.ndarray, inject: bool, method: str, rtol: float,
-                 atol: float, h0: float, hmin: float, hmax: float, max_steps: int,
-                 structure: str = "full") -> None:
+    def __init__(self, lib: C.CDLL, values: dict) -> None:
         self._ctx = None  # set first: __del__ stays quiet when els_create fails
         self._lib = lib
-        n_agents = len(order)
-        f64 = np.float64
-        self._keep = [np.ascontiguousarray(pred, np.int32), np.ascontiguousarray(order, np.int32),
-                      np.ascontiguousarray(params, f64), np.ascontiguousarray(gains, f64),
-                      np.ascontiguousarray(ref, f64)]
-        if structure not in STRUCTURES:
-            raise SimulationError("els_create", f"unknown structure {structure!r}", 0.0)
-        ptr = lib.els_create(n_agents, *self._keep, int(inject), METHODS[method], rtol, atol, h0,
-                             hmin, hmax, max_steps, STRUCTURES[structure])
+        cfg = config_type()()
+        self._keep = []
+        for kind, t, name in config_fields():
+            if name not in values:
+                raise SimulationError("els_create", f"configuration field {name} missing", 0.0)
+            if kind == "scalar":
+                setattr(cfg, name, values[name])
+                continue
+            a = np.ascontiguousarray(values[name], dtype=_SCALARS[t][1])
+            self._keep.append(a)
+            setattr(cfg, name, a.ctypes.data_as(C.POINTER(_SCALARS[t][0])))
+        self._cfg = cfg
+        ptr = lib.els_create(C.byref(cfg))
         if not ptr:
-            raise SimulationError("els_create", "invalid network arrays (or a structure the "
-                                  "library does not implement)", 0.0)
+            raise SimulationError("els_create", "invalid network configuration (arrays, sizes, "
+                                  "integrator or structure the library does not implement)", 0.0)
         self._ctx = C.c_void_p(ptr)
         self.state_size = int(lib.els_state_size(self._ctx))
         self.signal_size = int(lib.els_signal_size(self._ctx))
-        self.n_agents = n_agents
+        self.n_agents = int(values["n_agents"])
 
     def set_checked(self, checked: bool) -> None:
         """True: every evaluation through the checked public API (no unchecked fast path)."""

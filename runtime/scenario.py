@@ -18,6 +18,7 @@ from derive.gain_form import violation as lambda_violation
 from derive.resources import SCENARIOS
 
 from . import fields as F
+from . import integrators
 from .agents import agent_params, positive_definite
 from .errors import (
     GainFormError,
@@ -284,8 +285,9 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
         raise ParameterError(sc, "integrator.hmin", f"must be < hmax ({hmax}), got {hmin}")
     h0 = F.positive(sc, "integrator.h0", integ.get("h0"), min(1e-5, hmax))
     dt = F.positive(sc, "integrator.dt", integ.get("dt"), 1e-4)
-    method = F.choice(sc, "integrator.method", integ.get("method"), "dopri5", ("dopri5", "rk4"))
-    if method == "rk4" and t_final / dt > MAX_STEPS:
+    method = F.choice(sc, "integrator.method", integ.get("method"), integrators.names()[0],
+                      integrators.names())
+    if not integrators.adaptive(method) and t_final / dt > MAX_STEPS:
         raise SizeLimitError(sc, "integrator.dt", f"t_final / dt above {MAX_STEPS:.0e} steps")
     window = F.positive(sc, "metrics.window", raw["metrics"].get("window"), min(10.0, t_final))
     if window > t_final:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import native
+from . import integrators, native
 from .scenario import Scenario
 
 log = logging.getLogger("runtime")
@@ -66,16 +66,49 @@ def initial_state(sc: Scenario) -> np.ndarray:
     return y
 
 
+# Where each member of the library's gains and limits structs comes from (layout.json "gains",
+# "limits" give the members and their order): the scenario field, or per agent (m_min: the
+# smallest eigenvalue of its M at q0, for the step bound). The one place a C member name meets
+# a scenario name.
+ROW_SOURCES = {
+    "kp": lambda sc, a: sc.k_p, "kv": lambda sc, a: sc.k_v, "q": lambda sc, a: sc.q_lyap,
+    "gamma": lambda sc, a: sc.gamma, "lambda": lambda sc, a: sc.lam,
+    "tau_max": lambda sc, a: sc.tau_max, "delta": lambda sc, a: sc.delta,
+    "mu": lambda sc, a: sc.mu,
+    "m_min": lambda sc, a: float(np.linalg.eigvalsh(sc.system.mass_matrix(a.params,
+                                                                          a.q0)).min()),
+}
+
+
 def gain_rows(sc: Scenario) -> np.ndarray:
-    """(N+1, 6 + 3n): kp, kv, q, gamma, lambda, tau_max, delta, mu, m_min per agent (row 0
-    unused)."""
-    n = sc.system.n
-    rows = np.zeros((len(sc.agents) + 1, 6 + 3 * n))
+    """(N+1, n_gains): per agent (row 0 unused) the library's gains then limits members in
+    layout.json order (``SystemInfo.gain_row``), each of its declared size."""
+    row = sc.system.gain_row
+    rows = np.zeros((len(sc.agents) + 1, sum(size for _, size in row)))
     for k, a in enumerate(sc.agents, start=1):
-        m_min = float(np.linalg.eigvalsh(sc.system.mass_matrix(a.params, a.q0)).min())
-        rows[k] = np.concatenate([[sc.k_p, sc.k_v, sc.q_lyap, sc.gamma], sc.lam, sc.tau_max,
-                                  sc.delta, [sc.mu, m_min]])
+        rows[k] = np.concatenate([np.broadcast_to(np.asarray(ROW_SOURCES[name](sc, a), float),
+                                                  (size,)) for name, size in row])
     return rows
+
+
+def config(sc: Scenario) -> dict:
+    """Every els_config field of ``sc`` (csrc/config.def), by name."""
+    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
+    pred = np.zeros(len(sc.agents) + 1, dtype=np.int32)
+    params = np.zeros((len(sc.agents) + 1, len(sc.system.params)))
+    for k, a in enumerate(sc.agents, start=1):
+        pred[k] = 0 if a.leader else idx[a.pred]
+        params[k] = a.params
+    gains = gain_rows(sc)
+    fixed = not integrators.adaptive(sc.method)
+    return {"n_agents": len(sc.agents), "pred": pred,
+            "order": np.array([idx[a] for a in sc.order], dtype=np.int32),
+            "n_params": params.shape[1], "params": params, "n_gains": gains.shape[1],
+            "gains": gains, "ref": ref_vector(sc), "inject": int(sc.inject),
+            "integrator": integrators.code(sc.method), "rtol": sc.rtol, "atol": sc.atol,
+            "h0": sc.dt if fixed else sc.h0, "hmin": sc.hmin,
+            "hmax": sc.dt if fixed else sc.hmax, "max_steps": sc.max_steps,
+            "structure": sc.system.structures.index(sc.structure)}
 
 
 def ref_vector(sc: Scenario) -> np.ndarray:
@@ -134,9 +167,10 @@ class Result:
 
 def describe_integrator(sc: Scenario) -> str:
     """Human-readable integrator name with its settings (printed next to every figure)."""
-    if sc.method == "rk4":
-        return f"RK4 fixed step dt = {sc.dt:g} s"
-    return f"Dormand-Prince 5(4) adaptive, rtol = {sc.rtol:g}, atol = {sc.atol:g}"
+    name = {"rk4": "RK4", "dopri5": "Dormand-Prince 5(4)"}.get(sc.method, sc.method)
+    if not integrators.adaptive(sc.method):
+        return f"{name} fixed step dt = {sc.dt:g} s"
+    return f"{name} adaptive, rtol = {sc.rtol:g}, atol = {sc.atol:g}"
 
 
 def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None,
@@ -145,18 +179,7 @@ def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None,
     checked public API at every evaluation (off: the unchecked fast path, same bits)."""
     lib = native.load(sc.system.name, sc.system.folder)
     lay = layout(sc)
-    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
-    pred = np.zeros(len(sc.agents) + 1, dtype=np.int32)
-    params = np.zeros((len(sc.agents) + 1, len(sc.system.params)))
-    for k, a in enumerate(sc.agents, start=1):
-        pred[k] = 0 if a.leader else idx[a.pred]
-        params[k] = a.params
-    order = np.array([idx[a] for a in sc.order], dtype=np.int32)
-    h0 = sc.dt if sc.method == "rk4" else sc.h0
-    hmax = sc.dt if sc.method == "rk4" else sc.hmax
-    net = native.Network(lib, pred, order, params, gain_rows(sc), ref_vector(sc), sc.inject,
-                         sc.method, sc.rtol, sc.atol, h0, sc.hmin, hmax, sc.max_steps,
-                         sc.structure)
+    net = native.Network(lib, config(sc))
     if checked:
         net.set_checked(True)
     K = int(round(sc.t_final / sc.dt_out)) + 1

@@ -58,6 +58,8 @@ class SystemInfo:
         unproved: (structure, failing required checks) pairs from layout.json ``unproved``.
         lambda_form: the form of the K_tau gain Lambda the system is proved for (layout.json
         ``gains[lambda].form``, derive/gain_form.py; "diagonal" when a layout has no form).
+        gain_row: (member, size) of the library's gains then limits structs, in order (the
+        runtime's gain row, layout.json ``gains`` and ``limits``).
         follower_missing / follower_reason: a leaders-only library (layout.json ``"follower":
         null``): the cross-agent regressors the follower law needs and does not have, and why
         (``follower`` is then empty and ``n_follower`` 0); empty for a full library.
@@ -84,6 +86,7 @@ class SystemInfo:
     unproved: tuple[tuple[str, tuple[str, ...]], ...] = ()
     follower_missing: tuple[str, ...] = ()
     follower_reason: str = ""
+    gain_row: tuple[tuple[str, int], ...] = ()  # layout.json "gains" then "limits": (name, size)
 
     @property
     def leaders_only(self) -> bool:
@@ -343,7 +346,30 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
         raise _bad(folder, "physical_parameters", str(exc)) from None
     return SystemInfo(name, n, params, q, qd, ql, qdl, qu, qdu, structures, default, leader,
                       follower, nl, nf, folder, physical, _lambda_form(folder, lay.get("gains")),
-                      _unproved(folder, lay.get("unproved", {}), structures), missing, reason)
+                      _unproved(folder, lay.get("unproved", {}), structures), missing, reason,
+                      _gain_row(folder, lay, n))
+
+
+def _gain_row(folder: Path, lay: dict, n: int) -> tuple[tuple[str, int], ...]:
+    """(name, size) of layout.json ``gains`` then ``limits`` (each size 1 or n, names the
+    runtime knows how to fill: ``runtime.simulate.ROW_SOURCES``)."""
+    from .simulate import ROW_SOURCES
+
+    row = []
+    for key in ("gains", "limits"):
+        entries = lay.get(key)
+        if not isinstance(entries, list) or not entries:
+            raise _bad(folder, key, "expected a non-empty list of {name, size}")
+        for i, e in enumerate(entries):
+            ok = isinstance(e, dict) and isinstance(e.get("name"), str) and \
+                isinstance(e.get("size"), int) and not isinstance(e.get("size"), bool)
+            if not ok or e["size"] not in (1, n):
+                raise _bad(folder, f"{key}[{i}]", f"expected {{name, size 1 or {n}}}, got {e!r}")
+            if e["name"] not in ROW_SOURCES:
+                raise _bad(folder, f"{key}[{i}].name", f"{e['name']!r}: this runtime fills "
+                           f"{sorted(ROW_SOURCES)} (a newer library?)")
+            row.append((e["name"], e["size"]))
+    return tuple(row)
 
 
 def _follower_absent(folder: Path, lay: dict) -> tuple[tuple[str, ...], str]:

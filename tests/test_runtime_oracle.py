@@ -32,15 +32,10 @@ def test_rhs_matches_at_random_states(structure: str) -> None:
                     structure)
     rng = np.random.default_rng(1)
     from runtime import native
-    from runtime.simulate import gain_rows, ref_vector
+    from runtime.simulate import config
 
     lib = native.load("spacecraft")
-    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
-    pred = np.array([0] + [0 if a.leader else idx[a.pred] for a in sc.agents], np.int32)
-    params = np.vstack([np.zeros(3)] + [a.params for a in sc.agents])
-    net = native.Network(lib, pred, np.array([idx[a] for a in sc.order], np.int32), params,
-                         gain_rows(sc), ref_vector(sc), True, "dopri5", 1e-6, 1e-9, 1e-5, 1e-12,
-                         0.0, 1000, sc.structure)
+    net = native.Network(lib, config(sc))
     orc = Oracle(sc)
     for _ in range(20):
         y = initial_state(sc) + 0.3 * rng.standard_normal(net.state_size)
@@ -97,17 +92,11 @@ def test_fast_path_gate_sends_any_nonfinite_state_to_the_checked_api() -> None:
     model, is not a library input: a NaN there only reaches dy.)"""
     from runtime import native
     from runtime.errors import SimulationError
-    from runtime.simulate import gain_rows, ref_vector
+    from runtime.simulate import config
 
     sc = load("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}})
     lib = native.load("spacecraft")
-    idx = {a.id: k + 1 for k, a in enumerate(sc.agents)}
-    pred = np.array([0] + [0 if a.leader else idx[a.pred] for a in sc.agents], np.int32)
-    params = np.vstack([np.zeros(3)] + [a.params for a in sc.agents])
-    order = np.array([idx[a] for a in sc.order], np.int32)
-    nets = [native.Network(lib, pred, order, params, gain_rows(sc), ref_vector(sc), True,
-                           "dopri5", 1e-6, 1e-9, 1e-5, 1e-12, 0.0, 1000, sc.structure)
-            for _ in range(2)]
+    nets = [native.Network(lib, config(sc)) for _ in range(2)]
     nets[1].set_checked(True)
     y0 = initial_state(sc)
     rng = np.random.default_rng(7)

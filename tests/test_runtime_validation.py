@@ -193,8 +193,10 @@ def test_network_del_quiet_after_failed_create(monkeypatch) -> None:
     monkeypatch.setattr("sys.unraisablehook", lambda u: seen.append(u))
     lib = native.load("spacecraft", SCENARIOS.parent / "generated" / "spacecraft")
     with pytest.raises(E.SimulationError):
-        native.Network(lib, np.zeros(1, np.int32), np.zeros(0, np.int32), np.zeros((1, 3)),
-                       np.zeros((1, 15)), np.zeros(13), True, "dopri5", 1e-6, 1e-9, 1e-5,
-                       1e-12, 0.0, 100)
+        native.Network(lib, dict(n_agents=0, pred=np.zeros(1, np.int32),
+                                 order=np.zeros(0, np.int32), n_params=3, params=np.zeros((1, 3)),
+                                 n_gains=15, gains=np.zeros((1, 15)), ref=np.zeros(13), inject=1,
+                                 integrator=0, rtol=1e-6, atol=1e-9, h0=1e-5, hmin=1e-12,
+                                 hmax=0.0, max_steps=100, structure=0))
     gc.collect()
     assert seen == []

@@ -190,11 +190,12 @@ def test_c_runtime_refuses_a_follower_on_a_leaders_only_library(arm2_lib) -> Non
     gains = np.tile([50.0, 10.0, 10.0, 10.0, *[1.0] * n, *[20.0] * n, *[2.0] * n, 1.0, 0.01],
                     (3, 1))
     ref = np.zeros(1 + 4 * n)
-    args = dict(params=params, gains=gains, ref=ref, inject=True, method="dopri5", rtol=1e-6,
-                atol=1e-9, h0=1e-5, hmin=1e-12, hmax=1.0, max_steps=1000)
-    native.Network(lib, np.array([0, 0, 0]), np.array([1, 2]), **args).close()  # 2 leaders
+    args = dict(n_agents=2, order=np.array([1, 2]), n_params=npar, params=params,
+                n_gains=gains.shape[1], gains=gains, ref=ref, inject=1, integrator=0, rtol=1e-6,
+                atol=1e-9, h0=1e-5, hmin=1e-12, hmax=1.0, max_steps=1000, structure=0)
+    native.Network(lib, {**args, "pred": np.array([0, 0, 0])}).close()  # 2 leaders
     with pytest.raises(E.SimulationError, match="els_create"):
-        native.Network(lib, np.array([0, 0, 1]), np.array([1, 2]), **args)
+        native.Network(lib, {**args, "pred": np.array([0, 0, 1])})
 
 
 def test_report_only_folder_names_the_override(arm2_report) -> None:

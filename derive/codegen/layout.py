@@ -28,7 +28,7 @@ import json
 
 from ..model import SystemSpec
 from ..structure import DEFAULT as DEFAULT_STRUCTURE
-from ..structure import STRUCTURES
+from ..structure import STRUCTURES, pattern
 from .laws import Block, Laws
 
 SCHEMA = "elsync.layout/1"
@@ -37,9 +37,9 @@ LIMITS = (("tau_max", None), ("delta", None), ("mu", 1), ("m_min", 1))
 
 
 def masks(b: Block) -> dict[str, list[int]]:
-    """Column-major 0/1 list of ``b`` per structure name."""
-    masked = [b.mask[r][c] for c in range(b.cols) for r in range(b.rows)]
-    return {"full": [1] * b.size, "masked": masked}
+    """Column-major 0/1 list of ``b`` per structure name (:func:`derive.structure.pattern`)."""
+    structural = [list(row) for row in b.mask] if b.cols else [[] for _ in range(b.rows)]
+    return {s: pattern(s, structural) if b.cols else [] for s in STRUCTURES}
 
 
 def _members(blocks: list[Block], n: int, tail: tuple[str, ...]) -> tuple[list[dict], int]:

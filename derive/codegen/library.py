@@ -13,6 +13,7 @@ import casadi as ca
 import jinja2
 
 from ..resources import TEMPLATES
+from ..structure import DESCRIPTIONS as STRUCTURE_DESCRIPTIONS
 from . import toolchain
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws
@@ -141,7 +142,7 @@ def _block(b: Block) -> dict:
     rows = "; ".join(" ".join(str(x) for x in row) for row in b.mask)
     text = f"[{rows}]" if b.cols else "[]"
     return {"key": b.key, "regressor": b.regressor, "rows": b.rows, "cols": b.cols,
-            "size": b.size, "mask_text": text, "masked": masks(b)["masked"]}
+            "size": b.size, "mask_text": text, "patterns": masks(b)}
 
 
 def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dict:
@@ -167,7 +168,8 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "bound_state": BOUND.index(STATE[0]),
         "bound_done": BOUND.index(STATE[-1]),
         "state_len": len(STATE),
-        "structures": STRUCTURES,
+        "structures": STRUCTURES,  # in code order: a structure's code is its index
+        "structure_descriptions": STRUCTURE_DESCRIPTIONS,
         "default_structure": DEFAULT_STRUCTURE,
         "fast_math_refusal": fast_math_refusal(laws.system),
         "strict_flags": " ".join(toolchain.STRICT),

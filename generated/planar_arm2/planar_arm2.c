@@ -201,29 +201,36 @@ static int leader_mask_ok(const planar_arm2_leader_mask_t *m) {
   return ok;
 }
 
-static void fill_mask(planar_arm2_real *m, const signed char *pattern, int len, int full) {
+static void fill_mask(planar_arm2_real *m, const signed char *pattern, int len) {
   int i;
   for (i = 0; i < len; ++i) {
-    m[i] = full ? (planar_arm2_real)1 : (planar_arm2_real)pattern[i];
+    m[i] = (planar_arm2_real)pattern[i];
   }
 }
 
 planar_arm2_status_t planar_arm2_leader_mask_init(planar_arm2_structure_t s, planar_arm2_leader_mask_t *m) {
-  /* masked structure (Remark 7), column-major, per block */
-  static const signed char MASKED_M[10] = { 1, 0, 0, 1, 1, 0, 0, 1, 1, 0 };
-  static const signed char MASKED_C[4] = { 1, 0, 0, 1 };
-  static const signed char MASKED_G[6] = { 1, 0, 0, 1, 1, 0 };
-  int full;
+  /* every block's mask under each structure (in code order), column-major (layout.json) */
+  static const signed char PATTERN_M[PLANAR_ARM2_N_STRUCTURES][10] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 1, 1, 0, 0, 1, 1, 0 } /* masked */
+  };
+  static const signed char PATTERN_C[PLANAR_ARM2_N_STRUCTURES][4] = {
+    { 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 1 } /* masked */
+  };
+  static const signed char PATTERN_G[PLANAR_ARM2_N_STRUCTURES][6] = {
+    { 1, 1, 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 1, 1, 0 } /* masked */
+  };
   if (m == 0) {
     return PLANAR_ARM2_E_NULL;
   }
-  if (s != PLANAR_ARM2_STRUCTURE_FULL && s != PLANAR_ARM2_STRUCTURE_MASKED) {
+  if ((int)s < 0 || (int)s >= PLANAR_ARM2_N_STRUCTURES) {
     return PLANAR_ARM2_E_MASK;
   }
-  full = s == PLANAR_ARM2_STRUCTURE_FULL;
-  fill_mask(m->Theta_M, MASKED_M, PLANAR_ARM2_THETA_M_LEN, full);
-  fill_mask(m->Theta_C, MASKED_C, PLANAR_ARM2_THETA_C_LEN, full);
-  fill_mask(m->Theta_G, MASKED_G, PLANAR_ARM2_THETA_G_LEN, full);
+  fill_mask(m->Theta_M, PATTERN_M[s], PLANAR_ARM2_THETA_M_LEN);
+  fill_mask(m->Theta_C, PATTERN_C[s], PLANAR_ARM2_THETA_C_LEN);
+  fill_mask(m->Theta_G, PATTERN_G[s], PLANAR_ARM2_THETA_G_LEN);
   return PLANAR_ARM2_OK;
 }
 

@@ -126,11 +126,13 @@ typedef struct {
   planar_arm2_real qdm[PLANAR_ARM2_NQ];  /**< reference-model velocity, rad/s */
 } planar_arm2_leader_t;
 
-/** Estimate structure: which entries of each Theta are adapted (see the file comment). */
+/** Estimate structure: which entries of each Theta are adapted (see the file comment); the
+ * values are the codes of layout.json's "structures" list (derive/structure.py). */
 typedef enum {
-  PLANAR_ARM2_STRUCTURE_FULL = 0,   /**< every entry of every Theta adapted (default) */
-  PLANAR_ARM2_STRUCTURE_MASKED = 1  /**< Remark 7: only the structurally non-zero entries of Theta* */
+  PLANAR_ARM2_STRUCTURE_FULL = 0, /**< every entry of every Theta_k adapted (the paper's Theorems 1-2, eqs. 47-50) (default) */
+  PLANAR_ARM2_STRUCTURE_MASKED = 1  /**< only the structural non-zeros of Theta_k* adapted (Remark 7) */
 } planar_arm2_structure_t;
+#define PLANAR_ARM2_N_STRUCTURES 2 /**< structures 0 .. N-1 */
 
 /** Whether every required proof holds under a structure (1) or not (0: the checks that fail are
  * listed; a controller built on it runs unproved). */

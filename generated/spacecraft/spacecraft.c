@@ -228,48 +228,62 @@ static int follower_mask_ok(const spacecraft_follower_mask_t *m) {
   return ok;
 }
 
-static void fill_mask(spacecraft_real *m, const signed char *pattern, int len, int full) {
+static void fill_mask(spacecraft_real *m, const signed char *pattern, int len) {
   int i;
   for (i = 0; i < len; ++i) {
-    m[i] = full ? (spacecraft_real)1 : (spacecraft_real)pattern[i];
+    m[i] = (spacecraft_real)pattern[i];
   }
 }
 
 spacecraft_status_t spacecraft_leader_mask_init(spacecraft_structure_t s, spacecraft_leader_mask_t *m) {
-  /* masked structure (Remark 7), column-major, per block */
-  static const signed char MASKED_M[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-  static const signed char MASKED_C[18] = { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 };
-  int full;
+  /* every block's mask under each structure (in code order), column-major (layout.json) */
+  static const signed char PATTERN_M[SPACECRAFT_N_STRUCTURES][9] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 0, 1, 0, 0, 0, 1 } /* masked */
+  };
+  static const signed char PATTERN_C[SPACECRAFT_N_STRUCTURES][18] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 } /* masked */
+  };
   if (m == 0) {
     return SPACECRAFT_E_NULL;
   }
-  if (s != SPACECRAFT_STRUCTURE_FULL && s != SPACECRAFT_STRUCTURE_MASKED) {
+  if ((int)s < 0 || (int)s >= SPACECRAFT_N_STRUCTURES) {
     return SPACECRAFT_E_MASK;
   }
-  full = s == SPACECRAFT_STRUCTURE_FULL;
-  fill_mask(m->Theta_M, MASKED_M, SPACECRAFT_THETA_M_LEN, full);
-  fill_mask(m->Theta_C, MASKED_C, SPACECRAFT_THETA_C_LEN, full);
+  fill_mask(m->Theta_M, PATTERN_M[s], SPACECRAFT_THETA_M_LEN);
+  fill_mask(m->Theta_C, PATTERN_C[s], SPACECRAFT_THETA_C_LEN);
   return SPACECRAFT_OK;
 }
 
 spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spacecraft_follower_mask_t *m) {
-  /* masked structure (Remark 7), column-major, per block */
-  static const signed char MASKED_M[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-  static const signed char MASKED_C[18] = { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 };
-  static const signed char MASKED_L[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-  static const signed char MASKED_MC[18] = { 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0, 0, 1 };
-  int full;
+  /* every block's mask under each structure (in code order), column-major (layout.json) */
+  static const signed char PATTERN_M[SPACECRAFT_N_STRUCTURES][9] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 0, 1, 0, 0, 0, 1 } /* masked */
+  };
+  static const signed char PATTERN_C[SPACECRAFT_N_STRUCTURES][18] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0 } /* masked */
+  };
+  static const signed char PATTERN_L[SPACECRAFT_N_STRUCTURES][9] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 0, 1, 0, 0, 0, 1 } /* masked */
+  };
+  static const signed char PATTERN_MC[SPACECRAFT_N_STRUCTURES][18] = {
+    { 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1 }, /* full */
+    { 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0, 0, 1 } /* masked */
+  };
   if (m == 0) {
     return SPACECRAFT_E_NULL;
   }
-  if (s != SPACECRAFT_STRUCTURE_FULL && s != SPACECRAFT_STRUCTURE_MASKED) {
+  if ((int)s < 0 || (int)s >= SPACECRAFT_N_STRUCTURES) {
     return SPACECRAFT_E_MASK;
   }
-  full = s == SPACECRAFT_STRUCTURE_FULL;
-  fill_mask(m->Theta_M, MASKED_M, SPACECRAFT_THETA_M_LEN, full);
-  fill_mask(m->Theta_C, MASKED_C, SPACECRAFT_THETA_C_LEN, full);
-  fill_mask(m->Theta_L, MASKED_L, SPACECRAFT_THETA_L_LEN, full);
-  fill_mask(m->Theta_MC, MASKED_MC, SPACECRAFT_THETA_MC_LEN, full);
+  fill_mask(m->Theta_M, PATTERN_M[s], SPACECRAFT_THETA_M_LEN);
+  fill_mask(m->Theta_C, PATTERN_C[s], SPACECRAFT_THETA_C_LEN);
+  fill_mask(m->Theta_L, PATTERN_L[s], SPACECRAFT_THETA_L_LEN);
+  fill_mask(m->Theta_MC, PATTERN_MC[s], SPACECRAFT_THETA_MC_LEN);
   return SPACECRAFT_OK;
 }
 

@@ -127,11 +127,13 @@ typedef struct {
   spacecraft_full_real K_tau[SPACECRAFT_FULL_NQ * SPACECRAFT_FULL_NQ]; /**< K_tau hat, NQ x NQ, column-major */
 } spacecraft_full_follower_t;
 
-/** Estimate structure: which entries of each Theta are adapted (see the file comment). */
+/** Estimate structure: which entries of each Theta are adapted (see the file comment); the
+ * values are the codes of layout.json's "structures" list (derive/structure.py). */
 typedef enum {
-  SPACECRAFT_FULL_STRUCTURE_FULL = 0,   /**< every entry of every Theta adapted (default) */
-  SPACECRAFT_FULL_STRUCTURE_MASKED = 1  /**< Remark 7: only the structurally non-zero entries of Theta* */
+  SPACECRAFT_FULL_STRUCTURE_FULL = 0, /**< every entry of every Theta_k adapted (the paper's Theorems 1-2, eqs. 47-50) (default) */
+  SPACECRAFT_FULL_STRUCTURE_MASKED = 1  /**< only the structural non-zeros of Theta_k* adapted (Remark 7) */
 } spacecraft_full_structure_t;
+#define SPACECRAFT_FULL_N_STRUCTURES 2 /**< structures 0 .. N-1 */
 
 /** Whether every required proof holds under a structure (1) or not (0: the checks that fail are
  * listed; a controller built on it runs unproved). */

@@ -12,8 +12,8 @@
  *   y[0 .. 2n)            unhedged reference x_0 = (q_0, qd_0)
  *   y[off[a] ..)          agent a: q (n), qd (n), then the estimate struct as doubles
  *                         (<sys>_leader_t for a leader, <sys>_follower_t for a follower).
- * Per agent, the flat gain vector g (ELS_NG doubles) is
- *   kp, kv, q, gamma, lambda[n], tau_max[n], delta[n], mu, m_min.
+ * Per agent, the gain row (els_config.gains, NG doubles) is the library's gains struct then its
+ *   limits struct, member by member (layout.json "gains" then "limits", in order; all doubles).
  * Reference signal (ref, 1 + 4n doubles): mode (0: r = kp q_d, 1: r = q_d'' + kv q_d' + kp q_d),
  *   amp[n], omega[n] (rad/s), phase[n] (rad), offset[n]:  q_d = offset + amp sin(omega t + phase).
  * Signals per sample (ELS_SIG(N) doubles): q_d (n), r (n), then per agent 1..N
@@ -23,7 +23,8 @@
  * y and r are finite at an evaluation, the preconditions of the unchecked fused kernels hold and
  * the checked calls would return OK with the same bits, so rhs uses the unchecked ones. Otherwise
  * (a NaN/Inf appeared) it takes the checked public API, which reports the error as before.
- * Integrators: 0 = Dormand-Prince 5(4) with error control (FSAL), 1 = classical RK4 fixed step.
+ * Integrators: the table of integrators.c (Dormand-Prince 5(4) with error control, classical
+ * RK4), selected by index. Configuration: els_config (config.def).
  */
 #include <math.h>
 #include <stdlib.h>
@@ -72,8 +73,24 @@ typedef SYM(_follower_mask_t) fmask_t;
 #else
 #define NF 0
 #endif
-#define NG (6 + 3 * NQ)
+#define NG_GAINS ((int)(sizeof(gains_t) / sizeof(real_t)))
+#define NG (NG_GAINS + (int)(sizeof(limits_t) / sizeof(real_t)))
 #define NSIG_AGENT (4 * NQ)
+/* The runtime builds the double library: a gain row is copied into the structs as is. */
+typedef char els_real_is_double[sizeof(real_t) == sizeof(double) ? 1 : -1];
+
+/* The network configuration (config.def: the one home of its fields). */
+typedef struct {
+#define ELS_SCALAR(type, name) type name;
+#define ELS_ARRAY(type, name) const type *name;
+#include "config.def"
+#undef ELS_SCALAR
+#undef ELS_ARRAY
+} els_config;
+
+/* sizeof(els_config): runtime/native.py checks its ctypes Structure against it. */
+size_t els_config_size(void) { return sizeof(els_config); }
+int els_integrator_count(void); /* integrators.c */
 
 /* Status codes of this runtime (the generated library's own code is kept in err_status). */
 enum {
@@ -130,31 +147,31 @@ void els_destroy(void *vctx) {
   free(c);
 }
 
+/* One agent's gain row (NG doubles) into its gains and limits structs. */
 static void unpack_gains(const double *v, gains_t *g, limits_t *lim) {
-  int i;
-  g->kp = v[0];
-  g->kv = v[1];
-  g->q = v[2];
-  g->gamma = v[3];
-  for (i = 0; i < NQ; ++i) {
-    g->lambda[i] = v[4 + i];
-    lim->tau_max[i] = v[4 + NQ + i];
-    lim->delta[i] = v[4 + 2 * NQ + i];
-  }
-  lim->mu = v[4 + 3 * NQ];
-  lim->m_min = v[5 + 3 * NQ];
+  memcpy(g, v, sizeof(gains_t));
+  memcpy(lim, v + NG_GAINS, sizeof(limits_t));
 }
 
-/* Returns a context or NULL. pred and params are indexed by agent id 1..N (entry 0 unused). */
-void *els_create(int N, const int *pred, const int *order, const double *params,
-                 const double *gains, const double *ref, int inject, int method, double rtol,
-                 double atol, double h0, double hmin, double hmax, long max_steps,
-                 int structure) {
+/* Returns a context or NULL (a bad configuration: a null array, sizes that are not the
+ * library's, an unknown integrator or structure, a non-positive h0 or max_steps). */
+void *els_create(const els_config *cfg) {
   els_ctx *c;
-  int a, pos, D;
-  if (N < 1 || pred == 0 || order == 0 || params == 0 || gains == 0 || ref == 0 ||
-      (method != 0 && method != 1) || !(h0 > 0) || max_steps < 1 ||
-      (structure != 0 && structure != 1)) {
+  int a, pos, D, N;
+  const int *pred, *order;
+  const double *params, *gains;
+  if (cfg == 0) {
+    return 0;
+  }
+  N = cfg->n_agents;
+  pred = cfg->pred;
+  order = cfg->order;
+  params = cfg->params;
+  gains = cfg->gains;
+  if (N < 1 || pred == 0 || order == 0 || params == 0 || gains == 0 || cfg->ref == 0 ||
+      cfg->n_params != NP || cfg->n_gains != NG || cfg->integrator < 0 ||
+      cfg->integrator >= els_integrator_count() || !(cfg->h0 > 0) || cfg->max_steps < 1 ||
+      cfg->structure < 0 || cfg->structure >= MAC(_N_STRUCTURES)) {
     return 0;
   }
   c = (els_ctx *)calloc(1, sizeof(els_ctx));
@@ -192,7 +209,7 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
     unpack_gains(&gains[(size_t)a * NG], &c->g[a], &c->lim[a]);
   }
   {
-    SYM(_structure_t) s = structure == 0 ? MAC(_STRUCTURE_FULL) : MAC(_STRUCTURE_MASKED);
+    SYM(_structure_t) s = (SYM(_structure_t))cfg->structure;
     if (SYM(_leader_mask_init)(s, &c->lmask) != MAC(_OK)
 #if ELS_FOLLOWERS
         || SYM(_follower_mask_init)(s, &c->fmask) != MAC(_OK)
@@ -222,15 +239,15 @@ void *els_create(int N, const int *pred, const int *order, const double *params,
   c->ytmp = c->k + 7 * (size_t)D;
   c->ynew = c->k + 8 * (size_t)D;
   c->yerr = c->k + 9 * (size_t)D;
-  memcpy(c->ref, ref, sizeof(c->ref));
-  c->inject = inject;
-  c->method = method;
-  c->rtol = rtol;
-  c->atol = atol;
-  c->h = h0;
-  c->hmin = hmin;
-  c->hmax = hmax > 0 ? hmax : 1e300;
-  c->max_steps = max_steps;
+  memcpy(c->ref, cfg->ref, sizeof(c->ref));
+  c->inject = cfg->inject;
+  c->method = cfg->integrator;
+  c->rtol = cfg->rtol;
+  c->atol = cfg->atol;
+  c->h = cfg->h0;
+  c->hmin = cfg->hmin;
+  c->hmax = cfg->hmax > 0 ? cfg->hmax : 1e300;
+  c->max_steps = cfg->max_steps;
   return c;
 }
 
@@ -442,71 +459,7 @@ static void accept_point(els_ctx *c, double h) {
   }
 }
 
-/* Dormand-Prince 5(4) coefficients. */
-static const double C2 = 1.0 / 5, C3 = 3.0 / 10, C4 = 4.0 / 5, C5 = 8.0 / 9;
-static const double A21 = 1.0 / 5;
-static const double A31 = 3.0 / 40, A32 = 9.0 / 40;
-static const double A41 = 44.0 / 45, A42 = -56.0 / 15, A43 = 32.0 / 9;
-static const double A51 = 19372.0 / 6561, A52 = -25360.0 / 2187, A53 = 64448.0 / 6561,
-                    A54 = -212.0 / 729;
-static const double A61 = 9017.0 / 3168, A62 = -355.0 / 33, A63 = 46732.0 / 5247,
-                    A64 = 49.0 / 176, A65 = -5103.0 / 18656;
-static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -2187.0 / 6784,
-                    B6 = 11.0 / 84;
-static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
-                    E5 = -17253.0 / 339200, E6 = 22.0 / 525, E7 = -1.0 / 40;
-
-/* One DOPRI5 attempt from (t, y) with step h; k[0] holds f(t, y). Writes ynew, k[6] = f(ynew),
- * returns the scaled RMS error (or +inf when a stage failed). */
-static double dopri_try(els_ctx *c, double t, const double *y, double h) {
-  int D = c->D, i, s;
-  double *k1 = c->k, *k2 = c->k + D, *k3 = c->k + 2 * D, *k4 = c->k + 3 * D,
-         *k5 = c->k + 4 * D, *k6 = c->k + 5 * D, *k7 = c->k + 6 * D, *yt = c->ytmp;
-  double err = 0;
-  for (i = 0; i < D; ++i) yt[i] = y[i] + h * A21 * k1[i];
-  s = rhs(c, t + C2 * h, yt, k2);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-  if (s == 0) s = rhs(c, t + C3 * h, yt, k3);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-  if (s == 0) s = rhs(c, t + C4 * h, yt, k4);
-  for (i = 0; s == 0 && i < D; ++i)
-    yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-  if (s == 0) s = rhs(c, t + C5 * h, yt, k5);
-  for (i = 0; s == 0 && i < D; ++i)
-    yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-  if (s == 0) s = rhs(c, t + h, yt, k6);
-  for (i = 0; s == 0 && i < D; ++i)
-    c->ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
-  if (s == 0) s = rhs(c, t + h, c->ynew, k7);
-  if (s != 0) {
-    return HUGE_VAL;
-  }
-  for (i = 0; i < D; ++i) {
-    double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-    double sc = c->atol + c->rtol * fmax3(fabs(y[i]), fabs(c->ynew[i]));
-    double q = e / sc;
-    err += q * q;
-  }
-  err = sqrt(err / D);
-  return isfinite(err) ? err : HUGE_VAL;
-}
-
-/* One RK4 step from (t, y) with step h; k[0] holds f(t, y). Writes ynew and k[0] = f(ynew). */
-static int rk4_step(els_ctx *c, double t, const double *y, double h) {
-  int D = c->D, i, s;
-  double *k1 = c->k, *k2 = c->k + D, *k3 = c->k + 2 * D, *k4 = c->k + 3 * D, *yt = c->ytmp;
-  for (i = 0; i < D; ++i) yt[i] = y[i] + 0.5 * h * k1[i];
-  s = rhs(c, t + 0.5 * h, yt, k2);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + 0.5 * h * k2[i];
-  if (s == 0) s = rhs(c, t + 0.5 * h, yt, k3);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * k3[i];
-  if (s == 0) s = rhs(c, t + h, yt, k4);
-  for (i = 0; s == 0 && i < D; ++i) {
-    c->ynew[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    if (!isfinite(c->ynew[i])) return ELS_E_NONFINITE;
-  }
-  return s == 0 ? rhs(c, t + h, c->ynew, k1) : s;
-}
+#include "integrators.c"
 
 /* Integrate from *t to the last sample time t_s[ns-1], writing y and the signals at every sample
  * time t_s[k] (increasing, > *t) into y_out (ns x D) and sig_out (ns x els_signal_size).
@@ -543,13 +496,12 @@ int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double 
       h = target - *t;
       clipped = 1;
     }
-    if (c->method == 1) {
-      st = rk4_step(c, *t, y, h);
-      if (st != ELS_OK) return st;
+    st = ELS_INTEGRATORS[c->method].step(c, *t, y, h, &err);
+    if (st != ELS_OK) return st;
+    if (!ELS_INTEGRATORS[c->method].adaptive) {
       c->n_acc++;
     } else {
       double fac;
-      err = dopri_try(c, *t, y, h);
       if (err > 1.0) {
         c->n_rej++;
         fac = isfinite(err) ? 0.9 * els_pow_m1_5(err) : 0.1;
@@ -564,8 +516,8 @@ int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double 
       if (fac < 0.2) fac = 0.2;
       /* a step shortened to hit a sample does not shrink the proposal */
       if (!clipped || h * fac > c->h) c->h = h * fac;
-      memcpy(c->k, c->k + 6 * (size_t)D, (size_t)D * sizeof(double));
     }
+    if (ELS_INTEGRATORS[c->method].accepted != 0) ELS_INTEGRATORS[c->method].accepted(c);
     memcpy(y, c->ynew, (size_t)D * sizeof(double));
     *t = clipped ? target : *t + h;
     accept_point(c, h);
