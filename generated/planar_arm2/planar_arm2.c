@@ -225,7 +225,7 @@ planar_arm2_status_t planar_arm2_leader_mask_init(planar_arm2_structure_t s, pla
   if (m == 0) {
     return PLANAR_ARM2_E_NULL;
   }
-  if ((int)s < 0 || (int)s >= PLANAR_ARM2_N_STRUCTURES) {
+  if ((unsigned int)s >= (unsigned int)PLANAR_ARM2_N_STRUCTURES) { /* also a negative code */
     return PLANAR_ARM2_E_MASK;
   }
   fill_mask(m->Theta_M, PATTERN_M[s], PLANAR_ARM2_THETA_M_LEN);

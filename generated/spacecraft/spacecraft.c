@@ -248,7 +248,7 @@ spacecraft_status_t spacecraft_leader_mask_init(spacecraft_structure_t s, spacec
   if (m == 0) {
     return SPACECRAFT_E_NULL;
   }
-  if ((int)s < 0 || (int)s >= SPACECRAFT_N_STRUCTURES) {
+  if ((unsigned int)s >= (unsigned int)SPACECRAFT_N_STRUCTURES) { /* also a negative code */
     return SPACECRAFT_E_MASK;
   }
   fill_mask(m->Theta_M, PATTERN_M[s], SPACECRAFT_THETA_M_LEN);
@@ -277,7 +277,7 @@ spacecraft_status_t spacecraft_follower_mask_init(spacecraft_structure_t s, spac
   if (m == 0) {
     return SPACECRAFT_E_NULL;
   }
-  if ((int)s < 0 || (int)s >= SPACECRAFT_N_STRUCTURES) {
+  if ((unsigned int)s >= (unsigned int)SPACECRAFT_N_STRUCTURES) { /* also a negative code */
     return SPACECRAFT_E_MASK;
   }
   fill_mask(m->Theta_M, PATTERN_M[s], SPACECRAFT_THETA_M_LEN);

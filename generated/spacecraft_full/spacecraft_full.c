@@ -257,7 +257,7 @@ spacecraft_full_status_t spacecraft_full_leader_mask_init(spacecraft_full_struct
   if (m == 0) {
     return SPACECRAFT_FULL_E_NULL;
   }
-  if ((int)s < 0 || (int)s >= SPACECRAFT_FULL_N_STRUCTURES) {
+  if ((unsigned int)s >= (unsigned int)SPACECRAFT_FULL_N_STRUCTURES) { /* also a negative code */
     return SPACECRAFT_FULL_E_MASK;
   }
   fill_mask(m->Theta_M, PATTERN_M[s], SPACECRAFT_FULL_THETA_M_LEN);
@@ -286,7 +286,7 @@ spacecraft_full_status_t spacecraft_full_follower_mask_init(spacecraft_full_stru
   if (m == 0) {
     return SPACECRAFT_FULL_E_NULL;
   }
-  if ((int)s < 0 || (int)s >= SPACECRAFT_FULL_N_STRUCTURES) {
+  if ((unsigned int)s >= (unsigned int)SPACECRAFT_FULL_N_STRUCTURES) { /* also a negative code */
     return SPACECRAFT_FULL_E_MASK;
   }
   fill_mask(m->Theta_M, PATTERN_M[s], SPACECRAFT_FULL_THETA_M_LEN);
