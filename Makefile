@@ -49,8 +49,9 @@ systems: $(STAMP)  ## list the known systems (broken modules marked)
 test: $(STAMP)  ## run the test suite (every core: pytest-xdist; the slowest 25 tests are listed)
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=25
 
-lint: $(STAMP)  ## ruff
+lint: $(STAMP)  ## ruff and mypy (pyproject.toml [tool.mypy]: 0 errors; strict on the public API)
 	$(VENV)/bin/ruff check derive runtime tests benchmarks embedded/tools setup.py
+	$(VENV)/bin/mypy
 
 bench-derive: $(STAMP)  ## time derivation + proofs per system and M, C, G of n-link arms
 	$(PY) benchmarks/bench_derive.py

@@ -21,7 +21,7 @@ The Python API (for scripts and notebooks; the command line ``elsync`` does the 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .version import __version__
 
@@ -36,18 +36,18 @@ if TYPE_CHECKING:
 
 def System(  # noqa: N802 - a constructor-like factory
     name: str,
-    q: list,
-    qd: list,
-    parameters: list | None = None,
+    q: list[Any],
+    qd: list[Any],
+    parameters: list[Any] | None = None,
     lagrangian: object = None,
-    nominal: dict | None = None,
+    nominal: dict[Any, Any] | None = None,
     *,
-    physical_parameters: list | None = None,
-    physical_nominal: dict | None = None,
+    physical_parameters: list[Any] | None = None,
+    physical_nominal: dict[Any, Any] | None = None,
     kind: str = "lagrangian",
     description: str = "",
-    labels: dict | None = None,
-    units: dict | None = None,
+    labels: dict[str, Any] | None = None,
+    units: dict[str, Any] | None = None,
     lambda_form: str = "diagonal",
 ) -> SystemSpec:
     """A validated system from keywords, the same contract as a ``derive/systems/*.py`` module.

@@ -214,12 +214,12 @@ class Loop(Sampling):
         Rq = R.zero()
         q_pairs: list[tuple[int, Poly, Poly]] = []
         for s in self.weight_states:
-            f = flows.get(s)
-            if f:
+            flow = flows.get(s)
+            if flow:
                 d = self.total_diff(Vsum, s)
                 if d:
-                    q_pairs.append((1, d, f))
-                    Rq.accumulate(d * f)
+                    q_pairs.append((1, d, flow))
+                    Rq.accumulate(d * flow)
         self._plans[id(total)] = Products(R, pairs)
         self._plans[id(Rq)] = Products(R, q_pairs)
         return total, Rq

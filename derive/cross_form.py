@@ -24,6 +24,7 @@ from __future__ import annotations
 import heapq
 from dataclasses import dataclass, replace
 from fractions import Fraction
+from typing import Any, cast
 
 import sympy as sp
 
@@ -111,7 +112,7 @@ def exquo(p: Poly, f: Poly) -> Poly | None:
             else:
                 rem.pop(k, None)
     if monic:
-        return Poly(R, *_reduced(out, p.d)) if out else R.zero()
+        return Poly(R, *_reduced(cast(dict[int, int], out), p.d)) if out else R.zero()
     return Poly.of(R, out)
 
 
@@ -269,7 +270,7 @@ def forms(leader: Agent, follower: Agent, max_work: int | None = None) -> Forms 
     return Forms(out, F, X, Ys)
 
 
-def _product_groups(F: _Forms, jg: dict, ig: dict, n: int) -> list:
+def _product_groups(F: _Forms, jg: dict, ig: dict, n: int) -> tuple[list[list[Any]], int]:
     """(groups, terms): the groups [theta, {(r, c): phi entry}] of (sum_a theta_a A_a)
     (sum_b theta_b B_b), merged and ordered like :func:`derive.linear_form.groups`, entries as
     sums of products, and the number of terms of those entries expanded."""

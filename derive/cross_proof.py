@@ -74,6 +74,8 @@ def proofs(forms: Forms, leader: Agent, follower: Agent, max_work: int | None = 
     max_work = PROOF_WORK if max_work is None else max_work
 
     def certified(name: str) -> bool:
+        if forms.ring is None or forms.Z is None or forms.Y is None:
+            return False
         F, Z, Y, reg = forms.ring, forms.Z[name], forms.Y[name], regs[name]
         R = F.R
         R.work, R.max_work = 0, max_work
@@ -99,6 +101,7 @@ def proofs(forms: Forms, leader: Agent, follower: Agent, max_work: int | None = 
             if not r.exists or r.phi is None:
                 return Decision(False, None, why=r.reason or "no form")
         if certified(name):
+            assert forms.Y is not None  # certified() needs the forms
             Y = forms.Y[name]
             return Decision(True, sp.ImmutableMatrix(sp.zeros(Y.rows, Y.cols)))
         base = regs["M2M1"]
@@ -110,9 +113,13 @@ def proofs(forms: Forms, leader: Agent, follower: Agent, max_work: int | None = 
                             f"Theta* phi of M2M1 is not proved equal to M_j M_i^-1: {first.why}",
                             first.budget)
         r = regs[name]
-        return _identity([r.Theta, r.phi], [base.Theta, base.phi, forms.Y[name]], max_work)
+        ys = forms.Y[name] if forms.Y is not None else None
+        return _identity([r.Theta, r.phi], [base.Theta, base.phi, ys], max_work)
 
-    return {k: (lambda k=k: run(k)) for k in NAMES}
+    def bind(k: str) -> Callable[[], Decision]:
+        return lambda: run(k)
+
+    return {k: bind(k) for k in NAMES}
 
 
 def _equal(R: Ring, X: list[list[Poly]], Y: list[list[Poly]]) -> bool:

@@ -7,6 +7,7 @@ for the cross-agent regressors and Proposition 2 / Theorem 2.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -105,6 +106,7 @@ def follower_regressors(regs: dict[str, Regressor], follower: Agent) -> dict[str
     out = {}
     for name in ("M", "C", "G"):
         r = regs[name]
+        assert r.Theta is not None and r.phi is not None  # own regressors that exist
         out[name] = Regressor(
             r.name,
             r.exists,
@@ -245,7 +247,7 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
         if c.compute is not None:
             if c.needs_regressors:
                 _ = ctx.regs
-            run(c.name, lambda c=c: c.compute(ctx), c.note)
+            run(c.name, functools.partial(c.compute, ctx), c.note)
     regs = ctx.regs
     own_regs = {k: regs[k] for k in ("M", "C", "G")}
     fregs = follower_regressors(regs, follower)

@@ -9,6 +9,7 @@ C = -[M omega]x (C omega = omega x M omega, skew-symmetric), G = 0, and q' = ome
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import symengine as se
 import sympy as sp
@@ -107,7 +108,7 @@ def _rational(L: sp.Expr, spec: SystemSpec) -> tuple[sp.Matrix, sp.Matrix, sp.Ma
     dD = [D.diff(v) for v in q]
     dN = [[[NM[k][j].diff(q[i]) for j in range(n)] for k in range(n)] for i in range(n)]
     # d(N_kj / D)/dq_i = (dN_kj D - N_kj dD_i) / D^2
-    def dM(i: int, k: int, j: int) -> object:
+    def dM(i: int, k: int, j: int) -> Any:
         return dN[i][k][j] * D - NM[k][j] * dD[i]
 
     PC = [
@@ -121,7 +122,7 @@ def _rational(L: sp.Expr, spec: SystemSpec) -> tuple[sp.Matrix, sp.Matrix, sp.Ma
     content, factors = D.factor_list()
     bases = [(b, k) for b, k in factors]
 
-    def present(P: object, power: int, scale: sp.Rational) -> sp.Expr:
+    def present(P: Any, power: int, scale: sp.Rational) -> sp.Expr:
         """P / (scale * D^power) in lowest terms."""
         if P == 0:
             return sp.Integer(0)

@@ -335,6 +335,7 @@ def theorem_2_weights(
     n = follower.n
     g = cl.Gains.symbols(n)
     masks = _masks(structure, {"M": reg_M}, (("M", "M"),), n)
+    assert reg_M.phi is not None  # the caller checked that the regressor exists
     b = cl.block("M", reg_M, sp.zeros(reg_M.phi.cols, 1), masks["M"], n)
     law = cl.Law("follower", n, (b,), sp.zeros(2 * n, 1), cl.K_symbols(n))
     A, _ = cl.reference_matrices(n, g.kp, g.kv)

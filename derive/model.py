@@ -44,12 +44,15 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import sympy as sp
 
 from . import gain_form
 from .errors import SystemDefinitionError, SystemNameError
+
+if TYPE_CHECKING:
+    from .base_parameters import BaseParameters
 
 Kind = Literal["lagrangian", "euler_poincare"]
 REQUIRED_FIELDS = ("DESCRIPTION", "q", "qd", "parameters", "lagrangian", "nominal")
@@ -114,7 +117,8 @@ class SystemSpec:
     lambda_form: str = gain_form.DEFAULT
     origin: Path | None = dataclasses.field(default=None, compare=False, repr=False)
     # Regrouping of physical parameters into ``parameters`` (derive/base_parameters.py), if any.
-    physical: object | None = dataclasses.field(default=None, compare=False, repr=False)
+    physical: BaseParameters | None = dataclasses.field(default=None, compare=False,
+                                                          repr=False)
 
     @property
     def n(self) -> int:
@@ -220,10 +224,10 @@ def spec_from_fields(name: str, **fields: object) -> SystemSpec:
     Raises:
         SystemNameError, SystemDefinitionError.
     """
-    return spec_from_module(name, SimpleNamespace(**fields))  # type: ignore[arg-type]
+    return spec_from_module(name, SimpleNamespace(**fields))
 
 
-def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
+def spec_from_module(name: str, module: ModuleType | SimpleNamespace | Any) -> SystemSpec:
     """Validate a system module and return its :class:`SystemSpec`.
 
     Raises:
@@ -289,4 +293,5 @@ def spec_from_module(name: str, module: ModuleType) -> SystemSpec:
         raise SystemDefinitionError(
             name, "LAMBDA_FORM", f"is {form!r}, not one of {', '.join(map(repr, gain_form.FORMS))}"
         )
-    return SystemSpec(name, description, kind, q, qd, params, lag, values, labels, units, form)
+    return SystemSpec(name, description, cast(Kind, kind), q, qd, params, lag, values, labels,
+                      units, form)

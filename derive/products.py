@@ -14,6 +14,7 @@ vanishes modulo that prime: the caller tries another prime or the exact value).
 from __future__ import annotations
 
 from fractions import Fraction
+from typing import cast
 
 from .evaluation import modular_terms, residues
 from .polynomial import BITS, Poly
@@ -57,10 +58,11 @@ class Products:
         """The exact value at ``vals`` (None when a factor holds a generator without a value)."""
         if not self._covered(vals):
             return None
-        whole = self._sum(vals, None)
+        # without a prime the sums are exact (Fraction) and never None
+        whole = cast(Fraction, self._sum(vals, None))
         if not self.zero:
             return whole
-        free = self._sum(self._zeroed(vals), None)
+        free = cast(Fraction, self._sum(self._zeroed(vals), None))
         return whole - free if self.present else free
 
     def mod(self, vals: dict[int, Fraction], prime: int) -> int | None:
@@ -68,10 +70,11 @@ class Products:
         a generator without a value)."""
         if not self._covered(vals):
             return None
-        whole = self._sum(vals, prime)
+        # modulo a prime the sums are ints (None: a denominator vanishes)
+        whole = cast("int | None", self._sum(vals, prime))
         if whole is None or not self.zero:
             return whole
-        free = self._sum(self._zeroed(vals), prime)
+        free = cast("int | None", self._sum(self._zeroed(vals), prime))
         if free is None:
             return None
         return (whole - free) % prime if self.present else free

@@ -79,7 +79,7 @@ def _local_imports(module: Path, folder: Path, package: bool) -> list[Path]:
             relative = node.level == 1
             if package and relative and node.module is None:
                 names.update(a.name for a in node.names)
-            elif package and relative:
+            elif package and relative and node.module:
                 names.add(node.module.split(".")[0])
             elif package and node.level == 0 and node.module == "derive.systems":
                 names.update(a.name for a in node.names)

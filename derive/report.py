@@ -339,12 +339,12 @@ def markdown(der: Derivation, banner: str) -> str:
         for sname, per in der.structures.items():
             if sname == st.DEFAULT or name not in per:
                 continue
-            d = per[name]
-            out += [f"Under structure `{sname}`: {_status(d.holds)}.", ""]
-            if d.holds is not True:
-                if d.decision.why:
-                    out += [d.decision.why, ""]
-                for part, pd in d.parts.items():
+            sc = per[name]
+            out += [f"Under structure `{sname}`: {_status(sc.holds)}.", ""]
+            if sc.holds is not True:
+                if sc.decision.why:
+                    out += [sc.decision.why, ""]
+                for part, pd in sc.parts.items():
                     out.append(f"- part `{part}`: {_status(pd.holds)}")
                 out.append("")
     return "\n".join(out).rstrip() + "\n"

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import random
 from fractions import Fraction
+from typing import Any
 
 import symengine as se
 import sympy as sp
@@ -36,6 +37,10 @@ class Sampling:
     ``placeholders``, ``estimates``, ``_plans`` and ``_powers``)."""
 
     ring: Ring
+    placeholders: list[tuple[Any, Any]]
+    estimates: Any
+    _plans: dict[int, Any]
+    _powers: Any
 
     def _nonzero(self, p: Poly, vals: dict[int, Fraction]) -> bool:
         """:func:`_nonzero_at`, through p's products when it has them (a large p)."""

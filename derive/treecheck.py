@@ -136,11 +136,13 @@ def regenerate(committed: Path, into: Path) -> Path:
     allow = bool((data.get("override") or {}).get("allow_failed_checks"))
     codegen = data.get("library") != "skipped"
     try:
-        out = pipeline.run(data["system"], into, allow_failed=allow, force=True, codegen=codegen)
+        out: object = pipeline.run(data["system"], into, allow_failed=allow, force=True,
+                                   codegen=codegen)
     except ChecksFailedError as err:
-        out = getattr(err, "outcome", None)
-        if out is None:
+        out = err.outcome
+        if not isinstance(out, pipeline.Outcome):
             raise
+    assert isinstance(out, pipeline.Outcome)
     return Path(out.folder)
 
 

@@ -73,6 +73,7 @@ def params_table(sc: str, sysi: SystemInfo, v: dict, item: str) -> np.ndarray:
                              f"required: physical parameters are given all at once "
                              f"({', '.join(physical)})")
     values = np.array([F.num(sc, f"{item}.{k}", v[k]) for k in physical])
+    assert phys is not None  # physical names exist only with a map
     try:
         return phys.to_base(values)
     except (ValueError, ZeroDivisionError, OverflowError) as exc:

@@ -20,9 +20,12 @@ True
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 from . import metrics as _metrics
 from .scenario import Scenario, from_dict, load
@@ -35,8 +38,9 @@ AGENT_METRICS = ("max_abs_tau_c", "max_abs_tau", "max_abs_plant_input", "saturat
                  "final_error_to_reference")
 
 
-def simulate(scenario: str | Path | dict | Scenario, *, overrides: dict | None = None,
-             generated: Path | None = None, name: str = "scenario", checked: bool = False):
+def simulate(scenario: str | Path | dict[str, Any] | Scenario, *,
+             overrides: dict[str, Any] | None = None, generated: Path | None = None,
+             name: str = "scenario", checked: bool = False) -> xr.Dataset:
     """Run a scenario and return an ``xarray.Dataset``.
 
     Args:
@@ -64,7 +68,7 @@ def simulate(scenario: str | Path | dict | Scenario, *, overrides: dict | None =
     return to_dataset(_run(sc, checked=checked))
 
 
-def to_dataset(res: Result):
+def to_dataset(res: Result) -> xr.Dataset:
     """The Dataset of a finished run (see :func:`simulate`)."""
     import xarray as xr
 
@@ -84,7 +88,8 @@ def to_dataset(res: Result):
         sync.append(e_s)
         ref.append(e_r)
     tav = ("time", "agent", "axis")
-    data = {k: (tav, np.stack(v, axis=1)) for k, v in per.items()}
+    data: dict[str, tuple[tuple[str, ...] | str, np.ndarray]] = {
+        k: (tav, np.stack(v, axis=1)) for k, v in per.items()}
     q0, qd0 = res.reference()
     data.update({"q_ref": (("time", "axis"), q0), "qd_ref": (("time", "axis"), qd0),
                  "q_d": (("time", "axis"), res.sig[:, :n]),

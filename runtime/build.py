@@ -129,7 +129,8 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     out_dir = cache_root() / f"{system}-{h.hexdigest()[:16]}"
     lib = out_dir / f"libelsnet_{system}.so"
     if lib.is_file():
-        _MEMO[sig] = lib
+        if sig is not None:
+            _MEMO[sig] = lib
         return lib
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir) as work:
@@ -148,7 +149,8 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
         tmp = wd / lib.name
         _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
         os.replace(tmp, lib)
-    _MEMO[sig] = lib
+    if sig is not None:
+        _MEMO[sig] = lib
     return lib
 
 

@@ -66,7 +66,9 @@ def tree(scenario: str, edges: Sequence[Sequence[int]], agents: Sequence[int]
     if len(order) != len(pred):
         reached = set(order)
         start = min(a for a in agents if a not in reached)
-        walk, pos, v = [], {}, start
+        walk: list[int] = []
+        pos: dict[int, int] = {}
+        v = start
         while v not in pos:
             pos[v] = len(walk)
             walk.append(v)

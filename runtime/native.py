@@ -10,7 +10,7 @@ import ctypes as C
 import functools
 import re
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -25,8 +25,9 @@ _STATUS = {1: "bad argument", 2: "the generated library returned an error",
 _WHERE = {1: "leader_control_rates", 3: "follower_control_rates", 5: "plant"}
 CONFIG_DEF = Path(__file__).resolve().parent / "csrc" / "config.def"
 _FIELD = re.compile(r"^ELS_(SCALAR|ARRAY)\((\w+), (\w+)\)", re.M)
-_SCALARS = {"int": (C.c_int, np.int32), "long": (C.c_long, np.int64),
-            "double": (C.c_double, np.float64)}
+_SCALARS: dict[str, tuple[Any, Any]] = {"int": (C.c_int, np.int32),
+                                         "long": (C.c_long, np.int64),
+                                         "double": (C.c_double, np.float64)}
 
 
 @functools.cache

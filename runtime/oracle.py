@@ -9,6 +9,7 @@ benchmark baseline: correct, not fast.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -84,7 +85,10 @@ class Oracle:
         dy = np.zeros_like(y)
         _, r = self.reference(t)
         dy[:n], dy[n:2 * n] = y[n:2 * n], -kp * y[:n] - kv * y[n:2 * n] + r
-        X, tau, inj, sig = {}, {}, {}, {}
+        X: dict[int, Any] = {}
+        tau: dict[int, Any] = {}
+        inj: dict[int, Any] = {}
+        sig: dict[int, Any] = {}
         for a in sc.agents:
             o = lay.off[self.k[a.id]]
             X[a.id] = (y[o:o + n], y[o + n:o + 2 * n])

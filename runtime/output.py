@@ -9,6 +9,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +72,8 @@ def write(res: Result, out_dir: Path, figures: bool = True, root: Path | None = 
             try:
                 if pause:
                     pause("tmp-created")
-                np.savez_compressed(tmp / "trajectories.npz", **arrays(res))
+                data: dict[str, Any] = arrays(res)
+                np.savez_compressed(tmp / "trajectories.npz", **data)
                 if figures:
                     plots.states(res, tmp / "states.png")
                     if pause:

@@ -200,9 +200,10 @@ def no_library(folder: Path, system: str | None = None) -> str | None:
             "generated":
         return None
     der = _json(folder / "derivation.json")
-    regs = der.get("regressors") if isinstance(der, dict) else None
+    found = der.get("regressors") if isinstance(der, dict) else None
+    regs: dict[str, Any] = found if isinstance(found, dict) else {}
     missing = sorted(k for k, v in regs.items() if isinstance(v, dict)
-                     and v.get("exists") is False) if isinstance(regs, dict) else []
+                     and v.get("exists") is False)
     report = folder / "derivation.md"
     own = {"M", "C", "G"}
     decided = [k for k in missing if regs[k].get("decided") is not False]
@@ -319,8 +320,8 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
     params = _strs(folder, "parameters", lay.get("parameters"), None)
     q = _strs(folder, "q", lay.get("q"), n)
     qd = _strs(folder, "qd", lay.get("qd"), n)
-    labels = lay.get("labels") if isinstance(lay.get("labels"), dict) else {}
-    units = lay.get("units") if isinstance(lay.get("units"), dict) else {}
+    labels: dict[str, Any] = lay["labels"] if isinstance(lay.get("labels"), dict) else {}
+    units: dict[str, Any] = lay["units"] if isinstance(lay.get("units"), dict) else {}
     ql = _strs(folder, "labels.q", labels.get("q", [f"q_{k + 1}" for k in range(n)]), n)
     qdl = _strs(folder, "labels.qd", labels.get("qd", [f"qd_{k + 1}" for k in range(n)]), n)
     qu = _strs(folder, "units.q", units.get("q", [""] * n), n)

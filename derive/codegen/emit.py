@@ -31,6 +31,7 @@ from __future__ import annotations
 import re
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -52,8 +53,8 @@ _LITERAL = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?|\d+[eE][+
 
 def raw(functions: list[ca.Function], system: str) -> tuple[str, str]:
     """(source, header) text exactly as CasADi 3.8.2 writes them (double, int indices)."""
-    opts = {"static_aux": True, "inline_aux": True, "with_header": True, "casadi_int": "int",
-            "prefix": system}
+    opts: dict[str, Any] = {"static_aux": True, "inline_aux": True, "with_header": True,
+                            "casadi_int": "int", "prefix": system}
     cg = ca.CodeGenerator(f"{system}_kernels", opts)
     for f in functions:
         cg.add(f)

@@ -407,6 +407,6 @@ def build(der: Derivation) -> Laws:
     laws.inputs_sympy["plant"] = B.plant_inputs
     laws.functions["plant"] = _fn(f"{sysname}_kernel_plant", I("q", "qd", "tau", "p"),
                                   [("dq", dq), ("dqd", dqd), ("piv", piv)])
-    for entry, (ins, outs) in B.numeric().items():
-        laws.functions[entry] = _fn(f"{sysname}_kernel_{entry}", ins, outs)
+    for entry, (num_ins, num_outs) in B.numeric().items():
+        laws.functions[entry] = _fn(f"{sysname}_kernel_{entry}", num_ins, num_outs)
     return laws

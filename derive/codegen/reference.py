@@ -89,7 +89,7 @@ _MP1: dict[int, tuple[str, Callable]] = {
     ca.OP_EXPM1: ("expm1", mpmath.expm1), ca.OP_LOG1P: ("log1p", mpmath.log1p),
     ca.OP_ERF: ("erf", mpmath.erf),
 }
-_MP2: dict[int, tuple[str, Callable]] = {
+_MP2: dict[int, tuple[str, Callable | None]] = {
     ca.OP_POW: ("pow", None), ca.OP_CONSTPOW: ("pow", None),
     ca.OP_ATAN2: ("atan2", mpmath.atan2), ca.OP_HYPOT: ("hypot", mpmath.hypot),
 }
@@ -159,6 +159,7 @@ def _binary(name: str, fn: Callable | None, x: float, y: float) -> float:
         return math.atan2(x, y)  # special values: +-0, or a multiple of pi/4 rounded once
     if name == "hypot" and (math.isinf(x) or math.isinf(y)):
         return math.inf
+    assert fn is not None  # only pow has no mpmath function, handled above
     return _to_double(fn(mpmath.mpf(x), mpmath.mpf(y)))
 
 
@@ -217,8 +218,8 @@ def evaluate(f: ca.Function, inputs: Sequence[Array]) -> list[Array]:
             name, fn = _MP1[op]
             work[r[0]] = _elementwise(lambda x, n=name, g=fn: _unary(n, g, x), work[a[0]])
         elif op in _MP2:
-            name, fn = _MP2[op]
-            work[r[0]] = _elementwise(lambda x, y, n=name, g=fn: _binary(n, g, x, y),
+            name, fn2 = _MP2[op]
+            work[r[0]] = _elementwise(lambda x, y, n=name, g=fn2: _binary(n, g, x, y),
                                       work[a[0]], work[a[1]])
         else:
             raise CodegenError(f"{f.name()}: instruction {k} (CasADi operation {op}) has no "

@@ -217,8 +217,8 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
     for path in sorted((folder / "golden").glob("*.txt")):
         try:
             g = golden.parse(path)
-        except CodegenError as err:
-            raise SelftestError(folder, "golden", str(err)) from None
+        except CodegenError as bad:
+            raise SelftestError(folder, "golden", str(bad)) from None
         kernel = g.kernel
         in_layout = list(g.inputs)
         in_sizes, out_sizes = [k for _, k in in_layout], [k for _, k in g.outputs]

@@ -9,6 +9,8 @@ Gravity g = 9.81 m/s^2 acts along -y.
 
 from __future__ import annotations
 
+from typing import Any
+
 import sympy as sp
 
 G = sp.Rational(981, 100)
@@ -17,7 +19,7 @@ G = sp.Rational(981, 100)
 HALF = sp.Rational(1, 2)
 
 
-def planar_arm(n: int, length: sp.Rational = HALF) -> dict[str, object]:
+def planar_arm(n: int, length: sp.Rational = HALF) -> dict[str, Any]:
     """Return the fields of an n-link planar arm system module (SymPy objects only)."""
     q = sp.symbols(f"q_1:{n + 1}", real=True)
     qd = sp.symbols(f"qdot_1:{n + 1}", real=True)
@@ -69,7 +71,7 @@ def planar_arm(n: int, length: sp.Rational = HALF) -> dict[str, object]:
     }
 
 
-def planar_arm_physical(n: int, length: sp.Rational = HALF) -> dict[str, object]:
+def planar_arm_physical(n: int, length: sp.Rational = HALF) -> dict[str, Any]:
     """The n-link arm in physical parameters: link k's mass m_k (kg), centre-of-mass distance c_k
     from joint k along the link (m) and inertia Ic_k about its centre of mass (kg m^2). Same
     kinematics as :func:`planar_arm` with h_k = m_k c_k and I_k = Ic_k + m_k c_k^2; the
@@ -80,8 +82,8 @@ def planar_arm_physical(n: int, length: sp.Rational = HALF) -> dict[str, object]
     Ic = sp.symbols(f"Ic_1:{n + 1}", positive=True)
     ren: dict[sp.Symbol, sp.Expr] = {}
     for p in fields["parameters"]:
-        kind, k = str(p).split("_")
-        k = int(k) - 1
+        kind, index = str(p).split("_")
+        k = int(index) - 1
         ren[p] = {"m": m[k], "h": m[k] * c[k], "I": Ic[k] + m[k] * c[k] ** 2}[kind]
     physical = tuple(x for k in range(n) for x in (m[k], c[k], Ic[k]))
     nominal: dict[sp.Symbol, sp.Rational] = {}

@@ -99,6 +99,7 @@ def _run(args: argparse.Namespace) -> int:
             cluster = local_cluster(args.workers)
             client = Client(cluster)
         if out is None:
+            assert client is not None
             with client:
                 print(f"{camp.name}: {camp.runs} runs, {store.count} already stored -> "
                       f"{folder}/", file=sys.stderr)

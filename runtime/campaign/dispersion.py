@@ -79,6 +79,7 @@ def _num(x: Any) -> bool:
 def _draws_for(d: Dispersion, rng, size: int, shared: list | None) -> list[Any]:
     """Draws for one agent (or the section key) with ``size`` entries, honoring ``per``."""
     if d.per == "run":
+        assert shared is not None  # per-run draws are made once, by the caller
         return shared * size
     if d.per == "agent":
         return draws(d.dist, rng, 1) * size
@@ -148,9 +149,9 @@ def _disperse(c: str, d: Dispersion, nominal: Any, rng, n: int, shared: list | N
         inputs.update({f"{col}.rotation[{i}]": float(v) for i, v in enumerate(w)})
         return J.tolist()
     vs = _draws_for(d, rng, len(nom), shared)
-    out = [_transform(d.mode, x, v) for x, v in zip(nom, vs, strict=True)]
-    inputs.update({f"{col}[{i}]": v for i, v in enumerate(out)})
-    return out
+    vec = [_transform(d.mode, x, v) for x, v in zip(nom, vs, strict=True)]
+    inputs.update({f"{col}[{i}]": v for i, v in enumerate(vec)})
+    return vec
 
 
 def apply_one(d: Dispersion, raw: dict[str, Any], rng: np.random.Generator | None, n: int,
