@@ -19,7 +19,6 @@ leftover staging or old folder.
 from __future__ import annotations
 
 import errno
-import fcntl
 import os
 import secrets
 import shutil
@@ -28,7 +27,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from . import checkpoint
+from . import checkpoint, locks
 from .errors import OutputError, SystemNameError
 from .provenance import read_manifest
 
@@ -107,33 +106,10 @@ def check_owned(target: Path) -> None:
 
 @contextmanager
 def lock(root: Path, name: str, waiting: Callable[[str], None] | None = None) -> Iterator[None]:
-    """Hold ``root/.name.lock`` exclusively for the duration (blocks while another run holds it).
-
-    The lock file is removed on release; a killed holder's lock is released by the kernel.
-    """
-    path = Path(root) / f".{name}.lock"
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if waiting:
-                waiting(f"waiting for another elsync run on {Path(root) / name}")
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        try:
-            same = os.fstat(fd).st_ino == os.stat(path).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)  # the previous holder removed the file: lock the new one
-    try:
+    """Hold ``root/.name.lock`` exclusively for the duration (blocks while another run holds
+    it, saying who): :func:`derive.locks.exclusive`."""
+    with locks.exclusive(Path(root) / name, waiting=waiting):
         yield
-    finally:
-        try:
-            os.unlink(path)
-        finally:
-            os.close(fd)
 
 
 def recover(root: Path, name: str) -> list[str]:

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import fcntl
 import json
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+from derive import locks
 
 from .errors import OutputError
 
@@ -92,19 +93,19 @@ def inside(path: Path, root: Path) -> Path:
 
 @contextlib.contextmanager
 def locked(target: Path) -> Iterator[None]:
-    """Exclusive flock on ``.<name>.lock`` next to ``target`` (blocks while another run holds
-    it). The lock file is left in place (deleting it would race with a waiting run)."""
-    lock = target.parent / f".{target.name}.lock"
+    """The output lock of ``target`` (:func:`derive.locks.exclusive`: ``.<name>.lock`` next to
+    it, naming its holder; blocks while another run holds it)."""
+    held = locks.exclusive(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        held.__enter__()
     except OSError as exc:
-        raise OutputError(target, f"cannot create {lock.name}: {exc.strerror}") from None
+        raise OutputError(target, f"cannot lock {locks.lock_path(target).name}: "
+                          f"{exc.strerror or exc}") from None
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
         yield
     finally:
-        os.close(fd)
+        held.__exit__(None, None, None)
 
 
 def _leftovers(target: Path, kind: str) -> list[Path]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from runtime.campaign import spec
-from runtime.campaign.store import Store, read_table
+from runtime.campaign.store import DIGEST, Store, read_table
 
 
 def _camp() -> spec.Campaign:
@@ -28,7 +28,8 @@ def test_a_part_with_ok_and_failed_rows_reads_back_as_the_union_of_columns(tmp_p
         assert st.count == 3 and st.failed_count == 1
     df = read_table(tmp_path / "c")
     assert list(df.run_id) == [0, 1, 2]
-    assert set(ok) | set(bad) == set(df.columns)
+    assert set(ok) | set(bad) | {DIGEST} == set(df.columns)
+    assert set(df[DIGEST]) == {_camp().digest()}  # every row carries its version
     row0, row1 = df.iloc[0], df.iloc[1]
     assert row0["m.max_rms_error"] == 1e-3 and row0["traj_xxh64"] == "ab" * 8
     assert bool(row0["pass"]) is True and bool(row1["pass"]) is False

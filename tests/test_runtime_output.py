@@ -112,7 +112,7 @@ def test_write_marks_and_replaces_only_its_own(tmp_path: Path, result) -> None:
     (out / "extra.txt").write_text("replaced with the tree")
     write(result, out, figures=False)
     assert not (out / "extra.txt").exists() and FILES <= {p.name for p in out.iterdir()}
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", "run"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no lock file left
     empty = tmp_path / "empty"
     empty.mkdir()
     write(result, empty, figures=False)
@@ -138,7 +138,7 @@ def test_os_error_is_typed_and_keeps_old_tree(tmp_path: Path, result, monkeypatc
     with pytest.raises(OutputError, match="disk full"):
         write(result, out, figures=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", "run"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_recover_restores_old_and_cleans_temps(tmp_path: Path, result) -> None:
@@ -157,7 +157,7 @@ def test_recover_restores_old_and_cleans_temps(tmp_path: Path, result) -> None:
     with publish.locked(out):
         done = publish.recover(out)
     assert (out / "metrics.json").read_bytes() == good and len(done) == 3
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", ".run.new-user", "run"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.new-user", "run"]
 
 
 def test_lock_serializes_two_writers(tmp_path: Path, result) -> None:

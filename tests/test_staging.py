@@ -159,7 +159,7 @@ def test_lock_serializes_two_processes(tmp_path: Path) -> None:
     with staging.lock(tmp_path, "s", waiting=waits.append):
         waited = time.monotonic() - t0
     holder.wait(timeout=30)
-    assert waits and "waiting for another elsync run" in waits[0]
+    assert waits and f"waiting for process {holder.pid}" in waits[0]  # names the holder
     assert waited > 0.5  # it blocked until the holder released
     assert not list(tmp_path.iterdir())  # the lock file is removed on release
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from ..errors import RuntimeElsyncError
 from . import spec
 from .errors import RerunMismatchError, StoreError
-from .store import default_folder, read_marker, read_table
+from .store import default_folder, foreign_rows, read_marker, read_table
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -136,6 +136,11 @@ def _status(args: argparse.Namespace) -> int:
         print(f"{camp.name}: no results in {folder}/")
         return 0
     df = read_table(folder)
+    foreign = foreign_rows(df, mark["digest"])
+    if foreign:
+        raise StoreError(str(folder), f"{foreign} of its {len(df)} rows were stored by another "
+                         "version of the campaign than its marker's: not summarised; run the "
+                         "campaign with --fresh")
     stale = " (stored with another version of the campaign)" if mark["digest"] != camp.digest() \
         else ""
     print(f"{camp.name}: {len(df)} runs stored of {mark.get('runs')} requested{stale}")

@@ -2,7 +2,11 @@
 
 Layout: ``campaign.json`` (the elsync marker: tool, kind, campaign name, digest of the inputs),
 ``parts/part-*.parquet`` (one file per finished batch, each written to a temp name and renamed),
-``results.parquet`` (compaction of the parts), ``.lock`` (a lock held while a campaign runs).
+``results.parquet`` (compaction of the parts). The folder's lock is its sibling
+``.<name>.lock`` (:mod:`derive.locks`), taken before anything in the folder is read, renamed or
+deleted and held while the campaign runs, so ``--fresh`` cannot replace a running campaign's
+folder: it is refused, naming the process that holds it. Every row carries the campaign's
+digest (``campaign_digest``); :func:`foreign_rows` counts those of another version.
 A run is finished when its row is on disk: resuming skips it, so runs are never redone; reading
 drops duplicates of a run id (a crash between compaction and removing the parts), so no run is
 ever counted twice. Only folders carrying the marker are replaced (``fresh``); anything else is
@@ -11,7 +15,6 @@ refused with a typed error naming the path.
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 import shutil
@@ -23,6 +26,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from derive import locks
+
 from .errors import StoreError
 from .spec import Campaign
 
@@ -30,6 +35,7 @@ MARKER = "campaign.json"
 TOOL = "elsync"
 KIND = "elsync.campaign/1"
 FIRST = ["run_id", "seed", "status", "error", "wall_s", "traj_xxh64"]
+DIGEST = "campaign_digest"  # the column every stored row carries
 
 
 def default_folder(camp: Campaign, root: Path | None = None) -> Path:
@@ -63,6 +69,15 @@ def order_columns(df: pd.DataFrame) -> pd.DataFrame:
     return df[sorted(cols, key=key)]
 
 
+def foreign_rows(df: pd.DataFrame, digest: str) -> int:
+    """Rows of ``df`` stored by another version of the campaign (their ``campaign_digest``
+    differs from ``digest``; rows written before the column existed count as this version's)."""
+    if DIGEST not in df.columns or df.empty:
+        return 0
+    col = df[DIGEST]
+    return int(((col != digest) & col.notna()).sum())
+
+
 def read_table(folder: Path, known: dict[str, pa.Table] | None = None) -> pd.DataFrame:
     """Every stored row of a campaign folder, one per run id, sorted by run id. ``known``: part
     file name -> the table written to it in this process (not read back: reading a one-row
@@ -90,13 +105,22 @@ class Store:
         self.camp = camp
         self.library = library  # the runtime library's cache id: regenerated C = new results
         self._written: dict[str, pa.Table] = {}  # parts written by this process (compact())
-        self._open(fresh)
-        self._lock = open(self.folder / ".lock", "w")  # noqa: SIM115 - held until close()
+        # The lock first: nothing is read, renamed or deleted before it is held.
+        self._lock = locks.exclusive(self.folder, wait=False)
         try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            self.folder.parent.mkdir(parents=True, exist_ok=True)
+            self._lock.__enter__()
+        except locks.LockedError as exc:
+            raise StoreError(str(self.folder), f"in use by {exc.who}: a campaign is running "
+                             "there; wait for it or stop it") from None
         except OSError as exc:
-            self._lock.close()
-            raise StoreError(str(self.folder), "another campaign run holds its lock") from exc
+            raise StoreError(str(self.folder), f"cannot lock it: {exc.strerror or exc}") from exc
+        self._held = True
+        try:
+            self._open(fresh)
+        except BaseException:
+            self.close()
+            raise
         for tmp in (self.folder / "parts").glob(".tmp-*"):
             tmp.unlink(missing_ok=True)
         done = read_table(self.folder)
@@ -157,7 +181,7 @@ class Store:
 
     def append(self, rows: list[dict[str, Any]]) -> None:
         """Store finished rows now (one part file, renamed into place)."""
-        rows = [r for r in rows if r["run_id"] not in self._done]
+        rows = [{**r, DIGEST: self.camp.digest()} for r in rows if r["run_id"] not in self._done]
         if not rows:
             return
         keys = list(dict.fromkeys(k for r in rows for k in r))  # union, first-seen order
@@ -194,9 +218,9 @@ class Store:
 
     def close(self) -> None:
         """Release the lock (idempotent)."""
-        if not self._lock.closed:
-            fcntl.flock(self._lock, fcntl.LOCK_UN)
-            self._lock.close()
+        if getattr(self, "_held", False):
+            self._held = False
+            self._lock.__exit__(None, None, None)
 
     def __enter__(self) -> Store:
         return self
