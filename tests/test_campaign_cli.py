@@ -125,3 +125,18 @@ def test_make_variables_are_quoted(tmp_path: Path) -> None:
     assert p.returncode != 0 and "INJECTED" not in (p.stdout + p.stderr).splitlines()
     assert "invalid int value: '2; echo INJECTED'" in p.stderr
     assert not list(ROOT.glob("out/campaigns/x*"))
+
+
+@pytest.mark.parametrize(("args", "says"), [
+    (["--scheduler", "garbage address"], "expected tcp://HOST:PORT"),
+    (["--scheduler", "inproc://x"], "expected tcp://HOST:PORT"),
+    (["--scheduler", "tls://"], "expected tcp://HOST:PORT"),
+    (["--scheduler", "tcp://127.0.0.1:99999"], "expected tcp://HOST:PORT"),
+    (["--workers", "100000"], "--workers: at most"),
+    (["--runs", "10000000"], "runs: an integer in [1, 1000000]"),
+])
+def test_bounds_and_scheduler_addresses_are_typed_errors(tmp_path: Path, args, says) -> None:
+    (tmp_path / "c.toml").write_text(CAMP)
+    p = cli("run", "c.toml", "--quiet", *args, cwd=tmp_path)
+    assert p.returncode == 2 and says in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "out").exists()

@@ -79,7 +79,7 @@ def serial(tmp_path_factory) -> pd.DataFrame:
 def test_cluster_listens_on_loopback_only(client) -> None:
     info = client.scheduler_info()
     addrs = [client.scheduler.address, *info["workers"]]
-    assert all(a.startswith("tcp://127.0.0.1:") for a in addrs), addrs
+    assert all(a.startswith("tls://127.0.0.1:") for a in addrs), addrs  # mutual TLS
     assert client.dashboard_link.startswith("http://127.0.0.1:")
     pids = [os.getpid(), *client.run(os.getpid).values()]
     for pid in pids:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import re
 import signal
 import sys
 import threading
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from ..errors import RuntimeElsyncError
 from . import spec
-from .errors import RerunMismatchError, StoreError
+from .errors import RerunMismatchError, SchedulerError, StoreError
 from .store import default_folder, foreign_rows, read_marker, read_table
 
 
@@ -82,6 +83,14 @@ def _run(args: argparse.Namespace) -> int:
     if (args.batch is not None and args.batch < 1) or (args.workers is not None and
                                                           args.workers < 1):
         raise spec.CampaignError("arguments", "--batch/--workers", "must be >= 1")
+    from .execute import default_workers
+
+    most = 4 * default_workers()  # single-threaded workers: more than this only oversubscribes
+    if args.workers is not None and args.workers > most:
+        raise spec.CampaignError("arguments", "--workers", f"at most {most} on this machine "
+                                 f"(4 per CPU), got {args.workers}")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
     camp = spec.load(args.campaign, args.runs)
     folder = _folder(camp, args.root)
     store = Store(folder, camp, fresh=args.fresh, library=library_id(camp))
@@ -94,7 +103,10 @@ def _run(args: argparse.Namespace) -> int:
 
             out = Outcome(0, 0, [], 0.0, False)  # nothing to run: no cluster
         elif args.scheduler:
-            client = Client(args.scheduler, timeout="30s")
+            try:
+                client = Client(args.scheduler, timeout="30s")
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                raise SchedulerError(args.scheduler, f"cannot connect: {exc}") from None
         else:
             cluster = local_cluster(args.workers)
             client = Client(cluster)
@@ -126,6 +138,23 @@ def _run(args: argparse.Namespace) -> int:
               "same command to retry them", file=sys.stderr)
         return 1
     return 0
+
+
+# A scheduler the user runs: tcp:// or tls:// (TLS keys from the user's Dask configuration,
+# distributed.comm.tls.*), a host name or address and a port. Non-loopback addresses are used
+# only when given here; securing them is the user's (docs/campaigns.md).
+_SCHEDULER = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]{0,252}))"
+                        r":(\d{1,5})$")
+
+
+def check_scheduler(address: str) -> str:
+    """``address`` if it is a ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` address, else
+    :class:`SchedulerError`."""
+    m = _SCHEDULER.match(address)
+    if m is None or not 1 <= int(m.group(3)) <= 65535:
+        raise SchedulerError(address, "expected tcp://HOST:PORT or tls://HOST:PORT (a running "
+                             "Dask scheduler; tls:// takes its keys from the Dask configuration)")
+    return address
 
 
 def _status(args: argparse.Namespace) -> int:

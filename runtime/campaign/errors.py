@@ -66,3 +66,11 @@ class RerunMismatchError(RuntimeElsyncError):
     def __init__(self, run_id: int, why: str) -> None:
         self.item = f"run {run_id}"
         super().__init__(f"run {run_id} NOT reproduced: {why}")
+
+
+class SchedulerError(RuntimeElsyncError):
+    """A ``--scheduler`` address that is malformed or cannot be reached."""
+
+    def __init__(self, address: str, why: str) -> None:
+        self.item = address
+        super().__init__(f"--scheduler {address!r}: {why}")

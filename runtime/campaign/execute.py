@@ -93,12 +93,22 @@ LOCAL_DASK_CONFIG = {
 
 def local_cluster(workers: int | None = None) -> LocalCluster:
     """A LocalCluster of single-threaded worker processes (:data:`LOCAL_DASK_CONFIG`);
-    scheduler, workers and dashboards listen on 127.0.0.1 only."""
+    scheduler, workers and dashboards listen on 127.0.0.1 only.
+
+    Authenticated: every connection is mutual TLS with a certificate authority and keys made
+    for this cluster alone (Dask's ``Security.temporary()``, held in the memory of this
+    process and its workers, never written to disk), so only this process can submit work: a
+    process of another user (or of this user, without the keys) that connects to the scheduler
+    or a worker fails the TLS handshake. The dashboards are plain HTTP on 127.0.0.1, read-only
+    (no code runs from them)."""
+    from distributed.security import Security
+
     quiet_logs()
     with dask.config.set(LOCAL_DASK_CONFIG):
         return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
                             processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                            worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                            worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                            protocol="tls://", security=Security.temporary())
 
 
 @dataclass

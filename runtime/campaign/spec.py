@@ -46,7 +46,7 @@ MODES = ("absolute", "offset", "relative", "scale")  # v, nom + v, nom (1 + v), 
 PERS = ("axis", "agent", "run")
 CRITERIA = {"tau_c_ratio", "rms_sync_error", "window", "no_saturation_after",
             "estimates_bounded"}
-MAX_RUNS = 10_000_000
+MAX_RUNS = 1_000_000  # about 3 days of paper runs on 2 cores; more is a typo
 
 
 @dataclass(frozen=True)
