@@ -15,18 +15,20 @@ STAMP := $(VENV)/.installed-stamp
 # variable), in single quotes with embedded quotes escaped -- so `make derive SYSTEM='x; echo
 # INJECTED'` passes one argument and runs nothing. The programs then validate the value.
 q = '$(subst ','\'',$(1))'
+# qv: the single-quoted raw text of the variable NAMED $(1) (every recipe uses it).
+qv = $(call q,$(value $(1)))
 # Variables a user sets (command line or environment) become simple variables holding their raw
 # text: make otherwise expands them (a `$(shell ...)` inside runs) when it exports them to recipes.
 USER_VARS := SYSTEM OUT ALLOW_FAILED_CHECKS SCENARIO GENERATED QUIET CAMPAIGN RUNS SCHEDULER \
-  FUZZ_EXAMPLES
+  FUZZ_EXAMPLES FUZZ_CALLS PYTHON
 $(foreach v,$(USER_VARS),$(if $(filter command line environment,$(origin $(v))),\
   $(eval override $(v) := $$(value $(v)))))
-SYSTEM_ARG := $(call q,$(value SYSTEM))
+SYSTEM_ARG := $(call qv,SYSTEM)
 ifneq ($(filter-out 0 1,$(value ALLOW_FAILED_CHECKS)),)
 $(error ALLOW_FAILED_CHECKS must be 0 or 1)
 endif
 DERIVE_FLAGS := $(if $(filter 1,$(value ALLOW_FAILED_CHECKS)),--allow-failed-checks,) \
-	$(if $(value OUT),--out $(call q,$(value OUT)),)
+	$(if $(value OUT),--out $(call qv,OUT),)
 
 .PHONY: help derive test lint clean bench-derive systems
 
@@ -35,7 +37,7 @@ help:  ## list the targets, one line each
 	  $(MAKEFILE_LIST)
 
 $(STAMP): pyproject.toml setup.py
-	$(PYTHON) -m venv $(VENV)
+	$(call qv,PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)

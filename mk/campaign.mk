@@ -2,17 +2,16 @@
 # Variables are passed to the shell single-quoted, unexpanded (the Makefile's `q`), so
 # CAMPAIGN='x; echo INJECTED' is one (unknown) campaign name, never a command.
 CAMPAIGN ?= paper_mu1_dispersions
-campaign_q = $(call q,$(value $(1)))
 .PHONY: campaign campaign-status campaign-report bench-campaign campaigns
 
 campaign: $(STAMP)  ## run (or resume) CAMPAIGN [RUNS=N] [SCHEDULER=addr] on Dask; report in out/campaigns/CAMPAIGN/
-	$(PY) -m runtime campaign run $(call campaign_q,CAMPAIGN) $(if $(RUNS),--runs $(call campaign_q,RUNS),) $(if $(SCHEDULER),--scheduler $(call campaign_q,SCHEDULER),)
+	$(PY) -m runtime campaign run $(call qv,CAMPAIGN) $(if $(value RUNS),--runs $(call qv,RUNS),) $(if $(value SCHEDULER),--scheduler $(call qv,SCHEDULER),)
 
 campaign-status: $(STAMP)  ## runs stored / failed / passed of CAMPAIGN
-	$(PY) -m runtime campaign status $(call campaign_q,CAMPAIGN)
+	$(PY) -m runtime campaign status $(call qv,CAMPAIGN)
 
 campaign-report: $(STAMP)  ## rewrite the report of CAMPAIGN from its stored runs
-	$(PY) -m runtime campaign report $(call campaign_q,CAMPAIGN)
+	$(PY) -m runtime campaign report $(call qv,CAMPAIGN)
 
 campaigns:  ## list the shipped campaigns
 	@ls campaigns | sed -n 's/\.toml$$//p'

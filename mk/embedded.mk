@@ -25,4 +25,5 @@ embedded: target pil embedded-analysis  ## every embedded gate
 
 .PHONY: fuzz-c
 fuzz-c: $(STAMP)  ## C fuzz of generated/SYSTEM under ASan/UBSan, FUZZ_CALLS per entry point (default 200000)
-	$(PY) embedded/tools/fuzz_c.py --system "$(SYSTEM)" --calls "$(or $(FUZZ_CALLS),200000)"
+	$(PY) embedded/tools/fuzz_c.py --system $(SYSTEM_ARG) \
+	  --calls $(if $(value FUZZ_CALLS),$(call qv,FUZZ_CALLS),200000)

@@ -1,13 +1,14 @@
 # Runtime and the paper's scenario (issue 4). Included by the main Makefile.
-# Every variable reaches the shell single-quoted (rt_q), so SCENARIO='x; echo hi' is a name.
+# Every variable reaches the shell single-quoted, unexpanded (the Makefile's qv), so
+# SCENARIO='x; echo hi' is a name.
 SCENARIO ?= paper_mu1
 FUZZ_EXAMPLES ?= 20000
-rt_q = '$(subst ','\'',$(1))'
 .PHONY: simulate bench-sim scenarios fuzz
 
 simulate: $(STAMP)  ## run SCENARIO (default paper_mu1; OUT=dir, GENERATED=dir optional) into out/SCENARIO/
-	$(PY) -m runtime simulate $(call rt_q,$(SCENARIO)) $(if $(QUIET),--quiet,) \
-	  $(if $(OUT),--out $(call rt_q,$(OUT)),) $(if $(GENERATED),--generated $(call rt_q,$(GENERATED)),)
+	$(PY) -m runtime simulate $(call qv,SCENARIO) $(if $(value QUIET),--quiet,) \
+	  $(if $(value OUT),--out $(call qv,OUT),) \
+	  $(if $(value GENERATED),--generated $(call qv,GENERATED),)
 
 scenarios: $(STAMP)  ## list the shipped scenarios
 	@$(PY) -m runtime scenarios
@@ -16,7 +17,7 @@ bench-sim: $(STAMP)  ## wall time: paper scenario full vs masked (C runtime vs N
 	$(PY) benchmarks/bench_sim.py
 
 fuzz: $(STAMP)  ## property-based fuzz of the scenario loader, FUZZ_EXAMPLES inputs (default 20000)
-	ELSYNC_FUZZ_EXAMPLES=$(call rt_q,$(FUZZ_EXAMPLES)) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py
+	ELSYNC_FUZZ_EXAMPLES=$(call qv,FUZZ_EXAMPLES) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py
 
 .PHONY: ensemble
 ensemble: $(STAMP)  ## mu = 100 claim over 9 integrator settings per estimate structure (markdown table)
