@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 from pathlib import Path
@@ -37,21 +38,72 @@ def generated_dir(system: str, root: Path | None = None) -> Path:
     return base / "generated" / system
 
 
+def private(folder: Path) -> str | None:
+    """Why ``folder`` may not hold compiled code this process loads (None: it may): it must be
+    a real folder (no symbolic link), owned by this user and writable by nobody else."""
+    try:
+        st = folder.lstat()
+    except OSError as exc:
+        return f"cannot be inspected: {exc.strerror or exc}"
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a folder (or is a symbolic link)"
+    if st.st_uid != os.geteuid():
+        return f"is owned by uid {st.st_uid}, not by this user ({os.geteuid()})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"is writable by other users (mode {stat.S_IMODE(st.st_mode):o})"
+    return None
+
+
+def _private_dir(folder: Path) -> Path:
+    """``folder`` created 0700 when missing, then checked with :func:`private`."""
+    folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    why = private(folder)
+    if why is not None:
+        raise BuildError("runtime", f"build cache {folder} {why}: refusing to build or load "
+                         "code there (set ELSYNC_RUNTIME_CACHE to a private folder)")
+    return folder
+
+
 def cache_root() -> Path:
-    """Writable cache folder: ``$ELSYNC_RUNTIME_CACHE``, ``<checkout>/build/runtime`` (or, for an
-    installed copy, ``$XDG_CACHE_HOME/elsync/runtime``) or ``$TMPDIR/elsync-runtime``."""
+    """The private cache folder of compiled runtimes: ``$ELSYNC_RUNTIME_CACHE``,
+    ``<checkout>/build/runtime`` (or, for an installed copy, ``$XDG_CACHE_HOME/elsync/runtime``)
+    or, when that cannot be created, ``$TMPDIR/elsync-runtime-<uid>``. Whichever is used must
+    be owned by this user and writable by nobody else (:func:`private`, created 0700), or
+    BuildError: code is never built in, nor loaded from, a folder another user could write."""
     env = os.environ.get("ELSYNC_RUNTIME_CACHE")
     if env:
-        return Path(env)
+        return _private_dir(Path(env))
     xdg = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     cand = ROOT / "build" / "runtime" if IN_CHECKOUT else xdg / "elsync" / "runtime"
     try:
-        cand.mkdir(parents=True, exist_ok=True)
+        cand.mkdir(parents=True, exist_ok=True, mode=0o700)
         if os.access(cand, os.W_OK):
-            return cand
+            return _private_dir(cand)
     except OSError:
         pass
-    return Path(tempfile.gettempdir()) / "elsync-runtime"
+    return _private_dir(Path(tempfile.gettempdir()) / f"elsync-runtime-{os.geteuid()}")
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _verified(lib: Path) -> bool:
+    """The cached library is the one built there: its SHA-256 equals the one recorded when it
+    was built (``<lib>.sha256``) and its folder is private."""
+    record = lib.with_name(lib.name + ".sha256")
+    try:
+        return private(lib.parent) is None and record.read_text().strip() == _digest(lib)
+    except OSError:
+        return False
+
+
+def _remove_stale_builds(out_dir: Path) -> None:
+    """Compile folders of killed builds (``.build-<pid>-*`` whose process is gone)."""
+    for d in out_dir.glob(".build-*"):
+        pid = d.name.split("-")[1]
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists():
+            shutil.rmtree(d, ignore_errors=True)
 
 
 # Runtime sources #included by elsnet.c (one translation unit), not compiled on their own.
@@ -128,12 +180,14 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
     h.update(" ".join([cc, *STRICT, *OPT, *defines(system)]).encode())
     out_dir = cache_root() / f"{system}-{h.hexdigest()[:16]}"
     lib = out_dir / f"libelsnet_{system}.so"
-    if lib.is_file():
+    if lib.is_file() and _verified(lib):
         if sig is not None:
             _MEMO[sig] = lib
         return lib
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out_dir) as work:
+    _private_dir(out_dir)
+    _remove_stale_builds(out_dir)
+    work = tempfile.mkdtemp(prefix=f".build-{os.getpid()}-", dir=out_dir)
+    try:
         wd = Path(work)
         for name, data in blobs.items():
             (wd / name).write_bytes(data)
@@ -148,7 +202,12 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
             objs.append(obj)
         tmp = wd / lib.name
         _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
+        record = wd / (lib.name + ".sha256")
+        record.write_text(_digest(tmp) + "\n")
         os.replace(tmp, lib)
+        os.replace(record, lib.with_name(lib.name + ".sha256"))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     if sig is not None:
         _MEMO[sig] = lib
     return lib

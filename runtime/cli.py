@@ -31,6 +31,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--generated", type=Path, default=None, metavar="DIR",
                    help="generated system folder (holding layout.json) instead of the "
                    "scenario's system")
+    s.add_argument("--trust", type=Path, action="append", default=[], metavar="DIR",
+                   help="trust DIR as code: a scenario may then name it as its system "
+                   "(repeatable; also ELSYNC_TRUSTED_SYSTEMS)")
     s.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     s.add_argument("-v", "--verbose", action="store_true", help="log every chunk")
     sub.add_parser("scenarios", help="list the shipped scenarios")
@@ -53,6 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(name)s: %(message)s")
+    from .system import trust
+
+    for folder in args.trust:
+        trust(folder)
     try:
         sc = scenario.load(args.scenario, generated=args.generated)
         root = None if args.out else OUT_ROOT

@@ -145,6 +145,9 @@ def _fsync_dir(path: Path) -> None:
 def new_tree(target: Path, kind: str = "run") -> Path:
     """Call with the lock held: a fresh marked temp folder next to ``target``."""
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=target.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # as a plain new folder (mkdtemp makes it 0700)
     (tmp / MARKER).write_text(marker_text(kind))
     return tmp
 

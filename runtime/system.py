@@ -10,6 +10,7 @@ number (M(p, q), the ideal estimates) comes from the compiled C kernels through 
 from __future__ import annotations
 
 import json
+import os
 import re
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -146,12 +147,32 @@ def registered() -> list[str]:
     return systems.names()
 
 
+# Folders the user trusts as code (a scenario may name them as its system): os.pathsep-separated
+# in this variable (a config entry), extended by the command lines' --trust DIR.
+TRUST_VARIABLE = "ELSYNC_TRUSTED_SYSTEMS"
+
+
+def trusted() -> list[Path]:
+    """The folders the user has trusted as code (:data:`TRUST_VARIABLE`), resolved."""
+    return [Path(p).resolve() for p in os.environ.get(TRUST_VARIABLE, "").split(os.pathsep)
+            if p]
+
+
+def trust(folder: Path) -> None:
+    """Trust ``folder`` as code for this process and the processes it starts (the command
+    lines' ``--trust DIR``)."""
+    known = [str(p) for p in trusted()]
+    os.environ[TRUST_VARIABLE] = os.pathsep.join([*known, str(Path(folder).resolve())])
+
+
 def resolve(system: Any, generated: Path | None = None, base: Path | None = None) -> Path:
     """The generated folder of a scenario's ``system``.
 
-    ``generated`` (the CLI's ``--generated DIR``) wins. Else a registered system name maps to
-    ``generated/<name>``; a path (absolute, or relative to ``base``) must be a folder holding an
-    elsync layout.json. Raises SystemNotFoundError naming what to do.
+    ``generated`` (the CLI's ``--generated DIR``, the API's ``generated=``: the user names it as
+    code) wins. Else a registered system name maps to ``generated/<name>``; a path (absolute, or
+    relative to ``base``) must be a folder holding an elsync layout.json **that the user trusts**
+    (:func:`trusted`): a scenario file is data and cannot choose C code to compile and run.
+    Raises SystemNotFoundError naming what to do.
     """
     if generated is not None:
         folder = Path(generated)
@@ -172,6 +193,12 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
         return folder
     if "/" in system or system.startswith("."):
         folder = Path(system) if Path(system).is_absolute() else (base or Path.cwd()) / system
+        if folder.resolve() not in trusted():
+            raise SystemNotFoundError(system, f"the scenario names the folder {folder}, whose C "
+                                      "code would be compiled and run; a scenario file cannot "
+                                      f"choose code: trust the folder with --trust {folder} "
+                                      f"(or --generated {folder}), or list it in "
+                                      f"{TRUST_VARIABLE}")
         if (folder / "layout.json").is_file():
             return folder
         raise SystemNotFoundError(system, no_library(folder) or "not a folder holding an "

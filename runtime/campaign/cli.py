@@ -52,6 +52,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--fresh", action="store_true",
                    help="replace the stored results (only an elsync campaign folder)")
     r.add_argument("--no-report", action="store_true", help="skip the report")
+    _trust(r)
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     s = sub.add_parser("status", help="runs stored, failed and passed",
                        description="Print how many runs of CAMPAIGN are stored, their statuses "
@@ -65,10 +66,17 @@ def parser() -> argparse.ArgumentParser:
     _common(e)
     e.add_argument("run_id", type=int, metavar="RUN_ID")
     e.add_argument("--no-figures", action="store_true", help="skip the PNGs")
+    _trust(e)
     o = sub.add_parser("report", help="figures and a Markdown summary of the stored runs",
                        description="Write report.md and its PNGs into out/campaigns/<name>/.")
     _common(o)
     return p
+
+
+def _trust(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trust", type=Path, action="append", default=[], metavar="DIR",
+                   help="trust DIR as code: the base scenario may then name it as its system "
+                   "(repeatable; also ELSYNC_TRUSTED_SYSTEMS; the workers inherit it)")
 
 
 def _folder(camp: spec.Campaign, root: Path | None) -> Path:
@@ -158,7 +166,7 @@ def check_scheduler(address: str) -> str:
 
 
 def _status(args: argparse.Namespace) -> int:
-    camp = spec.load(args.campaign)
+    camp = spec.load(args.campaign, read_only=True)  # nothing compiled or loaded
     folder = _folder(camp, args.root)
     mark = read_marker(folder)
     if mark is None:
@@ -222,7 +230,7 @@ def _rerun(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import write_report
 
-    camp = spec.load(args.campaign)
+    camp = spec.load(args.campaign, read_only=True)  # nothing compiled or loaded
     folder = _folder(camp, args.root)
     if read_marker(folder) is None:
         raise StoreError(str(folder), "no stored results; run the campaign first")
@@ -240,6 +248,10 @@ def _terminate(signum: int, frame: object) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = parser().parse_args(argv)
+    from ..system import trust
+
+    for folder in getattr(args, "trust", []):
+        trust(folder)
     if args.cmd == "run" and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")

@@ -153,8 +153,12 @@ def resolve(name_or_path: str) -> Path:
     raise UnknownCampaignError(name_or_path, known())
 
 
-def load(name_or_path: str, runs: int | None = None) -> Campaign:
-    """Read and validate a campaign file; ``runs`` overrides its run count."""
+def load(name_or_path: str, runs: int | None = None, read_only: bool = False) -> Campaign:
+    """Read and validate a campaign file; ``runs`` overrides its run count. ``read_only``: for
+    the commands that only read a results folder (status, report): the file and its base
+    scenario are parsed and the digest computed, but the base scenario is not validated
+    against its system (which compiles and loads the system's C): nothing is compiled or
+    loaded (``n`` is then 0)."""
     path = resolve(name_or_path)
     try:
         text = path.read_bytes().decode("utf-8")
@@ -163,7 +167,7 @@ def load(name_or_path: str, runs: int | None = None) -> Campaign:
         raise CampaignError(path.stem, "file", f"not valid UTF-8 TOML: {exc}") from exc
     except OSError as exc:
         raise CampaignError(path.stem, "file", f"cannot read: {exc}") from exc
-    camp = from_dict(raw, path.stem, path.parent)
+    camp = from_dict(raw, path.stem, path.parent, read_only=read_only)
     return camp if runs is None else camp.with_runs(runs)
 
 
@@ -328,8 +332,10 @@ def validate(c: str, item: str, raw: dict[str, Any], base_dir: str | None) -> sc
         raise BaseScenarioError(c, item, f"rejected by the scenario loader: {exc!r}") from exc
 
 
-def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None) -> Campaign:
-    """Validate a parsed campaign table (see :func:`load`); ``folder`` resolves a relative base."""
+def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
+              read_only: bool = False) -> Campaign:
+    """Validate a parsed campaign table (see :func:`load`); ``folder`` resolves a relative base;
+    ``read_only``: no validation against the system (:func:`load`)."""
     c = str(raw.get("name", stem)) if isinstance(raw, dict) else stem
     if not NAME.fullmatch(c):
         raise CampaignNameError(c, "name", "a plain name [A-Za-z0-9_-]+ is required")
@@ -338,12 +344,19 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None) -> Cam
     if not isinstance(desc, str):
         raise CampaignError(c, "description", "a string is required")
     base, braw, base_dir = _base(c, raw, folder or CAMPAIGNS)
-    sc0 = validate(c, "base", braw, base_dir)
+    if read_only:
+        found = braw.get("agents")
+        agents: list[Any] = found if isinstance(found, list) else []
+        ids: list[int] = [a["id"] for a in agents if isinstance(a, dict)
+                          and isinstance(a.get("id"), int)]
+        n = 0
+    else:
+        sc0 = validate(c, "base", braw, base_dir)
+        ids, n = [a.id for a in sc0.agents], sc0.system.n
     runs = _runs(c, raw.get("runs"))
     seed = raw.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
         raise CampaignError(c, "seed", f"an integer in [0, 2^63) is required, got {seed!r}")
-    ids = [a.id for a in sc0.agents]
     disp_raw = _table(c, "dispersions", raw.get("dispersions", {}))
     disps = tuple(_dispersion(c, k, v, ids) for k, v in disp_raw.items())
     sweep_raw = _table(c, "sweep", raw.get("sweep", {}))
@@ -360,9 +373,9 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None) -> Cam
             raise SweepError(c, f"sweep.{key}", "duplicate value")
         sweep.append((key, tuple(vals)))
     crit = _criteria(c, raw.get("criteria", {}))
-    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, sc0.system.n,
-                    base_dir)
-    _dry_runs(camp)
+    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, n, base_dir)
+    if not read_only:
+        _dry_runs(camp)
     return camp
 
 
