@@ -27,7 +27,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from . import checkpoint, locks
+from . import checkpoint, locks, ownership
 from .errors import OutputError, SystemNameError
 from .provenance import read_manifest
 
@@ -145,22 +145,14 @@ def new_staging(root: Path, name: str) -> Path:
 
 
 def user_files(target: Path) -> list[Path]:
-    """Files and folders of the published ``target`` that its manifest does not list (the
-    user's: notes, the generated Makefile's build folder), relative to ``target``."""
+    """Files of the published ``target`` that are not elsync's: not listed in its manifest with
+    their current hash (the user's: notes, the generated Makefile's build folder, a file the
+    user edited), relative to ``target`` (:mod:`derive.ownership`)."""
     data = read_manifest(target)
     if data is None:
         return []
-    ours = set(data.get("files", {})) | {"manifest.json"}
-    out = []
-    for p in sorted(target.rglob("*")):
-        rel = p.relative_to(target)
-        if p.is_dir() and not p.is_symlink():
-            if not any(o.startswith(f"{rel.as_posix()}/") for o in ours):
-                if not any(parent in out for parent in rel.parents):
-                    out.append(rel)
-        elif rel.as_posix() not in ours and not any(parent in out for parent in rel.parents):
-            out.append(rel)
-    return out
+    ours = ownership.listed(data) or {}
+    return [Path(rel) for rel in ownership.foreign(target, ours, ("manifest.json",))]
 
 
 def carry_over(target: Path, staging: Path) -> list[Path]:
@@ -168,21 +160,17 @@ def carry_over(target: Path, staging: Path) -> list[Path]:
     kill at any moment loses nothing).
 
     Raises:
-        OutputError: a user file has the name of a file the new tree writes.
+        OutputError: a user file has the name of a file the new tree writes (a generated file
+            the user edited, say); nothing is replaced.
     """
     if not target.is_dir():
         return []
     kept = user_files(target)
-    for rel in kept:
-        src, dst = target / rel, staging / rel
-        if dst.exists():
-            raise OutputError(src, "is not elsync's but the new outputs write a file of this name; "
-                              "move it away")
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if src.is_dir() and not src.is_symlink():
-            shutil.copytree(src, dst, symlinks=True)
-        else:
-            shutil.copy2(src, dst, follow_symlinks=False)
+    clash = ownership.carry_over(target, staging, [k.as_posix() for k in kept])
+    if clash is not None:
+        raise OutputError(target / clash, "is not elsync's (not in the manifest, or changed "
+                          "since it was written) but the new outputs write a file of this "
+                          "name; move it away")
     return kept
 
 

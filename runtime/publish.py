@@ -1,10 +1,14 @@
 """Own what you delete, publish whole or not at all: elsync's output folders.
 
-Every folder the runtime writes carries a marker file (:data:`MARKER`, JSON with a ``tool``
-field). A folder is (re)placed only when it does not exist, is empty, or carries the marker;
-anything else is refused with an OutputError naming the path. A new tree is built next to its
-target in ``.<name>.new-<id>`` and published in one step: the old tree is renamed aside to
-``.<name>.old-<id>``, the new one renamed in, then the old one deleted. A lock file
+Every folder the runtime writes carries a marker file (:data:`MARKER`: ``tool``, ``kind`` and
+``files``, the SHA-256 of every file the run wrote; :mod:`derive.ownership`, the design derive
+and campaigns share). A folder is (re)placed only when it does not exist, is empty, or carries
+the marker; anything else is refused with an OutputError naming the path. Replacing a marked
+folder carries every file the marker does not list with its hash (the user's) into the new
+tree, or refuses when the new tree writes a file of that name: nothing of the user's is
+deleted. A new tree is built next to its target in ``.<name>.new-<id>`` and published in one
+step: the old tree is renamed aside to ``.<name>.old-<id>``, the new one renamed in, then the
+old one deleted. A lock file
 ``.<name>.lock`` (flock) serializes two runs on one folder; :func:`recover` (run under the lock
 before every write and at CLI start-up) restores an old tree left aside by a killed run and
 removes stale temp folders (only marked or empty ones whose names match).
@@ -21,31 +25,37 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from derive import locks
+from derive import locks, ownership
 
 from .errors import OutputError
 
 MARKER = ".elsync-output"
 TOOL = "elsync.runtime"
+# What a run writes (the marker of an older runtime did not list its files).
+RUN_FILES = {"metrics.json", "trajectories.npz", "states.png", "inputs_leaders.png",
+             "inputs_followers.png", "errors.png", "inputs.json", "scenario.json"}
 
 
-def marker_text(kind: str = "run") -> str:
-    """Contents of the marker file."""
-    return json.dumps({"tool": TOOL, "kind": kind}) + "\n"
+def marker_text(kind: str = "run", files: dict[str, str] | None = None) -> str:
+    """Contents of the marker file (``files``: the run's files and their SHA-256)."""
+    return json.dumps({"tool": TOOL, "kind": kind, "files": files or {}}, indent=1) + "\n"
 
 
 def is_marked(folder: Path) -> bool:
-    """True when ``folder`` carries an elsync marker (or is a run with an elsync metrics.json)."""
-    for name, key in ((MARKER, "tool"), ("metrics.json", "tool")):
-        p = folder / name
-        try:
-            if p.is_file() and not p.is_symlink() and p.stat().st_size < (1 << 20):
-                tool = json.loads(p.read_text(encoding="utf-8")).get(key, "")
-                if isinstance(tool, str) and tool.startswith("elsync"):
-                    return True
-        except (OSError, ValueError, AttributeError):
-            continue
-    return False
+    """True when ``folder`` carries the runtime's marker file (only the marker counts: a copied
+    ``metrics.json`` does not make a folder elsync's)."""
+    return ownership.read(folder / MARKER) is not None
+
+
+def user_files(folder: Path) -> list[str]:
+    """Files of the marked ``folder`` that elsync did not write there (or that changed since):
+    the user's. A marker of an older runtime (no ``files``) owns the names a run writes."""
+    doc = ownership.read(folder / MARKER)
+    ours = ownership.listed(doc)
+    if ours is None:  # an older marker: the run's own file names
+        ours = {rel: h for rel, h in ownership.files_of(folder, (MARKER,)).items()
+                if rel in RUN_FILES}
+    return ownership.foreign(folder, ours, (MARKER,))
 
 
 def _empty(folder: Path) -> bool:
@@ -155,12 +165,21 @@ def new_tree(target: Path, kind: str = "run") -> Path:
 def swap_in(tmp: Path, target: Path, pause=None) -> None:
     """Call with the lock held: publish the complete tree ``tmp`` as ``target`` (rename the old
     tree aside, rename the new one in, delete the old one). ``pause(stage)`` is a test hook."""
-    for f in tmp.iterdir():
-        if f.is_file():
+    check_target(target)  # re-checked under the lock: still new, empty or ours
+    doc = ownership.read(tmp / MARKER) or {}
+    written = ownership.files_of(tmp, (MARKER,))  # the run's files, before any carried over
+    if target.is_dir():
+        clash = ownership.carry_over(target, tmp, user_files(target))
+        if clash is not None:
+            raise OutputError(target / clash, "is not a file this run wrote (or was changed "
+                              "since), and the new run writes a file of that name: move it "
+                              "away; nothing was replaced")
+    (tmp / MARKER).write_text(marker_text(str(doc.get("kind", "run")), written))
+    for f in tmp.rglob("*"):
+        if f.is_file() and not f.is_symlink():
             with contextlib.suppress(OSError), f.open("rb") as fh:
                 os.fsync(fh.fileno())
     _fsync_dir(tmp)
-    check_target(target)  # re-checked under the lock: still new, empty or ours
     old = None
     if target.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))

@@ -82,3 +82,21 @@ def test_status_refuses_rows_of_another_version(tmp_path: Path) -> None:
                             text=True, timeout=300)
     assert status.returncode == 2 and "1 of its 3 rows were stored by another version" in \
         status.stderr
+
+
+def test_fresh_removes_only_what_the_campaign_wrote(tmp_path: Path) -> None:
+    (tmp_path / "c.toml").write_text(CAMP.format(runs=2, seed=1))
+    run = subprocess.run(_cmd("run", "c.toml", "--workers", "1", "--quiet"), cwd=tmp_path,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    folder = tmp_path / "out" / "campaigns" / "c"
+    (folder / "notes.md").write_text("my analysis")
+    (folder / "plots").mkdir()
+    (folder / "plots" / "mine.png").write_bytes(b"png")
+    (tmp_path / "c.toml").write_text(CAMP.format(runs=3, seed=2))
+    again = subprocess.run(_cmd("run", "c.toml", "--workers", "1", "--quiet", "--fresh"),
+                           cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert (folder / "notes.md").read_text() == "my analysis"
+    assert (folder / "plots" / "mine.png").read_bytes() == b"png"
+    assert len(pd.read_parquet(folder / "results.parquet")) == 3

@@ -7,6 +7,7 @@ import copy
 import errno
 import json
 import os
+import shutil
 import threading
 import time
 import tomllib
@@ -109,9 +110,19 @@ def test_write_marks_and_replaces_only_its_own(tmp_path: Path, result) -> None:
     m = write(result, out, figures=False)
     assert FILES <= {p.name for p in out.iterdir()} and m["tool"] == publish.TOOL
     assert publish.is_marked(out)
-    (out / "extra.txt").write_text("replaced with the tree")
+    (out / "extra.txt").write_text("the user's: carried over, never deleted")
+    (out / "notes").mkdir()
+    (out / "notes" / "a.md").write_text("mine")
     write(result, out, figures=False)
-    assert not (out / "extra.txt").exists() and FILES <= {p.name for p in out.iterdir()}
+    assert (out / "extra.txt").read_text().startswith("the user's") and FILES <= {
+        p.name for p in out.iterdir()}
+    assert (out / "notes" / "a.md").read_text() == "mine"
+    # a file of the run's that the user changed is the user's now: refused, nothing replaced
+    (out / "metrics.json").write_text('{"tool": "elsync.runtime", "edited": true}')
+    with pytest.raises(OutputError, match="metrics.json"):
+        write(result, out, figures=False)
+    assert "edited" in (out / "metrics.json").read_text()
+    (out / "metrics.json").unlink()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no lock file left
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -123,6 +134,16 @@ def test_write_marks_and_replaces_only_its_own(tmp_path: Path, result) -> None:
     with pytest.raises(OutputError) as exc:
         write(result, foreign, figures=False)
     assert str(foreign) in exc.value.item and (foreign / "data.csv").read_text() == "1,2"
+    # a metrics.json copied from an earlier run does not make a folder elsync's
+    thesis = tmp_path / "thesis"
+    (thesis / "figs").mkdir(parents=True)
+    (thesis / "thesis.tex").write_text("\\documentclass{article}")
+    shutil.copy(out / "trajectories.npz", thesis / "trajectories.npz")
+    (thesis / "metrics.json").write_text(json.dumps({"tool": publish.TOOL}))
+    with pytest.raises(OutputError, match="not written by elsync"):
+        write(result, thesis, figures=False)
+    assert sorted(p.name for p in thesis.iterdir()) == ["figs", "metrics.json", "thesis.tex",
+                                                       "trajectories.npz"]
 
 
 def test_os_error_is_typed_and_keeps_old_tree(tmp_path: Path, result, monkeypatch) -> None:

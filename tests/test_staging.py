@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -18,7 +19,8 @@ def _tree(folder: Path, tag: str, complete: bool = True) -> Path:
     folder.mkdir(parents=True)
     (folder / "a.txt").write_text(tag)
     (folder / "manifest.json").write_text(
-        json.dumps({"tool": "elsync", "complete": complete, "files": {"a.txt": "x"}})
+        json.dumps({"tool": "elsync", "complete": complete,
+                    "files": {"a.txt": hashlib.sha256(tag.encode()).hexdigest()}})
     )
     return folder
 
@@ -114,11 +116,11 @@ def test_user_files_are_carried_over_not_deleted(tmp_path: Path) -> None:
     (old / "notes.md").write_text("mine")
     (old / "build").mkdir()
     (old / "build" / "lib.a").write_text("obj")
-    assert staging.user_files(old) == [Path("build"), Path("notes.md")]
+    assert staging.user_files(old) == [Path("build/lib.a"), Path("notes.md")]  # files
     new = staging.new_staging(tmp_path, "s")
     (new / "a.txt").write_text("new")
     (new / "manifest.json").write_text((old / "manifest.json").read_text())
-    assert staging.carry_over(old, new) == [Path("build"), Path("notes.md")]
+    assert staging.carry_over(old, new) == [Path("build/lib.a"), Path("notes.md")]
     staging.publish(new, old)
     assert (old / "notes.md").read_text() == "mine" and (old / "build" / "lib.a").is_file()
     # A user file with the name of a new output is refused, not overwritten.

@@ -211,6 +211,10 @@ def _ratio_table(ok_all: pd.DataFrame, n_all: int) -> list[str]:
     return lines
 
 
+# Every file the report writes into the results folder (campaign --fresh removes these alone).
+FILES = ("report.md", "cdf.png", "histograms.png", "pass_rates.png", "scatter.png")
+
+
 def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
     """Write the figures and ``report.md`` into ``folder``; returns the Markdown path."""
     folder = Path(folder)

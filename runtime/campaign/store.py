@@ -96,6 +96,29 @@ def read_table(folder: Path, known: dict[str, pa.Table] | None = None) -> pd.Dat
     return order_columns(df.reset_index(drop=True))
 
 
+def _clear(folder: Path) -> None:
+    """Remove what a campaign wrote into ``folder`` (``--fresh``, under the folder's lock): its
+    marker, parts, results, report files and the rerun trees elsync marked; any other file is
+    the user's and stays."""
+    from .. import publish
+    from .report import FILES as REPORT_FILES
+
+    for name in (MARKER, "results.parquet", ".results.parquet.tmp", *REPORT_FILES):
+        p = folder / name
+        if p.is_file() and not p.is_symlink():
+            p.unlink()
+    parts = folder / "parts"
+    if parts.is_dir() and not parts.is_symlink():
+        for p in parts.glob("*.parquet"):
+            if p.is_file() and not p.is_symlink() and (p.name.startswith(("part-", ".tmp-"))):
+                p.unlink()
+    runs = folder / "runs"
+    if runs.is_dir() and not runs.is_symlink():
+        for r in runs.iterdir():
+            if r.is_dir() and not r.is_symlink() and publish.is_marked(r):
+                shutil.rmtree(r)
+
+
 class Store:
     """An open (locked) results folder of one campaign."""
 
@@ -149,9 +172,7 @@ class Store:
                     raise StoreError(str(f), f"holds results of another version of campaign "
                                      f"{mark.get('name')!r} ({what}); use --fresh to replace "
                                      "them")
-                old = f.with_name(f".{f.name}.old-{uuid.uuid4().hex[:8]}")
-                f.rename(old)
-                shutil.rmtree(old)
+                _clear(f)
             (f / "parts").mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise StoreError(str(f), f"{exc.strerror or exc}") from exc
