@@ -7,7 +7,9 @@ reaching that point the run prints ``elsync: stopped at <point>`` on stderr and 
 nothing. The points: ``stage:<name>`` at every progress stage of ``elsync derive``
 (``stage:dynamics`` ... ``stage:publish``), ``selftest:compiled``, ``selftest:examples``,
 ``selftest:golden``, ``publish:aside`` (the old tree renamed aside, the new one not yet in) and
-``publish:swapped`` (the new tree in, the old one not yet deleted).
+``publish:swapped`` (the new tree in, the old one not yet deleted) -- the last two also in
+``simulate``'s publisher (:mod:`runtime.publish`), with ``simulate:tmp-created`` and
+``simulate:figures`` before them.
 """
 
 from __future__ import annotations

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import shutil
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from derive import checkpoint
 
 from . import plots, publish
 from .metrics import metrics
@@ -40,21 +39,6 @@ def arrays(res: Result) -> dict[str, np.ndarray]:
     return out
 
 
-def _pause_hook():
-    """Fault-injection hook for the kill tests: ELSYNC_TEST_PAUSE=<stage> makes the process print
-    ``PAUSE <stage>`` on stderr and sleep at that stage (a test then SIGKILLs it)."""
-    want = os.environ.get("ELSYNC_TEST_PAUSE")
-    if not want:
-        return None
-
-    def pause(stage: str) -> None:
-        if stage == want:
-            print(f"PAUSE {stage}", file=sys.stderr, flush=True)
-            time.sleep(60)
-
-    return pause
-
-
 def write(res: Result, out_dir: Path, figures: bool = True, root: Path | None = None) -> dict:
     """Write metrics.json, trajectories.npz and the PNGs as the folder ``out_dir``; returns the
     metrics. ``out_dir`` must be new, empty or elsync's (publish.check_target) and, with
@@ -63,26 +47,23 @@ def write(res: Result, out_dir: Path, figures: bool = True, root: Path | None = 
     target = publish.inside(out_dir, root) if root is not None else Path(out_dir)
     target = publish.check_target(target)
     m = metrics(res)
-    pause = _pause_hook()
     try:
         with publish.locked(target):
             for line in publish.recover(target):
                 log.info("%s", line)
             tmp = publish.new_tree(target)
             try:
-                if pause:
-                    pause("tmp-created")
+                checkpoint.reached("simulate:tmp-created")
                 data: dict[str, Any] = arrays(res)
                 np.savez_compressed(tmp / "trajectories.npz", **data)
                 if figures:
                     plots.states(res, tmp / "states.png")
-                    if pause:
-                        pause("figures")
+                    checkpoint.reached("simulate:figures")
                     plots.inputs(res, True, tmp / "inputs_leaders.png")
                     plots.inputs(res, False, tmp / "inputs_followers.png")
                     plots.error_plot(res, tmp / "errors.png")
                 (tmp / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
-                publish.swap_in(tmp, target, pause)
+                publish.swap_in(tmp, target)
             except BaseException:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise

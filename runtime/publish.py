@@ -25,7 +25,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from derive import locks, ownership
+from derive import checkpoint, locks, ownership
 
 from .errors import OutputError
 
@@ -162,9 +162,10 @@ def new_tree(target: Path, kind: str = "run") -> Path:
     return tmp
 
 
-def swap_in(tmp: Path, target: Path, pause=None) -> None:
+def swap_in(tmp: Path, target: Path) -> None:
     """Call with the lock held: publish the complete tree ``tmp`` as ``target`` (rename the old
-    tree aside, rename the new one in, delete the old one). ``pause(stage)`` is a test hook."""
+    tree aside, rename the new one in, delete the old one; the checkpoints ``publish:aside`` and
+    ``publish:swapped`` of :mod:`derive.checkpoint` are where the kill tests stop it)."""
     check_target(target)  # re-checked under the lock: still new, empty or ours
     doc = ownership.read(tmp / MARKER) or {}
     written = ownership.files_of(tmp, (MARKER,))  # the run's files, before any carried over
@@ -185,12 +186,10 @@ def swap_in(tmp: Path, target: Path, pause=None) -> None:
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
         os.rmdir(old)
         os.rename(target, old)
-        if pause:
-            pause("old-aside")
+        checkpoint.reached("publish:aside")
     os.rename(tmp, target)
     _fsync_dir(target.parent)
-    if pause:
-        pause("new-in")
+    checkpoint.reached("publish:swapped")
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
 

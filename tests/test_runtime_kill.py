@@ -14,12 +14,14 @@ from pathlib import Path
 import pytest
 from test_runtime_output import short_raw, write_toml
 
+from derive import checkpoint
 from runtime import publish
 
-# Stages of runtime.output.write (ELSYNC_TEST_PAUSE) and plain delays after the start, as
-# fractions of the measured duration of a complete run (fixed delays in seconds missed the run
-# altogether on a fast idle machine).
-STAGES = ["tmp-created", "figures", "old-aside", "new-in"]
+# Checkpoints of runtime.output.write and runtime.publish (derive.checkpoint: the run stops
+# itself there, so the kill lands exactly there whatever the load), then plain delays after
+# the start, as fractions of the measured duration of a complete run (extra coverage; they may
+# land after the end on a loaded machine and are not required to kill).
+STAGES = ["simulate:tmp-created", "simulate:figures", "publish:aside", "publish:swapped"]
 DELAY_FRACTIONS = [0.2, 0.5, 0.8]
 COMPLETE = {publish.MARKER, "metrics.json", "trajectories.npz"}
 
@@ -27,18 +29,18 @@ COMPLETE = {publish.MARKER, "metrics.json", "trajectories.npz"}
 def _run(scen: Path, cwd: Path, pause: str | None = None, delay: float | None = None,
          figures: bool = False) -> int:
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    env.pop("ELSYNC_TEST_PAUSE", None)
+    env.pop(checkpoint.VARIABLE, None)
     if pause:
-        env["ELSYNC_TEST_PAUSE"] = pause
+        env[checkpoint.VARIABLE] = pause
     cmd = [sys.executable, "-m", "runtime", "simulate", str(scen), "--quiet"]
     if not figures:
         cmd.append("--no-figures")
     proc = subprocess.Popen(cmd, cwd=cwd, env=env, stderr=subprocess.PIPE, text=True)
     if pause:
         line = proc.stderr.readline()
-        while line and not line.startswith("PAUSE"):
+        while line and not line.startswith("elsync: stopped at"):
             line = proc.stderr.readline()
-        assert line.strip() == f"PAUSE {pause}", line
+        assert line.strip() == f"elsync: stopped at {pause}", line
     elif delay is not None:
         time.sleep(delay)
     else:
@@ -73,7 +75,7 @@ def test_kills_leave_old_or_new_tree(tmp_path: Path) -> None:
     for k, moment in enumerate(STAGES + delays):
         src = new if k % 2 == 0 else old
         if isinstance(moment, str):
-            rc = _run(src, tmp_path, pause=moment, figures=moment == "figures")
+            rc = _run(src, tmp_path, pause=moment, figures=moment == "simulate:figures")
         else:
             rc = _run(src, tmp_path, delay=moment)
         tried += rc == -signal.SIGKILL
@@ -81,8 +83,8 @@ def test_kills_leave_old_or_new_tree(tmp_path: Path) -> None:
         with publish.locked(target):
             publish.recover(target)
         assert _state(out_root) in (pytest.approx(0.2), pytest.approx(0.3)), moment
-    # every stage pause is a kill; at least one kill at a plain delay landed before the end
-    assert tried >= len(STAGES) + 1
+    # every checkpoint is a kill (the delays are extra coverage)
+    assert tried >= len(STAGES)
     assert _run(new, tmp_path) == 0
     assert _state(out_root) == pytest.approx(0.3)
 
@@ -92,7 +94,7 @@ def test_kill_then_cli_rerun_recovers(tmp_path: Path) -> None:
     old = write_toml(tmp_path / "old.toml", short_raw(0.2, name="killme"))
     new = write_toml(tmp_path / "new.toml", short_raw(0.3, name="killme"))
     assert _run(old, tmp_path) == 0
-    assert _run(new, tmp_path, pause="old-aside") == -signal.SIGKILL
+    assert _run(new, tmp_path, pause="publish:aside") == -signal.SIGKILL
     assert not (tmp_path / "out" / "killme").exists()
     assert _run(new, tmp_path) == 0
     assert _state(tmp_path / "out") == pytest.approx(0.3)
