@@ -137,6 +137,7 @@ def metrics(res: Result, errs: list[tuple[np.ndarray, np.ndarray]] | None = None
         }
     return {"tool": TOOL, "scenario": sc.name, "system": sc.system.name,
             "structure": sc.structure, "unproved_checks": list(sc.unproved),
+            "unphysical_agents": list(sc.unphysical),
             "integrator": res.integrator, "mu": float(sc.mu),
             "t_final": t_f, "window_s": float(sc.window),
             "wall_s": float(res.wall_s), "estimates_bounded": bool(estimates_bounded(res)),

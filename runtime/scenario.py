@@ -39,9 +39,10 @@ MAX_FILE_BYTES = 4 << 20          # a scenario file (a 100 000-agent tree fits)
 MAX_AGENTS = 100_000
 MAX_SAMPLES = 10_000_000          # stored samples t_final / output.dt + 1
 MAX_STORED = 500_000_000          # stored doubles: samples x (state + signals), ~4 GB
-MAX_STEPS = 10 ** 12
+MAX_STEPS = 10 ** 9               # a fixed-step run's steps t_final / dt
+MAX_CHUNK_STEPS = 10 ** 8         # integrator.max_steps: steps of one output chunk
 TOP = {"name", "description", "system", "edges", "inject", "gains", "limits", "reference",
-       "estimates", "integrator", "output", "metrics", "agents"}
+       "estimates", "integrator", "output", "metrics", "agents", "allow_unphysical"}
 SECTIONS = {
     "gains": {"k_p", "k_v", "Q", "S", "Lambda"},
     "limits": {"tau_max", "delta", "mu"},
@@ -112,6 +113,7 @@ class Scenario:
     window: float = 10.0             # s, metrics window at the end of the run
     description: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
+    unphysical: tuple[int, ...] = ()  # agents run with non-physical inertias (allow_unphysical)
 
     def agent(self, aid: int) -> Agent:
         """The agent with id ``aid``."""
@@ -175,6 +177,23 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None,
             raw[k] = v
     return from_dict(raw, raw.get("name", path.stem), generated=generated,
                      base=path.resolve().parent)
+
+
+def _unphysical(sc: str, sysi: SystemInfo, agents: list[Agent]) -> list[tuple[int, str]]:
+    """(agent id, why) of every agent of a rigid-body attitude system (M = diag(J) over three
+    principal moments) whose moments break the triangle inequality J_i <= J_j + J_k."""
+    if sysi.n != 3 or not sysi.diag_inertia:
+        return []
+    out = []
+    for a in agents:
+        J = [float(x) for x in a.params[:3]]
+        for i in range(3):
+            j, k = (i + 1) % 3, (i + 2) % 3
+            if J[i] > (J[j] + J[k]) * (1 + 1e-12):
+                out.append((a.id, f"principal moments {J}: J_{i + 1} = {J[i]:g} > J_{j + 1} + "
+                            f"J_{k + 1} = {J[j] + J[k]:g}"))
+                break
+    return out
 
 
 def _agents(sc: str, raw: dict) -> tuple[list[dict], list[int]]:
@@ -265,6 +284,12 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
                                "parameters")
         agents.append(Agent(a["id"], pred[a["id"]], p, q0, qd0))
     agents.sort(key=lambda x: x.id)
+    unphysical = _unphysical(sc, sysi, agents)
+    allowed = F.boolean(sc, "allow_unphysical", raw.get("allow_unphysical"), False)
+    if unphysical and not allowed:
+        aid, why = unphysical[0]
+        raise InertiaError(sc, f"agent {aid}", f"{why}; no rigid body has these principal "
+                           "moments (set allow_unphysical = true to run them anyway; recorded)")
     t_final = F.positive(sc, "output.t_final", out.get("t_final"))
     dt_out = F.positive(sc, "output.dt", out.get("dt"), 0.01)
     if dt_out > t_final:
@@ -280,6 +305,9 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
         raise SizeLimitError(sc, "output.dt", f"{stored:.3g} stored values (samples x state); "
                              f"at most {MAX_STORED:.3g} (raise output.dt or shorten t_final)")
     hmin = F.positive(sc, "integrator.hmin", integ.get("hmin"), 1e-12)
+    if hmin < t_final * 2.0 ** -52:  # t + h == t: such a step cannot advance the run
+        raise ParameterError(sc, "integrator.hmin", f"{hmin!r} is below the resolution of t "
+                             f"at t_final = {t_final} ({t_final * 2.0 ** -52:.3g})")
     hmax = F.positive(sc, "integrator.hmax", integ.get("hmax"), t_final)
     if not hmin < hmax:
         raise ParameterError(sc, "integrator.hmin", f"must be < hmax ({hmax}), got {hmin}")
@@ -316,7 +344,8 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
         atol=F.positive(sc, "integrator.atol", integ.get("atol"), 1e-9),
         h0=h0, dt=dt, hmin=hmin, hmax=hmax if "hmax" in integ else 0.0,
         max_steps=F.integer(sc, "integrator.max_steps", integ.get("max_steps"), 10_000_000, 1,
-                            MAX_STEPS),
+                            MAX_CHUNK_STEPS),
         t_final=t_final, dt_out=dt_out,
         chunk=F.positive(sc, "output.chunk", out.get("chunk"), 1.0), window=window,
-        description=F.string(sc, "description", raw.get("description"), ""), raw=raw)
+        description=F.string(sc, "description", raw.get("description"), ""), raw=raw,
+        unphysical=tuple(aid for aid, _ in unphysical))

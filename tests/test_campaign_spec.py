@@ -319,3 +319,24 @@ def test_auto_batch_is_one_run_per_task_for_small_campaigns_and_bounded_for_larg
     assert auto_batch(12, 2) == 1 and auto_batch(63, 2) == 1 and auto_batch(0, 0) == 1
     assert auto_batch(64, 2) == 2 and auto_batch(1000, 2) == MAX_BATCH == 16
     assert auto_batch(1000, 64) == 1                 # many workers: spread, not batch
+
+
+def test_bounds_that_match_the_run_and_physics() -> None:
+    """A name over 128 characters, a criteria window longer than the run, and a dispersion whose
+    support reaches a non-positive inertia are refused at load, naming the key."""
+    raw = good()
+    raw["name"] = "n" * 300
+    with pytest.raises(CampaignNameError):
+        spec.from_dict(raw, "long")
+    raw = good()
+    raw.setdefault("overrides", {}).setdefault("output", {})["t_final"] = 2.0
+    raw.setdefault("criteria", {}).update({"rms_sync_error": 1.0, "window": 5.0})
+    with pytest.raises(CriteriaError, match="longer than the run"):
+        spec.from_dict(raw, "window")
+    raw = good()
+    raw["dispersions"] = {"agents.inertia": {"dist": "normal", "mean": 0.0, "std": 0.3,
+                                             "mode": "relative"}}
+    with pytest.raises(DispersionError, match="dispersions.agents.inertia"):
+        spec.from_dict(raw, "support")  # 1 - 6 x 0.3 < 0: an inertia the draws can reach
+    raw["dispersions"]["agents.inertia"]["std"] = 0.05  # 1 +- 0.3: positive over the support
+    spec.from_dict(raw, "support")

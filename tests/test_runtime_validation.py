@@ -200,3 +200,31 @@ def test_network_del_quiet_after_failed_create(monkeypatch) -> None:
                                  hmax=0.0, max_steps=100, structure=0))
     gc.collect()
     assert seen == []
+
+
+@pytest.mark.parametrize(("section", "values", "item"), [
+    ("integrator", {"method": "rk4", "dt": 1e-12}, "integrator.dt"),
+    ("integrator", {"hmin": 5e-324}, "integrator.hmin"),
+    ("integrator", {"max_steps": 10 ** 12}, "integrator.max_steps"),
+])
+def test_runs_that_never_end_are_refused_before_they_start(section, values, item) -> None:
+    raw = scen()
+    raw[section] = {**raw.get(section, {}), **values}
+    with pytest.raises(ElsyncError) as ex:
+        from_dict(raw, "endless")
+    assert item in str(ex.value)
+
+
+def test_the_triangle_inequality_of_principal_moments() -> None:
+    """The paper's follower 5, [0.4, 0.08, 0.04] as printed, has no rigid body: refused unless
+    the scenario says allow_unphysical (the shipped paper scenarios do), then recorded."""
+    raw = scen()
+    raw.pop("allow_unphysical", None)
+    with pytest.raises(E.InertiaError, match=r"agent 5: principal moments \[0.4, 0.08, 0.04\]"):
+        from_dict(raw, "unphysical")
+    sc = from_dict({**raw, "allow_unphysical": True}, "unphysical")
+    assert sc.unphysical == (5,)
+    assert load("paper_mu1").unphysical == (5,)
+    ok = copy.deepcopy(raw)
+    agent(ok, 5)["inertia"] = [0.1, 0.08, 0.04]
+    assert from_dict(ok, "physical").unphysical == ()

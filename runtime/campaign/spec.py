@@ -36,7 +36,7 @@ from .errors import (
 )
 
 CAMPAIGNS = resources.CAMPAIGNS  # campaigns/ of the checkout, or the packaged copy
-NAME = re.compile(r"[A-Za-z0-9_-]+")
+NAME = re.compile(r"[A-Za-z0-9_-]{1,128}")  # a folder name: plain, at most 128 characters
 TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
        "criteria"}
 DISTS = {"uniform": {"low", "high"}, "normal": {"mean", "std"}, "loguniform": {"low", "high"},
@@ -373,10 +373,27 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
             raise SweepError(c, f"sweep.{key}", "duplicate value")
         sweep.append((key, tuple(vals)))
     crit = _criteria(c, raw.get("criteria", {}))
+    t_final = (braw.get("output") or {}).get("t_final") if isinstance(braw.get("output"),
+                                                                      dict) else None
+    if isinstance(t_final, (int, float)) and not isinstance(t_final, bool) and \
+            crit.window > t_final:
+        raise CriteriaError(c, "criteria.window", f"{crit.window} s is longer than the run "
+                            f"(t_final = {t_final} s)")
     camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, n, base_dir)
     if not read_only:
         _dry_runs(camp)
     return camp
+
+
+def _support_ends(dist: Distribution) -> list[Any]:
+    """The extreme values a draw of ``dist`` can take (uniform, log-uniform: its bounds;
+    normal: mean +- 6 standard deviations, beyond which a draw has probability 2e-9)."""
+    if dist.kind in ("uniform", "loguniform"):
+        return [dist.arg("low"), dist.arg("high")]
+    if dist.kind == "normal":
+        m, s = dist.arg("mean", 0.0), dist.arg("std")
+        return [m - 6 * s, m + 6 * s]
+    return []
 
 
 def _dry_runs(camp: Campaign) -> None:
@@ -398,6 +415,10 @@ def _dry_runs(camp: Campaign) -> None:
         if d.dist.kind == "choice":  # every choice must be valid, not just the first
             cases = [replace(d, dist=Distribution("choice", (("values", (v,)), ("weights", None))))
                      for v in d.dist.arg("values")]
+        else:  # the ends of the support too (a normal: mean +- 6 sigma), not only the centre
+            cases += [replace(d, dist=Distribution("choice", (("values", (v,)),
+                                                              ("weights", None))))
+                      for v in _support_ends(d.dist)]
         for case in cases:
             raw = copy.deepcopy(camp.base_raw)
             apply_one(case, raw, None, camp.n, {}, camp.name)
