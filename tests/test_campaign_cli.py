@@ -26,10 +26,15 @@ dist = "uniform"
 low = -0.2
 high = 0.2
 mode = "relative"
-[dispersions."gains.k_p"]
+[dispersions."limits.tau_max"]
 dist = "uniform"
-low = -50.0
-high = 100.0
+low = 0.5
+high = 1.0
+per = "run"
+[dispersions."limits.delta"]
+dist = "uniform"
+low = 0.4
+high = 0.95
 per = "run"
 [criteria]
 rms_sync_error = 1.0
@@ -58,11 +63,13 @@ def test_run_status_rerun_report(tmp_path: Path) -> None:
     folder = tmp_path / "out" / "campaigns" / "c"
     df = pd.read_parquet(folder / "results.parquet")
     assert list(df["run_id"]) == list(range(5))
-    # k_p = -1 is an invalid dispersed scenario: recorded as that run's status, not a crash
-    bad = df[df["in.gains.k_p"] <= 0]
+    # each dispersion is valid over its support, but a draw with delta >= tau_max is an invalid
+    # scenario: recorded as that run's status, not a crash
+    worse = df["in.limits.delta"] >= df["in.limits.tau_max"]
+    bad = df[worse]
     assert len(bad) and (bad["status"] == "invalid").all() and not bad["pass"].any()
-    assert "gains.k_p" in bad["error"].iloc[0]
-    assert (df.loc[df["in.gains.k_p"] > 0, "status"] == "ok").all() and (df["status"] == "ok").any()
+    assert "limits.delta" in bad["error"].iloc[0]
+    assert (df.loc[~worse, "status"] == "ok").all() and (df["status"] == "ok").any()
     md = (folder / "report.md").read_text()
     for png in ("cdf.png", "histograms.png", "pass_rates.png"):
         assert f"({png})" in md and (folder / png).stat().st_size > 1000

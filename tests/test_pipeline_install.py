@@ -55,7 +55,7 @@ raw["output"]["t_final"] = 2.0
 raw["metrics"]["window"] = 1.0
 for agent in raw["agents"]:
     agent["params"] = [0.25, 0.5]
-ds = simulate(raw, name="nb_network")
+ds = simulate(raw, name="nb_network", generated=folder)  # the library the notebook made
 print("SIM", runtime.__file__, ds.attrs["system"], ds.sizes["agent"],
       ds.axis.values.tolist(), ds.attrs["q_labels"], bool(abs(ds.tau).max() <= 5.0))
 print(derive.__file__)

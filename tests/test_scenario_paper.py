@@ -20,7 +20,8 @@ from runtime.simulate import simulate
 
 SYNC = 1e-2
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = {"tool", "scenario", "system", "structure", "unproved_checks", "integrator", "mu",
+KEYS = {"tool", "scenario", "system", "structure", "unproved_checks", "unphysical_agents",
+        "integrator", "mu",
         "t_final", "window_s",
         "wall_s", "estimates_bounded", "agents"}
 AGENT_KEYS = {"role", "predecessor", "max_abs_tau_c", "max_abs_tau", "max_abs_plant_input",

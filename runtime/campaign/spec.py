@@ -388,8 +388,10 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
 def _support_ends(dist: Distribution) -> list[Any]:
     """The extreme values a draw of ``dist`` can take (uniform, log-uniform: its bounds;
     normal: mean +- 6 standard deviations, beyond which a draw has probability 2e-9)."""
-    if dist.kind in ("uniform", "loguniform"):
-        return [dist.arg("low"), dist.arg("high")]
+    if dist.kind in ("uniform", "loguniform"):  # just inside: draws never reach the bounds
+        lo, hi = dist.arg("low"), dist.arg("high")
+        inset = 1e-9 * (hi - lo)
+        return [lo + inset, hi - inset]
     if dist.kind == "normal":
         m, s = dist.arg("mean", 0.0), dist.arg("std")
         return [m - 6 * s, m + 6 * s]
