@@ -43,16 +43,16 @@ $(STAMP): pyproject.toml setup.py
 	touch $(STAMP)
 
 derive: $(STAMP)  ## derive, prove and generate SYSTEM (name or my_arm.py; default spacecraft) into generated/SYSTEM
-	$(PY) -m derive derive $(DERIVE_FLAGS) -- $(SYSTEM_ARG)
+	$(PY) -m elsync derive $(DERIVE_FLAGS) -- $(SYSTEM_ARG)
 
 systems: $(STAMP)  ## list the known systems (broken modules marked)
-	$(PY) -m derive systems
+	$(PY) -m elsync systems
 
 test: $(STAMP)  ## run the test suite (every core: pytest-xdist; the slowest 25 tests are listed)
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=25
 
 lint: $(STAMP)  ## ruff and mypy (pyproject.toml [tool.mypy]: 0 errors; strict on the public API)
-	$(VENV)/bin/ruff check derive runtime tests benchmarks embedded/tools setup.py
+	$(VENV)/bin/ruff check elsync derive runtime tests benchmarks embedded/tools setup.py
 	$(VENV)/bin/mypy
 
 bench-derive: $(STAMP)  ## time derivation + proofs per system and M, C, G of n-link arms
@@ -70,10 +70,10 @@ clean:  ## remove the virtual environment, caches and build outputs
 GENERATED_TREES = $(patsubst %/manifest.json,%,$(sort $(wildcard generated/*/manifest.json)))
 
 check-generated: $(STAMP)  ## regenerate the committed generated/ trees in a temp folder; per differing file: stale or machine-dependent
-	$(PY) -m derive check-tree $(GENERATED_TREES)
+	$(PY) -m elsync check-tree $(GENERATED_TREES)
 
 update-generated: $(STAMP)  ## rewrite the committed generated/ trees the way their manifests say they were made
-	$(PY) -m derive check-tree --update $(GENERATED_TREES)
+	$(PY) -m elsync check-tree --update $(GENERATED_TREES)
 
 bench-c: $(STAMP)  ## ns per call of the generated C entry points, CasADi instructions, x86 Ir per call (valgrind)
 	$(PY) benchmarks/bench_c.py $(if $(shell command -v valgrind),--ir,)

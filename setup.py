@@ -2,7 +2,7 @@
 the package.
 
 The checkout keeps them at the top level (the project's layout); a built wheel carries copies as
-``derive/_data/<folder>``, which ``derive.resources`` finds first.
+``elsync/derive/_data/<folder>``, which ``elsync.derive.resources`` finds first.
 Everything else is declared in pyproject.toml.
 """
 
@@ -26,7 +26,7 @@ class BuildPyWithData(build_py):
             return  # an editable install reads the checkout's folders
         here = Path(__file__).resolve().parent
         for folder, pattern in DATA.items():
-            dest = Path(self.build_lib) / "derive" / "_data" / folder
+            dest = Path(self.build_lib) / "elsync" / "derive" / "_data" / folder
             if dest.exists():
                 shutil.rmtree(dest)
             dest.mkdir(parents=True)

@@ -25,11 +25,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from derive import systems
-from derive.codegen import generate, golden
-from derive.codegen.laws import build
-from derive.derivation import derive
-from derive.structure import STRUCTURES
+from elsync.derive import systems
+from elsync.derive.codegen import generate, golden
+from elsync.derive.codegen.laws import build
+from elsync.derive.derivation import derive
+from elsync.derive.structure import STRUCTURES
 
 C_MAIN = r"""
 #include <stdio.h>

@@ -36,11 +36,11 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from distributed import Client  # noqa: E402
 
-from runtime.campaign import spec  # noqa: E402
-from runtime.campaign.evaluate import run, scenario_of  # noqa: E402
-from runtime.campaign.execute import auto_batch, execute, local_cluster  # noqa: E402
-from runtime.campaign.store import Store  # noqa: E402
-from runtime.simulate import simulate  # noqa: E402
+from elsync.runtime.campaign import spec  # noqa: E402
+from elsync.runtime.campaign.evaluate import run, scenario_of  # noqa: E402
+from elsync.runtime.campaign.execute import auto_batch, execute, local_cluster  # noqa: E402
+from elsync.runtime.campaign.store import Store  # noqa: E402
+from elsync.runtime.simulate import simulate  # noqa: E402
 
 
 def paired(camp: spec.Campaign, ids: list[int], rounds: int) -> tuple[float, float, float]:
@@ -98,7 +98,7 @@ def full(name: str, n: int, tmp: Path) -> float:
     import subprocess
 
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "runtime", "campaign", "run", name, "--runs", str(n),
+    subprocess.run([sys.executable, "-m", "elsync", "campaign", "run", name, "--runs", str(n),
                     "--workers", "2", "--root", str(tmp / "full")], check=True,
                    cwd=Path(__file__).resolve().parents[1])
     return time.perf_counter() - t0

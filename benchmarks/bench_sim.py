@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime import native
-from runtime.build import bench_executable
-from runtime.oracle import simulate_oracle
-from runtime.scenario import Scenario, load
-from runtime.simulate import config, initial_state, simulate
-from runtime.synthetic import paper_like
+from elsync.runtime import native
+from elsync.runtime.build import bench_executable
+from elsync.runtime.oracle import simulate_oracle
+from elsync.runtime.scenario import Scenario, load
+from elsync.runtime.simulate import config, initial_state, simulate
+from elsync.runtime.synthetic import paper_like
 
 
 def best(fn, repeat: int) -> tuple[float, object]:

@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.metrics import metrics
-from runtime.scenario import Scenario, load
-from runtime.simulate import simulate
+from elsync.runtime.metrics import metrics
+from elsync.runtime.scenario import Scenario, load
+from elsync.runtime.simulate import simulate
 
 SETTINGS = [("dopri5", {"rtol": r, "atol": r * 1e-3}) for r in
             (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)] + \

@@ -4,7 +4,7 @@ self-tested C library.
 The Python API (for scripts and notebooks; the command line ``elsync`` does the same)::
 
     import sympy as sp
-    from derive import System, derive, generate
+    from elsync.derive import System, derive, generate
 
     th, w = sp.Symbol("th", real=True), sp.Symbol("w", real=True)
     a, b = sp.symbols("a b", positive=True)
@@ -20,6 +20,8 @@ The Python API (for scripts and notebooks; the command line ``elsync`` does the 
 
 from __future__ import annotations
 
+import sys
+import types
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -120,3 +122,15 @@ def generate(
     outcome = pipeline.run(spec, Path(out), allow_failed=allow_failed_checks, force=force,
                            codegen=codegen, progress=progress, derivation=derivation)
     return outcome.folder
+
+
+class _CallableModule(types.ModuleType):
+    """This package, callable: ``elsync.derive(system)`` is :func:`derive` (the package keeps
+    its submodules: ``elsync.derive.codegen``...)."""
+
+    def __call__(self, system: SystemSpec | str,
+                 progress: Callable[[str], None] | None = None) -> Derivation:
+        return derive(system, progress)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -1,7 +1,7 @@
-"""``python -m derive`` runs the elsync command line."""
+"""``python -m derive`` (in a checkout): an alias of the ``elsync`` command line."""
 
 import sys
 
-from .cli import main
+from elsync.cli import main
 
 sys.exit(main())

@@ -122,7 +122,12 @@ class Point:
                 self.values[s] = sp.Rational(rng.randint(-20, 20), 11)
 
     def _trig(self, f: sp.Expr) -> sp.Rational:
-        arg = sp.expand(f.args[0])
+        return self._trig_of(isinstance(f, sp.cos), f.args[0], f)
+
+    def _trig_of(self, cosine: bool, argument: sp.Expr, f: object) -> sp.Rational:
+        """cos (``cosine``) or sin of ``argument``, an integer combination of the angles, exactly
+        (``f`` names it in an error)."""
+        arg = sp.expand(argument)
         re, im = sp.Integer(1), sp.Integer(0)
         for term, k in arg.as_coefficients_dict().items():
             if term not in self.circle or not k.is_integer:
@@ -132,12 +137,25 @@ class Point:
                 s = -s
             for _ in range(abs(int(k))):
                 re, im = re * c - im * s, re * s + im * c
-        return re if isinstance(f, sp.cos) else im
+        return re if cosine else im
 
     def substitution(self, expr: sp.Expr | sp.MatrixBase) -> dict[se.Basic, se.Basic]:
-        """SymEngine substitution that gives ``expr`` its exact value at this point."""
+        """SymEngine substitution that gives ``expr`` its exact value at this point.
+
+        The sin/cos keys are taken from ``expr``'s SymEngine form itself: SymEngine writes
+        sin(t1 - t2) as -sin(-t1 + t2), so keys built from the SymPy atoms would not match
+        (a double pendulum in absolute angles)."""
         trig = {f: self._trig(f) for f in expr.atoms(sp.sin, sp.cos) if f.free_symbols}
         out = {se.sympify(f): se.sympify(v) for f, v in trig.items()}
+        entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
+        # back from SymEngine a symbol loses its assumptions: find the angles by name
+        by_name = {sp.Symbol(a.name): a for a in self.circle}
+        for e in entries:
+            for f in se.sympify(e).atoms(se.sin, se.cos):
+                if f not in out and f.free_symbols:
+                    # the argument alone (SymPy would re-sign sin(-t1 + t2))
+                    arg = sp.sympify(f.args[0]).xreplace(by_name)
+                    out[f] = se.sympify(self._trig_of(isinstance(f, se.cos), arg, f))
         out.update({se.sympify(s): se.sympify(v) for s, v in self.values.items()})
         return out
 

@@ -8,8 +8,13 @@ reduced row echelon form of A (rank r rows) and B = A[:, pivots], A = B R, so
 
     L = theta^T (R X),   theta = B^T f   (r base parameters, each a named expression of phi).
 
-The rows of R are linearly independent, so no smaller linear regrouping exists over these state
-monomials, and the regressor of L in theta has rank r. A term whose factor mixes parameters and
+The state monomials are first written in a basis of independent functions: the trigonometric
+functions are expanded to single angles (cos(q1 - q2) = cos q1 cos q2 + sin q1 sin q2) and every
+cos^2 is replaced by 1 - sin^2 (:func:`trig_normal`), so that sin^2 + cos^2 = 1 is used and
+monomials s^a c^b with b <= 1 per angle remain; those are linearly independent as functions of
+independent angles, velocities and positions. The rows of R are linearly independent, so no
+smaller linear regrouping exists, and the regressor of L in theta has rank r (tests compare r
+with the numerical rank of the regressor at random states). A term whose factor mixes parameters and
 state (a parameter inside sin, m / (x + c)) has no finite regrouping: the error names it.
 Known lengths and constants are numbers in L; a term without any parameter is refused (it would
 be a known torque, not a regressor).
@@ -109,14 +114,26 @@ def regroup(
 ) -> BaseParameters:
     """Regroup ``lagrangian`` (in ``physical``) into base parameters ``prefix_1 .. prefix_r``.
 
+    The monomials of L as written are used when they are independent functions (the compact
+    form: cos(q2 + q3) stays), else those of :func:`trig_normal` (sin^2 + cos^2 = 1 used): the
+    count is the rank either way (module docstring).
+
     Raises:
         NotLinearInParametersError: a term mixes parameters and state in one factor, or has no
             parameter at all.
     """
+    plain = _regroup(name, lagrangian, physical, prefix, normal=False)
+    normal = _regroup(name, lagrangian, physical, prefix, normal=True)
+    return plain if len(plain.base) == len(normal.base) else normal
+
+
+def _regroup(name: str, lagrangian: sp.Expr, physical: tuple[sp.Symbol, ...], prefix: str,
+             normal: bool) -> BaseParameters:
     params = set(physical)
     coeff: dict[sp.Expr, dict[sp.Expr, sp.Rational]] = {}
     monomials: list[sp.Expr] = []
-    for term in sp.Add.make_args(expand(lagrangian)):
+    expanded = expand(lagrangian)
+    for term in sp.Add.make_args(trig_normal(expanded) if normal else expanded):
         split = split_product(term, params)
         if split is None:
             raise NotLinearInParametersError(
@@ -159,6 +176,74 @@ def regroup(
     X = sp.Matrix(monomials)
     regrouped = sum((base[k] * (R[k, :] * X)[0, 0] for k in range(r)), sp.Integer(0))
     return BaseParameters(tuple(physical), base, tuple(theta), sp.expand(regrouped))
+
+
+def trig_normal(expr: sp.Expr) -> sp.Expr:
+    """``expr`` expanded with single-angle sin/cos only and no cos power above 1 (cos^2 ->
+    1 - sin^2): a form in which sin^2 + cos^2 = 1 is used and equal functions have equal
+    monomials. Expressions without trigonometric functions are returned expanded."""
+    e = sp.expand(expr)
+    if not e.atoms(sp.sin, sp.cos):
+        return e
+    e = sp.expand(sp.expand_trig(e))
+
+    def reducible(x: sp.Basic) -> bool:
+        return bool(x.is_Pow and isinstance(x.base, sp.cos) and x.exp.is_Integer and x.exp >= 2)
+
+    while True:
+        new = sp.expand(e.replace(reducible, lambda x: x.base ** (x.exp - 2) *
+                                  (1 - sp.sin(x.base.args[0]) ** 2)))
+        if new == e:
+            return e
+        e = new
+
+
+@dataclass(frozen=True)
+class Identifiability:
+    """How many combinations of a system's parameters its Lagrangian can tell apart.
+
+    Attributes:
+        parameters: the parameters as given.
+        rank: the number of independent combinations (the regressor's rank).
+        hidden: directions dp of the parameters that leave L unchanged (each a dict parameter
+            name -> rational), none when rank == len(parameters).
+    """
+
+    parameters: tuple[str, ...]
+    rank: int
+    hidden: tuple[dict[str, str], ...]
+
+    def document(self) -> dict[str, Any]:
+        """Plain JSON data (``derivation.json`` ``identifiability``)."""
+        return {"parameters": list(self.parameters), "rank": self.rank,
+                "identifiable": self.rank == len(self.parameters),
+                "hidden_directions": [dict(h) for h in self.hidden]}
+
+
+def identifiability(lagrangian: sp.Expr, parameters: tuple[sp.Symbol, ...]
+                    ) -> Identifiability:
+    """The rank of L in ``parameters`` (linear in them) over independent state functions
+    (:func:`trig_normal`), and the parameter directions L cannot see: a user who gives linear
+    but non-identifiable parameters is told which combinations cannot be told apart."""
+    e = trig_normal(expand(lagrangian))
+    rows: dict[sp.Symbol, dict[sp.Expr, sp.Expr]] = {p: {} for p in parameters}
+    monomials: list[sp.Expr] = []
+    for p in parameters:
+        for term in sp.Add.make_args(sp.expand(e.coeff(p))):
+            number, x = term.as_coeff_Mul()
+            rows[p][x] = rows[p].get(x, sp.Integer(0)) + number
+            if x not in monomials:
+                monomials.append(x)
+    monomials.sort(key=sp.default_sort_key)
+    A = sp.Matrix(len(parameters), len(monomials),
+                  lambda j, k: rows[parameters[j]].get(monomials[k], 0))
+    rank = A.rank()
+    hidden = []
+    for v in A.T.nullspace():
+        scale = next(x for x in v if x != 0)
+        hidden.append({str(p): str(x / scale) for p, x in zip(parameters, v, strict=True)
+                       if x != 0})
+    return Identifiability(tuple(str(p) for p in parameters), int(rank), tuple(hidden))
 
 
 def from_module(name: str, module: object) -> tuple[object, BaseParameters] | None:

@@ -117,6 +117,13 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
     _table(outcome)
     der = outcome.derivation
     if der is not None:
+        from .base_parameters import identifiability
+
+        idf = identifiability(der.spec.lagrangian, tuple(der.spec.parameters))
+        for h in idf.hidden:
+            dirs = ", ".join(f"d{p} = {v}" for p, v in h.items())
+            print(f"  warning: parameters not identifiable: L is unchanged along ({dirs}); "
+                  f"rank {idf.rank} of {len(idf.parameters)} (see derivation.md)")
         for name, reg in der.regressors.items():
             size = f"{len(reg.theta)} parameters, {reg.m} rows" if reg.phi is not None else "-"
             print(f"  regressor {name:<8} {'exists' if reg.exists else 'absent'}  {size}")

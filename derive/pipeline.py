@@ -20,7 +20,13 @@ from pathlib import Path
 
 from . import checkpoint, checks, report, staging, systems
 from .derivation import REQUIRED, Derivation, derive
-from .errors import ChecksFailedError, ElsyncError, OutputError, RunFailedError
+from .errors import (
+    ChecksFailedError,
+    ElsyncError,
+    OutputError,
+    RunFailedError,
+    SystemNameError,
+)
 from .model import SystemSpec
 from .provenance import (
     Source,
@@ -144,7 +150,8 @@ def _spec_text(spec: SystemSpec) -> str:
     }, sort_keys=True)
 
 
-def _build(tmp: Path, der: Derivation, library: str, override: list[str], step) -> dict:
+def _build(tmp: Path, der: Derivation, library: str, override: list[str], step,
+           keep: Path | None = None) -> dict:
     """Write the report and (when ``library == "generated"``) the self-tested C into ``tmp``."""
     (tmp / "derivation.json").write_text(report.json_text(der))
     (tmp / "derivation.md").write_text(report.markdown(der, banner("derive.report")))
@@ -155,7 +162,7 @@ def _build(tmp: Path, der: Derivation, library: str, override: list[str], step) 
     step("generate C")
     lib = cg.emit_library(der, tmp, override)
     step("compile and self-test")
-    return cg.selftest(tmp, lib.kernels)
+    return cg.selftest(tmp, lib.kernels, keep)
 
 
 def _os_error(err: OSError, fallback: Path) -> OutputError:
@@ -172,6 +179,7 @@ def run(
     codegen: bool = True,
     progress: Callable[[str], None] | None = None,
     derivation: Derivation | None = None,
+    keep_objects: Path | None = None,
 ) -> Outcome:
     """Derive and prove ``system``, generate and self-test its C library, publish
     ``out_root/<system>/``.
@@ -179,6 +187,7 @@ def run(
     Args:
         system: a registered name, a path to a system module file, or a :class:`SystemSpec`.
         derivation: an existing derivation of ``system`` (skips deriving again).
+        keep_objects: keep the self-test's shared objects (``k64.so``, ``k32.so``) there.
 
     The report is published whether or not the required checks hold; the C library only when
     they hold or ``allow_failed`` is set (the override is then recorded in the manifest and in
@@ -204,6 +213,7 @@ def run(
     name = spec.name
     root = Path(out_root)
     folder = root / name
+    _refuse_shadowing(spec, source, root)
     report_step = progress or (lambda _m: None)
 
     def step(msg: str) -> None:
@@ -215,12 +225,26 @@ def run(
     try:
         with staging.lock(root, name, waiting=step):
             return _locked(spec, source, root, folder, allow_failed, force, codegen, step,
-                           derivation)
+                           derivation, keep_objects)
     except OSError as err:
         raise _os_error(err, folder) from None
 
 
-def _locked(spec, source, root, folder, allow_failed, force, codegen, step, derivation):
+def _refuse_shadowing(spec: SystemSpec, source: Source, root: Path) -> None:
+    """A user's system file named like a registered system may not be published over the
+    checkout's ``generated/<name>`` (the shipped tree of the registered one)."""
+    module = source.module
+    if module is None or Path(module).resolve().parent == systems.FOLDER.resolve():
+        return
+    if spec.name in systems.names() and root.resolve() == (ROOT / "generated").resolve():
+        raise SystemNameError(spec.name, f"is the name of the registered system "
+                              f"derive/systems/{spec.name}.py, and {module} would replace its "
+                              f"tree {root / spec.name}: rename the file or give --out DIR "
+                              "(`make derive SYSTEM=... OUT=DIR`)")
+
+
+def _locked(spec, source, root, folder, allow_failed, force, codegen, step, derivation,
+            keep_objects=None):
     name = spec.name
     notes = staging.recover(root, name)
     for note in notes:
@@ -240,7 +264,7 @@ def _locked(spec, source, root, folder, allow_failed, force, codegen, step, deri
     library, override = _expected(failed, allow_failed, codegen)
     tmp = staging.new_staging(root, name)
     try:
-        figures = _build(tmp, der, library, override, step)
+        figures = _build(tmp, der, library, override, step, keep_objects)
         lay = tmp / "layout.json"  # codegen's estimate structures (the mask is data)
         doc = json.loads(lay.read_text()) if lay.is_file() else {}
         # leaders-only libraries also record why they have no follower side

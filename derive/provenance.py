@@ -81,18 +81,19 @@ def _local_imports(module: Path, folder: Path, package: bool) -> list[Path]:
                 names.update(a.name for a in node.names)
             elif package and relative and node.module:
                 names.add(node.module.split(".")[0])
-            elif package and node.level == 0 and node.module == "derive.systems":
+            elif package and node.level == 0 and node.module in ("derive.systems",
+                                                                    "elsync.derive.systems"):
                 names.update(a.name for a in node.names)
             elif package and node.level == 0 and node.module and node.module.startswith(
-                "derive.systems."
+                ("derive.systems.", "elsync.derive.systems.")
             ):
-                names.add(node.module.split(".")[2])
+                names.add(node.module.removeprefix("elsync.").split(".")[2])
             elif not package and node.level == 0 and node.module:
                 names.add(node.module.split(".")[0])
         elif isinstance(node, ast.Import):
             for a in node.names:
-                if package and a.name.startswith("derive.systems."):
-                    names.add(a.name.split(".")[2])
+                if package and a.name.startswith(("derive.systems.", "elsync.derive.systems.")):
+                    names.add(a.name.removeprefix("elsync.").split(".")[2])
                 elif not package:
                     names.add(a.name.split(".")[0])
     return sorted(folder / f"{n}.py" for n in names if (folder / f"{n}.py").is_file())
@@ -154,8 +155,8 @@ def _package_imports(f: Path) -> set[Path]:
             if node.level:
                 base = here[:len(here) - node.level + 1]
                 mod = base + (node.module.split(".") if node.module else [])
-            elif node.module and node.module.split(".")[0] == PACKAGE.name:
-                mod = node.module.split(".")[1:]
+            elif node.module and _absolute(node.module) is not None:
+                mod = _absolute(node.module) or []
             else:
                 continue
             for a in node.names:
@@ -164,9 +165,21 @@ def _package_imports(f: Path) -> set[Path]:
                         out.add(PACKAGE / "__init__.py")
         elif isinstance(node, ast.Import):
             for a in node.names:
-                if a.name.split(".")[0] == PACKAGE.name:
-                    add(a.name.split(".")[1:])
+                parts = _absolute(a.name)
+                if parts is not None:
+                    add(parts)
     return out
+
+
+def _absolute(module: str) -> list[str] | None:
+    """The parts of ``module`` inside this package for an absolute name (``elsync.derive.x``
+    or, in a checkout, ``derive.x``), else None."""
+    parts = module.split(".")
+    if parts[:2] == ["elsync", PACKAGE.name]:
+        return parts[2:]
+    if parts[0] == PACKAGE.name:
+        return parts[1:]
+    return None
 
 
 def code_files() -> list[Path]:

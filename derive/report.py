@@ -36,6 +36,7 @@ from . import closedloop as cl
 from . import gain_form
 from . import structure as st
 from .algebra import Decision
+from .base_parameters import identifiability
 from .derivation import REQUIRED, STRUCTURE_CHECKS, Derivation
 
 MAX_TEXT = 4000  # residual strings longer than this are summarised
@@ -159,6 +160,7 @@ def to_json(der: Derivation) -> dict[str, Any]:
         "structures": _structures_json(der),
         "lambda_form": spec.lambda_form,
         "base_parameters": None if spec.physical is None else spec.physical.document(),
+        "identifiability": identifiability(spec.lagrangian, tuple(spec.parameters)).document(),
     }
 
 
@@ -282,6 +284,14 @@ def markdown(der: Derivation, banner: str) -> str:
     if fixes:
         out += ["", "Known fixes of the failed required checks:", ""]
         out += [f"- `{name}`: {text}" for name, text in fixes.items()]
+    idf = identifiability(spec.lagrangian, tuple(spec.parameters))
+    out += ["", f"Identifiability: L has rank {idf.rank} in its {len(idf.parameters)} "
+            "parameters (over independent state functions, sin^2 + cos^2 = 1 used)."]
+    if idf.hidden:
+        out += ["Not identifiable: these parameter directions leave L unchanged, so no "
+                "experiment can tell them apart (regroup them: give `physical_parameters`, or "
+                "drop one parameter per direction):", ""]
+        out += ["- " + ", ".join(f"d{p} = {v}" for p, v in h.items()) for h in idf.hidden]
     out += ["", *_structures_md(der), "## Lagrangian", "", _tex(spec.lagrangian), ""]
     for name in ("M", "C", "G"):
         out += [f"## {name}", "", _tex(getattr(dyn, name)), ""]

@@ -6,12 +6,12 @@ FUZZ_EXAMPLES ?= 20000
 .PHONY: simulate bench-sim scenarios fuzz
 
 simulate: $(STAMP)  ## run SCENARIO (default paper_mu1; OUT=dir, GENERATED=dir optional) into out/SCENARIO/
-	$(PY) -m runtime simulate $(call qv,SCENARIO) $(if $(value QUIET),--quiet,) \
+	$(PY) -m elsync simulate $(call qv,SCENARIO) $(if $(value QUIET),--quiet,) \
 	  $(if $(value OUT),--out $(call qv,OUT),) \
 	  $(if $(value GENERATED),--generated $(call qv,GENERATED),)
 
 scenarios: $(STAMP)  ## list the shipped scenarios
-	@$(PY) -m runtime scenarios
+	@$(PY) -m elsync scenarios
 
 bench-sim: $(STAMP)  ## wall time: paper scenario full vs masked (C runtime vs NumPy oracle), 7/70/700 agents, bare C loop
 	$(PY) benchmarks/bench_sim.py

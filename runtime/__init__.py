@@ -7,6 +7,8 @@ returns a ``simulate.Result``, ``output.write`` stores figures, NPZ and metrics;
 ``oracle`` is an independent NumPy/SciPy implementation of the spacecraft network.
 """
 
+# Bound after the submodule runtime.simulate is imported: the package's ``simulate`` is the API
+# function, not that module.
 from .api import simulate, to_dataset
 
 __all__ = ["simulate", "to_dataset"]

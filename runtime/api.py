@@ -3,7 +3,7 @@
 
 Example (executed by tests/test_simulate_api.py):
 
->>> from runtime import simulate
+>>> from elsync.runtime import simulate
 >>> ds = simulate("paper_mu1", overrides={"output": {"t_final": 2.0}})
 >>> ds.q.dims, ds.sizes["agent"], ds.sizes["axis"]
 (('time', 'agent', 'axis'), 6, 3)

@@ -15,7 +15,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from derive.codegen import toolchain
+from elsync.derive.codegen import toolchain
 
 from .errors import BuildError
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from derive.errors import ElsyncError
+from elsync.derive.errors import ElsyncError
 
 
 class RuntimeElsyncError(ElsyncError):

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from derive import checkpoint
+from elsync.derive import checkpoint
 
 from . import plots, publish
 from .metrics import metrics

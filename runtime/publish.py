@@ -25,7 +25,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from derive import checkpoint, locks, ownership
+from elsync.derive import checkpoint, locks, ownership
 
 from .errors import OutputError
 

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from derive.gain_form import violation as lambda_violation
-from derive.resources import SCENARIOS
+from elsync.derive.gain_form import violation as lambda_violation
+from elsync.derive.resources import SCENARIOS
 
 from . import fields as F
 from . import integrators

@@ -142,7 +142,7 @@ class SystemInfo:
 
 def registered() -> list[str]:
     """Systems registered in ``derive/systems/`` (module names; nothing is imported)."""
-    from derive import systems
+    from elsync.derive import systems
 
     return systems.names()
 
@@ -433,7 +433,7 @@ def _unproved(folder: Path, d: Any,
 
 def _lambda_form(folder: Path, gains: Any) -> str:
     """``form`` of the ``lambda`` entry of layout.json ``gains`` (absent: "diagonal")."""
-    from derive.gain_form import DEFAULT, FORMS
+    from elsync.derive.gain_form import DEFAULT, FORMS
 
     entry = next((g for g in gains if isinstance(g, dict) and g.get("name") == "lambda"),
                  None) if isinstance(gains, list) else None

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from derive import systems
-from derive.derivation import Derivation, derive
-from derive.lagrange import Dynamics, dynamics
+from elsync.derive import systems
+from elsync.derive.derivation import Derivation, derive
+from elsync.derive.lagrange import Dynamics, dynamics
 
 # The check names of the derivation.json contract (issue 2), kept independent of derive/.
 CHECK_NAMES = (
@@ -65,10 +65,28 @@ def mrp_published(tmp_path_factory):
     """``elsync derive spacecraft_mrp --allow-failed-checks`` into a session folder, once (about
     95 s on 2 cores): tests/test_mrp_library.py and the MRP case of tests/test_codegen_b2b.py
     share it. Returns the pipeline's Outcome (``.folder`` is the published tree)."""
-    from derive import pipeline
+    from elsync.derive import pipeline
 
-    return pipeline.run("spacecraft_mrp", tmp_path_factory.mktemp("mrp"), allow_failed=True,
-                        force=True)
+    root = tmp_path_factory.mktemp("mrp")
+    (root / "so").mkdir()
+    return pipeline.run("spacecraft_mrp", root, allow_failed=True, force=True,
+                        derivation=derivation("spacecraft_mrp"), keep_objects=root / "so")
+
+
+def kernel_libs(folder: Path, fallback: Path):
+    """(double, float) KernelLib of a published tree: the shared objects its self-test kept
+    (``<root>/so`` beside the tree) or, without them, compiled into ``fallback``."""
+    import importlib
+
+    st = importlib.import_module("elsync.derive.codegen.selftest")
+    kept = folder.parent / "so"
+    out = []
+    for single in (False, True):
+        so = kept / f"k{32 if single else 64}.so"
+        if not so.is_file():
+            so = st.shared_object(folder, fallback / so.name, single)
+        out.append(st.KernelLib(so, single))
+    return tuple(out)
 
 
 @contextlib.contextmanager
@@ -105,8 +123,8 @@ class Published:
 def published(tmp_path_factory):
     """Callable (name, allow_failed=False) -> Published: the system derived, generated and
     self-tested once per test run, shared by every xdist worker (one lock per system)."""
-    from derive import pipeline
-    from derive.errors import ChecksFailedError
+    from elsync.derive import pipeline
+    from elsync.derive.errors import ChecksFailedError
 
     root = shared_root(tmp_path_factory)
 
@@ -116,9 +134,11 @@ def published(tmp_path_factory):
         with _exclusive(root / f".{key}.testlock"):
             if not record.is_file():
                 out_root = root / key
+                (out_root / "so").mkdir(parents=True, exist_ok=True)
                 try:
                     out = pipeline.run(name, out_root, allow_failed=allow_failed, force=True,
-                                       derivation=derivation(name))
+                                       derivation=derivation(name),
+                                       keep_objects=out_root / "so")
                 except ChecksFailedError as err:
                     out = err.outcome
                 record.write_text(json.dumps({"folder": str(out.folder), "library": out.library,

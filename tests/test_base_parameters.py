@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive.base_parameters import regroup
-from derive.errors import NotLinearInParametersError
-from derive.lagrange import dynamics
-from derive.model import spec_from_fields
-from derive.regressor import factorize
-from derive.systems._planar_arm import planar_arm_physical
+from elsync.derive.base_parameters import regroup, trig_normal
+from elsync.derive.errors import NotLinearInParametersError
+from elsync.derive.lagrange import dynamics
+from elsync.derive.model import spec_from_fields
+from elsync.derive.regressor import factorize
+from elsync.derive.systems._planar_arm import planar_arm_physical
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -18,7 +18,7 @@ def test_regrouped_lagrangian_equals_physical_and_rank_is_minimal(n: int) -> Non
     f = planar_arm_physical(n)
     bp = regroup("arm", f["lagrangian"], f["physical_parameters"])
     back = bp.lagrangian.xreplace(dict(zip(bp.base, bp.expressions, strict=True)))
-    assert sp.expand(back - f["lagrangian"]) == 0  # identical, not sampled
+    assert trig_normal(back - f["lagrangian"]) == 0  # identical modulo sin^2 + cos^2 = 1
     # Regressor of L in the base parameters: L = sum_k theta_k X_k; its rank is the number
     # of base parameters (the X_k are linearly independent: rank of their coefficient matrix).
     X = [sp.expand(sp.diff(bp.lagrangian, b)) for b in bp.base]
@@ -81,7 +81,7 @@ def test_three_link_arm_has_six_base_parameters_in_either_form() -> None:
     physical ones of planar_arm3 (m_k, c_k, Ic_k) both regroup into 2 n = 6 base parameters: per
     link one inertia and one first-moment combination; the masses enter only lumped into the
     previous links' (l m, l^2 m). The two sets agree up to scale under h = m c, I = Ic + m c^2."""
-    from derive.systems._planar_arm import planar_arm
+    from elsync.derive.systems._planar_arm import planar_arm
 
     lin, phys = planar_arm(3), planar_arm_physical(3)
     assert len(lin["parameters"]) == 8 and len(phys["physical_parameters"]) == 9
@@ -118,8 +118,8 @@ def test_document_terms_reproduce_the_expressions() -> None:
 def test_physical_module_fields_are_validated() -> None:
     from types import SimpleNamespace
 
-    from derive.base_parameters import from_module
-    from derive.errors import SystemDefinitionError
+    from elsync.derive.base_parameters import from_module
+    from elsync.derive.errors import SystemDefinitionError
 
     f = planar_arm_physical(1)
     good = dict(physical_parameters=f["physical_parameters"], lagrangian=f["lagrangian"],
@@ -140,3 +140,59 @@ def test_physical_module_fields_are_validated() -> None:
     assert bp.nominal == {p: sp.nsimplify(v, rational=True)
                           for p, v in f["physical_nominal"].items()}
     assert namespace.nominal == bp.to_base(bp.nominal)
+
+
+def _numeric_rank(lagrangian: sp.Expr, params, states, points: int = 60) -> int:
+    """Rank of [dL/dtheta_k at random states] (an independent oracle of identifiability: it
+    knows nothing of the regrouping's algebra)."""
+    import random
+
+    import numpy as np
+
+    rng = random.Random(4)
+    cols = [sp.lambdify(states, sp.diff(lagrangian, p), "math") for p in params]
+    rows = []
+    for _ in range(points):
+        x = [rng.uniform(-3, 3) for _ in states]
+        rows.append([float(c(*x)) for c in cols])
+    return int(np.linalg.matrix_rank(np.array(rows), tol=1e-9))
+
+
+@pytest.mark.parametrize(("joints", "absolute"), [("RRR", True), ("RRR", False),
+                                                  ("PR", False), ("RR", True)])
+def test_base_parameters_are_as_many_as_the_numerical_rank(joints: str, absolute: bool) -> None:
+    """Arms written the usual way (point masses, v^2 with sin^2 + cos^2 unexpanded): the
+    regrouping's count equals the numerical rank of L's regressor at random states (before
+    issue 23 sin^2 and cos^2 counted as independent: a 3-link arm got more base parameters
+    than its rank)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_chains import chain
+
+    f = chain(list(joints), absolute, [sp.Rational(1, 2), sp.Rational(3, 4), 1, 1], "raw")
+    physical = tuple(f["parameters"])
+    bp = regroup("arm", f["lagrangian"], physical)
+    states = [*f["q"], *f["qd"]]
+    rank = _numeric_rank(f["lagrangian"], physical, states)
+    assert len(bp.base) == rank == _numeric_rank(bp.lagrangian, bp.base, states)
+    back = bp.lagrangian.xreplace(dict(zip(bp.base, bp.expressions, strict=True)))
+    assert sp.simplify(back - f["lagrangian"]) == 0  # the same L, with the identity used
+
+
+def test_parameters_given_directly_are_checked_for_identifiability() -> None:
+    """planar_arm2's five parameters have rank 4: I_1 and m_2 both weigh qd1^2, h_1 and m_2
+    both weigh g sin(q1), so (dI_1, dh_1, dm_2) = (1, 2, -4) leaves L unchanged; the report
+    and the command line say so."""
+    from elsync.derive import systems
+    from elsync.derive.base_parameters import identifiability
+
+    spec = systems.load("planar_arm2")
+    idf = identifiability(spec.lagrangian, tuple(spec.parameters))
+    assert idf.rank == 4 and idf.hidden == ({"I_1": "1", "h_1": "2", "m_2": "-4"},)
+    states = [*spec.q, *spec.qd]
+    assert _numeric_rank(spec.lagrangian, spec.parameters, states) == 4
+    for name in ("spacecraft", "pendulum", "double_pendulum", "planar_arm3"):
+        s = systems.load(name)
+        assert identifiability(s.lagrangian, tuple(s.parameters)).hidden == (), name

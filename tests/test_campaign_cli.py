@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from runtime.campaign.cli import main
+from elsync.runtime.campaign.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMP = """
@@ -43,7 +43,7 @@ window = 0.5
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "runtime", "campaign", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "elsync", "campaign", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=900, check=False)
 
 

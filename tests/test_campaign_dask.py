@@ -14,10 +14,10 @@ import pytest
 from dask.utils import parse_timedelta
 from distributed import Client
 
-from runtime.campaign import spec
-from runtime.campaign.evaluate import run_batch
-from runtime.campaign.execute import LOCAL_DASK_CONFIG, execute, local_cluster
-from runtime.campaign.store import Store, read_table
+from elsync.runtime.campaign import spec
+from elsync.runtime.campaign.evaluate import run_batch
+from elsync.runtime.campaign.execute import LOCAL_DASK_CONFIG, execute, local_cluster
+from elsync.runtime.campaign.store import Store, read_table
 
 SHORT = """
 base = "paper_mu100"

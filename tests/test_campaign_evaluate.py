@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from runtime.campaign.evaluate import aggregates
-from runtime.metrics import errors, metrics
-from runtime.scenario import load
-from runtime.simulate import simulate
+from elsync.runtime.campaign.evaluate import aggregates
+from elsync.runtime.metrics import errors, metrics
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import simulate
 
 
 def test_aggregates_equal_their_per_agent_definitions() -> None:

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from derive import locks
-from runtime.campaign.store import DIGEST
+from elsync.derive import locks
+from elsync.runtime.campaign.store import DIGEST
 
 CAMP = """
 base = "paper_mu1"
@@ -32,7 +32,7 @@ window = 0.5
 
 
 def _cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "runtime", "campaign", *args]
+    return [sys.executable, "-m", "elsync", "campaign", *args]
 
 
 def test_fresh_against_a_running_campaign_is_refused(tmp_path: Path) -> None:

@@ -14,7 +14,7 @@ from urllib.parse import urlsplit
 import pytest
 from distributed import Client
 
-from runtime.campaign.execute import local_cluster
+from elsync.runtime.campaign.execute import local_cluster
 
 # A stranger's probe: only the standard library (it runs as a user who cannot read the venv).
 PROBE = r"""

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from runtime.campaign import dispersion, spec
-from runtime.campaign.errors import (
+from elsync.runtime.campaign import dispersion, spec
+from elsync.runtime.campaign.errors import (
     BaseScenarioError,
     CampaignError,
     CampaignNameError,
@@ -23,7 +23,7 @@ from runtime.campaign.errors import (
     UnknownCampaignError,
     UnknownKeyError,
 )
-from runtime.errors import RuntimeElsyncError
+from elsync.runtime.errors import RuntimeElsyncError
 
 GOOD = {
     "base": "paper_mu1", "runs": 10, "seed": 7,
@@ -294,7 +294,7 @@ def test_report_when_every_run_passes(tmp_path: Path) -> None:
     """Regression: Wilson intervals at rate 1 (hi rounds below the rate) must plot."""
     import pandas as pd
 
-    from runtime.campaign.report import wilson, write_report
+    from elsync.runtime.campaign.report import wilson, write_report
 
     c = spec.from_dict(good(), "rep")
     n = 8
@@ -314,7 +314,7 @@ def test_report_when_every_run_passes(tmp_path: Path) -> None:
 
 
 def test_auto_batch_is_one_run_per_task_for_small_campaigns_and_bounded_for_large_ones() -> None:
-    from runtime.campaign.execute import MAX_BATCH, auto_batch
+    from elsync.runtime.campaign.execute import MAX_BATCH, auto_batch
 
     assert auto_batch(12, 2) == 1 and auto_batch(63, 2) == 1 and auto_batch(0, 0) == 1
     assert auto_batch(64, 2) == 2 and auto_batch(1000, 2) == MAX_BATCH == 16

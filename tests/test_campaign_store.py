@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from runtime.campaign import spec
-from runtime.campaign.store import DIGEST, Store, read_table
+from elsync.runtime.campaign import spec
+from elsync.runtime.campaign.store import DIGEST, Store, read_table
 
 
 def _camp() -> spec.Campaign:

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from conftest import CHECK_NAMES
 
-from derive import checks, derivation, report
-from derive.derivation import derive
+from elsync.derive import checks, derivation, report
+from elsync.derive.derivation import derive
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,7 +50,7 @@ def test_the_scalar_lambda_fix_is_offered_exactly_when_it_applies(derived) -> No
 
 
 def test_the_command_line_prints_the_fix(tmp_path: Path, capsys, derived) -> None:
-    from derive import cli
+    from elsync.derive import cli
 
     code = cli.main(["derive", "planar_arm2", "--out", str(tmp_path), "-q"])
     out = capsys.readouterr()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from derive.cli import main
+from elsync.derive.cli import main
 
 
 def test_help_and_systems(capsys) -> None:
@@ -82,7 +82,7 @@ def test_failed_checks_refuse_but_write_report(tmp_path: Path, capsys) -> None:
 
 
 def test_override_is_recorded_in_manifest_and_banners(tmp_path: Path, monkeypatch, capsys) -> None:
-    import derive.derivation as derivation
+    import elsync.derive.derivation as derivation
 
     # Make a check that fails for the spacecraft required, then override it.
     monkeypatch.setattr(derivation, "REQUIRED", derivation.REQUIRED + ("theorem_1_with_injection",))
@@ -99,8 +99,8 @@ def test_override_is_recorded_in_manifest_and_banners(tmp_path: Path, monkeypatc
 
 
 def test_broken_module_is_marked_by_systems(monkeypatch, capsys) -> None:
-    from derive import systems
-    from derive.errors import SystemFileError
+    from elsync.derive import systems
+    from elsync.derive.errors import SystemFileError
 
     real = systems.load
 
@@ -118,7 +118,7 @@ def test_broken_module_is_marked_by_systems(monkeypatch, capsys) -> None:
 
 def test_real_broken_modules_in_the_registry(tmp_path: Path, monkeypatch, capsys) -> None:
     """Modules with a syntax error or raising on import, found by the registry's own import."""
-    from derive import systems
+    from elsync.derive import systems
 
     (tmp_path / "zz_syntax.py").write_text("import sympy\n\nq = (\n")
     (tmp_path / "zz_raises.py").write_text("import sympy\nDESCRIPTION = 'x'\n1 / 0\n")
@@ -138,7 +138,7 @@ def test_real_broken_modules_in_the_registry(tmp_path: Path, monkeypatch, capsys
 
 def test_python_dash_m_derive() -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "derive", "systems"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "elsync", "systems"], capture_output=True, text=True, check=True
     )
     assert "pendulum" in out.stdout
 
@@ -180,3 +180,25 @@ def test_make_help_names_every_target() -> None:
     for target in ("derive", "test", "systems", "check-generated", "simulate", "embedded"):
         assert target in names
     assert "Makefile" not in names
+
+
+def test_a_users_file_named_like_a_shipped_system_cannot_replace_its_tree(tmp_path) -> None:
+    """`make derive SYSTEM=path/to/spacecraft.py` once replaced generated/spacecraft with the
+    user's tree (issue 23): refused at the default output, naming both; elsewhere it works."""
+    import shutil
+    import subprocess
+    import sys
+
+    from elsync.derive import pipeline
+
+    user = tmp_path / "spacecraft.py"
+    shutil.copy(pipeline.ROOT / "derive" / "systems" / "spacecraft.py", user)
+    committed = pipeline.ROOT / "generated" / "spacecraft"
+    before = {p: p.read_bytes() for p in committed.rglob("*") if p.is_file()}
+    p = subprocess.run([sys.executable, "-m", "elsync", "derive", str(user), "-q"],
+                       cwd=pipeline.ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 2 and "registered system derive/systems/spacecraft.py" in p.stderr
+    assert str(user) in p.stderr and "Traceback" not in p.stderr
+    assert {p: p.read_bytes() for p in committed.rglob("*") if p.is_file()} == before
+    assert main(["derive", str(user), "--out", str(tmp_path / "mine"), "-q",
+                 "--no-codegen"]) == 0

@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive import structure
-from derive.codegen import toolchain
-from runtime import integrators, native
-from runtime.errors import SimulationError, SystemNotFoundError
-from runtime.scenario import load
-from runtime.simulate import ROW_SOURCES, config, gain_rows, simulate
-from runtime.system import load_system
+from elsync.derive import structure
+from elsync.derive.codegen import toolchain
+from elsync.runtime import integrators, native
+from elsync.runtime.errors import SimulationError, SystemNotFoundError
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import ROW_SOURCES, config, gain_rows, simulate
+from elsync.runtime.system import load_system
 
 ROOT = Path(__file__).resolve().parents[1]
 GEN = ROOT / "generated" / "spacecraft"
@@ -38,7 +38,7 @@ def test_structure_codes_are_the_order_of_one_list() -> None:
 
 
 def test_mask_init_fills_the_layout_patterns_and_refuses_other_codes(tmp_path: Path) -> None:
-    from derive.codegen.selftest import shared_object
+    from elsync.derive.codegen.selftest import shared_object
 
     lib = ctypes.CDLL(str(shared_object(GEN, tmp_path / "w.so", False)))
     lay = json.loads((GEN / "layout.json").read_text())
@@ -63,7 +63,7 @@ def test_integrator_table_is_read_from_its_c_file_and_matches_the_library() -> N
 
 
 def test_scenario_methods_come_from_the_table() -> None:
-    from runtime.errors import ScenarioError
+    from elsync.runtime.errors import ScenarioError
 
     with pytest.raises(ScenarioError) as err:
         load("paper_mu1", {"integrator": {"method": "euler"}})

@@ -9,10 +9,10 @@ import casadi as ca
 import pytest
 import sympy as sp
 
-from derive import closedloop as cl
-from derive import lyapunov
-from derive import structure as st
-from derive.codegen.casadi_expr import Walker
+from elsync.derive import closedloop as cl
+from elsync.derive import lyapunov
+from elsync.derive import structure as st
+from elsync.derive.codegen.casadi_expr import Walker
 
 N = 3
 
@@ -199,7 +199,7 @@ def test_shipped_kernels_equal_the_proved_expressions_exactly(system: str, deriv
     mask symbols drawn 0/1 at random. (Systems whose laws hold sin/cos, e.g. the pendulum's
     gravity regressor, have no exact rational evaluation; test_codegen_b2b compares them with
     the lambdified expressions.)"""
-    from derive.codegen.laws import build
+    from elsync.derive.codegen.laws import build
 
     der = derived(system)
     laws = build(der)

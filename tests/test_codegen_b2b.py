@@ -11,18 +11,16 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from conftest import derivation
+from conftest import derivation, kernel_libs
 
-from derive.codegen import golden
-from derive.codegen.casadi_expr import tree_size
-from derive.codegen.laws import INVERTING, build
-from derive.codegen.selftest import (
+from elsync.derive.codegen import golden
+from elsync.derive.codegen.casadi_expr import tree_size
+from elsync.derive.codegen.laws import INVERTING, build
+from elsync.derive.codegen.selftest import (
     PIVOTS,
-    KernelLib,
     condition,
     inverse_constant,
     kappa_ratio,
-    shared_object,
 )
 
 # spacecraft_mrp (slow: about 3 min): its follower kernel's SymPy laws are a 45e6-node tree
@@ -47,9 +45,7 @@ def env(request, tmp_path_factory):
         folder = request.getfixturevalue("published")(name, name in OVERRIDE).folder
     laws = build(der)
     assert laws.has_follower == (name not in LEADERS_ONLY)
-    so = tmp_path_factory.mktemp(f"b2b_{name}")
-    lib = KernelLib(shared_object(folder, so / "k64.so", False), False)
-    flib = KernelLib(shared_object(folder, so / "k32.so", True), True)
+    lib, flib = kernel_libs(folder, tmp_path_factory.mktemp(f"b2b_{name}"))
     return der, laws, lib, flib
 
 

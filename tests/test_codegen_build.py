@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from derive import systems
-from derive.codegen import generate, selftest, toolchain
-from derive.codegen.selftest import check_symbols, float_clean
-from derive.derivation import derive
-from derive.errors import ChecksFailedError
+from elsync.derive import systems
+from elsync.derive.codegen import generate, selftest, toolchain
+from elsync.derive.codegen.selftest import check_symbols, float_clean
+from elsync.derive.derivation import derive
+from elsync.derive.errors import ChecksFailedError
 
 SYSTEMS = ("spacecraft", "pendulum")
 STRICT = ["gcc", *toolchain.STRICT, "-O2"]

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive import closedloop, structure, systems
-from derive.codegen import golden
-from derive.codegen.laws import build
-from derive.derivation import derive
+from elsync.derive import closedloop, structure, systems
+from elsync.derive.codegen import golden
+from elsync.derive.codegen.laws import build
+from elsync.derive.derivation import derive
 
 
 @pytest.fixture(scope="module", params=("spacecraft", "pendulum"))

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from derive import systems
-from derive.codegen import generate
-from derive.derivation import derive
+from elsync.derive import systems
+from elsync.derive.codegen import generate
+from elsync.derive.derivation import derive
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "embedded" / "tools"))
 import fuzz_c  # noqa: E402

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from derive import systems
-from derive.codegen import generate, toolchain
-from derive.derivation import derive
+from elsync.derive import systems
+from elsync.derive.codegen import generate, toolchain
+from elsync.derive.derivation import derive
 
 HARNESS = Path(__file__).parent / "c" / "harness_bad_inputs.c"
 FLAGS = ["gcc", *toolchain.STRICT, "-g", "-O1",

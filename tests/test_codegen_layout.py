@@ -12,8 +12,8 @@ import pytest
 import sympy as sp
 from conftest import derivation
 
-from derive.codegen import toolchain
-from derive.codegen.selftest import shared_object
+from elsync.derive.codegen import toolchain
+from elsync.derive.codegen.selftest import shared_object
 
 SYSTEMS = ("spacecraft", "pendulum", "spacecraft_full")
 OK, E_NULL, E_NONFINITE, E_PARAM = 0, 1, 2, 8

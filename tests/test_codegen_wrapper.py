@@ -13,12 +13,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from derive import systems
-from derive.codegen import generate, golden
-from derive.codegen.laws import build
-from derive.codegen.selftest import shared_object
-from derive.codegen.stability import step_bound
-from derive.derivation import derive
+from elsync.derive import systems
+from elsync.derive.codegen import generate, golden
+from elsync.derive.codegen.laws import build
+from elsync.derive.codegen.selftest import shared_object
+from elsync.derive.codegen.stability import step_bound
+from elsync.derive.derivation import derive
 
 N = 300
 FOLDERS = {}  # system -> its generated library folder (the env fixture's)

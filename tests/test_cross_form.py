@@ -13,11 +13,11 @@ from dataclasses import replace
 import pytest
 import sympy as sp
 
-from derive import cross_form, cross_proof, derivation, systems
-from derive.agent import agent, cross_terms
-from derive.lagrange import dynamics
-from derive.model import spec_from_fields
-from derive.regressor import try_factorize
+from elsync.derive import cross_form, cross_proof, derivation, systems
+from elsync.derive.agent import agent, cross_terms
+from elsync.derive.lagrange import dynamics
+from elsync.derive.model import spec_from_fields
+from elsync.derive.regressor import try_factorize
 
 q1, q2, qd1, qd2 = sp.symbols("q_1 q_2 qd_1 qd_2", real=True)
 m1, m2 = sp.symbols("m_1 m_2", positive=True)
@@ -53,7 +53,7 @@ def test_separation_reads_the_factors() -> None:
 
 
 def test_exact_division() -> None:
-    from derive.ring import Ring
+    from elsync.derive.ring import Ring
 
     x, y = sp.symbols("x y")
     R = Ring()
@@ -159,9 +159,9 @@ def test_not_formed_within_budget_is_a_typed_refusal(monkeypatch, tmp_path) -> N
     """Over the work budget the derivation reports the cross-agent checks undecided (not
     failed), the report says so (``decided: false``, read by the runtime) and code generation
     refuses with a typed error naming the regressor, even with the override."""
-    from derive import report
-    from derive.codegen import generate
-    from derive.codegen.errors import CodegenError
+    from elsync.derive import report
+    from elsync.derive.codegen import generate
+    from elsync.derive.codegen.errors import CodegenError
 
     monkeypatch.setattr(cross_form, "MAX_WORK", 10)
     L = (m1 * (1 + q2**2) * qd1**2 + m2 * (1 + q1**2) * qd2**2) / 2 - m2 * q2**2 / 2

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from conftest import CHECK_NAMES
 
-from derive.derivation import REQUIRED, STRUCTURE_CHECKS
-from derive.structure import STRUCTURES, UnknownStructureError
+from elsync.derive.derivation import REQUIRED, STRUCTURE_CHECKS
+from elsync.derive.structure import STRUCTURES, UnknownStructureError
 
 NAMES = list(CHECK_NAMES)
 

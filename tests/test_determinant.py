@@ -8,14 +8,14 @@ import random
 import pytest
 import sympy as sp
 
-from derive import systems
-from derive.agent import agent
-from derive.algebra import inverse
-from derive.determinant import Minors, _ring_inverse, _sympy_inverse
-from derive.lagrange import dynamics
-from derive.model import spec_from_fields
-from derive.ring import Ring
-from derive.systems._planar_arm import planar_arm_physical
+from elsync.derive import systems
+from elsync.derive.agent import agent
+from elsync.derive.algebra import inverse
+from elsync.derive.determinant import Minors, _ring_inverse, _sympy_inverse
+from elsync.derive.lagrange import dynamics
+from elsync.derive.model import spec_from_fields
+from elsync.derive.ring import Ring
+from elsync.derive.systems._planar_arm import planar_arm_physical
 
 x, y, z = sp.symbols("x y z", real=True)
 
@@ -76,8 +76,8 @@ def test_rational_inverse_is_exact() -> None:
 @pytest.mark.parametrize("name", ["spacecraft_full", "planar_arm2", "planar_arm3", "arm4"])
 def test_leading_minors_are_sympys_term_for_term(name: str) -> None:
     """Sylvester's minors from the ring equal SymPy's expanded Berkowitz minors (srepr)."""
-    from derive.algebra import tidy
-    from derive.properties import leading_minors
+    from elsync.derive.algebra import tidy
+    from elsync.derive.properties import leading_minors
 
     M = dynamics(_spec(name)).M
     ours = leading_minors(M)

@@ -15,8 +15,8 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from derive.codegen import emit, toolchain
-from derive.codegen.errors import CodegenError
+from elsync.derive.codegen import emit, toolchain
+from elsync.derive.codegen.errors import CodegenError
 
 ROOT = Path(__file__).resolve().parent.parent / "generated" / "spacecraft"
 KERNELS = {"double": "spacecraft_kernels.c", "float": "spacecraft_kernels_f32.c"}

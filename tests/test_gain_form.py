@@ -6,9 +6,9 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import System, gain_form, lyapunov, systems
-from derive.errors import SystemDefinitionError
-from derive.gain_form import UnknownGainFormError
+from elsync.derive import System, gain_form, lyapunov, systems
+from elsync.derive.errors import SystemDefinitionError
+from elsync.derive.gain_form import UnknownGainFormError
 
 
 def test_forms_and_unknown_form() -> None:
@@ -70,8 +70,8 @@ def test_runtime_reads_the_form_from_layout(tmp_path) -> None:
     typed error naming the item."""
     import json
 
-    from runtime.errors import SystemNotFoundError
-    from runtime.system import ROOT, load_system
+    from elsync.runtime.errors import SystemNotFoundError
+    from elsync.runtime.system import ROOT, load_system
 
     lay = json.loads((ROOT / "generated" / "spacecraft" / "layout.json").read_text())
     lam = next(g for g in lay["gains"] if g["name"] == "lambda")

@@ -12,7 +12,7 @@ import tempfile
 
 import pytest
 
-from derive import pipeline, treecheck
+from elsync.derive import pipeline, treecheck
 
 GENERATED = pipeline.ROOT / "generated"
 TREES = sorted(p.parent.name for p in GENERATED.glob("*/manifest.json"))

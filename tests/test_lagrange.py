@@ -8,9 +8,9 @@ import pytest
 import sympy as sp
 from sympy.physics.mechanics import LagrangesMethod, dynamicsymbols
 
-from derive import lagrange, systems
-from derive.errors import NotLinearInParametersError, SystemDefinitionError
-from derive.model import SystemSpec
+from elsync.derive import lagrange, systems
+from elsync.derive.errors import NotLinearInParametersError, SystemDefinitionError
+from elsync.derive.model import SystemSpec
 
 HOLONOMIC = ["pendulum", "planar_arm2", "planar_arm3", "spacecraft_mrp"]
 
@@ -135,7 +135,7 @@ def test_all_registered_systems_derive_dynamics() -> None:
 def test_physical_parameters_match_lagranges_method_on_the_physical_lagrangian(dyn_of) -> None:
     """planar_arm3 is written in physical parameters: M and the forcing derived in the base
     parameters, with theta = theta(phi), equal LagrangesMethod applied to the physical L."""
-    from derive.systems._planar_arm import planar_arm_physical
+    from elsync.derive.systems._planar_arm import planar_arm_physical
 
     dyn = dyn_of("planar_arm3")
     spec = dyn.spec

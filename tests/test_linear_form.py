@@ -6,11 +6,11 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import linear_form, systems
-from derive.algebra import ring_identity
-from derive.errors import NoFiniteFactorizationError
-from derive.lagrange import dynamics
-from derive.regressor import _factorize_sympy, factorize
+from elsync.derive import linear_form, systems
+from elsync.derive.algebra import ring_identity
+from elsync.derive.errors import NoFiniteFactorizationError
+from elsync.derive.lagrange import dynamics
+from elsync.derive.regressor import _factorize_sympy, factorize
 
 x, y = sp.symbols("x y", real=True)
 a, b = sp.symbols("a b", positive=True)

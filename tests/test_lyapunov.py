@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import lyapunov, systems
-from derive.agent import agent
-from derive.lagrange import dynamics
-from derive.model import SystemSpec
-from derive.regressor import Regressor, factorize
-from derive.structure import UnknownStructureError
+from elsync.derive import lyapunov, systems
+from elsync.derive.agent import agent
+from elsync.derive.lagrange import dynamics
+from elsync.derive.model import SystemSpec
+from elsync.derive.regressor import Regressor, factorize
+from elsync.derive.structure import UnknownStructureError
 
 
 def test_spacecraft_theorems(derived) -> None:
@@ -166,7 +166,7 @@ def test_theorem_2_needs_a_scalar_lambda_for_non_diagonal_inertia(derived) -> No
 def test_stand_ins_give_the_same_residual(name: str, derived, monkeypatch) -> None:
     """C, G and phi enter the closed loop as symbols the ring converts to the entries: the
     residual is exactly the one of the closed loop built with the entries themselves."""
-    from derive.algebra import ring_identity
+    from elsync.derive.algebra import ring_identity
 
     der = derived(name)
     regs = {k: der.regressors[k] for k in ("M", "C", "G")}

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import matching
-from derive.agent import Agent
+from elsync.derive import matching
+from elsync.derive.agent import Agent
 
 
 @pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])

@@ -7,9 +7,9 @@ import types
 import pytest
 import sympy as sp
 
-from derive import systems
-from derive.errors import SystemDefinitionError, SystemNameError, UnknownSystemError
-from derive.model import REQUIRED_FIELDS, check_name, spec_from_module
+from elsync.derive import systems
+from elsync.derive.errors import SystemDefinitionError, SystemNameError, UnknownSystemError
+from elsync.derive.model import REQUIRED_FIELDS, check_name, spec_from_module
 
 
 def _module(**fields) -> types.ModuleType:
@@ -94,7 +94,7 @@ def test_good_system_names(name: str) -> None:
 
 
 def test_system_from_keywords_matches_module_contract() -> None:
-    from derive import System
+    from elsync.derive import System
 
     q, v, a = sp.Symbol("q", real=True), sp.Symbol("v", real=True), sp.Symbol("a", positive=True)
     spec = System("fake", q=[q], qd=[v], parameters=[a], lagrangian=a * v**2 / 2,

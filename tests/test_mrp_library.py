@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive import pipeline
-from runtime import simulate
+from elsync.derive import pipeline
+from elsync.runtime import simulate
 
 NAME = "spacecraft_mrp"
 # one worker builds the session's MRP library for both modules (tests/conftest.py)

@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from runtime import errors as E
-from runtime import simulate
-from runtime.scenario import from_dict
+from elsync.runtime import errors as E
+from elsync.runtime import simulate
+from elsync.runtime.scenario import from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM = '''"""One-link arm with gravity in physical parameters."""
@@ -45,7 +45,7 @@ PHYS = {1: {"m": 1.0, "c": 0.25, "Ic": 0.02}, 2: {"m": 0.7, "c": 0.3, "Ic": 0.01
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "derive", *args], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "elsync", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=900)
 
 
@@ -99,8 +99,8 @@ def test_physical_values_give_the_same_simulation_bit_for_bit(arm: Path) -> None
         assert np.array_equal(a[var].values, b[var].values), var
     assert a.axis.values.tolist() == ["th"] and a.attrs["q_labels"] == ["joint"]
     assert a.q.attrs["units"] == ["rad"] and a.qd.attrs["units"] == ["rad/s"]
-    from runtime import plots
-    from runtime.simulate import simulate as run
+    from elsync.runtime import plots
+    from elsync.runtime.simulate import simulate as run
 
     res = run(from_dict({**_scenario(PHYS), "output": {"t_final": 0.1}}, "phys", generated=arm))
     assert plots.label(res, False, 0) == "joint (rad)"
@@ -158,8 +158,8 @@ def test_bad_names_through_the_cli(tmp_path: Path, name: str, why: str) -> None:
 
 
 def test_bad_names_through_the_python_api() -> None:
-    from derive import System
-    from derive.errors import SystemNameError
+    from elsync.derive import System
+    from elsync.derive.errors import SystemNameError
 
     th, w, a = sp.Symbol("th", real=True), sp.Symbol("w", real=True), sp.Symbol("a",
                                                                                 positive=True)
@@ -180,7 +180,7 @@ def test_layout_map_is_plain_data_and_checked() -> None:
     """runtime/physical.py: the map is evaluated exactly; malformed maps name the item."""
     from fractions import Fraction
 
-    from runtime.physical import LayoutMapError, parse
+    from elsync.runtime.physical import LayoutMapError, parse
 
     base = ("theta_1", "theta_2")
     doc = {"physical": ["m", "c"], "base": list(base),
@@ -218,7 +218,7 @@ def test_layout_map_is_plain_data_and_checked() -> None:
 def test_malformed_map_in_a_layout_is_a_typed_error(arm: Path, tmp_path: Path) -> None:
     import shutil
 
-    from runtime.system import load_system
+    from elsync.runtime.system import load_system
 
     copy = tmp_path / "PhysArm"
     shutil.copytree(arm, copy)

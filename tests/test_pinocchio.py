@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.lagrange import dynamics
-from derive.model import spec_from_fields
-from derive.systems._planar_arm import HALF, G, planar_arm_physical
+from elsync.derive.lagrange import dynamics
+from elsync.derive.model import spec_from_fields
+from elsync.derive.systems._planar_arm import HALF, G, planar_arm_physical
 
 pin = pytest.importorskip("pinocchio")
 

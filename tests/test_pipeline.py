@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from derive import pipeline, provenance
-from derive.cli import main
+from elsync.derive import pipeline, provenance
+from elsync.derive.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -177,7 +177,7 @@ UNITS = {"q": ["rad"], "qd": ["rad/s"]}
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "derive", *args], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "elsync", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=600, env={**os.environ,
                                                        "PYTHONPATH": str(ROOT)})
 

@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ("derive", "runtime", "templates", "scenarios", "campaigns", "pyproject.toml",
-           "setup.py", "MANIFEST.in", "README.md")
+SHIPPED = ("elsync", "derive", "runtime", "templates", "scenarios", "campaigns",
+           "pyproject.toml", "setup.py", "MANIFEST.in", "README.md")
 
 USER_SYSTEM = """
 import sympy as sp
@@ -33,9 +33,9 @@ UNITS = {"q": ["m"], "qd": ["m/s"]}
 
 NOTEBOOK = """
 import sympy as sp
-import derive
-from derive import System, derive as derive_system, generate
-from derive.resources import SCENARIOS, TEMPLATES
+from elsync import derive
+from elsync.derive import System, derive as derive_system, generate
+from elsync.derive.resources import SCENARIOS, TEMPLATES
 
 th, w = sp.Symbol("th", real=True), sp.Symbol("w", real=True)
 a, b = sp.symbols("a b", positive=True)
@@ -47,8 +47,8 @@ der = derive_system(pend)
 folder = generate(der, "nb_out")
 
 import tomllib
-import runtime
-from runtime import simulate
+from elsync import runtime
+from elsync.runtime import simulate
 raw = tomllib.loads((SCENARIOS / "pendulum_network.toml").read_text())
 raw["system"] = "nb_out/nb_pendulum"
 raw["output"]["t_final"] = 2.0
@@ -78,7 +78,7 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     for name in SHIPPED:
         item = ROOT / name
         if item.is_dir():
-            shutil.copytree(item, src / name,
+            shutil.copytree(item, src / name, symlinks=True,  # elsync/derive: a link, as in git
                             ignore=shutil.ignore_patterns("__pycache__", "_data", "*.egg-info"))
         else:
             shutil.copy2(item, src / name)
@@ -95,6 +95,11 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     _run([sys.executable, "-m", "pip", "--python", py, "install", "--quiet", "--no-deps",
           "--no-build-isolation", "--no-index", src], tmp_path, env)
     shutil.rmtree(src)  # nothing may be read from the source tree any more
+    # one package at the top level of site-packages, nothing else of ours
+    top = sorted(p.name for p in purelib.iterdir() if p.name != "_elsync_test_deps.pth")
+    assert [t for t in top if not t.endswith(".dist-info")] == ["elsync"], top
+    assert (purelib / "elsync" / "derive" / "codegen" / "golden.py").is_file()
+    assert (purelib / "elsync" / "runtime" / "csrc" / "config.def").is_file()
 
     user = tmp_path / "user"
     user.mkdir()
@@ -114,7 +119,7 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     assert sim[2:] == ["nb_pendulum", "5", "['th']", "['angle']", "True"], sim
     assert (tmp_path / "cache" / "elsync" / "runtime").is_dir()  # built outside the checkout
     assert package.startswith(str(purelib)), package  # the installed copy, not the checkout
-    assert Path(templates) == Path(purelib) / "derive" / "_data" / "templates"
+    assert Path(templates) == Path(purelib) / "elsync" / "derive" / "_data" / "templates"
     assert (Path(scenarios) / "paper_mu1.toml").is_file()
     assert sorted(p.name for p in (Path(scenarios).parent / "campaigns").glob("*.toml"))
     assert (Path(templates) / "system.c.jinja").is_file()

@@ -16,11 +16,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from derive import checkpoint
+from elsync.derive import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "generated" / "spacecraft"
-CMD = [sys.executable, "-m", "derive", "derive", "spacecraft"]
+CMD = [sys.executable, "-m", "elsync", "derive", "spacecraft"]
 # The checkpoints a run is killed at (derive.checkpoint).
 KILL_POINTS = [
     "stage:dynamics", "stage:regressor_M2M1", "stage:theorems (full)", "stage:theorems (masked)",

@@ -9,8 +9,8 @@ from fractions import Fraction
 
 import sympy as sp
 
-from derive.products import Products
-from derive.ring import Ring
+from elsync.derive.products import Products
+from elsync.derive.ring import Ring
 
 x, y, z, u = sp.symbols("x y z u", real=True)
 PRIME = 2147483629
@@ -47,7 +47,7 @@ def test_products_evaluate_like_the_expanded_sum() -> None:
 
 
 def test_term_by_term_residue_matches_the_vectorized_one() -> None:
-    from derive.evaluation import modular, modular_terms, residues
+    from elsync.derive.evaluation import modular, modular_terms, residues
 
     rng = random.Random(9)
     R = Ring()

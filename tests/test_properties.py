@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import properties
-from derive.errors import NotPositiveDefiniteError
-from derive.lagrange import Dynamics
-from derive.model import SystemSpec
+from elsync.derive import properties
+from elsync.derive.errors import NotPositiveDefiniteError
+from elsync.derive.lagrange import Dynamics
+from elsync.derive.model import SystemSpec
 
 
 @pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])

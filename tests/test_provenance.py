@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from derive import provenance
-from derive.provenance import Source, banner, combined_hash, input_hashes
+from elsync.derive import provenance
+from elsync.derive.provenance import Source, banner, combined_hash, input_hashes
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "generated" / "spacecraft" / "manifest.json"
@@ -106,7 +106,7 @@ def test_no_import_cycle_between_codegen_and_pipeline() -> None:
         n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module
     }
     assert "pipeline" not in imported and "provenance" in imported
-    for mod in ("derive.codegen", "derive.provenance", "derive.pipeline"):
+    for mod in ("elsync.derive.codegen", "elsync.derive.provenance", "elsync.derive.pipeline"):
         subprocess.run([sys.executable, "-c", f"import {mod}"], check=True, cwd=ROOT)
 
 

@@ -7,7 +7,7 @@ import json
 import sympy as sp
 from conftest import CHECK_NAMES
 
-from derive import report
+from elsync.derive import report
 
 KEYS = {"system", "q", "qd", "parameters", "lagrangian", "M", "C", "G", "regressors", "checks"}
 CHECKS = set(CHECK_NAMES)

@@ -9,10 +9,10 @@ from fractions import Fraction
 import pytest
 import sympy as sp
 
-from derive import certificate, lyapunov
-from derive.algebra import decide_zero, ring_identity
-from derive.certificate import Loop, gradient
-from derive.ring import BudgetExceeded, ExponentOverflow, Ring
+from elsync.derive import certificate, lyapunov
+from elsync.derive.algebra import decide_zero, ring_identity
+from elsync.derive.certificate import Loop, gradient
+from elsync.derive.ring import BudgetExceeded, ExponentOverflow, Ring
 
 x, y, z = sp.symbols("x y z", real=True)
 g = sp.Symbol("g", positive=True)
@@ -126,7 +126,7 @@ def test_placeholder_parts_are_sampled_not_proved(derived) -> None:
 def test_budget_reaches_derivation_json(derived, monkeypatch) -> None:
     """The work budget of an undecided theorem is data in derivation.json (and null when the
     check decided)."""
-    from derive import report
+    from elsync.derive import report
 
     der = derived("spacecraft")
     regs = {k: der.regressors[k] for k in ("M", "C", "G")}
@@ -154,7 +154,7 @@ def test_integer_coefficients_over_one_denominator() -> None:
     assert q.d == 1 and q.t == {1 << (8 * R.index[x]): 1}
     assert sp.expand(R.expr(a.scale(Fraction(3, 5))) - sp.Rational(3, 5) * (x / 2 + y / 3)) == 0
     assert (a - a).d == 1 and not (a - a)
-    from derive.polynomial import Poly
+    from elsync.derive.polynomial import Poly
 
     c = Poly.of(R, {0: Fraction(1, 4), 1: Fraction(1, 6)})
     assert c.d == 12 and c.t == {0: 3, 1: 2} and c.coeff(0) == Fraction(1, 4)
@@ -165,7 +165,7 @@ def test_symengine_conversion_keeps_assumptions_and_forms() -> None:
     their assumptions, on a large expression with a shared denominator."""
     import symengine as se
 
-    from derive.algebra import expand, from_symengine, to_symengine
+    from elsync.derive.algebra import expand, from_symengine, to_symengine
 
     J = sp.Symbol("J", positive=True)
     base = 1 + x**2 + y**2

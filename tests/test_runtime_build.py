@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime import build
+from elsync.runtime import build
 
 GEN = Path(__file__).resolve().parents[1] / "generated" / "spacecraft"
 

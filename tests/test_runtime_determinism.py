@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from runtime.scenario import load
-from runtime.simulate import simulate
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import simulate
 
 
 def test_two_runs_bit_identical() -> None:

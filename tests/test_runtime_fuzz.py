@@ -16,8 +16,8 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from derive.errors import ElsyncError
-from runtime.scenario import SCENARIOS, Scenario, from_dict, load
+from elsync.derive.errors import ElsyncError
+from elsync.runtime.scenario import SCENARIOS, Scenario, from_dict, load
 
 EXAMPLES = int(os.environ.get("ELSYNC_FUZZ_EXAMPLES", "80"))
 # `make test`: the same bounded examples every run (CI must not depend on the draw);

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 from test_runtime_output import short_raw, write_toml
 
-from runtime.cli import main
-from runtime.errors import RuntimeElsyncError, SystemNotFoundError
-from runtime.system import load_system, resolve
+from elsync.runtime.cli import main
+from elsync.runtime.errors import RuntimeElsyncError, SystemNotFoundError
+from elsync.runtime.system import load_system, resolve
 
 
 def hostile_folder(root: Path, mark: Path, layout: object | None = None) -> Path:

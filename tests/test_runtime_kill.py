@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from test_runtime_output import short_raw, write_toml
 
-from derive import checkpoint
-from runtime import publish
+from elsync.derive import checkpoint
+from elsync.runtime import publish
 
 # Checkpoints of runtime.output.write and runtime.publish (derive.checkpoint: the run stops
 # itself there, so the kill lands exactly there whatever the load), then plain delays after
@@ -32,7 +32,7 @@ def _run(scen: Path, cwd: Path, pause: str | None = None, delay: float | None = 
     env.pop(checkpoint.VARIABLE, None)
     if pause:
         env[checkpoint.VARIABLE] = pause
-    cmd = [sys.executable, "-m", "runtime", "simulate", str(scen), "--quiet"]
+    cmd = [sys.executable, "-m", "elsync", "simulate", str(scen), "--quiet"]
     if not figures:
         cmd.append("--no-figures")
     proc = subprocess.Popen(cmd, cwd=cwd, env=env, stderr=subprocess.PIPE, text=True)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.oracle import Oracle, simulate_oracle
-from runtime.scenario import load
-from runtime.simulate import initial_state, simulate
+from elsync.runtime.oracle import Oracle, simulate_oracle
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import initial_state, simulate
 
 # Fixed-step RK4 at dt = 1e-4 for 0.3 s through the saturated start: the same arithmetic in a
 # different order, so the runs agree to rounding growth. Tolerance on every state entry:
@@ -31,8 +31,8 @@ def test_rhs_matches_at_random_states(structure: str) -> None:
     sc = _structure("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}},
                     structure)
     rng = np.random.default_rng(1)
-    from runtime import native
-    from runtime.simulate import config
+    from elsync.runtime import native
+    from elsync.runtime.simulate import config
 
     lib = native.load("spacecraft")
     net = native.Network(lib, config(sc))
@@ -90,9 +90,9 @@ def test_fast_path_gate_sends_any_nonfinite_state_to_the_checked_api() -> None:
     checked API, which reports a library error; subnormal, signed-zero and large entries are
     finite and evaluate to the same bits through both paths. (y[0:2n], the unhedged reference
     model, is not a library input: a NaN there only reaches dy.)"""
-    from runtime import native
-    from runtime.errors import SimulationError
-    from runtime.simulate import config
+    from elsync.runtime import native
+    from elsync.runtime.errors import SimulationError
+    from elsync.runtime.simulate import config
 
     sc = load("paper_mu1", {"estimates": {"init": "truth_fraction", "fraction": 0.5}})
     lib = native.load("spacecraft")

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import pytest
 
-from runtime import publish
-from runtime.cli import main
-from runtime.errors import OutputError, ScenarioError
-from runtime.output import write
-from runtime.scenario import SCENARIOS, from_dict
-from runtime.simulate import simulate
+from elsync.runtime import publish
+from elsync.runtime.cli import main
+from elsync.runtime.errors import OutputError, ScenarioError
+from elsync.runtime.output import write
+from elsync.runtime.scenario import SCENARIOS, from_dict
+from elsync.runtime.simulate import simulate
 
 BASE = tomllib.loads((SCENARIOS / "paper_mu1.toml").read_text())
 FILES = {publish.MARKER, "metrics.json", "trajectories.npz"}
@@ -206,8 +206,8 @@ def test_estimates_bounded_equals_its_definition_on_random_states() -> None:
     before."""
     import numpy as np
 
-    from runtime.metrics import bounded
-    from runtime.simulate import Layout
+    from elsync.runtime.metrics import bounded
+    from elsync.runtime.simulate import Layout
 
     def extremes(y: np.ndarray) -> np.ndarray:
         """Per segment [0, cut), [cut, K): column max/min of the non-NaN entries and the sum of
@@ -257,9 +257,9 @@ def test_error_norms_equal_their_definition_bit_for_bit() -> None:
     unhedged reference; norm of the (q, qd) difference."""
     import numpy as np
 
-    from runtime.metrics import all_errors, errors
-    from runtime.scenario import load
-    from runtime.simulate import simulate
+    from elsync.runtime.metrics import all_errors, errors
+    from elsync.runtime.scenario import load
+    from elsync.runtime.simulate import simulate
 
     res = simulate(load("paper_mu1", {"output": {"t_final": 2.0}}))
     lay = res.layout

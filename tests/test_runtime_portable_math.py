@@ -14,8 +14,8 @@ import mpmath
 import numpy as np
 import pytest
 
-from derive.codegen.reference import _to_double
-from runtime import build
+from elsync.derive.codegen.reference import _to_double
+from elsync.runtime import build
 
 HARNESS = r"""
 #include "portable_math.h"

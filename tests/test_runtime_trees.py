@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.oracle import simulate_oracle
-from runtime.simulate import simulate
-from runtime.synthetic import paper_like
+from elsync.runtime.oracle import simulate_oracle
+from elsync.runtime.simulate import simulate
+from elsync.runtime.synthetic import paper_like
 
 
 def test_tree_shape() -> None:

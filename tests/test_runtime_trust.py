@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from runtime import build
-from runtime.errors import BuildError
+from elsync.runtime import build
+from elsync.runtime.errors import BuildError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = """
@@ -57,7 +57,7 @@ def _planted(tmp_path: Path) -> tuple[Path, Path]:
 
 
 def _run(*args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "runtime", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "elsync", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=600,
                           env={**os.environ, **(env or {})})
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from derive.errors import ElsyncError
-from runtime import errors as E
-from runtime.scenario import SCENARIOS, from_dict, load
+from elsync.derive.errors import ElsyncError
+from elsync.runtime import errors as E
+from elsync.runtime.scenario import SCENARIOS, from_dict, load
 
 BASE = tomllib.loads((SCENARIOS / "paper_mu1.toml").read_text())
 
@@ -96,7 +96,7 @@ def test_unknown_key_and_scenario(tmp_path: Path) -> None:
 
 
 def test_cli_rejection_writes_nothing(tmp_path: Path) -> None:
-    from runtime.cli import main
+    from elsync.runtime.cli import main
 
     raw = (SCENARIOS / "paper_mu1.toml").read_text().replace("[3, 6]]", "[3, 6], [4, 4]]")
     bad = tmp_path / "bad.toml"
@@ -157,7 +157,7 @@ def test_max_steps_integral_float_accepted() -> None:
     (b"system = \n", "not valid TOML"),
 ])
 def test_bad_files_typed(tmp_path: Path, content: bytes, what: str) -> None:
-    from runtime.cli import main
+    from elsync.runtime.cli import main
 
     f = tmp_path / "bad.toml"
     f.write_bytes(content)
@@ -169,7 +169,7 @@ def test_bad_files_typed(tmp_path: Path, content: bytes, what: str) -> None:
 
 def test_long_chain_and_wide_star_trees() -> None:
     """O(N) tree validation: a 16 000-agent chain (and a deep cycle is still named)."""
-    from runtime.graph import tree
+    from elsync.runtime.graph import tree
 
     n = 16_000
     edges = [[0, 1]] + [[k, k + 1] for k in range(1, n)]
@@ -187,7 +187,7 @@ def test_network_del_quiet_after_failed_create(monkeypatch) -> None:
 
     import numpy as np
 
-    from runtime import native
+    from elsync.runtime import native
 
     seen = []
     monkeypatch.setattr("sys.unraisablehook", lambda u: seen.append(u))

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime import native
-from runtime.campaign.evaluate import trajectory_hash
-from runtime.scenario import load
-from runtime.simulate import simulate
+from elsync.runtime import native
+from elsync.runtime.campaign.evaluate import trajectory_hash
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import simulate
 
 M = (1 << 64) - 1
 P1, P2, P3, P4, P5 = (0x9E3779B185EBCA87, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9,

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime import errors as E
-from runtime import native, simulate
-from runtime.cli import main
-from runtime.system import load_system
+from elsync.runtime import errors as E
+from elsync.runtime import native, simulate
+from elsync.runtime.cli import main
+from elsync.runtime.system import load_system
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLLOWER_GRAPH = [[0, 1], [0, 2], [1, 3], [2, 4]]  # the paper's shape: 2 leaders, 2 followers
@@ -33,7 +33,7 @@ SYNC_BOUND = 1e-2
 
 
 def _derive(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "derive", "derive", "planar_arm2", "--out",
+    return subprocess.run([sys.executable, "-m", "elsync", "derive", "planar_arm2", "--out",
                            str(out), *extra], cwd=ROOT, capture_output=True, text=True,
                           timeout=900)
 
@@ -90,7 +90,7 @@ def test_override_publishes_a_leaders_only_library(arm2_lib) -> None:
 def test_leader_kernels_back_to_back(arm2_lib, tmp_path: Path) -> None:
     """The published C against its golden vectors (CasADi outputs), bit for bit, every kernel;
     the archive's symbols (test_codegen_b2b also checks fresh vectors and the SymPy laws)."""
-    from derive.codegen.selftest import KernelLib, back_to_back, check_symbols, shared_object
+    from elsync.derive.codegen.selftest import KernelLib, back_to_back, check_symbols, shared_object
 
     folder, _ = arm2_lib
     lib = KernelLib(shared_object(folder, tmp_path / "k64.so", False), False)
@@ -125,7 +125,12 @@ def test_float_rule_of_the_pivots(arm2_lib, tmp_path: Path) -> None:
     there by construction; the full-scale rule failed planar_arm3's leaders-only library on
     them). A 1e-3 error on the positive-definite vectors is caught, the same error on the
     others is not a failure."""
-    from derive.codegen.selftest import KernelLib, back_to_back, float_failures, shared_object
+    from elsync.derive.codegen.selftest import (
+        KernelLib,
+        back_to_back,
+        float_failures,
+        shared_object,
+    )
 
     folder, _ = arm2_lib
     lib = KernelLib(shared_object(folder, tmp_path / "k64.so", False), False)

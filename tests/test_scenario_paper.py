@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from runtime.metrics import metrics
-from runtime.scenario import load
-from runtime.simulate import simulate
+from elsync.runtime.metrics import metrics
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import simulate
 
 SYNC = 1e-2
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,13 +91,13 @@ def test_metrics_keys(runs) -> None:
 
 def test_cli_writes_outputs(tmp_path: Path) -> None:
     out = tmp_path / "mu1"
-    proc = subprocess.run([sys.executable, "-m", "runtime", "simulate", "paper_mu1", "--quiet",
+    proc = subprocess.run([sys.executable, "-m", "elsync", "simulate", "paper_mu1", "--quiet",
                            "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     for f in ("states.png", "inputs_leaders.png", "inputs_followers.png", "errors.png",
               "trajectories.npz", "metrics.json"):
         assert (out / f).is_file(), f
     assert set(json.loads((out / "metrics.json").read_text())) == KEYS
-    listing = subprocess.run([sys.executable, "-m", "runtime", "scenarios"], cwd=ROOT,
+    listing = subprocess.run([sys.executable, "-m", "elsync", "scenarios"], cwd=ROOT,
                              capture_output=True, text=True, check=True).stdout.split()
     assert {"paper_mu1", "paper_mu100"} <= set(listing)

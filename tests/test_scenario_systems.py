@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime import errors as E
-from runtime.cli import main
-from runtime.metrics import metrics
-from runtime.scenario import SCENARIOS, load
-from runtime.simulate import simulate
-from runtime.system import registered
+from elsync.runtime import errors as E
+from elsync.runtime.cli import main
+from elsync.runtime.metrics import metrics
+from elsync.runtime.scenario import SCENARIOS, load
+from elsync.runtime.simulate import simulate
+from elsync.runtime.system import registered
 
 ROOT = Path(__file__).resolve().parents[1]
 SYNC = 1e-2
@@ -28,7 +28,7 @@ SYNC = 1e-2
 @pytest.fixture(scope="module")
 def pendulum(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen")
-    proc = subprocess.run([sys.executable, "-m", "derive", "derive", "pendulum", "--out",
+    proc = subprocess.run([sys.executable, "-m", "elsync", "derive", "pendulum", "--out",
                            str(out), "-q"], cwd=ROOT, capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr
@@ -80,7 +80,7 @@ def test_cli_generated_dir_and_labels(pendulum: Path, tmp_path: Path) -> None:
     m = json.loads((out / "metrics.json").read_text())
     assert m["system"] == "pendulum" and m["structure"] in ("full", "masked")
     assert (out / "states.png").is_file() and (out / "inputs_followers.png").is_file()
-    from runtime import plots
+    from elsync.runtime import plots
 
     short = {"output": {"t_final": 0.1}, "metrics": {"window": 0.1}}
     res = simulate(load("pendulum_network", short, generated=pendulum))
@@ -110,8 +110,7 @@ def test_pendulum_network_through_the_public_api(pendulum: Path) -> None:
     """runtime.simulate (the notebook API) returns an xarray Dataset of the whole network."""
     import xarray as xr
 
-    import runtime
-
+    from elsync import runtime
     ds = runtime.simulate("pendulum_network", generated=pendulum)
     assert isinstance(ds, xr.Dataset) and ds.attrs["system"] == "pendulum"
     assert ds.q.dims == ("time", "agent", "axis") and ds.sizes["agent"] == 5
@@ -128,8 +127,8 @@ def test_an_unproved_structure_is_refused_unless_opted_in() -> None:
     and runs it when `allow_unproved = true`, recording the checks in metrics.json."""
     import json
 
-    from runtime.errors import ScenarioError, UnprovedStructureError
-    from runtime.simulate import simulate
+    from elsync.runtime.errors import ScenarioError, UnprovedStructureError
+    from elsync.runtime.simulate import simulate
 
     gen = Path(__file__).resolve().parents[1] / "generated" / "spacecraft_full"
     lay = json.loads((gen / "layout.json").read_text())

@@ -8,15 +8,15 @@ import doctest
 import numpy as np
 import pytest
 
-import runtime
-import runtime.api
-from runtime.errors import RuntimeElsyncError
-from runtime.scenario import load
-from runtime.simulate import simulate as run
+import elsync.runtime.api  # noqa: F401 - the module of the doctest
+from elsync import runtime
+from elsync.runtime.errors import RuntimeElsyncError
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import simulate as run
 
 
 def test_docstring_example_runs() -> None:
-    res = doctest.testmod(runtime.api, verbose=False)
+    res = doctest.testmod(elsync.runtime.api, verbose=False)
     assert res.attempted >= 5 and res.failed == 0
 
 

@@ -15,13 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import kernel_libs
 
-from derive import pipeline
-from derive.codegen.selftest import KernelLib, back_to_back, float_failures, shared_object
-from runtime import errors as E
-from runtime.metrics import metrics
-from runtime.scenario import load
-from runtime.simulate import simulate
+from elsync.derive import pipeline
+from elsync.derive.codegen.selftest import KernelLib, back_to_back, float_failures
+from elsync.runtime import errors as E
+from elsync.runtime.metrics import metrics
+from elsync.runtime.scenario import load
+from elsync.runtime.simulate import simulate
 
 selftest_module = importlib.import_module("derive.codegen.selftest")
 NAME = "spacecraft_full"
@@ -40,9 +41,7 @@ def folder(published) -> Path:
 
 @pytest.fixture(scope="module")
 def libs(folder: Path, tmp_path_factory) -> tuple[KernelLib, KernelLib]:
-    build = tmp_path_factory.mktemp("full_so")
-    return (KernelLib(shared_object(folder, build / "k64.so", False), False),
-            KernelLib(shared_object(folder, build / "k32.so", True), True))
+    return kernel_libs(folder, tmp_path_factory.mktemp("full_so"))
 
 
 def test_report_and_layout_carry_the_scalar_lambda(folder: Path) -> None:
@@ -58,7 +57,7 @@ def test_report_and_layout_carry_the_scalar_lambda(folder: Path) -> None:
 
 
 def test_committed_tree_is_reproduced_byte_for_byte(folder: Path) -> None:
-    from derive import treecheck
+    from elsync.derive import treecheck
 
     committed = pipeline.ROOT / "generated" / NAME
     found = treecheck.compare(committed, folder)

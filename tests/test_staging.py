@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from derive import staging
-from derive.errors import OutputError
+from elsync.derive import staging
+from elsync.derive.errors import OutputError
 
 
 def _tree(folder: Path, tag: str, complete: bool = True) -> Path:
@@ -145,7 +145,7 @@ def test_set_aside_failed_replaces_only_its_own(tmp_path: Path) -> None:
 HOLD = """
 import sys, time
 from pathlib import Path
-from derive import staging
+from elsync.derive import staging
 with staging.lock(Path(sys.argv[1]), "s"):
     print("locked", flush=True)
     time.sleep(float(sys.argv[2]))

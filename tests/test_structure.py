@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import structure as st
-from derive.closedloop import FOLLOWER_BLOCKS, LEADER_BLOCKS
+from elsync.derive import structure as st
+from elsync.derive.closedloop import FOLLOWER_BLOCKS, LEADER_BLOCKS
 
 
 def test_names_and_typed_error() -> None:

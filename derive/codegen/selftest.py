@@ -43,6 +43,7 @@ import subprocess
 import tempfile
 import time
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -350,12 +351,15 @@ def float_clean(folder: Path) -> int:
     return count
 
 
-def selftest(folder: Path, casadi: Mapping[str, Any] | None = None) -> dict:
+def selftest(folder: Path, casadi: Mapping[str, Any] | None = None,
+             keep: Path | None = None) -> dict:
     """Compile (strict, double + float), check symbols, run the examples, compare golden vectors.
 
     Args:
         casadi: kernel name -> CasADi Function (the generator's own): every kernel is then also
             compared with CasADi's evaluation on this machine, bit for bit (not committed).
+        keep: a folder to keep the double and float shared objects in (``k64.so``,
+            ``k32.so``: tests load them instead of compiling the kernels again).
 
     Returns:
         Figures: seconds, vectors compared (0 ULP against the golden outputs of every kernel
@@ -370,7 +374,9 @@ def selftest(folder: Path, casadi: Mapping[str, Any] | None = None) -> dict:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix=f"{system}_selftest_") as tmp:
         build = Path(tmp)
-        _run(["make", "-s", "-C", str(folder), f"BUILD={build}", f"CC={_cc()}"], "compile", folder)
+        jobs = f"-j{min(4, os.cpu_count() or 1)}"  # the double and float objects in parallel
+        _run(["make", "-s", jobs, "-C", str(folder), f"BUILD={build}", f"CC={_cc()}"], "compile",
+             folder)
         checkpoint.reached("selftest:compiled")
         examples = {}
         for exe in ("example", "example_f32"):
@@ -381,8 +387,11 @@ def selftest(folder: Path, casadi: Mapping[str, Any] | None = None) -> dict:
         doubles = float_clean(folder)
         if doubles > 0:
             raise SelftestError(folder, "float", f"{doubles} double instructions in float build")
-        lib = KernelLib(shared_object(folder, build / "k64.so", False), False)
-        flib = KernelLib(shared_object(folder, build / "k32.so", True), True)
+        out = Path(keep) if keep is not None else build
+        with ThreadPoolExecutor(max_workers=2) as pool:  # two compilers at once
+            so64, so32 = pool.map(lambda single: shared_object(
+                folder, out / f"k{32 if single else 64}.so", single), (False, True))
+        lib, flib = KernelLib(so64, False), KernelLib(so32, True)
         checkpoint.reached("selftest:golden")
         b2b = back_to_back(folder, lib, flib, casadi)
         bad = float_failures(b2b, _nq(folder, system))

@@ -27,7 +27,7 @@ EMB = ROOT / "embedded"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pil_table  # noqa: E402
 
-from derive.codegen import toolchain  # noqa: E402
+from elsync.derive.codegen import toolchain  # noqa: E402
 
 ARM = "arm-none-eabi-"
 CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
@@ -410,8 +410,8 @@ _TRIPWIRE = """
 import sys
 sys.path.insert(0, sys.argv[1])
 from pathlib import Path
-from derive.codegen.errors import SelftestError
-from derive.codegen.selftest import KernelLib, back_to_back, shared_object
+from elsync.derive.codegen.errors import SelftestError
+from elsync.derive.codegen.selftest import KernelLib, back_to_back, shared_object
 folder, so = Path(sys.argv[2]), Path(sys.argv[3])
 lib = KernelLib(shared_object(folder, so, False, ["-ffast-math", sys.argv[4]]), False)
 try:

@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from derive.codegen import toolchain
+from elsync.derive.codegen import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 SOURCE = ROOT / "tests" / "c" / "fuzz_entry_points.c"

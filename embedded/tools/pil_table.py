@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.codegen import golden
+from elsync.derive.codegen import golden
 
 Rows = list[tuple[list[float], list[float]]]
 

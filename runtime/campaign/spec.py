@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from derive import resources
+from elsync.derive import resources
 
 from .. import scenario as scn
 from ..errors import RuntimeElsyncError

@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from derive import locks
+from elsync.derive import locks
 
 from .errors import StoreError
 from .spec import Campaign

@@ -1,0 +1,81 @@
+"""Whatever form a user writes a chain in, derivation and every check end in a result or a typed
+refusal, never a traceback (issue 23): point masses on planar chains of revolute and prismatic
+joints, absolute or relative angles, the Lagrangian expanded or not, random known lengths.
+The textbook double pendulum in absolute angles is a shipped system."""
+
+from __future__ import annotations
+
+import sympy as sp
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from elsync.derive.derivation import derive
+from elsync.derive.errors import ElsyncError
+from elsync.derive.model import spec_from_fields
+
+G = sp.Rational(981, 100)
+
+
+def chain(joints: list[str], absolute: bool, lengths: list[sp.Rational], form: str):
+    """The fields of a planar chain of point masses m_k (the unknown parameters, L is linear
+    in them): joint k revolute ('R', an angle) or prismatic ('P', a length along the previous
+    link's direction)."""
+    n = len(joints)
+    q = sp.symbols(f"q1:{n + 1}", real=True)
+    qd = sp.symbols(f"v1:{n + 1}", real=True)
+    m = sp.symbols(f"m1:{n + 1}", positive=True)
+    t = sp.Symbol("t", real=True)
+    x = y = sp.Integer(0)
+    heading = sp.Integer(0)
+    kinetic = potential = sp.Integer(0)
+    for k, kind in enumerate(joints):
+        qt = sp.Function(f"f{k}")(t)
+        if kind == "R":
+            heading = qt if absolute else heading + qt
+            x, y = x + lengths[k] * sp.cos(heading), y + lengths[k] * sp.sin(heading)
+        else:
+            x, y = x + qt * sp.cos(heading), y + qt * sp.sin(heading)
+        vx, vy = sp.diff(x, t), sp.diff(y, t)
+        kinetic += m[k] * (vx**2 + vy**2) / 2
+        potential += m[k] * G * y
+    subs = {}
+    for k in range(n):
+        f = sp.Function(f"f{k}")(t)
+        subs[sp.Derivative(f, t)] = qd[k]
+    lag = (kinetic - potential).subs(subs)
+    lag = lag.subs({sp.Function(f"f{k}")(t): q[k] for k in range(n)})
+    if form == "expanded":
+        lag = sp.expand_trig(sp.expand(lag))
+    elif form == "simplified":  # the textbook form: cos(q1 - q2), sin^2 + cos^2 = 1 used
+        lag = sp.collect(sp.expand(sp.trigsimp(sp.expand(lag))), list(m))
+    return {"DESCRIPTION": "generated chain", "q": q, "qd": qd, "parameters": m,
+            "lagrangian": lag, "nominal": {mk: 1 for mk in m}}
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(joints=st.lists(st.sampled_from("RP"), min_size=1, max_size=2), absolute=st.booleans(),
+       lengths=st.lists(st.integers(1, 4), min_size=2, max_size=2),
+       form=st.sampled_from(["raw", "expanded", "simplified"]))
+@example(joints=["R", "R"], absolute=True, lengths=[2, 2], form="simplified")  # cos(q1 - q2)
+@example(joints=["P", "R"], absolute=False, lengths=[2, 3], form="expanded")  # a cart pendulum
+def test_any_chain_derives_or_is_refused_typed(joints, absolute, lengths, form) -> None:
+    if "R" not in joints:
+        joints = [*joints, "R"]
+    fields = chain(joints, absolute, [sp.Rational(x, 2) for x in lengths] + [1, 1], form)
+    try:
+        spec = spec_from_fields("chain", **fields)
+        der = derive(spec)
+    except ElsyncError:
+        return  # a typed refusal naming the item is a valid answer
+    assert set(der.checks) and all(c.holds in (True, False, None) for c in der.checks.values())
+
+
+def test_the_double_pendulum_in_absolute_angles_derives(derived) -> None:
+    """sin/cos of a difference of coordinates (SymEngine writes sin(t1 - t2) as
+    -sin(-t1 + t2)): it crashed with an AttributeError before issue 23."""
+    der = derived("double_pendulum")
+    assert der.regressors["M"].exists and der.regressors["C"].exists
+    assert not der.regressors["M2M1"].exists  # det M mixes parameters and state
+    assert der.checks["M_symmetric"].holds is True
+    assert der.checks["skew_Mdot_minus_2C"].holds is True
