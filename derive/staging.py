@@ -18,6 +18,7 @@ leftover staging or old folder.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import secrets
@@ -112,27 +113,48 @@ def lock(root: Path, name: str, waiting: Callable[[str], None] | None = None) ->
         yield
 
 
-def recover(root: Path, name: str) -> list[str]:
-    """Undo what an interrupted run left (call under :func:`lock`); returns what was done.
+def leftovers(target: Path, kinds: tuple[str, ...]) -> list[Path]:
+    """The temp folders ``.<name>.<kind>-*`` beside ``target`` (real folders only), sorted."""
+    target = Path(target)
+    pre = tuple(f".{target.name}.{k}-" for k in kinds)
+    try:
+        return sorted(p for p in target.parent.iterdir()
+                      if p.name.startswith(pre) and p.is_dir() and not p.is_symlink())
+    except OSError:
+        return []
 
-    A missing published tree with a complete tree aside (an interrupted publish) gets it back;
-    every other staging or old folder of ``name`` is removed.
-    """
-    root, done = Path(root), []
-    target = root / name
-    leftovers = _leftovers(root, name)
+
+def recover_target(target: Path, kinds: tuple[str, ...], restorable: Callable[[Path], bool],
+                   removable: Callable[[Path], bool]) -> list[str]:
+    """The one recovery of elsync's publishers (derive, simulate; call under the lock): when
+    ``target`` is missing and a tree was left aside by an interrupted swap (``.<name>.old-*``,
+    ``restorable``), it is put back; every other leftover of ``kinds`` that is ``removable``
+    (elsync's) is deleted. Returns what was done."""
+    target, done = Path(target), []
+    found = leftovers(target, kinds)
     if not target.exists():
-        for old in (p for p in leftovers if p.name.startswith(f".{name}.old-")):
-            data = read_manifest(old)
-            if data is not None and data.get("complete", True) is True:
+        for old in reversed([p for p in found if p.name.startswith(f".{target.name}.old-")]):
+            if restorable(old):
                 old.rename(target)
-                leftovers.remove(old)
+                found.remove(old)
                 done.append(f"restored {target} from an interrupted publish")
                 break
-    for p in leftovers:
-        shutil.rmtree(p, ignore_errors=True)
-        done.append(f"removed stale {p.name}")
+    for p in found:
+        if removable(p):
+            shutil.rmtree(p, ignore_errors=True)
+            done.append(f"removed stale {p.name}")
     return done
+
+
+def recover(root: Path, name: str) -> list[str]:
+    """Undo what an interrupted ``elsync derive`` left (call under :func:`lock`): a complete
+    tree aside (its manifest says so) comes back when the published one is missing; every
+    other staging, old or trash folder of ``name`` is removed (:func:`recover_target`)."""
+    def complete(old: Path) -> bool:
+        data = read_manifest(old)
+        return data is not None and data.get("complete", True) is True
+
+    return recover_target(Path(root) / name, LEFTOVER_KINDS, complete, lambda p: True)
 
 
 def new_staging(root: Path, name: str) -> Path:
@@ -174,24 +196,51 @@ def carry_over(target: Path, staging: Path) -> list[Path]:
     return kept
 
 
-def publish(staging: Path, target: Path) -> None:
-    """Replace ``target`` by the complete tree ``staging`` in one step (rename aside, rename in,
-    delete the old tree)."""
-    staging, target = Path(staging), Path(target)
+def swap(new: Path, target: Path) -> None:
+    """The one publishing step of elsync (derive and simulate; call under the lock): flush the
+    complete tree ``new``, rename ``target`` aside, rename ``new`` in, delete the old tree. A kill
+    at any moment leaves the old or the new tree (:func:`recover_target` finishes the job); the
+    checkpoints ``publish:aside`` and ``publish:swapped`` are where the kill tests stop it."""
+    new, target = Path(new), Path(target)
+    _fsync_tree(new)
     old = None
     if target.exists():
         old = target.with_name(f".{target.name}.old-{secrets.token_hex(4)}")
         target.rename(old)
         checkpoint.reached("publish:aside")
     try:
-        staging.rename(target)
+        new.rename(target)
     except OSError:
         if old is not None:
             old.rename(target)
         raise
+    _fsync_dir(target.parent)
     if old is not None:
         checkpoint.reached("publish:swapped")
         shutil.rmtree(old, ignore_errors=True)
+
+
+def publish(staging: Path, target: Path) -> None:
+    """Replace ``target`` by the complete tree ``staging`` in one step (:func:`swap`)."""
+    swap(staging, target)
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _fsync_tree(folder: Path) -> None:
+    """Every file of ``folder`` and the folder itself on disk before the rename."""
+    for f in Path(folder).rglob("*"):
+        if f.is_file() and not f.is_symlink():
+            with contextlib.suppress(OSError), f.open("rb") as fh:
+                os.fsync(fh.fileno())
+    _fsync_dir(folder)
 
 
 def set_aside_failed(staging: Path, root: Path, name: str) -> Path | None:

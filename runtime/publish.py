@@ -20,12 +20,11 @@ import contextlib
 import errno
 import json
 import os
-import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from elsync.derive import checkpoint, locks, ownership
+from elsync.derive import locks, ownership, staging
 
 from .errors import OutputError
 
@@ -118,38 +117,12 @@ def locked(target: Path) -> Iterator[None]:
         held.__exit__(None, None, None)
 
 
-def _leftovers(target: Path, kind: str) -> list[Path]:
-    pre = f".{target.name}.{kind}-"
-    try:
-        return sorted(p for p in target.parent.iterdir()
-                      if p.name.startswith(pre) and p.is_dir() and not p.is_symlink())
-    except OSError:
-        return []
-
-
 def recover(target: Path) -> list[str]:
     """Call with the lock held. Restore a complete old tree a killed publish left aside (when
     the target is missing), delete stale ``.new-*`` / ``.old-*`` folders that are elsync's
-    (marked or empty). Returns what was done (for the log)."""
-    done = []
-    olds = [p for p in _leftovers(target, "old") if is_marked(p)]
-    if not target.exists() and olds:
-        os.rename(olds[-1], target)
-        done.append(f"restored {target.name} from {olds[-1].name}")
-    for p in _leftovers(target, "new") + _leftovers(target, "old"):
-        if p.exists() and (is_marked(p) or _empty(p)):
-            shutil.rmtree(p, ignore_errors=True)
-            done.append(f"removed stale {p.name}")
-    return done
-
-
-def _fsync_dir(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+    (marked or empty): :func:`derive.staging.recover_target`. Returns what was done."""
+    return staging.recover_target(target, ("new", "old"), is_marked,
+                                  lambda p: is_marked(p) or _empty(p))
 
 
 def new_tree(target: Path, kind: str = "run") -> Path:
@@ -176,22 +149,7 @@ def swap_in(tmp: Path, target: Path) -> None:
                               "since), and the new run writes a file of that name: move it "
                               "away; nothing was replaced")
     (tmp / MARKER).write_text(marker_text(str(doc.get("kind", "run")), written))
-    for f in tmp.rglob("*"):
-        if f.is_file() and not f.is_symlink():
-            with contextlib.suppress(OSError), f.open("rb") as fh:
-                os.fsync(fh.fileno())
-    _fsync_dir(tmp)
-    old = None
-    if target.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-        os.rmdir(old)
-        os.rename(target, old)
-        checkpoint.reached("publish:aside")
-    os.rename(tmp, target)
-    _fsync_dir(target.parent)
-    checkpoint.reached("publish:swapped")
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    staging.swap(tmp, target)
 
 
 def os_error(target: Path, exc: OSError) -> OutputError:
