@@ -29,7 +29,7 @@ from elsync.derive import systems
 from elsync.derive.codegen import generate, golden
 from elsync.derive.codegen.laws import build
 from elsync.derive.derivation import derive
-from elsync.derive.structure import STRUCTURES
+from elsync.derive.regressors.structure import STRUCTURES
 
 C_MAIN = r"""
 #include <stdio.h>
@@ -138,7 +138,7 @@ def program(system: str, laws, calls: int) -> str:
             bind.append(f"    res[{j}] = out_{entry}_{j};")
         body.append(KERNEL % {"system": system, "k": f.name(), "entry": entry,
                               "bind": "\n".join(bind)})
-    tags = ", ".join(f"\"{s}\"" for s in STRUCTURES)  # in code order (derive.structure)
+    tags = ", ".join(f"\"{s}\"" for s in STRUCTURES)  # in code order (derive.regressors.structure)
     body.append(STEP % {"system": system, "S": system.upper(), "tags": tags})
     return C_MAIN % {"system": system, "data": "\n".join(data), "body": "".join(body),
                      "calls": calls}

@@ -35,7 +35,7 @@ import json, sys, time
 from elsync.derive import structure
 from elsync.derive import systems
 from elsync.derive.derivation import derive
-from elsync.derive.model import spec_from_fields
+from elsync.derive.mechanics.model import spec_from_fields
 from elsync.derive.systems._planar_arm import planar_arm_physical
 
 name = sys.argv[1]
@@ -69,7 +69,7 @@ out = {
 # Building the regressors (own, then cross-agent with M_i^-1) happens before their checks: split
 # it by timing the own M, C, G factorization again (not cached; the inverse M_i^-1 is, so the
 # cross-agent part is the rest).
-from elsync.derive.regressor import try_factorize
+from elsync.derive.regressors.regressor import try_factorize
 t = time.perf_counter()
 for key in ("M", "C", "G"):
     try_factorize(key, getattr(d.dynamics, key), spec.parameters)

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable
 
     from .derivation import Derivation
-    from .model import SystemSpec
+    from .mechanics.model import SystemSpec
 
 
 def System(  # noqa: N802 - a constructor-like factory
@@ -64,19 +64,20 @@ def System(  # noqa: N802 - a constructor-like factory
         nominal: a valid value for every parameter (SI units).
         physical_parameters, physical_nominal: instead of ``parameters`` / ``nominal``: the
             physical parameters L is written in and their values; regrouped into base
-            parameters (``derive/base_parameters.py``; the spec's ``physical`` keeps the map).
+            parameters (``derive/regressors/base_parameters.py``; the spec's ``physical`` keeps the
+            map).
         kind: "lagrangian" or "euler_poincare".
         description: one line.
         labels, units: ``{"q": [n strings], "qd": [n strings]}`` (defaults q_k / qd_k and "").
         lambda_form: the form of the K_tau gain Lambda the proofs and the library use:
             "diagonal" (diag(lambda_k), the paper) or "scalar" (lambda I); see
-            ``derive/gain_form.py``.
+            ``derive/mechanics/gain_form.py``.
 
     Raises:
         SystemNameError, SystemDefinitionError, NotLinearInParametersError: naming the
             offending field or term.
     """
-    from .model import spec_from_fields
+    from .mechanics.model import spec_from_fields
 
     given = {"parameters": parameters, "nominal": nominal, "lagrangian": lagrangian,
              "physical_parameters": physical_parameters, "physical_nominal": physical_nominal}
@@ -92,7 +93,7 @@ def derive(
     """Derive M, C, G, the regressors and every named check of ``system`` (a :func:`System`, a
     registered name or a system module file). Pure: writes nothing."""
     from .derivation import derive as _derive
-    from .model import SystemSpec
+    from .mechanics.model import SystemSpec
     from .systems import load
 
     spec = system if isinstance(system, SystemSpec) else load(system)

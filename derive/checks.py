@@ -1,8 +1,8 @@
 """The registry of named checks: one entry per check, the one home of what a check is.
 
 Each :class:`CheckSpec` declares the check's name (the ``derivation.json`` key), whether code
-generation requires it, whether it runs per estimate structure (:mod:`derive.structure`), the
-note shown beside it, the one-line fix printed under a failed required check when a known one
+generation requires it, whether it runs per estimate structure (:mod:`derive.regressors.structure`),
+the note shown beside it, the one-line fix printed under a failed required check when a known one
 exists, and how it is computed. The derivation runs the registry in order; the report, the
 command line's table and the pipeline's refusal read it; the tests read it too.
 
@@ -114,7 +114,7 @@ def _cross_fix(der: Derivation) -> str | None:
 
 
 def _props(name: str) -> Callable[[Context], Any]:
-    from . import properties
+    from .mechanics import properties
 
     return lambda c: getattr(properties, name)(c.dyn)
 
@@ -133,7 +133,7 @@ def _cross(k: str) -> Callable[[Context], Any]:
 
 def _matching(name: str, *agents: str) -> Callable[[Context], Any]:
     def run(c: Context) -> Any:
-        from . import matching
+        from .proofs import matching
 
         return getattr(matching, name)(*(getattr(c, a) for a in agents))
     return run

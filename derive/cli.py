@@ -117,7 +117,7 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
     _table(outcome)
     der = outcome.derivation
     if der is not None:
-        from .base_parameters import identifiability
+        from .regressors.base_parameters import identifiability
 
         idf = identifiability(der.spec.lagrangian, tuple(der.spec.parameters))
         for h in idf.hidden:

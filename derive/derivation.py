@@ -15,13 +15,13 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from . import checks as checks_registry
-from . import cross_form, cross_proof, lyapunov
-from . import structure as st
-from .agent import Agent, agent, cross_terms
-from .algebra import Decision, decide_matrix_zero
-from .lagrange import Dynamics, dynamics
-from .model import SystemSpec
-from .regressor import Regressor, not_separable, product_pole_certificate, try_factorize
+from .exact.algebra import Decision, decide_matrix_zero
+from .mechanics.agent import Agent, agent, cross_terms
+from .mechanics.lagrange import Dynamics, dynamics
+from .mechanics.model import SystemSpec
+from .proofs import cross_form, cross_proof, lyapunov
+from .regressors import structure as st
+from .regressors.regressor import Regressor, not_separable, product_pole_certificate, try_factorize
 
 # The registry (derive.checks) is the one home of the check names and their properties.
 REQUIRED = checks_registry.REQUIRED
@@ -29,9 +29,10 @@ STRUCTURE_CHECKS = checks_registry.STRUCTURE_CHECKS
 # Above this size (count_ops of M times that of adj M) cross-agent forms are not expanded.
 CROSS_EXPANSION_BUDGET = 2_000_000
 # Theorem 2's closed loop is formed only when the cross-agent phi hold at most this many terms
-# expanded, in all: the MRP spacecraft's (about 330 000, formed in the ring by derive.cross_form)
-# made the follower's Lyapunov identity grow past 24 GB before its term-product budget stopped
-# it. Over it Theorem 2 is decided from its weight part (as without the forms).
+# expanded, in all: the MRP spacecraft's (about 330 000, formed in the ring by
+# derive.proofs.cross_form) made the follower's Lyapunov identity grow past 24 GB before its
+# term-product budget stopped it. Over it Theorem 2 is decided from its weight part (as without the
+# forms).
 THEOREM_2_PHI_BUDGET = 20_000
 
 
@@ -60,7 +61,8 @@ class Derivation:
         leader, follower: the agent copies (suffix _i, _j) used by cross-agent terms.
         regressors: "M", "C", "G" (own symbols) and "M2M1", "M2M1C1", "M2M1G1" (i, j symbols).
         checks: name -> Check, in a fixed order; the structure-dependent ones
-            (:data:`STRUCTURE_CHECKS`) for the default structure ``derive.structure.DEFAULT``.
+            (:data:`STRUCTURE_CHECKS`) for the default structure
+            ``derive.regressors.structure.DEFAULT``.
         structures: structure name -> {name -> Check} of the :data:`STRUCTURE_CHECKS` under that
             estimate structure (``structures[DEFAULT][n] is checks[n]``).
     """
@@ -139,10 +141,10 @@ def _cross_regressors(
     leader: Agent, follower: Agent
 ) -> tuple[dict[str, Regressor], dict[str, Callable[[], Decision]]]:
     """M2M1, M2M1C1, M2M1G1 and the checks ``regressor_<name>`` of each: existence decided
-    first at exact points (:func:`derive.regressor.not_separable`); when det M_i is a parameter
-    monomial times a state factor, formed in the ring (:mod:`derive.cross_form`, under its work
-    budget); otherwise expanded in SymPy (:func:`derive.agent.cross_terms`) only within
-    ``CROSS_EXPANSION_BUDGET``."""
+    first at exact points (:func:`derive.regressors.regressor.not_separable`); when det M_i is a
+    parameter monomial times a state factor, formed in the ring (:mod:`derive.proofs.cross_form`,
+    under its work budget); otherwise expanded in SymPy (:func:`derive.mechanics.agent.cross_terms`)
+    only within ``CROSS_EXPANSION_BUDGET``."""
     params = leader.parameters + follower.parameters
     A, d = leader.inverse()
 
@@ -282,7 +284,7 @@ def _theorems(
 ) -> dict[str, Check]:
     """The :data:`STRUCTURE_CHECKS` under one estimate structure (each pair from one
     computation: the theorem without the injection is the injection-free part), with Lambda of
-    the system's form (``SystemSpec.lambda_form``, :mod:`derive.gain_form`)."""
+    the system's form (``SystemSpec.lambda_form``, :mod:`derive.mechanics.gain_form`)."""
     out: dict[str, Check] = {}
 
     def pair(names: tuple[str, str], fn: Callable) -> None:

@@ -1,10 +1,10 @@
 """The main job for one system: derive -> prove -> report -> generate C -> compile -> self-test,
 published as one complete tree ``<out>/<system>/``.
 
-Inputs are hashed (:mod:`derive.provenance`); when the manifest of the published tree says the
-run completed, records the same inputs and every listed output is intact, nothing is redone.
+Inputs are hashed (:mod:`derive.publish.provenance`); when the manifest of the published tree says
+the run completed, records the same inputs and every listed output is intact, nothing is redone.
 Every run builds a complete tree in a staging folder and publishes it in one step
-(:mod:`derive.staging`); a run that fails or is killed leaves the previous tree as it was.
+(:mod:`derive.publish.staging`); a run that fails or is killed leaves the previous tree as it was.
 """
 
 from __future__ import annotations
@@ -18,17 +18,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import checkpoint, checks, report, staging, systems
+from . import checks, report, systems
 from .derivation import REQUIRED, Derivation, derive
-from .errors import (
-    ChecksFailedError,
-    ElsyncError,
-    OutputError,
-    RunFailedError,
-    SystemNameError,
-)
-from .model import SystemSpec
-from .provenance import (
+from .errors import ChecksFailedError, ElsyncError, OutputError, RunFailedError, SystemNameError
+from .mechanics.model import SystemSpec
+from .publish import checkpoint, staging
+from .publish.provenance import (
     Source,
     banner,
     combined_hash,

@@ -7,18 +7,18 @@ existence not settled within the budget; phi null with phi_terms set: a form of 
 MAX_REPORT_TERMS terms expanded, not written), checks (name -> holds, residual, why, witness,
 budget, parts, required, note; budget: null, or {max_work, reached} in term products when an
 undecided check was stopped by its deterministic work budget), structures, lambda_form (the
-form of the K_tau gain Lambda, :mod:`derive.gain_form`) and base_parameters (null, or for a system
-written in physical parameters the regrouping of
-:meth:`derive.base_parameters.BaseParameters.document`: physical and base names, each base
-parameter as text, LaTeX and polynomial terms, the physical nominal values and the base
+form of the K_tau gain Lambda, :mod:`derive.mechanics.gain_form`) and base_parameters (null, or for
+a system written in physical parameters the regrouping of
+:meth:`derive.regressors.base_parameters.BaseParameters.document`: physical and base names, each
+base parameter as text, LaTeX and polynomial terms, the physical nominal values and the base
 nominal values they map to).
 
-Estimate structures (:mod:`derive.structure`): ``checks[name]`` is the result under the default
-structure ("full"), so ``checks[name]["holds"]`` keeps its meaning. Each structure-dependent check
-(``derive.derivation.STRUCTURE_CHECKS``) also carries ``checks[name]["structures"]``: structure
-name -> {holds, residual, why, witness, budget, parts} (the "full" entry repeats the top level). The
-top-level ``structures`` object gives ``default``, ``names`` (in order), per structure the
-``masks`` (block key -> n x m 0/1 rows, leader and follower blocks, for the regressors that
+Estimate structures (:mod:`derive.regressors.structure`): ``checks[name]`` is the result under the
+default structure ("full"), so ``checks[name]["holds"]`` keeps its meaning. Each structure-dependent
+check (``derive.derivation.STRUCTURE_CHECKS``) also carries ``checks[name]["structures"]``:
+structure name -> {holds, residual, why, witness, budget, parts} (the "full" entry repeats the top
+level). The top-level ``structures`` object gives ``default``, ``names`` (in order), per structure
+the ``masks`` (block key -> n x m 0/1 rows, leader and follower blocks, for the regressors that
 exist) and ``failed`` (the required checks that do not hold under it; code generation refuses a
 structure whose list is not empty unless overridden). The output is deterministic: no times, no
 paths.
@@ -32,12 +32,12 @@ from typing import Any
 import sympy as sp
 
 from . import checks as checks_registry
-from . import closedloop as cl
-from . import gain_form
-from . import structure as st
-from .algebra import Decision
-from .base_parameters import identifiability
 from .derivation import REQUIRED, STRUCTURE_CHECKS, Derivation
+from .exact.algebra import Decision
+from .mechanics import gain_form
+from .proofs import closedloop as cl
+from .regressors import structure as st
+from .regressors.base_parameters import identifiability
 
 MAX_TEXT = 4000  # residual strings longer than this are summarised
 MAX_LATEX = 3000
@@ -230,8 +230,8 @@ def _base_parameters_md(der: Derivation) -> list[str]:
         "",
         f"The Lagrangian is written in {len(bp.physical)} physical parameters ({phys}) and "
         f"regrouped into {len(bp.base)} base parameters that enter it linearly "
-        "(`derive/base_parameters.py`; no smaller linear regrouping exists over its state "
-        "monomials). Scenarios may give an agent's parameters in either form.",
+        "(`derive/regressors/base_parameters.py`; no smaller linear regrouping exists over its "
+        "state monomials). Scenarios may give an agent's parameters in either form.",
         "",
         "| base | expression | plain text | nominal |",
         "|---|---|---|---|",

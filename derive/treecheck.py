@@ -1,8 +1,8 @@
 """Is a committed tree current? Regenerate it and say, per differing file, why it differs.
 
 Two trees of one system built from the same inputs (the manifest's ``input_hash``: the code,
-templates, system module and pinned versions, :mod:`derive.provenance`) must be byte-identical
-on any host (docs/codegen.md). So a difference is one of:
+templates, system module and pinned versions, :mod:`derive.publish.provenance`) must be
+byte-identical on any host (docs/codegen.md). So a difference is one of:
 
 - ``stale``: the inputs differ (the code changed since the tree was written): run
   ``make update-generated``;
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ChecksFailedError, OutputError
-from .provenance import read_manifest
+from .publish.provenance import read_manifest
 
 __all__ = ["Finding", "compare", "check", "regenerate", "report"]
 

@@ -42,7 +42,7 @@ if TYPE_CHECKING:
     import xarray as xr
 
     from .derive.derivation import Derivation
-    from .derive.model import SystemSpec
+    from .derive.mechanics.model import SystemSpec
 
 __all__ = ["System", "derive", "generate", "simulate", "systems", "__version__"]
 

@@ -132,8 +132,8 @@ class UnprovedStructureError(ScenarioError):
 
 class GainFormError(ParameterError):
     """``gains.Lambda`` is not admitted by the system's Lambda form (layout.json
-    ``gains[lambda].form``, derive/gain_form.py): e.g. differing entries for a system proved
-    only for Lambda = lambda I."""
+    ``gains[lambda].form``, derive/mechanics/gain_form.py): e.g. differing entries for a system
+    proved only for Lambda = lambda I."""
 
 
 class SystemNotFoundError(RuntimeElsyncError):

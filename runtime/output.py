@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from elsync.derive import checkpoint
+from elsync.derive.publish import checkpoint
 
 from . import plots, publish
 from .metrics import metrics

@@ -1,6 +1,6 @@
 """Physical parameters of a generated system: the base-parameter map of its ``layout.json``.
 
-A system written in physical parameters (``derive/base_parameters.py``) records in
+A system written in physical parameters (``derive/regressors/base_parameters.py``) records in
 ``layout.json`` under ``physical_parameters`` each base parameter theta_k as a polynomial in the
 physical ones: ``terms[theta_k] = [{"coeff": "p/q", "powers": {name: integer exponent}}]``. A
 scenario agent may give its physical values instead of the base ones; they are mapped here.

@@ -1,9 +1,9 @@
 """Own what you delete, publish whole or not at all: elsync's output folders.
 
 Every folder the runtime writes carries a marker file (:data:`MARKER`: ``tool``, ``kind`` and
-``files``, the SHA-256 of every file the run wrote; :mod:`derive.ownership`, the design derive
-and campaigns share). A folder is (re)placed only when it does not exist, is empty, or carries
-the marker; anything else is refused with an OutputError naming the path. Replacing a marked
+``files``, the SHA-256 of every file the run wrote; :mod:`derive.publish.ownership`, the design
+derive and campaigns share). A folder is (re)placed only when it does not exist, is empty, or
+carries the marker; anything else is refused with an OutputError naming the path. Replacing a marked
 folder carries every file the marker does not list with its hash (the user's) into the new
 tree, or refuses when the new tree writes a file of that name: nothing of the user's is
 deleted. A new tree is built next to its target in ``.<name>.new-<id>`` and published in one
@@ -24,7 +24,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from elsync.derive import locks, ownership, staging
+from elsync.derive.publish import locks, ownership, staging
 
 from .errors import OutputError
 
@@ -102,8 +102,8 @@ def inside(path: Path, root: Path) -> Path:
 
 @contextlib.contextmanager
 def locked(target: Path) -> Iterator[None]:
-    """The output lock of ``target`` (:func:`derive.locks.exclusive`: ``.<name>.lock`` next to
-    it, naming its holder; blocks while another run holds it)."""
+    """The output lock of ``target`` (:func:`derive.publish.locks.exclusive`: ``.<name>.lock`` next
+    to it, naming its holder; blocks while another run holds it)."""
     held = locks.exclusive(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -120,7 +120,7 @@ def locked(target: Path) -> Iterator[None]:
 def recover(target: Path) -> list[str]:
     """Call with the lock held. Restore a complete old tree a killed publish left aside (when
     the target is missing), delete stale ``.new-*`` / ``.old-*`` folders that are elsync's
-    (marked or empty): :func:`derive.staging.recover_target`. Returns what was done."""
+    (marked or empty): :func:`derive.publish.staging.recover_target`. Returns what was done."""
     return staging.recover_target(target, ("new", "old"), is_marked,
                                   lambda p: is_marked(p) or _empty(p))
 
@@ -138,7 +138,7 @@ def new_tree(target: Path, kind: str = "run") -> Path:
 def swap_in(tmp: Path, target: Path) -> None:
     """Call with the lock held: publish the complete tree ``tmp`` as ``target`` (rename the old
     tree aside, rename the new one in, delete the old one; the checkpoints ``publish:aside`` and
-    ``publish:swapped`` of :mod:`derive.checkpoint` are where the kill tests stop it)."""
+    ``publish:swapped`` of :mod:`derive.publish.checkpoint` are where the kill tests stop it)."""
     check_target(target)  # re-checked under the lock: still new, empty or ours
     doc = ownership.read(tmp / MARKER) or {}
     written = ownership.files_of(tmp, (MARKER,))  # the run's files, before any carried over

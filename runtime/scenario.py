@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from elsync.derive.gain_form import violation as lambda_violation
+from elsync.derive.mechanics.gain_form import violation as lambda_violation
 from elsync.derive.resources import SCENARIOS
 
 from . import fields as F

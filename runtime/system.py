@@ -58,7 +58,8 @@ class SystemInfo:
         agent may give its physical values), else None.
         unproved: (structure, failing required checks) pairs from layout.json ``unproved``.
         lambda_form: the form of the K_tau gain Lambda the system is proved for (layout.json
-        ``gains[lambda].form``, derive/gain_form.py; "diagonal" when a layout has no form).
+        ``gains[lambda].form``, derive/mechanics/gain_form.py; "diagonal" when a layout has no
+        form).
         gain_row: (member, size) of the library's gains then limits structs, in order (the
         runtime's gain row, layout.json ``gains`` and ``limits``).
         follower_missing / follower_reason: a leaders-only library (layout.json ``"follower":
@@ -433,7 +434,7 @@ def _unproved(folder: Path, d: Any,
 
 def _lambda_form(folder: Path, gains: Any) -> str:
     """``form`` of the ``lambda`` entry of layout.json ``gains`` (absent: "diagonal")."""
-    from elsync.derive.gain_form import DEFAULT, FORMS
+    from elsync.derive.mechanics.gain_form import DEFAULT, FORMS
 
     entry = next((g for g in gains if isinstance(g, dict) and g.get("name") == "lambda"),
                  None) if isinstance(gains, list) else None

@@ -14,7 +14,7 @@ import pytest
 
 from elsync.derive import systems
 from elsync.derive.derivation import Derivation, derive
-from elsync.derive.lagrange import Dynamics, dynamics
+from elsync.derive.mechanics.lagrange import Dynamics, dynamics
 
 # The check names of the derivation.json contract (issue 2), kept independent of derive/.
 CHECK_NAMES = (

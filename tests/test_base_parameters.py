@@ -1,15 +1,15 @@
-"""Base-parameter regrouping (derive/base_parameters.py): oracles and bad input."""
+"""Base-parameter regrouping (derive/regressors/base_parameters.py): oracles and bad input."""
 
 from __future__ import annotations
 
 import pytest
 import sympy as sp
 
-from elsync.derive.base_parameters import regroup, trig_normal
 from elsync.derive.errors import NotLinearInParametersError
-from elsync.derive.lagrange import dynamics
-from elsync.derive.model import spec_from_fields
-from elsync.derive.regressor import factorize
+from elsync.derive.mechanics.lagrange import dynamics
+from elsync.derive.mechanics.model import spec_from_fields
+from elsync.derive.regressors.base_parameters import regroup, trig_normal
+from elsync.derive.regressors.regressor import factorize
 from elsync.derive.systems._planar_arm import planar_arm_physical
 
 
@@ -118,8 +118,8 @@ def test_document_terms_reproduce_the_expressions() -> None:
 def test_physical_module_fields_are_validated() -> None:
     from types import SimpleNamespace
 
-    from elsync.derive.base_parameters import from_module
     from elsync.derive.errors import SystemDefinitionError
+    from elsync.derive.regressors.base_parameters import from_module
 
     f = planar_arm_physical(1)
     good = dict(physical_parameters=f["physical_parameters"], lagrangian=f["lagrangian"],
@@ -186,7 +186,7 @@ def test_parameters_given_directly_are_checked_for_identifiability() -> None:
     both weigh g sin(q1), so (dI_1, dh_1, dm_2) = (1, 2, -4) leaves L unchanged; the report
     and the command line say so."""
     from elsync.derive import systems
-    from elsync.derive.base_parameters import identifiability
+    from elsync.derive.regressors.base_parameters import identifiability
 
     spec = systems.load("planar_arm2")
     idf = identifiability(spec.lagrangian, tuple(spec.parameters))

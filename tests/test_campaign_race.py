@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from elsync.derive import locks
+from elsync.derive.publish import locks
 from elsync.runtime.campaign.store import DIGEST
 
 CAMP = """

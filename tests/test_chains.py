@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from elsync.derive.derivation import derive
 from elsync.derive.errors import ElsyncError
-from elsync.derive.model import spec_from_fields
+from elsync.derive.mechanics.model import spec_from_fields
 
 G = sp.Rational(981, 100)
 

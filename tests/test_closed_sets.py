@@ -1,7 +1,7 @@
 """Each closed set has one home and crosses the language boundary as data (issue 20): the
-estimate structures (derive/structure.py -> layout.json -> the C enum and mask tables -> the
-runtime), the integrators (runtime/csrc/integrators.c's table, read by Python and checked against
-the compiled library), the gain row (layout.json's ordered members) and els_create's
+estimate structures (derive/regressors/structure.py -> layout.json -> the C enum and mask tables ->
+the runtime), the integrators (runtime/csrc/integrators.c's table, read by Python and checked
+against the compiled library), the gain row (layout.json's ordered members) and els_create's
 configuration (runtime/csrc/config.def)."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from elsync.derive import structure
 from elsync.derive.codegen import toolchain
+from elsync.derive.regressors import structure
 from elsync.runtime import integrators, native
 from elsync.runtime.errors import SimulationError, SystemNotFoundError
 from elsync.runtime.scenario import load

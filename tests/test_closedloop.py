@@ -9,10 +9,10 @@ import casadi as ca
 import pytest
 import sympy as sp
 
-from elsync.derive import closedloop as cl
-from elsync.derive import lyapunov
-from elsync.derive import structure as st
 from elsync.derive.codegen.casadi_expr import Walker
+from elsync.derive.proofs import closedloop as cl
+from elsync.derive.proofs import lyapunov
+from elsync.derive.regressors import structure as st
 
 N = 3
 

@@ -1,5 +1,5 @@
 """Back-to-back: C kernels vs CasADi (0 ULP, fresh vectors), vs the symbolic model (the
-lambdified derive.closedloop expressions, <= 1e-12 relative), and the float build vs double;
+lambdified derive.proofs.closedloop expressions, <= 1e-12 relative), and the float build vs double;
 for the paper's spacecraft, the pendulum, spacecraft_full (non-diagonal inertia) and the
 leaders-only library of planar_arm2 (generated under the recorded override: its follower law
 needs M2M1, which has no finite form; every kernel it has is checked)."""
@@ -16,12 +16,7 @@ from conftest import derivation, kernel_libs
 from elsync.derive.codegen import golden
 from elsync.derive.codegen.casadi_expr import tree_size
 from elsync.derive.codegen.laws import INVERTING, build
-from elsync.derive.codegen.selftest import (
-    PIVOTS,
-    condition,
-    inverse_constant,
-    kappa_ratio,
-)
+from elsync.derive.codegen.selftest import PIVOTS, condition, inverse_constant, kappa_ratio
 
 # spacecraft_mrp (slow: about 3 min): its follower kernel's SymPy laws are a 45e6-node tree
 # over 11 000 distinct nodes (the cross-agent phi as sums of products), so they are evaluated by
@@ -109,8 +104,8 @@ def test_float_build_close_to_double(env):
         assert piv_worst <= inverse_constant(der.spec.n), (f.name(), piv_worst)
 
 
-# ---- the symbolic model: the closedloop expressions the proofs consume (derive.closedloop) ----
-# No second writing of the laws here: the C kernels are compared with the very SymPy objects
+# ---- the symbolic model: the closedloop expressions the proofs consume (derive.proofs.closedloop)
+# ---- No second writing of the laws here: the C kernels are compared with the very SymPy objects
 # code generation converted (Laws.sympy), lambdified; the one independent numeric oracle is
 # runtime/oracle.py (written from the equation spec).
 

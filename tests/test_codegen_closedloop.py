@@ -1,5 +1,5 @@
 """Proof and kernel come from the same expression objects: the laws code generation compiles are
-``derive.closedloop``'s (the constructors the Lyapunov proofs call), and the CasADi graph
+``derive.proofs.closedloop``'s (the constructors the Lyapunov proofs call), and the CasADi graph
 evaluated at exact rational points (the double inputs' exact values) equals the exact value of
 those SymPy expressions (rational arithmetic; 50 digits where sin/cos enter)."""
 
@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from elsync.derive import closedloop, structure, systems
+from elsync.derive import systems
 from elsync.derive.codegen import golden
 from elsync.derive.codegen.laws import build
 from elsync.derive.derivation import derive
+from elsync.derive.proofs import closedloop
+from elsync.derive.regressors import structure
 
 
 @pytest.fixture(scope="module", params=("spacecraft", "pendulum"))

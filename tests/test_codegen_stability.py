@@ -8,9 +8,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from elsync.derive import closedloop
 from elsync.derive.codegen.laws import BOUND, bound_functions, newton_step
 from elsync.derive.codegen.stability import NEWTON_STEPS, euler_bound, p_blocks
+from elsync.derive.proofs import closedloop
 
 
 def test_closed_form_P_solves_block_lyapunov():

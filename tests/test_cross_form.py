@@ -1,4 +1,4 @@
-"""derive.cross_form: cross-agent regressors formed in the ring when det M_i separates into a
+"""derive.proofs.cross_form: cross-agent regressors formed in the ring when det M_i separates into a
 parameter monomial times a state factor. A small non-MRP system (det M = m_1 m_2 (1 + q_2^2))
 against the SymPy expansion path and an exact evaluation of M_j M_i^-1 [C_i, G_i] at rational
 points (the oracle: SymPy's own inverse there); the proofs refute a corrupted phi; the work
@@ -13,11 +13,12 @@ from dataclasses import replace
 import pytest
 import sympy as sp
 
-from elsync.derive import cross_form, cross_proof, derivation, systems
-from elsync.derive.agent import agent, cross_terms
-from elsync.derive.lagrange import dynamics
-from elsync.derive.model import spec_from_fields
-from elsync.derive.regressor import try_factorize
+from elsync.derive import derivation, systems
+from elsync.derive.mechanics.agent import agent, cross_terms
+from elsync.derive.mechanics.lagrange import dynamics
+from elsync.derive.mechanics.model import spec_from_fields
+from elsync.derive.proofs import cross_form, cross_proof
+from elsync.derive.regressors.regressor import try_factorize
 
 q1, q2, qd1, qd2 = sp.symbols("q_1 q_2 qd_1 qd_2", real=True)
 m1, m2 = sp.symbols("m_1 m_2", positive=True)
@@ -53,7 +54,7 @@ def test_separation_reads_the_factors() -> None:
 
 
 def test_exact_division() -> None:
-    from elsync.derive.ring import Ring
+    from elsync.derive.exact.ring import Ring
 
     x, y = sp.symbols("x y")
     R = Ring()

@@ -6,7 +6,7 @@ import pytest
 from conftest import CHECK_NAMES
 
 from elsync.derive.derivation import REQUIRED, STRUCTURE_CHECKS
-from elsync.derive.structure import STRUCTURES, UnknownStructureError
+from elsync.derive.regressors.structure import STRUCTURES, UnknownStructureError
 
 NAMES = list(CHECK_NAMES)
 
@@ -82,7 +82,7 @@ def test_mrp_outcomes(derived) -> None:
     for k in ("M", "C"):
         assert der.checks[f"regressor_{k}"].holds is True
     # det M_i = 4096 J_x J_y J_z (1 + s^T s)^6 separates: the cross-agent regressors are formed
-    # in the ring (derive.cross_form) and proved; theta over J_j and the leader's 1/J_i.
+    # in the ring (derive.proofs.cross_form) and proved; theta over J_j and the leader's 1/J_i.
     for k in ("M2M1", "M2M1C1", "M2M1G1"):
         assert der.checks[f"regressor_{k}"].holds is True, der.checks[f"regressor_{k}"].decision
     Jx, Jy, Jz = der.leader.parameters

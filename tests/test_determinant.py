@@ -1,5 +1,6 @@
-"""Exact determinants, adjugates and fraction-free inverses in the ring (derive/determinant.py,
-derive.algebra.inverse): against SymPy's Berkowitz, and M A = d I proved exactly."""
+"""Exact determinants, adjugates and fraction-free inverses in the ring
+(derive/exact/determinant.py, derive.exact.algebra.inverse): against SymPy's Berkowitz, and M A = d
+I proved exactly."""
 
 from __future__ import annotations
 
@@ -9,12 +10,12 @@ import pytest
 import sympy as sp
 
 from elsync.derive import systems
-from elsync.derive.agent import agent
-from elsync.derive.algebra import inverse
-from elsync.derive.determinant import Minors, _ring_inverse, _sympy_inverse
-from elsync.derive.lagrange import dynamics
-from elsync.derive.model import spec_from_fields
-from elsync.derive.ring import Ring
+from elsync.derive.exact.algebra import inverse
+from elsync.derive.exact.determinant import Minors, _ring_inverse, _sympy_inverse
+from elsync.derive.exact.ring import Ring
+from elsync.derive.mechanics.agent import agent
+from elsync.derive.mechanics.lagrange import dynamics
+from elsync.derive.mechanics.model import spec_from_fields
 from elsync.derive.systems._planar_arm import planar_arm_physical
 
 x, y, z = sp.symbols("x y z", real=True)
@@ -76,8 +77,8 @@ def test_rational_inverse_is_exact() -> None:
 @pytest.mark.parametrize("name", ["spacecraft_full", "planar_arm2", "planar_arm3", "arm4"])
 def test_leading_minors_are_sympys_term_for_term(name: str) -> None:
     """Sylvester's minors from the ring equal SymPy's expanded Berkowitz minors (srepr)."""
-    from elsync.derive.algebra import tidy
-    from elsync.derive.properties import leading_minors
+    from elsync.derive.exact.algebra import tidy
+    from elsync.derive.mechanics.properties import leading_minors
 
     M = dynamics(_spec(name)).M
     ours = leading_minors(M)

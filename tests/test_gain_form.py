@@ -1,14 +1,16 @@
-"""derive.gain_form: the form of the K_tau gain Lambda, declared by a system and read by the
-prover, the code generator (layout.json, C gain check) and the runtime."""
+"""derive.mechanics.gain_form: the form of the K_tau gain Lambda, declared by a system and read by
+the prover, the code generator (layout.json, C gain check) and the runtime."""
 
 from __future__ import annotations
 
 import pytest
 import sympy as sp
 
-from elsync.derive import System, gain_form, lyapunov, systems
+from elsync.derive import System, systems
 from elsync.derive.errors import SystemDefinitionError
-from elsync.derive.gain_form import UnknownGainFormError
+from elsync.derive.mechanics import gain_form
+from elsync.derive.mechanics.gain_form import UnknownGainFormError
+from elsync.derive.proofs import lyapunov
 
 
 def test_forms_and_unknown_form() -> None:

@@ -8,9 +8,10 @@ import pytest
 import sympy as sp
 from sympy.physics.mechanics import LagrangesMethod, dynamicsymbols
 
-from elsync.derive import lagrange, systems
+from elsync.derive import systems
 from elsync.derive.errors import NotLinearInParametersError, SystemDefinitionError
-from elsync.derive.model import SystemSpec
+from elsync.derive.mechanics import lagrange
+from elsync.derive.mechanics.model import SystemSpec
 
 HOLONOMIC = ["pendulum", "planar_arm2", "planar_arm3", "spacecraft_mrp"]
 

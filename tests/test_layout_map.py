@@ -7,8 +7,14 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ["elsync", "derive", "derive/codegen", "derive/systems", "runtime",
-            "runtime/campaign"]
+# Every package folder of the three roots, found on disk: a new sub-package needs its block.
+PACKAGES = sorted(
+    f.parent.relative_to(ROOT).as_posix()
+    for root in ("elsync", "derive", "runtime")
+    for f in (ROOT / root).rglob("__init__.py")
+    if not (ROOT / root).is_symlink() and not f.relative_to(ROOT).parts[0] == "elsync"
+    or f.parent == ROOT / "elsync"
+)
 
 
 def test_every_module_has_its_line() -> None:

@@ -1,4 +1,4 @@
-"""The ring split of E = sum_k theta_k E_k (derive/linear_form.py): the same regressors as the
+"""The ring split of E = sum_k theta_k E_k (derive/exact/linear_form.py): the same regressors as the
 SymPy path on polynomial systems, exact on rational ones, and SymPy's refusals kept."""
 
 from __future__ import annotations
@@ -6,11 +6,12 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from elsync.derive import linear_form, systems
-from elsync.derive.algebra import ring_identity
+from elsync.derive import systems
 from elsync.derive.errors import NoFiniteFactorizationError
-from elsync.derive.lagrange import dynamics
-from elsync.derive.regressor import _factorize_sympy, factorize
+from elsync.derive.exact import linear_form
+from elsync.derive.exact.algebra import ring_identity
+from elsync.derive.mechanics.lagrange import dynamics
+from elsync.derive.regressors.regressor import _factorize_sympy, factorize
 
 x, y = sp.symbols("x y", real=True)
 a, b = sp.symbols("a b", positive=True)

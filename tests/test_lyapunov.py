@@ -5,12 +5,13 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from elsync.derive import lyapunov, systems
-from elsync.derive.agent import agent
-from elsync.derive.lagrange import dynamics
-from elsync.derive.model import SystemSpec
-from elsync.derive.regressor import Regressor, factorize
-from elsync.derive.structure import UnknownStructureError
+from elsync.derive import systems
+from elsync.derive.mechanics.agent import agent
+from elsync.derive.mechanics.lagrange import dynamics
+from elsync.derive.mechanics.model import SystemSpec
+from elsync.derive.proofs import lyapunov
+from elsync.derive.regressors.regressor import Regressor, factorize
+from elsync.derive.regressors.structure import UnknownStructureError
 
 
 def test_spacecraft_theorems(derived) -> None:
@@ -151,7 +152,8 @@ def test_theorem_2_needs_a_scalar_lambda_for_non_diagonal_inertia(derived) -> No
     assert t2.parts["state_dependent_weights"].holds is True
     own = {k: der.regressors[k] for k in ("M", "C", "G")}
     assert lyapunov.theorem_1(der.own, own, "full").decision.holds is True  # diagonal Lambda
-    # Independently of derive.gain_form: the diagonal loop with lambda_2, lambda_3 := lambda_1.
+    # Independently of derive.mechanics.gain_form: the diagonal loop with lambda_2, lambda_3 :=
+    # lambda_1.
     loop, _ = lyapunov._follower_loop(der.leader, der.follower, fregs, "full", "diagonal")
     lam = sp.Symbol("lambda_1", positive=True)
     scalar = {sp.Symbol(f"lambda_{k}", positive=True): lam for k in (2, 3)}
@@ -166,7 +168,7 @@ def test_theorem_2_needs_a_scalar_lambda_for_non_diagonal_inertia(derived) -> No
 def test_stand_ins_give_the_same_residual(name: str, derived, monkeypatch) -> None:
     """C, G and phi enter the closed loop as symbols the ring converts to the entries: the
     residual is exactly the one of the closed loop built with the entries themselves."""
-    from elsync.derive.algebra import ring_identity
+    from elsync.derive.exact.algebra import ring_identity
 
     der = derived(name)
     regs = {k: der.regressors[k] for k in ("M", "C", "G")}

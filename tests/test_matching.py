@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from elsync.derive import matching
-from elsync.derive.agent import Agent
+from elsync.derive.mechanics.agent import Agent
+from elsync.derive.proofs import matching
 
 
 @pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])

@@ -9,7 +9,7 @@ import sympy as sp
 
 from elsync.derive import systems
 from elsync.derive.errors import SystemDefinitionError, SystemNameError, UnknownSystemError
-from elsync.derive.model import REQUIRED_FIELDS, check_name, spec_from_module
+from elsync.derive.mechanics.model import REQUIRED_FIELDS, check_name, spec_from_module
 
 
 def _module(**fields) -> types.ModuleType:

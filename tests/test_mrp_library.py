@@ -1,5 +1,5 @@
 """spacecraft_mrp end to end (issue 10): its cross-agent regressors are formed and proved
-(derive/cross_form.py), so `elsync derive spacecraft_mrp --allow-failed-checks` publishes a C
+(derive/proofs/cross_form.py), so `elsync derive spacecraft_mrp --allow-failed-checks` publishes a C
 library (Theorems 1 and 2 fail, findings 6-7: the recorded override) that compiles under the
 strict flags and matches CasADi bit for bit on the golden vectors (the pipeline's self-test, 0
 ULP), and the shipped scenario runs on it. Slow: one derivation and one library (about 3 min on

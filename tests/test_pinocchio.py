@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from elsync.derive.lagrange import dynamics
-from elsync.derive.model import spec_from_fields
+from elsync.derive.mechanics.lagrange import dynamics
+from elsync.derive.mechanics.model import spec_from_fields
 from elsync.derive.systems._planar_arm import HALF, G, planar_arm_physical
 
 pin = pytest.importorskip("pinocchio")

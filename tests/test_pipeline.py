@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from elsync.derive import pipeline, provenance
+from elsync.derive import pipeline
 from elsync.derive.cli import main
+from elsync.derive.publish import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -3,8 +3,8 @@ stage, inside the self-test, and both sides of the publishing rename), then re-r
 the published tree must be complete and byte-identical to a fresh regeneration (old and new
 trees are equal by determinism), no temporary folder may be left, and the re-run answers from
 the cache. Each kill is placed by a checkpoint the child reports (``ELSYNC_STOP_AT``,
-:mod:`derive.checkpoint`: it stops itself there), not by a clock, so a loaded machine cannot move
-a kill past the point it names.
+:mod:`derive.publish.checkpoint`: it stops itself there), not by a clock, so a loaded machine cannot
+move a kill past the point it names.
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from elsync.derive import checkpoint
+from elsync.derive.publish import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "generated" / "spacecraft"
 CMD = [sys.executable, "-m", "elsync", "derive", "spacecraft"]
-# The checkpoints a run is killed at (derive.checkpoint).
+# The checkpoints a run is killed at (derive.publish.checkpoint).
 KILL_POINTS = [
     "stage:dynamics", "stage:regressor_M2M1", "stage:theorems (full)", "stage:theorems (masked)",
     "stage:generate C",

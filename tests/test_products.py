@@ -1,4 +1,4 @@
-"""Evaluation of a sum of products factor by factor (derive/products.py): the same exact and
+"""Evaluation of a sum of products factor by factor (derive/exact/products.py): the same exact and
 modular values as the expanded polynomial, also for its restrictions to terms with or without
 given generators."""
 
@@ -9,8 +9,8 @@ from fractions import Fraction
 
 import sympy as sp
 
-from elsync.derive.products import Products
-from elsync.derive.ring import Ring
+from elsync.derive.exact.products import Products
+from elsync.derive.exact.ring import Ring
 
 x, y, z, u = sp.symbols("x y z u", real=True)
 PRIME = 2147483629
@@ -47,7 +47,7 @@ def test_products_evaluate_like_the_expanded_sum() -> None:
 
 
 def test_term_by_term_residue_matches_the_vectorized_one() -> None:
-    from elsync.derive.evaluation import modular, modular_terms, residues
+    from elsync.derive.exact.evaluation import modular, modular_terms, residues
 
     rng = random.Random(9)
     R = Ring()

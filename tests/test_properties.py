@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from elsync.derive import properties
 from elsync.derive.errors import NotPositiveDefiniteError
-from elsync.derive.lagrange import Dynamics
-from elsync.derive.model import SystemSpec
+from elsync.derive.mechanics import properties
+from elsync.derive.mechanics.lagrange import Dynamics
+from elsync.derive.mechanics.model import SystemSpec
 
 
 @pytest.mark.parametrize("name", ["spacecraft", "pendulum", "planar_arm2"])

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from elsync.derive import provenance
-from elsync.derive.provenance import Source, banner, combined_hash, input_hashes
+from elsync.derive.publish import provenance
+from elsync.derive.publish.provenance import Source, banner, combined_hash, input_hashes
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "generated" / "spacecraft" / "manifest.json"
@@ -36,7 +36,7 @@ def test_spacecraft_inputs_are_its_module_and_the_code(package_copy: Path) -> No
     keys = set(_hashes(package_copy, "spacecraft"))
     systems = {k for k in keys if k.startswith("derive/systems/")}
     assert systems == {"derive/systems/__init__.py", "derive/systems/spacecraft.py"}
-    assert {"derive/lagrange.py", "derive/codegen/laws.py", "derive/pipeline.py"} <= keys
+    assert {"derive/mechanics/lagrange.py", "derive/codegen/laws.py", "derive/pipeline.py"} <= keys
     assert any(k.startswith("templates/") for k in keys)
     assert {"version:sympy", "version:casadi", "version:mpmath", "system"} <= keys
 
@@ -105,8 +105,10 @@ def test_no_import_cycle_between_codegen_and_pipeline() -> None:
     imported = {
         n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module
     }
-    assert "pipeline" not in imported and "provenance" in imported
-    for mod in ("elsync.derive.codegen", "elsync.derive.provenance", "elsync.derive.pipeline"):
+    assert not {m for m in imported if "pipeline" in m}
+    assert any(m.endswith("provenance") for m in imported)
+    for mod in ("elsync.derive.codegen", "elsync.derive.publish.provenance",
+                "elsync.derive.pipeline"):
         subprocess.run([sys.executable, "-c", f"import {mod}"], check=True, cwd=ROOT)
 
 
@@ -132,7 +134,7 @@ def test_only_code_that_can_change_a_byte_is_an_input(package_copy: Path) -> Non
     keys = set(_hashes(package_copy, "spacecraft"))
     assert {"derive/cli.py", "derive/treecheck.py", "derive/__main__.py",
             "derive/__init__.py"}.isdisjoint(keys)
-    assert {"derive/codegen/reference.py", "derive/codegen/toolchain.py", "derive/ring.py",
+    assert {"derive/codegen/reference.py", "derive/codegen/toolchain.py", "derive/exact/ring.py",
             "derive/version.py"} <= keys
     before = combined_hash(_hashes(package_copy, "spacecraft"))
     for name in ("cli.py", "treecheck.py", "__init__.py", "__main__.py"):

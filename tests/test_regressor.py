@@ -6,7 +6,12 @@ import pytest
 import sympy as sp
 
 from elsync.derive.errors import NoFiniteFactorizationError
-from elsync.derive.regressor import factorize, not_separable, pole_certificate, try_factorize
+from elsync.derive.regressors.regressor import (
+    factorize,
+    not_separable,
+    pole_certificate,
+    try_factorize,
+)
 
 
 def _reproduces(reg, E) -> bool:
@@ -112,7 +117,7 @@ def test_separability_certificates() -> None:
 
 def test_product_pole_certificate_equals_the_expanded_one(derived) -> None:
     """Evaluating M_j adj(M_i) C_i factor by factor gives the certificate of the formed entry."""
-    from elsync.derive.regressor import product_pole_certificate
+    from elsync.derive.regressors.regressor import product_pole_certificate
 
     der = derived("planar_arm2")
     A, d = der.leader.inverse()

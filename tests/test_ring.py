@@ -1,5 +1,6 @@
-"""The exact ring of the Lyapunov proofs (derive/ring.py) and the bounded decisions built on it
-(derive/certificate.py): every operation against SymPy, budgets that end in `undecided`."""
+"""The exact ring of the Lyapunov proofs (derive/exact/ring.py) and the bounded decisions built on
+it (derive/proofs/certificate.py): every operation against SymPy, budgets that end in
+`undecided`."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ from fractions import Fraction
 import pytest
 import sympy as sp
 
-from elsync.derive import certificate, lyapunov
-from elsync.derive.algebra import decide_zero, ring_identity
-from elsync.derive.certificate import Loop, gradient
-from elsync.derive.ring import BudgetExceeded, ExponentOverflow, Ring
+from elsync.derive.exact.algebra import decide_zero, ring_identity
+from elsync.derive.exact.ring import BudgetExceeded, ExponentOverflow, Ring
+from elsync.derive.proofs import certificate, lyapunov
+from elsync.derive.proofs.certificate import Loop, gradient
 
 x, y, z = sp.symbols("x y z", real=True)
 g = sp.Symbol("g", positive=True)
@@ -154,7 +155,7 @@ def test_integer_coefficients_over_one_denominator() -> None:
     assert q.d == 1 and q.t == {1 << (8 * R.index[x]): 1}
     assert sp.expand(R.expr(a.scale(Fraction(3, 5))) - sp.Rational(3, 5) * (x / 2 + y / 3)) == 0
     assert (a - a).d == 1 and not (a - a)
-    from elsync.derive.polynomial import Poly
+    from elsync.derive.exact.polynomial import Poly
 
     c = Poly.of(R, {0: Fraction(1, 4), 1: Fraction(1, 6)})
     assert c.d == 12 and c.t == {0: 3, 1: 2} and c.coeff(0) == Fraction(1, 4)
@@ -165,7 +166,7 @@ def test_symengine_conversion_keeps_assumptions_and_forms() -> None:
     their assumptions, on a large expression with a shared denominator."""
     import symengine as se
 
-    from elsync.derive.algebra import expand, from_symengine, to_symengine
+    from elsync.derive.exact.algebra import expand, from_symengine, to_symengine
 
     J = sp.Symbol("J", positive=True)
     base = 1 + x**2 + y**2

@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 from test_runtime_output import short_raw, write_toml
 
-from elsync.derive import checkpoint
+from elsync.derive.publish import checkpoint
 from elsync.runtime import publish
 
-# Checkpoints of runtime.output.write and runtime.publish (derive.checkpoint: the run stops
+# Checkpoints of runtime.output.write and runtime.publish (derive.publish.checkpoint: the run stops
 # itself there, so the kill lands exactly there whatever the load), then plain delays after
 # the start, as fractions of the measured duration of a complete run (extra coverage; they may
 # land after the end on a loaded machine and are not required to kill).

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from elsync.derive import staging
 from elsync.derive.errors import OutputError
+from elsync.derive.publish import staging
 
 
 def _tree(folder: Path, tag: str, complete: bool = True) -> Path:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from elsync.derive import structure as st
-from elsync.derive.closedloop import FOLLOWER_BLOCKS, LEADER_BLOCKS
+from elsync.derive.proofs.closedloop import FOLLOWER_BLOCKS, LEADER_BLOCKS
+from elsync.derive.regressors import structure as st
 
 
 def test_names_and_typed_error() -> None:

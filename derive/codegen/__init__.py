@@ -22,8 +22,8 @@ import sympy as sp
 
 from ..derivation import Derivation
 from ..errors import ChecksFailedError
-from ..provenance import banner
-from ..structure import STRUCTURES
+from ..publish.provenance import banner
+from ..regressors.structure import STRUCTURES
 from . import emit, golden, layout, library, reference
 from .errors import CodegenError, SelftestError
 from .laws import INVERTING, Laws, build, newton_step

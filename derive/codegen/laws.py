@@ -1,8 +1,8 @@
 """CasADi SX Functions of the control and adaptive laws, built only from a ``Derivation``.
 
-The laws are not written here: both agents' closed loop is :mod:`derive.closedloop` (the SymPy
-expressions the Lyapunov proofs consume), with the structure masks as symbols
-(:func:`derive.structure.mask_symbols`), converted node by node by the memoized
+The laws are not written here: both agents' closed loop is :mod:`derive.proofs.closedloop` (the
+SymPy expressions the Lyapunov proofs consume), with the structure masks as symbols
+(:func:`derive.regressors.structure.mask_symbols`), converted node by node by the memoized
 :class:`~derive.codegen.casadi_expr.Walker`. ``Laws.sympy`` keeps the converted expression
 objects (tests compare the kernels with them).
 
@@ -13,9 +13,9 @@ q (n, rad or m), qd (n, rad/s or m/s), r (n, rad/s^2: r = K_p q_d or q_d'' + K_v
 tau (n, N m or N). An estimate Theta_k is n x m_k (entry (row, col) at index row + n col); only
 entries with mask 1 are used and adapted (the others are ignored and never change). K_tau is n x n.
 Gains: k_p (1/s^2), k_v (1/s), q (Lyapunov Q = q I), gamma (S = gamma I, condition (20)),
-lambda (n, Lambda = diag(lambda); a system of the "scalar" form of derive.gain_form is proved for
-equal entries only, which its wrapper enforces). Limits: tau_max (n), delta (n, 0 < delta <
-tau_max), mu >= 0, m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step
+lambda (n, Lambda = diag(lambda); a system of the "scalar" form of derive.mechanics.gain_form is
+proved for equal entries only, which its wrapper enforces). Limits: tau_max (n), delta (n, 0 < delta
+< tau_max), mu >= 0, m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step
 bound only).
 
 Leader (eqs 7, 17, 18, 21) and follower (eqs 35, 39 with the corrected gravity term) laws are those
@@ -32,8 +32,10 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .. import closedloop, gain_form, structure
 from ..derivation import Derivation
+from ..mechanics import gain_form
+from ..proofs import closedloop
+from ..regressors import structure
 from .casadi_expr import Walker
 from .errors import CodegenError
 from .stability import (
@@ -133,7 +135,7 @@ class Laws:
     functions: dict[str, ca.Function] = field(default_factory=dict)
     sympy: dict[str, dict[str, sp.Matrix]] = field(default_factory=dict)
     inputs_sympy: dict[str, dict[str, sp.Matrix]] = field(default_factory=dict)
-    # The form of Lambda the proofs hold for (derive.gain_form): the kernels compute
+    # The form of Lambda the proofs hold for (derive.mechanics.gain_form): the kernels compute
     # diag(lambda); a "scalar" library's gain check admits only equal lambda entries.
     lambda_form: str = gain_form.DEFAULT
     # Leaders-only library (no follower blocks, kernels or entry points): why; None otherwise.
@@ -379,7 +381,7 @@ def build(der: Derivation) -> Laws:
 
     act = I("tau_max", "delta", "mu")
     gains = I("kp", "kv", "qlyap", "gamma", "lambda")
-    # Both agents' laws: the closed loop written once (derive.closedloop), converted.
+    # Both agents' laws: the closed loop written once (derive.proofs.closedloop), converted.
     roles = [("leader", B.lead)] + ([("follower", B.foll)] if laws.has_follower else [])
     for role, blocks in roles:
         law = B.law(role)

@@ -8,12 +8,12 @@ Masks are column-major (entry (row, col) of an n x m block at index row + n col)
 structure: "full" (every entry adapted, the paper's theorems) and "masked" (Remark 7: only the
 entries that are structurally non-zero in Theta*). ``physical_parameters`` is null, or for a
 system written in physical parameters the regrouping's
-:meth:`derive.base_parameters.BaseParameters.document` (the runtime maps an agent's physical
-values to base values with its ``terms``). The ``lambda`` gain carries ``form``: ``"diagonal"``
-(n independent entries) or ``"scalar"`` (the entries must be equal: the proofs hold only for
-Lambda = lambda I), :mod:`derive.gain_form`; the runtime refuses other gains for the system.
-``unproved`` maps a structure to the required checks that do not hold under it (e.g. the masked
-structure of a non-diagonal inertia, where Theorems 1 and 2 fail); the runtime refuses such a
+:meth:`derive.regressors.base_parameters.BaseParameters.document` (the runtime maps an agent's
+physical values to base values with its ``terms``). The ``lambda`` gain carries ``form``:
+``"diagonal"`` (n independent entries) or ``"scalar"`` (the entries must be equal: the proofs hold
+only for Lambda = lambda I), :mod:`derive.mechanics.gain_form`; the runtime refuses other gains for
+the system. ``unproved`` maps a structure to the required checks that do not hold under it (e.g. the
+masked structure of a non-diagonal inertia, where Theorems 1 and 2 fail); the runtime refuses such a
 structure unless the scenario opts in (``[estimates] allow_unproved = true``).
 
 A leaders-only library (:func:`derive.codegen.laws.follower_absent`: a cross-agent regressor has
@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import json
 
-from ..model import SystemSpec
-from ..structure import DEFAULT as DEFAULT_STRUCTURE
-from ..structure import STRUCTURES, pattern
+from ..mechanics.model import SystemSpec
+from ..regressors.structure import DEFAULT as DEFAULT_STRUCTURE
+from ..regressors.structure import STRUCTURES, pattern
 from .laws import Block, Laws
 
 SCHEMA = "elsync.layout/1"
@@ -37,7 +37,8 @@ LIMITS = (("tau_max", None), ("delta", None), ("mu", 1), ("m_min", 1))
 
 
 def masks(b: Block) -> dict[str, list[int]]:
-    """Column-major 0/1 list of ``b`` per structure name (:func:`derive.structure.pattern`)."""
+    """Column-major 0/1 list of ``b`` per structure name
+    (:func:`derive.regressors.structure.pattern`)."""
     structural = [list(row) for row in b.mask] if b.cols else [[] for _ in range(b.rows)]
     return {s: pattern(s, structural) if b.cols else [] for s in STRUCTURES}
 

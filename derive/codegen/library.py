@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import casadi as ca
 import jinja2
 
+from ..regressors.structure import DESCRIPTIONS as STRUCTURE_DESCRIPTIONS
 from ..resources import TEMPLATES
-from ..structure import DESCRIPTIONS as STRUCTURE_DESCRIPTIONS
 from . import toolchain
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws

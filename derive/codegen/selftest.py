@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import checkpoint
+from ..publish import checkpoint
 from . import golden, toolchain
 from .errors import CodegenError, SelftestError
 

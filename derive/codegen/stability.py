@@ -1,7 +1,7 @@
 """The forward-Euler step bound (SX expressions).
 
-**P in closed form** is :func:`derive.closedloop.closed_form_blocks` (solved there once, the same
-P the control kernels use): P = [[p11 I, p12 I], [p12 I, p22 I]], p12 = q / (2 k_p),
+**P in closed form** is :func:`derive.proofs.closedloop.closed_form_blocks` (solved there once, the
+same P the control kernels use): P = [[p11 I, p12 I], [p12 I, p22 I]], p12 = q / (2 k_p),
 p22 = q (1 + k_p) / (2 k_p k_v), so B_m^T P e = p12 e_q + p22 e_qd (n-vector); :func:`p_blocks`
 converts it to SX.
 
@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .. import closedloop
+from ..proofs import closedloop
 from .casadi_expr import Walker
 
 TINY = 1e-30  # division guard (representable in float); real roots are far larger
@@ -42,7 +42,7 @@ TINY = 1e-30  # division guard (representable in float); real roots are far larg
 
 def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
     """(p12, p22) as SX of the gains (1/s units folded in; q > 0 scales P): the closed form of
-    :func:`derive.closedloop.closed_form_blocks`, converted."""
+    :func:`derive.proofs.closedloop.closed_form_blocks`, converted."""
     g = closedloop.Gains.symbols(1)
     _, p12, p22 = closedloop.closed_form_blocks(g.kp, g.kv, g.q_Q)
     walker = Walker({g.kp: kp, g.kv: kv, g.q_Q: qq})

@@ -18,8 +18,8 @@ from pathlib import Path
 from types import ModuleType
 
 from ..errors import ElsyncError, SystemFileError, UnknownSystemError
-from ..model import SystemSpec, check_name, spec_from_module
-from ..provenance import Source
+from ..mechanics.model import SystemSpec, check_name, spec_from_module
+from ..publish.provenance import Source
 
 FOLDER = Path(__file__).resolve().parent
 

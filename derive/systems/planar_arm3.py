@@ -3,8 +3,8 @@
 Relative joint angles q_1, q_2, q_3 (rad), links of known length 0.5 m. Each link k has an unknown
 mass m_k (kg), centre-of-mass distance c_k from its joint (m) and inertia Ic_k about its centre of
 mass (kg m^2): 9 physical parameters entering through products (m c, I + m c^2). The derivation
-regroups them into the base parameters that enter linearly (``derive/base_parameters.py``; the
-mapping is in the report). M depends on q_2 and q_3.
+regroups them into the base parameters that enter linearly
+(``derive/regressors/base_parameters.py``; the mapping is in the report). M depends on q_2 and q_3.
 """
 
 from ._planar_arm import planar_arm_physical

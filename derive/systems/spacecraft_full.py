@@ -13,7 +13,8 @@ import sympy as sp
 
 DESCRIPTION = "rigid spacecraft with a full symmetric inertia, Euler's equations, q' = omega"
 KIND = "euler_poincare"
-LAMBDA_FORM = "scalar"  # Lambda = lambda I (derive/gain_form.py); diag(lambda_k) fails Theorem 2
+# Lambda = lambda I (derive/mechanics/gain_form.py); diag(lambda_k) fails Theorem 2
+LAMBDA_FORM = "scalar"
 
 q = sp.symbols("phi theta psi", real=True)
 qd = sp.symbols("omega_x omega_y omega_z", real=True)

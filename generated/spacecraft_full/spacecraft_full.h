@@ -128,7 +128,7 @@ typedef struct {
 } spacecraft_full_follower_t;
 
 /** Estimate structure: which entries of each Theta are adapted (see the file comment); the
- * values are the codes of layout.json's "structures" list (derive/structure.py). */
+ * values are the codes of layout.json's "structures" list (derive/regressors/structure.py). */
 typedef enum {
   SPACECRAFT_FULL_STRUCTURE_FULL = 0, /**< every entry of every Theta_k adapted (the paper's Theorems 1-2, eqs. 47-50) (default) */
   SPACECRAFT_FULL_STRUCTURE_MASKED = 1  /**< only the structural non-zeros of Theta_k* adapted (Remark 7) */

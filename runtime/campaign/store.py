@@ -3,8 +3,8 @@
 Layout: ``campaign.json`` (the elsync marker: tool, kind, campaign name, digest of the inputs),
 ``parts/part-*.parquet`` (one file per finished batch, each written to a temp name and renamed),
 ``results.parquet`` (compaction of the parts). The folder's lock is its sibling
-``.<name>.lock`` (:mod:`derive.locks`), taken before anything in the folder is read, renamed or
-deleted and held while the campaign runs, so ``--fresh`` cannot replace a running campaign's
+``.<name>.lock`` (:mod:`derive.publish.locks`), taken before anything in the folder is read, renamed
+or deleted and held while the campaign runs, so ``--fresh`` cannot replace a running campaign's
 folder: it is refused, naming the process that holds it. Every row carries the campaign's
 digest (``campaign_digest``); :func:`foreign_rows` counts those of another version.
 A run is finished when its row is on disk: resuming skips it, so runs are never redone; reading
@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from elsync.derive import locks
+from elsync.derive.publish import locks
 
 from .errors import StoreError
 from .spec import Campaign

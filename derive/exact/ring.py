@@ -1,8 +1,8 @@
 """The exact ring of the Lyapunov identities: generators, conversion from and to SymPy, clearing
 of denominators and exact evaluation.
 
-Its elements are :class:`derive.polynomial.Poly` (packed monomials, integer coefficients over one
-common denominator): the arithmetic costs far less than SymPy's ``PolyElement`` (tuples as long
+Its elements are :class:`derive.exact.polynomial.Poly` (packed monomials, integer coefficients over
+one common denominator): the arithmetic costs far less than SymPy's ``PolyElement`` (tuples as long
 as the number of generators, 500+ in Theorem 2).
 
 Generators are SymPy objects: plain symbols; applied functions (sin x, cos x, placeholders W(q)
@@ -244,7 +244,7 @@ class Ring:
 
     def evaluate(self, p: Poly, values: dict[int, Fraction]) -> Fraction:
         """p at exact values of its generators (generator index -> value);
-        :func:`derive.evaluation.exact`."""
+        :func:`derive.exact.evaluation.exact`."""
         return evaluation.exact(self, p, split_values(values))
 
     def evaluate_split(self, p: Poly, nums: dict[int, tuple[int, int]]) -> Fraction:
@@ -253,7 +253,7 @@ class Ring:
         return evaluation.exact(self, p, nums)
 
     def evaluate_mod(self, p: Poly, values: dict[int, Fraction], prime: int) -> int | None:
-        """p at ``values`` modulo ``prime``; :func:`derive.evaluation.modular`."""
+        """p at ``values`` modulo ``prime``; :func:`derive.exact.evaluation.modular`."""
         return evaluation.modular(p, values, prime)
 
     def used(self, p: Poly) -> set[int]:

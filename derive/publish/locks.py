@@ -6,7 +6,7 @@ the holder's pid and command line into it, so a refusal can name who holds it. A
 lock is released by the kernel. The file is unlinked on release; a waiter that then holds a lock
 on an unlinked inode notices (inode check) and locks the new file, so two holders never overlap.
 Every command that replaces, clears or writes an output takes it first: ``elsync derive``
-(:mod:`derive.staging`), ``simulate`` (:mod:`runtime.publish`) and campaigns
+(:mod:`derive.publish.staging`), ``simulate`` (:mod:`runtime.publish`) and campaigns
 (:mod:`runtime.campaign.store`).
 """
 
@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import ElsyncError
+from ..errors import ElsyncError
 
 __all__ = ["LockedError", "exclusive", "lock_path", "holder"]
 

@@ -28,8 +28,8 @@ from typing import Any
 
 import sympy as sp
 
-from .algebra import expand
-from .errors import NotLinearInParametersError
+from ..errors import NotLinearInParametersError
+from ..exact.algebra import expand
 from .regressor import split_product
 
 SCHEMA = "elsync.base_parameters/1"
@@ -258,7 +258,7 @@ def from_module(name: str, module: object) -> tuple[object, BaseParameters] | No
     """
     from types import SimpleNamespace
 
-    from .errors import SystemDefinitionError
+    from ..errors import SystemDefinitionError
 
     physical = getattr(module, "physical_parameters", None)
     if physical is None:
@@ -303,7 +303,7 @@ def from_module(name: str, module: object) -> tuple[object, BaseParameters] | No
 
 def _number(name: str, p: sp.Symbol, value: object) -> sp.Rational:
     """``value`` as an exact rational, or SystemDefinitionError naming ``physical_nominal``."""
-    from .errors import SystemDefinitionError
+    from ..errors import SystemDefinitionError
 
     try:
         v = sp.nsimplify(value, rational=True)

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from . import linear_form
-from .algebra import Point, angles_of, expand
-from .errors import NoFiniteFactorizationError
+from ..errors import NoFiniteFactorizationError
+from ..exact import linear_form
+from ..exact.algebra import Point, angles_of, expand
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ class Regressor:
         decided: False when existence was not decided within the budget (then exists is False
             and ``reason`` says why; checks report it as undecided).
         terms: the number of terms of phi expanded, when phi is kept as sums of products
-            (:mod:`derive.cross_form`); None: phi is expanded as it stands.
+            (:mod:`derive.proofs.cross_form`); None: phi is expanded as it stands.
     """
 
     name: str
@@ -92,7 +92,7 @@ def _split_product(
 
 def split_product(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr] | None:
     """term = p_part * x_part (numbers in x_part), or None when a factor mixes parameters and
-    state (public for :mod:`derive.base_parameters`)."""
+    state (public for :mod:`derive.regressors.base_parameters`)."""
     try:
         return _split_product(term, params)
     except _Mixed:
@@ -128,7 +128,7 @@ def factorize(name: str, E: sp.MatrixBase, parameters: tuple[sp.Symbol, ...]) ->
     """Write E = Theta* phi; raise :class:`NoFiniteFactorizationError` if impossible.
 
     Entries that the exact ring holds with every generator either a parameter or a state
-    function, and denominators only in the state, are split there (:mod:`derive.linear_form`);
+    function, and denominators only in the state, are split there (:mod:`derive.exact.linear_form`);
     the others (parameter denominators, mixed factors, refusals) in SymPy. Both give the same
     Theta* and phi for polynomial entries; rational phi entries are written as an expanded
     numerator over the factored state denominator.

@@ -1,8 +1,8 @@
-"""One Lyapunov computation in the exact ring (:mod:`derive.ring`) and its decisions.
+"""One Lyapunov computation in the exact ring (:mod:`derive.exact.ring`) and its decisions.
 
 A :class:`Loop` holds the pieces of V = e^T P e + sum_k scale_k tr(X_k^T Y_k X_k) (X_k the
 estimate errors Theta~ or K~, Y_k their weights, possibly M^-1(q)) and the closed-loop flow of
-every state (:mod:`derive.closedloop`). :meth:`Loop.residual` returns R = Vdot + e^T Q e
+every state (:mod:`derive.proofs.closedloop`). :meth:`Loop.residual` returns R = Vdot + e^T Q e
 (without the weights' q-rate part) and Rq (that part), computed by the chain rule in the ring:
 d/ds of a function generator follows its rule (sin -> cos, 1/b -> -(1/b)^2 db/ds, W(q) ->
 Derivative(W, q_k) for the placeholders W = M^-1(q)). :meth:`Loop.decide` decides a part:
@@ -14,7 +14,7 @@ Derivative(W, q_k) for the placeholders W = M^-1(q)). :meth:`Loop.decide` decide
   undecided (an identity only modulo W M = I or sin^2 + cos^2 = 1).
 
 Every ring has a work budget (term products, deterministic); past it the check is undecided with
-the budget named (:data:`MAX_WORK`). The decisions are :mod:`derive.sampling`.
+the budget named (:data:`MAX_WORK`). The decisions are :mod:`derive.proofs.sampling`.
 """
 
 from __future__ import annotations
@@ -23,17 +23,11 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from .agent import Agent
-from .algebra import Decision
-from .products import Products
-from .ring import BudgetExceeded, Poly, Ring
-from .sampling import (  # noqa: F401  (the decision constants, also read as certificate.X)
-    CLEAR_TERMS,
-    EXACT_TERMS,
-    MAX_RESIDUAL_TERMS,
-    MAX_SYMPY_TERMS,
-    POINTS,
-    PRIMES,
+from ..exact.algebra import Decision
+from ..exact.products import Products
+from ..exact.ring import BudgetExceeded, Poly, Ring
+from ..mechanics.agent import Agent
+from .sampling import (
     Sampling,
 )
 

@@ -1,4 +1,4 @@
-"""Exact determinants, adjugates and fraction-free inverses in the ring of :mod:`derive.ring`.
+"""Exact determinants, adjugates and fraction-free inverses in the ring of :mod:`derive.exact.ring`.
 
 Laplace expansion along the columns with every minor memoized by its (row set, first column):
 division-free, so exact for any entries the ring holds (symbols, sin/cos and other applied
@@ -77,9 +77,9 @@ def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
     """Fraction-free inverse: returns (A, d) with M^-1 = A / d, A and d without common denominators
     beyond those of M's entries (M = N / c with polynomial N, M^-1 = c adj(N) / det(N)).
 
-    N, det N and adj N are computed exactly in the ring of :mod:`derive.ring`
-    (:mod:`derive.determinant`): c = prod_b b^K_b over the entries' symbolic denominator bases b
-    (K_b the highest power of 1/b in any entry) times the lcm of their number denominators (of a
+    N, det N and adj N are computed exactly in the ring of :mod:`derive.exact.ring`
+    (:mod:`derive.exact.determinant`): c = prod_b b^K_b over the entries' symbolic denominator bases
+    b (K_b the highest power of 1/b in any entry) times the lcm of their number denominators (of a
     polynomial entry only when it is a single term, as ``sp.fraction(sp.cancel(e))`` has it, so
     that polynomial M gives the same A and d as SymPy's Berkowitz); det N is factored when it
     has at most FACTOR_TERMS terms. Entries the ring cannot hold fall back to SymPy."""

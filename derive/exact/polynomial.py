@@ -1,5 +1,5 @@
 """A sparse polynomial over QQ with packed monomials and integer coefficients over one
-denominator: the element type of :class:`derive.ring.Ring`.
+denominator: the element type of :class:`derive.exact.ring.Ring`.
 
 A polynomial is ``t / d``: ``t`` maps packed monomials to non-zero Python ints, ``d >= 1`` is one
 common denominator (so arithmetic runs on ints, never on :class:`fractions.Fraction`; the
@@ -64,7 +64,7 @@ def _reduced(t: dict[int, int], d: int) -> tuple[dict[int, int], int]:
 
 
 class Poly:
-    """A polynomial ``t / d`` of a :class:`~derive.ring.Ring` (immutable by convention, except
+    """A polynomial ``t / d`` of a :class:`~derive.exact.ring.Ring` (immutable by convention, except
     :meth:`accumulate` on a polynomial its caller owns).
 
     Attributes:

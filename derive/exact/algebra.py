@@ -257,7 +257,7 @@ IDENTITY_WORK = 20_000_000  # term products for one ring identity proof (ring_id
 
 
 def ring_identity(expr: sp.Expr, max_work: int = IDENTITY_WORK) -> bool:
-    """True when expr is zero in the exact ring of :mod:`derive.ring` (denominators cleared,
+    """True when expr is zero in the exact ring of :mod:`derive.exact.ring` (denominators cleared,
     sin/cos and other applied functions independent): a proof that expr == 0 wherever it is
     defined. False means only that this test did not prove it (not an identity in independent
     generators, not a polynomial expression, or over ``max_work`` term products)."""

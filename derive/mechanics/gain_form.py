@@ -12,8 +12,8 @@ Forms (a system module declares ``LAMBDA_FORM``; default :data:`DEFAULT`):
 - ``"scalar"``: Lambda = lambda I: the n entries lambda_k are one gain (all equal, > 0).
 
 This module is the one home of the form names and of what each admits: the prover builds Lambda
-from :func:`lambda_symbols` (:mod:`derive.closedloop`), the code generator writes the form into
-``layout.json`` (``gains[lambda].form``) and into the C library's gain check (a scalar-form
+from :func:`lambda_symbols` (:mod:`derive.proofs.closedloop`), the code generator writes the form
+into ``layout.json`` (``gains[lambda].form``) and into the C library's gain check (a scalar-form
 library returns ``<SYS>_E_GAIN`` when the ``lambda`` entries differ), and the runtime validates a
 scenario's ``gains.Lambda`` with :func:`violation`. The C gains struct keeps n entries in both
 forms (one ABI for every system); the kernels compute diag(lambda), which is lambda I on every
@@ -25,7 +25,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from .errors import ElsyncError
+from ..errors import ElsyncError
 
 if TYPE_CHECKING:
     import sympy as sp

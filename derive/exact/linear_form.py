@@ -1,14 +1,15 @@
 """The linear-in-parameters split E = sum_k theta_k E_k computed in the exact ring.
 
-Every entry of E is converted into the ring of :mod:`derive.ring`; each generator is a parameter
-(a symbol of p) or a state function (no symbol of p: state symbols, sin/cos of states, 1/b for a
-state denominator b). A term's packed monomial then splits into its parameter monomial (theta)
+Every entry of E is converted into the ring of :mod:`derive.exact.ring`; each generator is a
+parameter (a symbol of p) or a state function (no symbol of p: state symbols, sin/cos of states, 1/b
+for a state denominator b). A term's packed monomial then splits into its parameter monomial (theta)
 and its state monomial by one mask, so grouping the terms by theta is integer work, with no
 SymPy expansion. :func:`groups` returns the merged groups the way
-:func:`derive.regressor.factorize` forms them (coefficient matrices equal up to a number merged,
-theta sorted by SymPy's default sort key, numbers moved into the entries), or None when the
+:func:`derive.regressors.regressor.factorize` forms them (coefficient matrices equal up to a number
+merged, theta sorted by SymPy's default sort key, numbers moved into the entries), or None when the
 entries are outside that case (a parameter denominator, a factor mixing parameters and state, a
-parameter-free term): :mod:`derive.regressor` then uses SymPy, which also names the refusal.
+parameter-free term): :mod:`derive.regressors.regressor` then uses SymPy, which also names the
+refusal.
 
 Polynomial entries come back as SymPy's expanded form (the same expressions as SymPy's
 expansion); an entry with state denominators as its expanded numerator over the factored

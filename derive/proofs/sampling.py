@@ -1,6 +1,6 @@
 """Decisions of one residual part of a Lyapunov computation: proofs, exact witnesses at random
 points, or ``undecided`` with the reason (:class:`Sampling`, mixed into
-:class:`derive.certificate.Loop`).
+:class:`derive.proofs.certificate.Loop`).
 
 - zero in the ring (denominators cleared; sin, cos, W independent): holds, proved;
 - no function generators left: a non-zero polynomial, fails; exact value at a random point;
@@ -9,7 +9,7 @@ points, or ``undecided`` with the reason (:class:`Sampling`, mixed into
   undecided (an identity only modulo W M = I or sin^2 + cos^2 = 1).
 
 Large parts are evaluated through the products they were built from
-(:class:`derive.products.Products`) and screened modulo PRIMES before any exact evaluation.
+(:class:`derive.exact.products.Products`) and screened modulo PRIMES before any exact evaluation.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from typing import Any
 import symengine as se
 import sympy as sp
 
-from .algebra import Decision, Point, decide_zero, from_symengine, to_symengine
-from .ring import Poly, Ring
+from ..exact.algebra import Decision, Point, decide_zero, from_symengine, to_symengine
+from ..exact.ring import Poly, Ring
 
 MAX_RESIDUAL_TERMS = 400  # failing parts with more terms keep no expression (witness and why)
 MAX_SYMPY_TERMS = 2_000  # a part with sin/cos left is handed to decide_zero only up to this size
@@ -33,7 +33,7 @@ PRIMES = (2147483629, 2147483587)
 
 
 class Sampling:
-    """The decision methods of :class:`derive.certificate.Loop` (they read its ``ring``,
+    """The decision methods of :class:`derive.proofs.certificate.Loop` (they read its ``ring``,
     ``placeholders``, ``estimates``, ``_plans`` and ``_powers``)."""
 
     ring: Ring

@@ -12,8 +12,7 @@ from dataclasses import replace
 
 import sympy as sp
 
-from .agent import Agent
-from .algebra import (
+from ..exact.algebra import (
     IDENTITY_WORK,
     Decision,
     Point,
@@ -23,7 +22,8 @@ from .algebra import (
     symbol_vector,
     tidy,
 )
-from .ring import BudgetExceeded, ExponentOverflow, Ring
+from ..exact.ring import BudgetExceeded, ExponentOverflow, Ring
+from ..mechanics.agent import Agent
 
 
 def gains() -> tuple[sp.Symbol, sp.Symbol]:

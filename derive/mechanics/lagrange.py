@@ -16,8 +16,8 @@ import sympy as sp
 from sympy import QQ
 from sympy.polys.rings import ring
 
-from .algebra import from_symengine, tidy
-from .errors import NotLinearInParametersError, SystemDefinitionError
+from ..errors import NotLinearInParametersError, SystemDefinitionError
+from ..exact.algebra import from_symengine, tidy
 from .model import SystemSpec
 
 

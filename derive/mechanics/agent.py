@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .algebra import inverse
+from ..exact.algebra import inverse
 from .lagrange import Dynamics
 
 

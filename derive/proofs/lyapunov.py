@@ -1,13 +1,14 @@
 """Lyapunov proofs of Theorems 1 and 2: Vdot + e^T Q e == 0 along the closed loop.
 
-The closed loop is :mod:`derive.closedloop` (the same expressions the code generator compiles):
-the plant M qdd = tau + (injection) - C qd - G with tau = tau_ad + Delta_tau, the adaptive law
-(17)/(35) with the estimate structure's mask (:mod:`derive.structure`), the adaptive laws
-(21)/(39), the reference model (7) (or the leader's plant for Theorem 2). Delta_tau is a free
-symbol (the actuator is not smooth; every value is covered). V adds its state-dependent weights.
-Vdot is the full chain rule over e, Theta_hat, K_hat and q (d/dt of M^-1(q) and of K_tau*(q)
-included). P is a general symmetric matrix and Q := -(P A_m + A_m^T P); S = gamma I (condition
-(20)); Lambda = diag(lambda_k) with n gains or one (the system's form, :mod:`derive.gain_form`).
+The closed loop is :mod:`derive.proofs.closedloop` (the same expressions the code generator
+compiles): the plant M qdd = tau + (injection) - C qd - G with tau = tau_ad + Delta_tau, the
+adaptive law (17)/(35) with the estimate structure's mask (:mod:`derive.regressors.structure`), the
+adaptive laws (21)/(39), the reference model (7) (or the leader's plant for Theorem 2). Delta_tau is
+a free symbol (the actuator is not smooth; every value is covered). V adds its state-dependent
+weights. Vdot is the full chain rule over e, Theta_hat, K_hat and q (d/dt of M^-1(q) and of
+K_tau*(q) included). P is a general symmetric matrix and Q := -(P A_m + A_m^T P); S = gamma I
+(condition (20)); Lambda = diag(lambda_k) with n gains or one (the system's form,
+:mod:`derive.mechanics.gain_form`).
 
 The residual R = Vdot + e^T Q e is split into named parts:
 - ``state_dependent_weights``: the q-derivative of the weights (non-zero when M depends on q);
@@ -26,14 +27,14 @@ from dataclasses import dataclass, field, replace
 
 import sympy as sp
 
+from ..exact.algebra import Decision, symbol_vector
+from ..exact.ring import BudgetExceeded, Poly
+from ..mechanics import gain_form
+from ..mechanics.agent import Agent
+from ..regressors import structure as st
+from ..regressors.regressor import Regressor
 from . import closedloop as cl
-from . import gain_form
-from . import structure as st
-from .agent import Agent
-from .algebra import Decision, symbol_vector
 from .certificate import Loop, undecided_budget
-from .regressor import Regressor
-from .ring import BudgetExceeded, Poly
 
 Masks = dict[str, sp.MatrixBase]
 
@@ -64,7 +65,7 @@ STAND_INS = True  # False: the closed loop holds the entries themselves (tests c
 
 def _stand_in(loop: Loop, E: sp.MatrixBase, name: str) -> sp.Matrix:
     """E with each non-zero entry replaced by a fresh symbol that the loop's ring converts to
-    that entry (:meth:`derive.ring.Ring.define`): the closed loop's SymPy products then handle
+    that entry (:meth:`derive.exact.ring.Ring.define`): the closed loop's SymPy products then handle
     symbols only, and the large (rational) entries are multiplied out once, exactly, in the
     ring. The residual is the same polynomial."""
     if not STAND_INS:
@@ -219,9 +220,9 @@ def theorem_1_pair(
     Args:
         a: the leader's dynamics.
         regs: regressors "M", "C", "G" of a (in a's symbols).
-        structure: estimate structure name (:data:`derive.structure.STRUCTURES`) or explicit
-            0/1 masks per block key "M", "C", "G".
-        lambda_form: the form of Lambda (:data:`derive.gain_form.FORMS`).
+        structure: estimate structure name (:data:`derive.regressors.structure.STRUCTURES`) or
+            explicit 0/1 masks per block key "M", "C", "G".
+        lambda_form: the form of Lambda (:data:`derive.mechanics.gain_form.FORMS`).
 
     Raises:
         UnknownStructureError: unknown structure name. UnknownGainFormError: unknown form.
@@ -297,8 +298,9 @@ def theorem_2_pair(
     Args:
         regs: "M", "C", "G" in the follower's symbols; "M2M1", "M2M1C1", "M2M1G1" in both.
         structure: estimate structure name or explicit masks per block key (FOLLOWER_BLOCKS).
-        lambda_form: the form of Lambda (:data:`derive.gain_form.FORMS`); with a non-diagonal
-            M_i the weight M_i^-1 Lambda^-1 of K~_tau is symmetric only for ``"scalar"``.
+        lambda_form: the form of Lambda (:data:`derive.mechanics.gain_form.FORMS`); with a
+            non-diagonal M_i the weight M_i^-1 Lambda^-1 of K~_tau is symmetric only for
+            ``"scalar"``.
 
     Raises:
         UnknownStructureError: unknown structure name. UnknownGainFormError: unknown form.

@@ -8,16 +8,16 @@ law nor changed by the adaptive law (their rate is 0); K_tau (n x n) is never ma
   Theorems 1 and 2 and of its spacecraft regressors (47)-(50) (see ``docs/derivation.md`` for how
   our merged base-parameter regressors map to the paper's columns).
 - ``"masked"``: Remark 7: only the structural non-zeros of Theta_k* are adapted, i.e. the
-  regressor's ``mask`` (one non-zero per column, see :mod:`derive.regressor`).
+  regressor's ``mask`` (one non-zero per column, see :mod:`derive.regressors.regressor`).
 
 This module is the one home of the structures: their names, their codes (a structure's code is
 its index in :data:`STRUCTURES`: the C enum ``<SYS>_STRUCTURE_<NAME>``, ``layout.json``'s
 ``structures`` list in code order, the runtime's ``els_create`` argument) and the rule giving a
-structure's mask from a block's structural mask (:data:`RULES`). The prover (:mod:`derive.lyapunov`
-via :mod:`derive.derivation`), the code generator (the masks tables of ``<sys>_*_mask_init``,
-``layout.json``), the reports and the runtime (through ``layout.json``) read it. For code
-generation the mask can also be a matrix of symbols (:func:`mask_symbols`): the mask is then
-kernel data and the same expressions serve every structure.
+structure's mask from a block's structural mask (:data:`RULES`). The prover
+(:mod:`derive.proofs.lyapunov` via :mod:`derive.derivation`), the code generator (the masks tables
+of ``<sys>_*_mask_init``, ``layout.json``), the reports and the runtime (through ``layout.json``)
+read it. For code generation the mask can also be a matrix of symbols (:func:`mask_symbols`): the
+mask is then kernel data and the same expressions serve every structure.
 
 Adding a structure: one entry in :data:`RULES` and :data:`DESCRIPTIONS` (at the end: codes stay
 stable), plus its test; the proofs run per structure, the C library gets its enum value and mask
@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 import sympy as sp
 
-from .errors import ElsyncError
+from ..errors import ElsyncError
 from .regressor import Regressor
 
 # structure -> its mask of a block from the block's structural 0/1 mask (rows x m)
@@ -100,7 +100,7 @@ def masks(
     structure: str, regs: dict[str, Regressor], blocks: tuple[tuple[str, str], ...], rows: int
 ) -> dict[str, sp.ImmutableMatrix]:
     """Block key -> mask for ``blocks`` ((key, regressor name) pairs, e.g.
-    :data:`derive.closedloop.LEADER_BLOCKS`)."""
+    :data:`derive.proofs.closedloop.LEADER_BLOCKS`)."""
     return {key: mask(structure, regs[name], rows) for key, name in blocks}
 
 

@@ -1,7 +1,7 @@
 """The closed loop of both agents, written once in SymPy: the proofs and the C kernels use it.
 
 Everything here is plain matrix code over SymPy objects; nothing is simplified. The Lyapunov
-proofs (:mod:`derive.lyapunov`) and the code generator (converted to CasADi by
+proofs (:mod:`derive.proofs.lyapunov`) and the code generator (converted to CasADi by
 ``derive.codegen.casadi_expr.Walker``) build from the same expression objects.
 
 Shapes and units (n degrees of freedom, m_k rows of regressor k, columns are SymPy column
@@ -12,12 +12,12 @@ matrices; C arrays of a matrix are column-major, entry (r, c) at r + rows * c):
 - Theta_k (n x m_k): estimate of block k; phi_k (m_k x c_k) its regressor; the signal v_k
   (c_k x 1) the vector phi_k multiplies in the law; w_k = phi_k v_k (m_k x 1).
 - mask_k (n x m_k): 0/1 constants (a proof) or symbols (the mask as kernel data, see
-  :mod:`derive.structure`). The estimate used in the law is Theta_k o mask_k (elementwise);
-  the rate of masked-out entries is 0.
+  :mod:`derive.regressors.structure`). The estimate used in the law is Theta_k o mask_k
+  (elementwise); the rate of masked-out entries is 0.
 - K_tau (n x n): estimate of K_tau* (leader M^-1, follower M_i M_j^-1); never masked.
 - Gains (:class:`Gains`): k_p (1/s^2), k_v (1/s) with K_p = k_p I, K_v = k_v I; gamma (S = gamma
-  I, condition (20)); lambda (n, Lambda = diag(lambda); :mod:`derive.gain_form` says whether the
-  entries are n gains or one); q_Q (Q = q_Q I, only for the closed-form
+  I, condition (20)); lambda (n, Lambda = diag(lambda); :mod:`derive.mechanics.gain_form` says
+  whether the entries are n gains or one); q_Q (Q = q_Q I, only for the closed-form
   P of :func:`closed_form_P`). Limits (:class:`Limits`): tau_max (n), delta (n, 0 < delta <
   tau_max), mu >= 0 (dimensionless).
 - P (2n x 2n): the Lyapunov matrix, P A_m + A_m^T P = -Q. Proofs pass a general symmetric
@@ -50,11 +50,11 @@ from functools import lru_cache
 
 import sympy as sp
 
-from . import gain_form
-from .agent import Agent
-from .algebra import symbol_vector
+from ..exact.algebra import symbol_vector
+from ..mechanics import gain_form
+from ..mechanics.agent import Agent
+from ..regressors.regressor import Regressor
 from .matching import gains as pd_gains
-from .regressor import Regressor
 
 # (block key, regressor name) of the leader (17) and the follower (35) laws, in law order.
 LEADER_BLOCKS: tuple[tuple[str, str], ...] = (("M", "M"), ("C", "C"), ("G", "G"))
@@ -73,8 +73,8 @@ class Gains:
     """Controller gains as SymPy scalars (symbols by default, see :meth:`symbols`).
 
     kp (1/s^2), kv (1/s), gamma (S = gamma I), lam (n x 1, Lambda = diag(lam); under the
-    ``"scalar"`` form of :mod:`derive.gain_form` its n entries are one symbol), q_Q (Q = q_Q I,
-    used only by :func:`closed_form_P`).
+    ``"scalar"`` form of :mod:`derive.mechanics.gain_form` its n entries are one symbol), q_Q (Q =
+    q_Q I, used only by :func:`closed_form_P`).
     """
 
     kp: sp.Expr
@@ -85,9 +85,9 @@ class Gains:
 
     @classmethod
     def symbols(cls, n: int, lambda_form: str = gain_form.DEFAULT) -> Gains:
-        """k_p, k_v (those of :func:`derive.matching.gains`), gamma, lam, q_Q; positive. lam is
-        lambda_1..n (``"diagonal"``) or lambda_1 n times (``"scalar"``,
-        :func:`derive.gain_form.lambda_symbols`).
+        """k_p, k_v (those of :func:`derive.proofs.matching.gains`), gamma, lam, q_Q; positive. lam
+        is lambda_1..n (``"diagonal"``) or lambda_1 n times (``"scalar"``,
+        :func:`derive.mechanics.gain_form.lambda_symbols`).
 
         Raises:
             UnknownGainFormError: unknown ``lambda_form``.
@@ -360,7 +360,7 @@ def leader(a: Agent, regs: dict[str, Regressor], masks: dict[str, sp.MatrixBase]
     Args:
         a: the leader's dynamics (its q, qd are the law's q, qd).
         regs: regressors "M", "C", "G" in ``a``'s symbols.
-        masks: block key -> n x m mask (:func:`derive.structure.masks`).
+        masks: block key -> n x m mask (:func:`derive.regressors.structure.masks`).
         g: the gains (k_p, k_v enter the signal a).
     Inputs r, q_m, qd_m are the symbol vectors r_k, q_m_k, qdot_m_k (k = 1..n).
     """
@@ -434,7 +434,7 @@ def plant_acceleration(
 ) -> sp.Matrix:
     """qd' = M^-1 (tau + u - C qd - G) (n x 1) of agent ``a`` (8); u = the children's
     K_tau_j Delta_tau_j,ad (None: 0). ``Minv`` is M^-1 as the caller holds it: explicit
-    (:meth:`derive.agent.Agent.inverse`, code) or placeholder functions W(q) (proofs)."""
+    (:meth:`derive.mechanics.agent.Agent.inverse`, code) or placeholder functions W(q) (proofs)."""
     rhs = sp.Matrix(tau) - a.C * sp.Matrix(a.qd) - a.G
     if injection is not None:
         rhs += sp.Matrix(injection)

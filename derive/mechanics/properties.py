@@ -7,7 +7,8 @@ import random
 import symengine as se
 import sympy as sp
 
-from .algebra import (
+from ..errors import NotPositiveDefiniteError
+from ..exact.algebra import (
     Decision,
     Point,
     angles_of,
@@ -16,10 +17,9 @@ from .algebra import (
     has_symbolic_denominator,
     tidy,
 )
-from .determinant import Minors
-from .errors import NotPositiveDefiniteError
+from ..exact.determinant import Minors
+from ..exact.ring import BudgetExceeded, ExponentOverflow, Ring
 from .lagrange import Dynamics
-from .ring import BudgetExceeded, ExponentOverflow, Ring
 
 
 def M_symmetric(dyn: Dynamics) -> Decision:
@@ -49,8 +49,8 @@ def skew_Mdot_minus_2C(dyn: Dynamics) -> Decision:
 
 def leading_minors(M: sp.MatrixBase) -> list[sp.Expr]:
     """The n leading principal minors of M (Sylvester's criterion), expanded: computed exactly
-    in the ring (:mod:`derive.determinant`, minors shared between sizes) for polynomial M, else
-    by SymPy's Berkowitz."""
+    in the ring (:mod:`derive.exact.determinant`, minors shared between sizes) for polynomial M,
+    else by SymPy's Berkowitz."""
     R = Ring()
     try:
         N = [[R.conv(M[r, c]) for c in range(M.cols)] for r in range(M.rows)]

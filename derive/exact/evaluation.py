@@ -1,8 +1,8 @@
-"""Exact and modular values of ring polynomials (:class:`derive.polynomial.Poly`) at points.
+"""Exact and modular values of ring polynomials (:class:`derive.exact.polynomial.Poly`) at points.
 
 Exact values use integer arithmetic only: terms are summed per denominator (few distinct ones)
 and divided once. Polynomials over 2 000 terms are evaluated column by column of their
-exponent matrix (:meth:`~derive.polynomial.Poly.columns`), exactly in NumPy object arrays or
+exponent matrix (:meth:`~derive.exact.polynomial.Poly.columns`), exactly in NumPy object arrays or
 modulo a prime in int64 arrays (a non-zero residue proves the exact value non-zero; a zero one
 proves nothing).
 """

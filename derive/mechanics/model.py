@@ -16,11 +16,11 @@ A system module defines plain SymPy objects at module level:
 - ``UNITS`` (optional): ``{"q": [n strings], "qd": [n strings]}``, their units (default ``""``).
 - ``LAMBDA_FORM`` (optional): the form of the K_tau gain Lambda the proofs, the C library and the
   runtime use: ``"diagonal"`` (Lambda = diag(lambda_k), the paper; default) or ``"scalar"``
-  (Lambda = lambda I), see :mod:`derive.gain_form`.
+  (Lambda = lambda I), see :mod:`derive.mechanics.gain_form`.
 - ``physical_parameters`` + ``physical_nominal`` (optional, instead of ``parameters`` and
   ``nominal``): the Lagrangian is written in physical parameters (products such as m c^2 allowed)
-  and regrouped into base parameters (``derive/base_parameters.py``); ``SystemSpec.physical``
-  keeps the mapping.
+  and regrouped into base parameters (``derive/regressors/base_parameters.py``);
+  ``SystemSpec.physical`` keeps the mapping.
 
 The system name (the module's file name) prefixes every generated C symbol (``<name>_...``),
 its upper-case form every macro (``<NAME>_...``), and it names the output folder: it must be a C
@@ -31,7 +31,7 @@ implementation), that is not a C keyword, not a function-name prefix the C libra
 predefined macro in either case (``errno``, ``NULL``, ``EOF``, ``linux``, ...: the runtime pastes
 the name and its upper-case form as macro arguments) and whose macro prefix ``<NAME>_`` is not
 reserved by a header the library includes (``FP_``, ``MATH_``, ``TIME_``). Two systems in one
-output folder may not differ only by case (``derive.staging.check_case``).
+output folder may not differ only by case (``derive.publish.staging.check_case``).
 
 A system module is Python by design: it is the user's own code and runs when it is loaded.
 Scenarios, by contrast, are data and never execute.
@@ -48,11 +48,11 @@ from typing import TYPE_CHECKING, Any, Literal, cast
 
 import sympy as sp
 
+from ..errors import SystemDefinitionError, SystemNameError
 from . import gain_form
-from .errors import SystemDefinitionError, SystemNameError
 
 if TYPE_CHECKING:
-    from .base_parameters import BaseParameters
+    from ..regressors.base_parameters import BaseParameters
 
 Kind = Literal["lagrangian", "euler_poincare"]
 REQUIRED_FIELDS = ("DESCRIPTION", "q", "qd", "parameters", "lagrangian", "nominal")
@@ -100,7 +100,7 @@ class SystemSpec:
         nominal: a valid numeric value for every parameter (SI units).
         labels: {"q": [n display names], "qd": [n display names]}.
         units: {"q": [n units], "qd": [n units]}.
-        lambda_form: the form of Lambda (:data:`derive.gain_form.FORMS`).
+        lambda_form: the form of Lambda (:data:`derive.mechanics.gain_form.FORMS`).
         origin: the system module file it was loaded from (None: built in Python).
     """
 
@@ -116,7 +116,8 @@ class SystemSpec:
     units: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     lambda_form: str = gain_form.DEFAULT
     origin: Path | None = dataclasses.field(default=None, compare=False, repr=False)
-    # Regrouping of physical parameters into ``parameters`` (derive/base_parameters.py), if any.
+    # Regrouping of physical parameters into ``parameters`` (derive/regressors/base_parameters.py),
+    # if any.
     physical: BaseParameters | None = dataclasses.field(default=None, compare=False,
                                                           repr=False)
 
@@ -235,7 +236,7 @@ def spec_from_module(name: str, module: ModuleType | SimpleNamespace | Any) -> S
         SystemDefinitionError: naming the first missing or malformed field.
     """
     check_name(name)
-    from .base_parameters import from_module  # optional physical_parameters (issue 10)
+    from ..regressors.base_parameters import from_module  # optional physical_parameters (issue 10)
 
     regrouped = from_module(name, module)
     if regrouped is not None:

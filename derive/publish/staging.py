@@ -28,8 +28,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from ..errors import OutputError, SystemNameError
 from . import checkpoint, locks, ownership
-from .errors import OutputError, SystemNameError
 from .provenance import read_manifest
 
 LEFTOVER_KINDS = ("staging", "old", "trash")
@@ -108,7 +108,7 @@ def check_owned(target: Path) -> None:
 @contextmanager
 def lock(root: Path, name: str, waiting: Callable[[str], None] | None = None) -> Iterator[None]:
     """Hold ``root/.name.lock`` exclusively for the duration (blocks while another run holds
-    it, saying who): :func:`derive.locks.exclusive`."""
+    it, saying who): :func:`derive.publish.locks.exclusive`."""
     with locks.exclusive(Path(root) / name, waiting=waiting):
         yield
 
@@ -169,7 +169,7 @@ def new_staging(root: Path, name: str) -> Path:
 def user_files(target: Path) -> list[Path]:
     """Files of the published ``target`` that are not elsync's: not listed in its manifest with
     their current hash (the user's: notes, the generated Makefile's build folder, a file the
-    user edited), relative to ``target`` (:mod:`derive.ownership`)."""
+    user edited), relative to ``target`` (:mod:`derive.publish.ownership`)."""
     data = read_manifest(target)
     if data is None:
         return []

@@ -10,13 +10,13 @@ and multiplies the two forms: every theta is one follower monomial times one lea
 and phi[row] = sum_s (M_j)_a[row, s] (M_i^-1 Y_i)_b[s, :], kept as that sum of products (the
 expanded entries of the MRP's M2M1C1 hold 35 000 terms each; code generation and the proofs
 expand or share them themselves). Groups whose expanded coefficient matrices agree up to a
-number are merged and ordered exactly as :mod:`derive.linear_form` does.
+number are merged and ordered exactly as :mod:`derive.exact.linear_form` does.
 
 Every ring product is charged to one work budget (:data:`MAX_WORK` term products): over it the
 regressors are undecided with the budget named, never an unbounded run.
 
 Their checks (``Theta* phi == M_j M_i^-1 Y_i``, proved without an inverse) are
-:mod:`derive.cross_proof`.
+:mod:`derive.proofs.cross_proof`.
 """
 
 from __future__ import annotations
@@ -28,11 +28,19 @@ from typing import Any, cast
 
 import sympy as sp
 
-from .agent import Agent
-from .linear_form import _entry, _key, _rational
-from .polynomial import BITS, FIELD, BudgetExceeded, ExponentOverflow, Poly, _reduced, exponents
-from .regressor import Regressor, _assemble
-from .ring import Ring
+from ..exact.linear_form import _entry, _key, _rational
+from ..exact.polynomial import (
+    BITS,
+    FIELD,
+    BudgetExceeded,
+    ExponentOverflow,
+    Poly,
+    _reduced,
+    exponents,
+)
+from ..exact.ring import Ring
+from ..mechanics.agent import Agent
+from ..regressors.regressor import Regressor, _assemble
 
 MAX_WORK = 20_000_000  # term products for forming the three cross-agent regressors
 NAMES = ("M2M1", "M2M1C1", "M2M1G1")
@@ -217,7 +225,7 @@ def matmul(R: Ring, X: list[list[Poly]], Y: list[list[Poly]]) -> list[list[Poly]
 
 @dataclass
 class Forms:
-    """The cross-agent regressors of one pair and what :func:`derive.cross_proof.proofs`
+    """The cross-agent regressors of one pair and what :func:`derive.proofs.cross_proof.proofs`
     needs: the ring they were formed in and, per name, Z = M_i^-1 Y_i in it (Y = I, C_i, G_i;
     None when the regressors are undecided)."""
 
@@ -272,7 +280,7 @@ def forms(leader: Agent, follower: Agent, max_work: int | None = None) -> Forms 
 
 def _product_groups(F: _Forms, jg: dict, ig: dict, n: int) -> tuple[list[list[Any]], int]:
     """(groups, terms): the groups [theta, {(r, c): phi entry}] of (sum_a theta_a A_a)
-    (sum_b theta_b B_b), merged and ordered like :func:`derive.linear_form.groups`, entries as
+    (sum_b theta_b B_b), merged and ordered like :func:`derive.exact.linear_form.groups`, entries as
     sums of products, and the number of terms of those entries expanded."""
     R = F.R
     sym = {}

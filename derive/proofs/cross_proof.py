@@ -1,5 +1,5 @@
 """The checks ``regressor_M2M1``, ``regressor_M2M1C1``, ``regressor_M2M1G1`` of the regressors
-formed by :mod:`derive.cross_form`: Theta* phi == M_j M_i^-1 Y_i (Y = I, C_i, G_i), decided
+formed by :mod:`derive.proofs.cross_form`: Theta* phi == M_j M_i^-1 Y_i (Y = I, C_i, G_i), decided
 exactly without an inverse.
 
 With Z = M_i^-1 Y_i from the construction as a certificate, M_i Z == Y_i and Theta* phi == M_j Z
@@ -7,7 +7,7 @@ are exact identities in the ring (denominators cleared; Theta* and phi converted
 form, M_i, M_j, C_i, G_i from the dynamics): together they prove the claim (M_i is invertible).
 When they do not hold, the claim is decided without Z: Theta* phi M_i == M_j, then
 Theta*_Y phi_Y == (Theta* phi)_M2M1 Y_i, each in a fresh ring, with an exact witness at a rational
-point when it fails (:func:`derive.algebra.decide_matrix_zero`).
+point when it fails (:func:`derive.exact.algebra.decide_matrix_zero`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from collections.abc import Callable
 
 import sympy as sp
 
-from .agent import Agent
-from .algebra import Decision, decide_matrix_zero
+from ..exact.algebra import Decision, decide_matrix_zero
+from ..exact.polynomial import BudgetExceeded, ExponentOverflow, Poly
+from ..exact.ring import Ring
+from ..mechanics.agent import Agent
 from .cross_form import NAMES, Forms, matmul
-from .polynomial import BudgetExceeded, ExponentOverflow, Poly
-from .ring import Ring
 
 PROOF_WORK = 40_000_000  # term products for one identity
 
@@ -28,7 +28,7 @@ PROOF_WORK = 40_000_000  # term products for one identity
 def _identity(lhs: list[sp.MatrixBase], rhs: list[sp.MatrixBase], max_work: int) -> Decision:
     """prod(lhs) == prod(rhs) decided exactly: every entry of the difference is cleared in one
     fresh ring (a proof); when it does not vanish there, an exact witness at rational points
-    (:func:`derive.algebra.decide_matrix_zero`)."""
+    (:func:`derive.exact.algebra.decide_matrix_zero`)."""
     if any(0 in M.shape for M in lhs + rhs):
         return decide_matrix_zero(_sympy_product(lhs) - _sympy_product(rhs))
     R = Ring(max_work)
