@@ -89,7 +89,7 @@ STEP = r"""  {
     int k, s;
     char mark[64];
     for (k = 0; k < %(S)s_NQ; ++k) {
-      g.lambda[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1f;
+      g.Lambda[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1f;
       xi.q[k] = 0.1f; xi.qd[k] = 0.1f; xj.q[k] = 0.2f; xj.qd[k] = -0.1f;
     }
     lim.mu = 1; lim.m_min = 0.01f;

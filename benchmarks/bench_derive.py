@@ -32,7 +32,7 @@ GOALS = {
 
 CHILD = r"""
 import json, sys, time
-from elsync.derive import structure
+from elsync.derive.regressors import structure
 from elsync.derive import systems
 from elsync.derive.derivation import derive
 from elsync.derive.mechanics.model import spec_from_fields

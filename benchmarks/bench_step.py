@@ -58,7 +58,7 @@ int main(void) {
   double best = 1e30;
 %(mask_decl)s
   for (k = 0; k < SPACECRAFT_NQ; ++k) {
-    g.lambda[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1;
+    g.%(lambda_member)s[k] = 1; lim.tau_max[k] = 1; lim.delta[k] = 0.1;
     x.q[k] = 0.1; x.qd[k] = 0.1;
   }
   lim.mu = 1; lim.m_min = 0.01;
@@ -90,7 +90,9 @@ def _program(masked_api: bool, calls: int, blocks: int) -> str:
         "mask_decl": "  spacecraft_leader_mask_t mask;" if masked_api else "",
         "mask_init": ("  spacecraft_leader_mask_init(SPACECRAFT_STRUCTURE_FULL, &mask);"
                       if masked_api else ""),
-        "mask_arg": "&mask, " if masked_api else ""}
+        "mask_arg": "&mask, " if masked_api else "",
+        # the baseline's API spells the member lambda (one name per quantity came later)
+        "lambda_member": "Lambda" if masked_api else "lambda"}
 
 
 def _sources(rev: str | None, folder: Path) -> None:

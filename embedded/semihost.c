@@ -1,5 +1,7 @@
-/* ARM semihosting (QEMU: -semihosting-config enable=on,target=native): console output and exit.
- * Only two operations: SYS_WRITE0 (0x04) and SYS_EXIT (0x18). */
+/* ARM semihosting (QEMU: -semihosting-config enable=on,target=native): console output, exit, and
+ * the host files of the closed-loop exchange: SYS_OPEN (0x01), SYS_WRITE (0x05), SYS_READ (0x06),
+ * SYS_WRITE0 (0x04), SYS_EXIT (0x18). */
+#include <stdint.h>
 #include "semihost.h"
 
 static int semihost_call(int op, const void *arg) {
@@ -7,6 +9,48 @@ static int semihost_call(int op, const void *arg) {
   register const void *r1 __asm__("r1") = arg;
   __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
   return r0;
+}
+
+int semihost_open(const char *name, int mode) {
+  unsigned len = 0;
+  uint32_t block[3];
+  while (name[len] != '\0') {
+    ++len;
+  }
+  block[0] = (uint32_t)(uintptr_t)name;
+  block[1] = (uint32_t)mode;
+  block[2] = (uint32_t)len;
+  return semihost_call(0x01, block);
+}
+
+int semihost_read(int fd, void *dst, unsigned bytes) {
+  unsigned char *p = (unsigned char *)dst;
+  unsigned left = bytes;
+  while (left > 0u) {
+    uint32_t block[3];
+    int missing;
+    block[0] = (uint32_t)fd;
+    block[1] = (uint32_t)(uintptr_t)p;
+    block[2] = (uint32_t)left;
+    missing = semihost_call(0x06, block);
+    if (missing < 0 || (unsigned)missing > left) {
+      return -1;
+    }
+    if ((unsigned)missing == left) {
+      return left == bytes ? 1 : -1; /* end of file: clean only before a frame */
+    }
+    p += left - (unsigned)missing;
+    left = (unsigned)missing;
+  }
+  return 0;
+}
+
+int semihost_write(int fd, const void *src, unsigned bytes) {
+  uint32_t block[3];
+  block[0] = (uint32_t)fd;
+  block[1] = (uint32_t)(uintptr_t)src;
+  block[2] = (uint32_t)bytes;
+  return semihost_call(0x05, block) == 0 ? 0 : -1;
 }
 
 void semihost_write0(const char *text) {

@@ -232,3 +232,73 @@ def bench_executable(system: str, gen: Path | None = None, cc: str | None = None
                       f"-Wl,-rpath,{lib.parent}", "-lm", "-o", str(tmp)])
         os.replace(tmp, exe)
     return exe
+
+
+# ------------------------------------------------------------------------------ flight loop
+
+FLIGHT_PRECISIONS = ("double", "float")
+
+
+def flight_defines(system: str, precision: str) -> list[str]:
+    """Flags of ``csrc/flight_ctl.c`` and the library it drives, in ``precision``; the same
+    (with the board's CPU flags) as the target build of processor-in-the-loop."""
+    out = [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}", f'-DELS_HEADER="{system}.h"']
+    if precision == "float":
+        out += [f"-D{system.upper()}_FLOAT32", "-DFLIGHT_REAL_FLOAT"]
+    return out
+
+
+def flight_sources(system: str, gen: Path, precision: str) -> list[Path]:
+    """The C sources of the flight controller: the wrapper, the kernels of ``precision``, and
+    ``csrc/flight_ctl.c``."""
+    kern = gen / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
+    return [gen / f"{system}.c", kern, CSRC / "flight_ctl.c"]
+
+
+def flight_library(system: str, precision: str, gen: Path | None = None,
+                   cc: str | None = None) -> Path:
+    """Shared object of the flight controller (SIL): ``csrc/flight_ctl.c`` with the generated
+    library in ``precision``, cached like the runtime (private folder, SHA-256 sidecar)."""
+    if precision not in FLIGHT_PRECISIONS:
+        raise BuildError(system, f"precision {precision!r}: expected one of {FLIGHT_PRECISIONS}")
+    gen = gen or generated_dir(system)
+    cc = cc or os.environ.get("CC", "cc")
+    srcs = flight_sources(system, gen, precision)
+    headers = [gen / f"{system}.h", gen / f"{system}_kernels.h", CSRC / "flight_ctl.h"]
+    missing = [str(f) for f in srcs + headers if not f.is_file()]
+    if missing:
+        raise BuildError(system, "missing " + ", ".join(missing) +
+                         f" (run `make derive SYSTEM={system}`)")
+    if shutil.which(cc) is None:
+        raise BuildError(system, f"C compiler {cc!r} not found")
+    blobs = {f.name: f.read_bytes() for f in srcs + headers}
+    flags = [*STRICT, *OPT, *flight_defines(system, precision)]
+    h = hashlib.sha256(" ".join([cc, *flags]).encode())
+    for name, data in blobs.items():
+        h.update(name.encode() + b"\0" + data)
+    out_dir = cache_root() / f"{system}-flight-{precision}-{h.hexdigest()[:16]}"
+    lib = out_dir / f"libflight_{system}_{precision}.so"
+    if lib.is_file() and _verified(lib):
+        return lib
+    _private_dir(out_dir)
+    _remove_stale_builds(out_dir)
+    wd = Path(tempfile.mkdtemp(prefix=f".build-{os.getpid()}-", dir=out_dir))
+    try:
+        for name, data in blobs.items():
+            (wd / name).write_bytes(data)
+        objs = []
+        for src in srcs:
+            obj = wd / f"{src.stem}.o"
+            extra = ["-Wno-unused-parameter"] if "_kernels" in src.stem else []
+            _run(system, [cc, *flags, *extra, f"-I{wd}", "-c", str(wd / src.name), "-o",
+                          str(obj)])
+            objs.append(obj)
+        tmp = wd / lib.name
+        _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
+        record = wd / (lib.name + ".sha256")
+        record.write_text(_digest(tmp) + "\n")
+        os.replace(tmp, lib)
+        os.replace(record, lib.with_name(lib.name + ".sha256"))
+    finally:
+        shutil.rmtree(wd, ignore_errors=True)
+    return lib

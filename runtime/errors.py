@@ -152,3 +152,12 @@ class OutputError(RuntimeElsyncError):
     def __init__(self, path: object, why: str) -> None:
         self.item = str(path)
         super().__init__(f"output {str(path)!r}: {why}")
+
+
+class FlightError(RuntimeElsyncError):
+    """The flight loop cannot run or its controller broke the protocol (a frame of the wrong
+    size, a configuration the controller refuses, a board that stopped answering)."""
+
+    def __init__(self, item: str, why: str) -> None:
+        self.item = item
+        super().__init__(f"flight loop: {item}: {why}")

@@ -94,6 +94,9 @@ def load(system: str, gen: Path | None = None) -> C.CDLL:
         lib.els_step_size.argtypes = [C.c_void_p]
         lib.els_step_size.restype = C.c_double
         lib.els_eval.argtypes = [C.c_void_p, C.c_double, _D, _D, _D]
+        lib.els_reference.argtypes = [C.c_void_p, C.c_double, _D, _D]
+        lib.els_reference.restype = None
+        lib.els_hold.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_int, _D, _D]
         lib.els_run.argtypes = [C.c_void_p, _D, C.POINTER(C.c_double), C.c_int, _D, _D, _D]
         lib.els_xxh64.argtypes = [C.c_void_p, C.c_size_t]
         lib.els_xxh64.restype = C.c_uint64
@@ -160,6 +163,7 @@ class Network:
         self.state_size = int(lib.els_state_size(self._ctx))
         self.signal_size = int(lib.els_signal_size(self._ctx))
         self.n_agents = int(values["n_agents"])
+        self.n = self.signal_size // (2 + 4 * self.n_agents)  # S = 2n + 4nN
 
     def set_checked(self, checked: bool) -> None:
         """True: every evaluation through the checked public API (no unchecked fast path)."""
@@ -180,6 +184,19 @@ class Network:
         st = self._lib.els_eval(self._ctx, t, np.ascontiguousarray(y, np.float64), dy, sig)
         self._check(st, t)
         return dy, sig
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q_d (n,), r (n,)) of the reference at t (the flight loop samples them)."""
+        n = self.n
+        qdes, r = np.zeros(n), np.zeros(n)
+        self._lib.els_reference(self._ctx, t, qdes, r)
+        return qdes, r
+
+    def hold(self, t: float, dt: float, substeps: int, y: np.ndarray, u: np.ndarray) -> None:
+        """Advance node 0 and every plant of y (D,) in place over [t, t + dt], inputs u (N, n)
+        held (RK4, ``substeps`` steps); the estimate parts of y are left as they are."""
+        st = self._lib.els_hold(self._ctx, t, dt, substeps, y, np.ascontiguousarray(u, np.float64))
+        self._check(st, t)
 
     def run(self, y: np.ndarray, t: float, t_samples: np.ndarray,
             y_out: np.ndarray, sig_out: np.ndarray) -> float:

@@ -50,8 +50,8 @@ class Oracle:
         if sc.system.name != "spacecraft":
             raise ValueError("the NumPy oracle implements the spacecraft (eq. 46) only")
         self.sc, self.lay = sc, layout(sc)
-        self.p12 = sc.q_lyap / (2 * sc.k_p)
-        self.p22 = sc.q_lyap * (1 + sc.k_p) / (2 * sc.k_p * sc.k_v)
+        self.p12 = sc.Q / (2 * sc.k_p)
+        self.p22 = sc.Q * (1 + sc.k_p) / (2 * sc.k_p * sc.k_v)
         self.tmd = sc.tau_max - sc.delta
         self.children = {a.id: [b.id for b in sc.agents if b.pred == a.id] for a in sc.agents}
         self.k = {a.id: i for i, a in enumerate(sc.agents)}
@@ -81,7 +81,7 @@ class Oracle:
     def rhs(self, t: float, y: np.ndarray, out: dict | None = None) -> np.ndarray:
         """dy/dt (D,); ``out`` receives per agent id (tau_ad, tau_c, tau, u)."""
         sc, lay, n = self.sc, self.lay, 3
-        kp, kv, g = sc.k_p, sc.k_v, sc.gamma
+        kp, kv, g = sc.k_p, sc.k_v, sc.S
         dy = np.zeros_like(y)
         _, r = self.reference(t)
         dy[:n], dy[n:2 * n] = y[n:2 * n], -kp * y[:n] - kv * y[n:2 * n] + r
@@ -112,7 +112,7 @@ class Oracle:
                 s = self.p12 * (q - qm) + self.p22 * (w - qdm)
                 de[0:9] = (-g * np.outer(s, acc) * MASK_M).flatten(order="F")
                 de[9:27] = (-g * np.outer(s, w_C(w)) * MASK_C).flatten(order="F")
-                de[27:36] = (np.outer(sc.lam * s, dt_ad)).flatten(order="F")
+                de[27:36] = (np.outer(sc.Lambda * s, dt_ad)).flatten(order="F")
                 de[36:39] = qdm
                 de[39:42] = -kp * qm - kv * qdm + r + K @ dt_ad
             else:
@@ -129,7 +129,7 @@ class Oracle:
                 for sl, wk, mask in ((slice(0, 9), wM, MASK_M), (slice(9, 27), w_C(w), MASK_C),
                                      (slice(27, 36), wL, MASK_M), (slice(36, 54), wmc, MASK_MC)):
                     de[sl] = (-g * np.outer(s, wk) * mask).flatten(order="F")
-                de[54:63] = np.outer(sc.lam * s, dt_ad).flatten(order="F")
+                de[54:63] = np.outer(sc.Lambda * s, dt_ad).flatten(order="F")
                 if sc.inject:
                     inj[a.pred] = inj[a.pred] + K @ dt_ad
             tau[aid] = ta

@@ -42,7 +42,7 @@ MAX_STORED = 500_000_000          # stored doubles: samples x (state + signals),
 MAX_STEPS = 10 ** 9               # a fixed-step run's steps t_final / dt
 MAX_CHUNK_STEPS = 10 ** 8         # integrator.max_steps: steps of one output chunk
 TOP = {"name", "description", "system", "edges", "inject", "gains", "limits", "reference",
-       "estimates", "integrator", "output", "metrics", "agents", "allow_unphysical"}
+       "estimates", "integrator", "output", "metrics", "flight", "agents", "allow_unphysical"}
 SECTIONS = {
     "gains": {"k_p", "k_v", "Q", "S", "Lambda"},
     "limits": {"tau_max", "delta", "mu"},
@@ -51,7 +51,9 @@ SECTIONS = {
     "integrator": {"method", "rtol", "atol", "h0", "dt", "hmin", "hmax", "max_steps"},
     "output": {"t_final", "dt", "chunk"},
     "metrics": {"window"},
+    "flight": {"rate_hz", "substeps"},
 }
+MAX_RATE_HZ = 1e6                 # flight.rate_hz: control periods of at least 1 us
 AGENT_KEYS = {"id", "inertia", "params", "q0", "qd0"}
 
 
@@ -82,9 +84,9 @@ class Scenario:
     inject: bool
     k_p: float
     k_v: float
-    q_lyap: float
-    gamma: float
-    lam: np.ndarray
+    Q: float
+    S: float
+    Lambda: np.ndarray
     tau_max: np.ndarray
     delta: np.ndarray
     mu: float
@@ -111,6 +113,8 @@ class Scenario:
     dt_out: float
     chunk: float
     window: float = 10.0             # s, metrics window at the end of the run
+    rate_hz: float = 1000.0          # flight loop (issue 22): control rate, Hz
+    substeps: int = 4                # flight loop: RK4 steps of the plants per control period
     description: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
     unphysical: tuple[int, ...] = ()  # agents run with non-physical inertias (allow_unphysical)
@@ -225,6 +229,24 @@ def _leaders_only(sc: str, sysi: SystemInfo, edges: list) -> None:
                                    sysi.follower_reason)
 
 
+def flight_settings(sc: str, fl: dict[str, Any], t_final: float,
+                    dt_out: float) -> tuple[float, int]:
+    """[flight]: the control rate (whole periods in t_final and in output.dt) and the plants'
+    RK4 steps per period. Checked at load when the scenario has a [flight] table, and by the
+    flight loop before it runs (a continuous-time run does not need whole periods)."""
+    rate = F.positive(sc, "flight.rate_hz", fl.get("rate_hz"), 1000.0)
+    if rate > MAX_RATE_HZ:
+        raise ParameterError(sc, "flight.rate_hz", f"at most {MAX_RATE_HZ:.0e} Hz, got {rate}")
+    for item, span in (("output.t_final", t_final), ("output.dt", dt_out)):
+        k = round(span * rate)
+        if k < 1 or abs(k - span * rate) > 1e-9 * max(1.0, span * rate):
+            raise ParameterError(sc, "flight.rate_hz", f"{item} = {span} s is not a whole "
+                                 f"number of control periods 1/{rate} s")
+    if t_final * rate > MAX_STEPS:
+        raise SizeLimitError(sc, "flight.rate_hz", f"t_final x rate_hz above {MAX_STEPS:.0e}")
+    return rate, F.integer(sc, "flight.substeps", fl.get("substeps"), 4, 1, 1000)
+
+
 def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
               base: Path | None = None) -> Scenario:
     """Validate a parsed scenario table (see :func:`load`). ``name``: a plain name
@@ -320,14 +342,16 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     window = F.positive(sc, "metrics.window", raw["metrics"].get("window"), min(10.0, t_final))
     if window > t_final:
         raise ParameterError(sc, "metrics.window", f"must be <= t_final ({t_final})")
+    rate_hz, substeps = (flight_settings(sc, raw["flight"], t_final, dt_out) if raw["flight"]
+                         else (1000.0, 4))
     return Scenario(
-        name=sc, system=sysi, agents=agents, order=order,
+        name=sc, system=sysi, agents=agents, order=order, rate_hz=rate_hz, substeps=substeps,
         inject=F.boolean(sc, "inject", raw.get("inject"), True),
         k_p=F.positive(sc, "gains.k_p", g.get("k_p")),
         k_v=F.positive(sc, "gains.k_v", g.get("k_v")),
-        q_lyap=F.positive(sc, "gains.Q", g.get("Q")),
-        gamma=F.positive(sc, "gains.S", g.get("S")),
-        lam=lam, tau_max=tau_max, delta=delta, mu=mu,
+        Q=F.positive(sc, "gains.Q", g.get("Q")),
+        S=F.positive(sc, "gains.S", g.get("S")),
+        Lambda=lam, tau_max=tau_max, delta=delta, mu=mu,
         amplitude=F.vec(sc, "reference.amplitude", ref.get("amplitude"), n, 0.0),
         omega=F.vec(sc, "reference.omega", ref.get("omega"), n, 0.0),
         phase=F.vec(sc, "reference.phase", ref.get("phase"), n, 0.0),

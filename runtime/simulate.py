@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import integrators, native
-from .scenario import Scenario
+from .scenario import SECTIONS, Agent, Scenario
 
 log = logging.getLogger("runtime")
 
@@ -66,18 +66,20 @@ def initial_state(sc: Scenario) -> np.ndarray:
     return y
 
 
-# Where each member of the library's gains and limits structs comes from (layout.json "gains",
-# "limits" give the members and their order): the scenario field, or per agent (m_min: the
-# smallest eigenvalue of its M at q0, for the step bound). The one place a C member name meets
-# a scenario name.
-ROW_SOURCES = {
-    "kp": lambda sc, a: sc.k_p, "kv": lambda sc, a: sc.k_v, "q": lambda sc, a: sc.q_lyap,
-    "gamma": lambda sc, a: sc.gamma, "lambda": lambda sc, a: sc.lam,
-    "tau_max": lambda sc, a: sc.tau_max, "delta": lambda sc, a: sc.delta,
-    "mu": lambda sc, a: sc.mu,
-    "m_min": lambda sc, a: float(np.linalg.eigvalsh(sc.system.mass_matrix(a.params,
-                                                                          a.q0)).min()),
-}
+# The members of the library's gains and limits structs this runtime can fill (layout.json
+# "gains", "limits" give the members and their order): the scenario's [gains]/[limits] key of the
+# same name (a Scenario field), or m_min (per agent). A name means the same quantity in TOML, here,
+# in the kernels and in C (tests/test_closed_sets.py::test_one_name_per_quantity).
+ROW_MEMBERS = frozenset(SECTIONS["gains"] | SECTIONS["limits"] | {"m_min"})
+
+
+def _row_value(sc: Scenario, a: Agent, name: str) -> object:
+    """The value of gain row member ``name`` for agent ``a``: the scenario field of that name
+    (one name per quantity, TOML key = layout.json name = C member), except ``m_min``, per agent:
+    the smallest eigenvalue of its M at q0 (for the step bound)."""
+    if name == "m_min":
+        return float(np.linalg.eigvalsh(sc.system.mass_matrix(a.params, a.q0)).min())
+    return getattr(sc, name)
 
 
 def gain_rows(sc: Scenario) -> np.ndarray:
@@ -86,7 +88,7 @@ def gain_rows(sc: Scenario) -> np.ndarray:
     row = sc.system.gain_row
     rows = np.zeros((len(sc.agents) + 1, sum(size for _, size in row)))
     for k, a in enumerate(sc.agents, start=1):
-        rows[k] = np.concatenate([np.broadcast_to(np.asarray(ROW_SOURCES[name](sc, a), float),
+        rows[k] = np.concatenate([np.broadcast_to(np.asarray(_row_value(sc, a, name), float),
                                                   (size,)) for name, size in row])
     return rows
 

@@ -381,8 +381,8 @@ def _from_layout(lay: Any, folder: Path) -> SystemInfo:
 
 def _gain_row(folder: Path, lay: dict, n: int) -> tuple[tuple[str, int], ...]:
     """(name, size) of layout.json ``gains`` then ``limits`` (each size 1 or n, names the
-    runtime knows how to fill: ``runtime.simulate.ROW_SOURCES``)."""
-    from .simulate import ROW_SOURCES
+    runtime knows how to fill: ``runtime.simulate.ROW_MEMBERS``)."""
+    from .simulate import ROW_MEMBERS
 
     row = []
     for key in ("gains", "limits"):
@@ -394,9 +394,9 @@ def _gain_row(folder: Path, lay: dict, n: int) -> tuple[tuple[str, int], ...]:
                 isinstance(e.get("size"), int) and not isinstance(e.get("size"), bool)
             if not ok or e["size"] not in (1, n):
                 raise _bad(folder, f"{key}[{i}]", f"expected {{name, size 1 or {n}}}, got {e!r}")
-            if e["name"] not in ROW_SOURCES:
+            if e["name"] not in ROW_MEMBERS:
                 raise _bad(folder, f"{key}[{i}].name", f"{e['name']!r}: this runtime fills "
-                           f"{sorted(ROW_SOURCES)} (a newer library?)")
+                           f"{sorted(ROW_MEMBERS)} (a newer library?)")
             row.append((e["name"], e["size"]))
     return tuple(row)
 
@@ -436,7 +436,7 @@ def _lambda_form(folder: Path, gains: Any) -> str:
     """``form`` of the ``lambda`` entry of layout.json ``gains`` (absent: "diagonal")."""
     from elsync.derive.mechanics.gain_form import DEFAULT, FORMS
 
-    entry = next((g for g in gains if isinstance(g, dict) and g.get("name") == "lambda"),
+    entry = next((g for g in gains if isinstance(g, dict) and g.get("name") == "Lambda"),
                  None) if isinstance(gains, list) else None
     form = entry.get("form", DEFAULT) if entry is not None else DEFAULT
     if form not in FORMS:

@@ -20,7 +20,7 @@ from elsync.derive.regressors import structure
 from elsync.runtime import integrators, native
 from elsync.runtime.errors import SimulationError, SystemNotFoundError
 from elsync.runtime.scenario import load
-from elsync.runtime.simulate import ROW_SOURCES, config, gain_rows, simulate
+from elsync.runtime.simulate import ROW_MEMBERS, config, gain_rows, simulate
 from elsync.runtime.system import load_system
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,9 +75,9 @@ def test_gain_row_follows_layout_order(tmp_path: Path) -> None:
     sc = load("paper_mu1")
     lay = json.loads((GEN / "layout.json").read_text())
     want = [(e["name"], e["size"]) for e in lay["gains"] + lay["limits"]]
-    assert list(sc.system.gain_row) == want and set(ROW_SOURCES) >= {n for n, _ in want}
+    assert list(sc.system.gain_row) == want and ROW_MEMBERS >= {n for n, _ in want}
     row = gain_rows(sc)[1]
-    assert row[0] == sc.k_p and row[2] == sc.q_lyap  # kp, kv, q, ...
+    assert row[0] == sc.k_p and row[2] == sc.Q  # k_p, k_v, Q, ...
     # a layout that names a member this runtime cannot fill is refused, naming it
     copy = tmp_path / "spacecraft"
     shutil.copytree(GEN, copy)
@@ -114,3 +114,39 @@ def test_one_home_of_the_c_flags() -> None:
     holders = sorted(p.relative_to(ROOT).as_posix() for p in ROOT.glob("**/*.py")
                      if ".venv" not in p.parts and strict in p.read_text())
     assert holders == ["derive/codegen/toolchain.py"], holders
+
+
+def test_one_name_per_quantity() -> None:
+    """Each gain and limit has one name from the scenario's TOML key to the C member: the layout
+    table (codegen.layout), the scenario's sections and fields, the committed header's structs,
+    layout.json, the kernels' CasADi inputs and the SymPy Gains/Limits of the closed loop."""
+    import dataclasses
+
+    from elsync.derive.codegen.layout import GAINS, LIMITS
+    from elsync.derive.proofs.closedloop import Gains, Limits
+    from elsync.runtime.scenario import SECTIONS, Scenario
+
+    gains, limits = [k for k, _, _ in GAINS], [k for k, _, _ in LIMITS]
+    assert set(gains) == SECTIONS["gains"] and set(limits) == SECTIONS["limits"] | {"m_min"}
+    fields = {f.name for f in dataclasses.fields(Scenario)}
+    assert set(gains) | set(limits) - {"m_min"} <= fields
+    lay = json.loads((GEN / "layout.json").read_text())
+    assert [e["name"] for e in lay["gains"]] == gains
+    assert [e["name"] for e in lay["limits"]] == limits
+    header = (GEN / "spacecraft.h").read_text()
+    for struct, names in (("gains", gains), ("limits", limits)):
+        body = re.search(r"typedef struct \{([^{}]*)\} spacecraft_" + struct + "_t;", header)
+        assert body is not None
+        members = re.findall(r"spacecraft_real (\w+)", body.group(1))
+        assert members == names, (struct, members)
+    from elsync.derive import systems
+    from elsync.derive.codegen.laws import build
+    from elsync.derive.derivation import derive
+
+    laws = build(derive(systems.load("pendulum")))
+    ins = set(laws.functions["leader_control_rates"].name_in())
+    assert set(gains) | {"tau_max", "delta", "mu"} <= ins, sorted(ins)
+    sym = {f.name for f in dataclasses.fields(Gains)} | {f.name for f in dataclasses.fields(Limits)}
+    assert set(gains) <= sym and {"tau_max", "delta", "mu"} <= sym
+    g = Gains.symbols(3)
+    assert [str(getattr(g, k)) for k in ("k_p", "k_v", "S", "Q")] == ["k_p", "k_v", "S", "Q"]

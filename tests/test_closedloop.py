@@ -43,12 +43,12 @@ def _laws(der, masks: str | None):
 def test_closed_form_P_solves_the_lyapunov_equation() -> None:
     g = cl.Gains.symbols(2)
     P = cl.closed_form_P(2, g)
-    A, _ = cl.reference_matrices(2, g.kp, g.kv)
-    assert sp.simplify(P * A + A.T * P + g.q_Q * sp.eye(4)) == sp.zeros(4, 4)
+    A, _ = cl.reference_matrices(2, g.k_p, g.k_v)
+    assert sp.simplify(P * A + A.T * P + g.Q * sp.eye(4)) == sp.zeros(4, 4)
     assert P == P.T
-    p11, p12, p22 = cl.closed_form_blocks(g.kp, g.kv, g.q_Q)
-    assert sp.simplify(p12 - g.q_Q / (2 * g.kp)) == 0
-    assert sp.simplify(p22 - g.q_Q * (1 + g.kp) / (2 * g.kp * g.kv)) == 0
+    p11, p12, p22 = cl.closed_form_blocks(g.k_p, g.k_v, g.Q)
+    assert sp.simplify(p12 - g.Q / (2 * g.k_p)) == 0
+    assert sp.simplify(p22 - g.Q * (1 + g.k_p) / (2 * g.k_p * g.k_v)) == 0
 
 
 def test_actuator_solves_the_implicit_mu_modification() -> None:
@@ -70,7 +70,7 @@ def test_masked_out_entries_are_neither_used_nor_changed(derived) -> None:
     der = derived("spacecraft")
     g, lead, _ = _laws(der, "masked")
     s = lead.s(cl.general_P(N))
-    rates = lead.theta_rates(s, g.gamma)
+    rates = lead.theta_rates(s, g.S)
     for b in lead.blocks:
         for r in range(N):
             for c in range(b.m):

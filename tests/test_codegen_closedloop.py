@@ -58,7 +58,7 @@ def test_casadi_graph_equals_sympy_at_rational_points(env, entry):
     for _ in range(8):
         ins = [_dyadic(x) for x in golden.sample(f, rng)]
         for i, nm in enumerate(f.name_in()):  # keep positive inputs positive after rounding
-            if nm in ("p", "kp", "kv", "qlyap", "gamma", "lambda", "tau_max"):
+            if nm in ("p", "k_p", "k_v", "Q", "S", "Lambda", "tau_max"):
                 ins[i] = np.maximum(ins[i], 1 / 64)
             if nm == "delta":
                 ins[i] = np.minimum(np.maximum(ins[i], 1 / 4096), ins[f.name_in().index(

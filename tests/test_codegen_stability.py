@@ -15,7 +15,7 @@ from elsync.derive.proofs import closedloop
 
 def test_closed_form_P_solves_block_lyapunov():
     g = closedloop.Gains.symbols(1)
-    kp, kv, q = g.kp, g.kv, g.q_Q
+    kp, kv, q = g.k_p, g.k_v, g.Q
     p11, p12, p22 = closedloop.closed_form_blocks(kp, kv, q)
     n = 3
     I, Z = sp.eye(n), sp.zeros(n, n)
@@ -172,7 +172,7 @@ def _bound_kernels():
 def _newton_steps(kp, kv, q, g, eps=2.0**-52):
     """Newton steps the wrapper's loop runs (bound_newton calls until done)."""
     fs = _bound_kernels()
-    b = np.array(fs["bound_start"](kp=kp, kv=kv, qlyap=q, gamma=1.0, **{"lambda": 0.0},
+    b = np.array(fs["bound_start"](k_p=kp, k_v=kv, Q=q, S=1.0, Lambda=0.0,
                                    m_min=1.0, m_k=1.0, w2=g, dtau2=0.0, eps=eps)["bound"],
                  dtype=float).ravel()
     steps = 0

@@ -55,7 +55,7 @@ def _gains_limits(rng, n):
 
 def _reference_bound(n):
     S = ca.SX.sym
-    kp, kv, q, gam, m, w2, d2 = (S(k) for k in ("kp", "kv", "q", "g", "m", "w2", "d2"))
+    kp, kv, q, gam, m, w2, d2 = (S(k) for k in ("k_p", "k_v", "q", "g", "m", "w2", "d2"))
     lam = S("lam", n)
     return {fol: ca.Function("ref", [kp, kv, q, gam, lam, m, w2, d2],
                              [step_bound(kp, kv, q, gam, lam, m, w2, d2, follower=fol)])
@@ -129,8 +129,8 @@ def test_step_equals_kernel_plus_euler_bit_for_bit(env, structure):
         for _ in range(N):
             g, lim = _gains_limits(rng, n)
             ins = dict(zip(f.name_in(), golden.sample(f, rng), strict=True))
-            ins.update({"kp": g[:1], "kv": g[1:2], "qlyap": g[2:3], "gamma": g[3:4],
-                        "lambda": g[4:], "tau_max": lim[:n], "delta": lim[n:2 * n],
+            ins.update({"k_p": g[:1], "k_v": g[1:2], "Q": g[2:3], "S": g[3:4],
+                        "Lambda": g[4:], "tau_max": lim[:n], "delta": lim[n:2 * n],
                         "mu": lim[2 * n:2 * n + 1]})
             est = np.concatenate([ins[m["name"]] for m in layout[role]["members"]])
             off = 0

@@ -76,7 +76,7 @@ def test_runtime_reads_the_form_from_layout(tmp_path) -> None:
     from elsync.runtime.system import ROOT, load_system
 
     lay = json.loads((ROOT / "generated" / "spacecraft" / "layout.json").read_text())
-    lam = next(g for g in lay["gains"] if g["name"] == "lambda")
+    lam = next(g for g in lay["gains"] if g["name"] == "Lambda")
     assert lam["form"] == "diagonal"
     for form, want in (("scalar", "scalar"), (None, "diagonal"), ("block", None)):
         if form is None:

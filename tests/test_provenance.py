@@ -54,7 +54,7 @@ def test_other_systems_do_not_change_spacecraft_inputs(package_copy: Path) -> No
         f.write("# edited\n")
     after_module = combined_hash(_hashes(package_copy, "spacecraft"))
     assert after_module != before
-    with open(package_copy / "lagrange.py", "a") as f:
+    with open(package_copy / "mechanics" / "lagrange.py", "a") as f:
         f.write("# edited\n")
     assert combined_hash(_hashes(package_copy, "spacecraft")) != after_module
 

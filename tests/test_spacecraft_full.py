@@ -50,8 +50,9 @@ def test_report_and_layout_carry_the_scalar_lambda(folder: Path) -> None:
     assert der["structures"]["failed"]["full"] == []
     assert der["checks"]["theorem_2"]["holds"] is True
     lay = json.loads((folder / "layout.json").read_text())
-    lam = next(g for g in lay["gains"] if g["name"] == "lambda")
-    assert lam == {"name": "lambda", "size": 3, "form": "scalar"}
+    lam = next(g for g in lay["gains"] if g["name"] == "Lambda")
+    assert {k: lam[k] for k in ("name", "size", "form")} == {"name": "Lambda", "size": 3,
+                                                            "form": "scalar"}
     man = json.loads((folder / "manifest.json").read_text())
     assert man["failed_checks"] == [] and man["library"] == "generated"
 
@@ -147,7 +148,7 @@ def test_scenario_refuses_a_non_scalar_lambda(folder: Path) -> None:
     with pytest.raises(E.GainFormError, match=r"gains\.Lambda.*entry 1.*lambda I") as info:
         load(NAME, {"gains": {"Lambda": [1.0, 2.0, 1.0]}}, generated=folder)
     assert info.value.item == "gains.Lambda"
-    assert load(NAME, {"gains": {"Lambda": [2.0, 2.0, 2.0]}}, generated=folder).lam.tolist() \
+    assert load(NAME, {"gains": {"Lambda": [2.0, 2.0, 2.0]}}, generated=folder).Lambda.tolist() \
         == [2.0, 2.0, 2.0]
 
 

@@ -145,7 +145,7 @@ def test_set_aside_failed_replaces_only_its_own(tmp_path: Path) -> None:
 HOLD = """
 import sys, time
 from pathlib import Path
-from elsync.derive import staging
+from elsync.derive.publish import staging
 with staging.lock(Path(sys.argv[1]), "s"):
     print("locked", flush=True)
     time.sleep(float(sys.argv[2]))

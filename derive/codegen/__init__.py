@@ -66,14 +66,14 @@ def _leader_dt_max(laws: Laws, m_min: float) -> float:
     0.1, r = 0, zero estimates, full mask, the paper's gains), by the portable evaluation of
     the CasADi Functions (:mod:`derive.codegen.reference`)."""
     f = laws.functions["leader_control_rates"]
-    vals = {"q": 0.1, "qd": 0.1, "kp": 50.0, "kv": 10.0, "qlyap": 10.0, "gamma": 10.0,
-            "lambda": 1.0, "tau_max": 1.0, "delta": 0.1, "mu": 1.0}  # filled entrywise
+    vals = {"q": 0.1, "qd": 0.1, "k_p": 50.0, "k_v": 10.0, "Q": 10.0, "S": 10.0,
+            "Lambda": 1.0, "tau_max": 1.0, "delta": 0.1, "mu": 1.0}  # filled entrywise
     args = [np.full(f.nnz_in(i), 1.0 if name.startswith("mask_") else vals.get(name, 0.0))
             for i, name in enumerate(f.name_in())]
     out = dict(zip(f.name_out(), reference.evaluate_one(f, args), strict=True))
     w2, dtau2 = float(out["w2"][0]), float(out["dtau2"][0])
     start = laws.functions["bound_start"]
-    svals = {"kp": 50.0, "kv": 10.0, "qlyap": 10.0, "gamma": 10.0, "lambda": 1.0,
+    svals = {"k_p": 50.0, "k_v": 10.0, "Q": 10.0, "S": 10.0, "Lambda": 1.0,
              "m_min": m_min, "m_k": 1.0, "w2": w2, "dtau2": dtau2, "eps": EPS_DOUBLE}
     b = reference.evaluate_one(start, [np.full(start.nnz_in(i), svals[name])
                                        for i, name in enumerate(start.name_in())])[0]

@@ -12,11 +12,11 @@ Conventions (all arrays dense, **column-major**, as CasADi and the C library use
 q (n, rad or m), qd (n, rad/s or m/s), r (n, rad/s^2: r = K_p q_d or q_d'' + K_v q_d' + K_p q_d),
 tau (n, N m or N). An estimate Theta_k is n x m_k (entry (row, col) at index row + n col); only
 entries with mask 1 are used and adapted (the others are ignored and never change). K_tau is n x n.
-Gains: k_p (1/s^2), k_v (1/s), q (Lyapunov Q = q I), gamma (S = gamma I, condition (20)),
-lambda (n, Lambda = diag(lambda); a system of the "scalar" form of derive.mechanics.gain_form is
-proved for equal entries only, which its wrapper enforces). Limits: tau_max (n), delta (n, 0 < delta
-< tau_max), mu >= 0, m_min (lower bound of eig M over the parameter set, kg m^2 or kg; for the step
-bound only).
+Gains (named as in the scenario and the C structs, codegen.layout.GAINS): k_p (1/s^2), k_v (1/s),
+Q (Lyapunov Q = Q I), S (S = S I, condition (20)), Lambda (n, Lambda = diag(Lambda); a system of
+the "scalar" form of derive.mechanics.gain_form is proved for equal entries only, which its wrapper
+enforces). Limits: tau_max (n), delta (n, 0 < delta < tau_max), mu >= 0, m_min (lower bound of
+eig M over the parameter set, kg m^2 or kg; for the step bound only).
 
 Leader (eqs 7, 17, 18, 21) and follower (eqs 35, 39 with the corrected gravity term) laws are those
 of the project equation spec (``shared/spec/equations.md``); the flight steps use forward
@@ -164,9 +164,9 @@ class _Builder:
         sym = ca.SX.sym
         self.v = {name: sym(name, n) for name in
                   ("q", "qd", "r", "qm", "qdm", "q_i", "qd_i", "tau_i", "tau_max", "delta",
-                   "lambda", "tau")}
+                   "Lambda", "tau")}
         self.v.update({name: sym(name) for name in
-                       ("kp", "kv", "qlyap", "gamma", "mu", "m_min", "m_k", "dt", "w2", "dtau2")})
+                       ("k_p", "k_v", "Q", "S", "mu", "m_min", "m_k", "dt", "w2", "dtau2")})
         self.v["K_tau"] = sym("K_tau", n, n)
         self.v["p"] = sym("p", len(der.spec.parameters))
         self.lead = [_block(k, r, der, der.regressors) for k, r in LEADER_BLOCKS]
@@ -193,8 +193,8 @@ class _Builder:
         """Kernel input name -> the SymPy matrix it stands for (law inputs, gains, limits)."""
         g, lim = self.gains, self.limits
         return {**{k: sp.Matrix(E) for k, E in law.inputs.items()},
-                "kp": sp.Matrix([g.kp]), "kv": sp.Matrix([g.kv]), "qlyap": sp.Matrix([g.q_Q]),
-                "gamma": sp.Matrix([g.gamma]), "lambda": sp.Matrix(g.lam),
+                "k_p": sp.Matrix([g.k_p]), "k_v": sp.Matrix([g.k_v]), "Q": sp.Matrix([g.Q]),
+                "S": sp.Matrix([g.S]), "Lambda": sp.Matrix(g.Lambda),
                 "tau_max": sp.Matrix(lim.tau_max), "delta": sp.Matrix(lim.delta),
                 "mu": sp.Matrix([lim.mu])}
 
@@ -217,10 +217,10 @@ class _Builder:
             else:
                 X = v[key]
             bind(sp.Matrix(E), X)
-        for E, X in ((g.kp, v["kp"]), (g.kv, v["kv"]), (g.gamma, v["gamma"]),
-                     (g.q_Q, v["qlyap"]), (lim.mu, v["mu"])):
+        for E, X in ((g.k_p, v["k_p"]), (g.k_v, v["k_v"]), (g.S, v["S"]),
+                     (g.Q, v["Q"]), (lim.mu, v["mu"])):
             syms[E] = X
-        bind(g.lam, v["lambda"])
+        bind(g.Lambda, v["Lambda"])
         bind(lim.tau_max, v["tau_max"])
         bind(lim.delta, v["delta"])
         return Walker(syms)
@@ -317,14 +317,14 @@ def bound_functions(prefix: str, n: int = 3) -> dict[str, ca.Function]:
     """The step-bound kernels ``<prefix>_kernel_bound_{start,newton,finish}`` (n: length of
     lambda). The bound vector is BOUND, then E(0) (the g = 0 bound, closed form)."""
     sym = ca.SX.sym
-    v = {k: sym(k) for k in ("kp", "kv", "qlyap", "gamma", "m_min", "m_k", "w2", "dtau2",
+    v = {k: sym(k) for k in ("k_p", "k_v", "Q", "S", "m_min", "m_k", "w2", "dtau2",
                              "eps")}
-    v["lambda"] = sym("lambda", n)
-    p12, p22 = p_blocks(v["kp"], v["kv"], v["qlyap"])
-    g = g_upper(v["gamma"], v["lambda"], v["m_min"], v["m_k"], v["w2"], v["dtau2"])
-    st = bound_start(v["kv"], v["kp"], p12, p22, g, v["eps"])
-    bvec = ca.vertcat(*[st[k] for k in BOUND], quadratic_bound(v["kv"], v["kp"]))
-    names = ("kp", "kv", "qlyap", "gamma", "lambda", "m_min", "m_k", "w2", "dtau2", "eps")
+    v["Lambda"] = sym("Lambda", n)
+    p12, p22 = p_blocks(v["k_p"], v["k_v"], v["Q"])
+    g = g_upper(v["S"], v["Lambda"], v["m_min"], v["m_k"], v["w2"], v["dtau2"])
+    st = bound_start(v["k_v"], v["k_p"], p12, p22, g, v["eps"])
+    bvec = ca.vertcat(*[st[k] for k in BOUND], quadratic_bound(v["k_v"], v["k_p"]))
+    names = ("k_p", "k_v", "Q", "S", "Lambda", "m_min", "m_k", "w2", "dtau2", "eps")
     bsym = sym("bound", len(BOUND) + 1)
     bd = dict(zip(BOUND, ca.vertsplit(bsym), strict=False))
     return {
@@ -380,7 +380,7 @@ def build(der: Derivation) -> Laws:
                 + [(f"mask_{b.key}", mk[b.key]) for b in blocks])
 
     act = I("tau_max", "delta", "mu")
-    gains = I("kp", "kv", "qlyap", "gamma", "lambda")
+    gains = I("k_p", "k_v", "Q", "S", "Lambda")
     # Both agents' laws: the closed loop written once (derive.proofs.closedloop), converted.
     roles = [("leader", B.lead)] + ([("follower", B.foll)] if laws.has_follower else [])
     for role, blocks in roles:

@@ -32,8 +32,30 @@ from ..regressors.structure import STRUCTURES, pattern
 from .laws import Block, Laws
 
 SCHEMA = "elsync.layout/1"
-GAINS = (("kp", 1), ("kv", 1), ("q", 1), ("gamma", 1), ("lambda", None))
-LIMITS = (("tau_max", None), ("delta", None), ("mu", 1), ("m_min", 1))
+# The gains and limits, in the order of the C structs and of the runtime's gain row: one name per
+# quantity from the scenario's TOML key to the C member, the CasADi input and the SymPy symbol
+# (the paper's symbols: K_p = k_p I, K_v = k_v I, Q = Q I, S = S I, Lambda = diag(Lambda)).
+# (name, size: 1 or None for n, what it is: the C header's member comment and layout.json's doc).
+GAINS = (
+    ("k_p", 1, "K_p = k_p I, 1/s^2, > 0"),
+    ("k_v", 1, "K_v = k_v I, 1/s, > 0"),
+    ("Q", 1, "Lyapunov weight: Q = Q I, > 0"),
+    ("S", 1, "adaptation gain: S = S I, > 0"),
+    ("Lambda", None, "gain of K_tau: Lambda = diag(Lambda), each > 0"),
+)
+LIMITS = (
+    ("tau_max", None, "actuator bound per axis, N m, > 0"),
+    ("delta", None, "virtual-bound margin, 0 < delta < tau_max, N m"),
+    ("mu", 1, "mu-modification weight, >= 0"),
+    ("m_min", 1, "lower bound of eig(M) over the parameter set, kg m^2, > 0"),
+)
+SCALAR_LAMBDA_DOC = ("gain of K_tau: Lambda = Lambda_1 I, every entry equal and > 0 (the theorems "
+                     "of this system hold only for a scalar Lambda; see derivation.md)")
+
+
+def gain_doc(name: str, doc: str, lambda_form: str) -> str:
+    """The doc of gain ``name`` for a system whose Lambda has ``lambda_form``."""
+    return SCALAR_LAMBDA_DOC if name == "Lambda" and lambda_form == "scalar" else doc
 
 
 def masks(b: Block) -> dict[str, list[int]]:
@@ -100,9 +122,10 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "",
         "follower": follower,
         **({} if laws.follower_absent is None else
            {"follower_absent": laws.follower_absent.document()}),
-        "gains": [{"name": k, "size": m or n,
-                   **({"form": laws.lambda_form} if k == "lambda" else {})} for k, m in GAINS],
-        "limits": [{"name": k, "size": m or n} for k, m in LIMITS],
+        "gains": [{"name": k, "size": m or n, "doc": gain_doc(k, d, laws.lambda_form),
+                   **({"form": laws.lambda_form} if k == "Lambda" else {})}
+                  for k, m, d in GAINS],
+        "limits": [{"name": k, "size": m or n, "doc": d} for k, m, d in LIMITS],
         "kernels": {"mass_matrix": f"{s}_mass_matrix", "ideal_leader": f"{s}_ideal_leader",
                     "ideal_follower": f"{s}_ideal_follower" if laws.has_follower else None},
         "banner": banner,

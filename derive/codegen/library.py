@@ -17,7 +17,7 @@ from ..resources import TEMPLATES
 from . import toolchain
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws
-from .layout import DEFAULT_STRUCTURE, STRUCTURES, masks
+from .layout import DEFAULT_STRUCTURE, GAINS, LIMITS, STRUCTURES, gain_doc, masks
 from .stability import NEWTON_STEPS, STATE
 
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
@@ -25,10 +25,10 @@ LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
 CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->", "mask->")
 
 # Kernel input name -> C expression, per wrapper context.
-_GAINS = {"kp": "&g->kp", "kv": "&g->kv", "qlyap": "&g->q", "gamma": "&g->gamma",
-          "lambda": "g->lambda", "tau_max": "lim->tau_max", "delta": "lim->delta",
-          "mu": "&lim->mu", "m_min": "&lim->m_min", "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2",
-          "m_k": "&m_k", "eps": "&eps"}
+# Gains and limits: the kernel input is the struct member of the same name (layout.GAINS/LIMITS).
+_GAINS = {**{k: ("&g->" if m == 1 else "g->") + k for k, m, _ in GAINS},
+          **{k: ("&lim->" if m == 1 else "lim->") + k for k, m, _ in LIMITS},
+          "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2", "m_k": "&m_k", "eps": "&eps"}
 _LEADER_IN = {"q": "x->q", "qd": "x->qd", "r": "r", "qm": "est->qm", "qdm": "est->qdm",
               "K_tau": "est->K_tau", **_GAINS}
 _FOLLOWER_IN = {"q": "xj->q", "qd": "xj->qd", "q_i": "xi->q", "qd_i": "xi->qd",
@@ -176,6 +176,10 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "opt_flags": " ".join(toolchain.OPT),
         "unsafe_math_flags": " ".join(toolchain.UNSAFE_MATH),
         "lambda_scalar": laws.lambda_form == "scalar",
+        # The gains and limits structs, member by member (name, C array size or None, doc).
+        "gain_members": [(k, None if m == 1 else "NQ", gain_doc(k, d, laws.lambda_form))
+                         for k, m, d in GAINS],
+        "limit_members": [(k, None if m == 1 else "NQ", d) for k, m, d in LIMITS],
         # Leaders-only library: the follower types and entry points are not emitted.
         "has_follower": laws.has_follower,
         "follower_absent": None if laws.follower_absent is None else

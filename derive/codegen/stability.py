@@ -44,8 +44,8 @@ def p_blocks(kp: ca.SX, kv: ca.SX, qq: ca.SX) -> tuple[ca.SX, ca.SX]:
     """(p12, p22) as SX of the gains (1/s units folded in; q > 0 scales P): the closed form of
     :func:`derive.proofs.closedloop.closed_form_blocks`, converted."""
     g = closedloop.Gains.symbols(1)
-    _, p12, p22 = closedloop.closed_form_blocks(g.kp, g.kv, g.q_Q)
-    walker = Walker({g.kp: kp, g.kv: kv, g.q_Q: qq})
+    _, p12, p22 = closedloop.closed_form_blocks(g.k_p, g.k_v, g.Q)
+    walker = Walker({g.k_p: kp, g.k_v: kv, g.Q: qq})
     return walker.scalar(p12), walker.scalar(p22)
 
 

@@ -27,7 +27,13 @@ from ..exact.algebra import Decision
 from ..exact.products import Products
 from ..exact.ring import BudgetExceeded, Poly, Ring
 from ..mechanics.agent import Agent
-from .sampling import (
+from .sampling import (  # noqa: F401  (the decision constants, also read as certificate.X)
+    CLEAR_TERMS,
+    EXACT_TERMS,
+    MAX_RESIDUAL_TERMS,
+    MAX_SYMPY_TERMS,
+    POINTS,
+    PRIMES,
     Sampling,
 )
 

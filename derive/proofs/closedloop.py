@@ -15,9 +15,9 @@ matrices; C arrays of a matrix are column-major, entry (r, c) at r + rows * c):
   :mod:`derive.regressors.structure`). The estimate used in the law is Theta_k o mask_k
   (elementwise); the rate of masked-out entries is 0.
 - K_tau (n x n): estimate of K_tau* (leader M^-1, follower M_i M_j^-1); never masked.
-- Gains (:class:`Gains`): k_p (1/s^2), k_v (1/s) with K_p = k_p I, K_v = k_v I; gamma (S = gamma
-  I, condition (20)); lambda (n, Lambda = diag(lambda); :mod:`derive.mechanics.gain_form` says
-  whether the entries are n gains or one); q_Q (Q = q_Q I, only for the closed-form
+- Gains (:class:`Gains`): k_p (1/s^2), k_v (1/s) with K_p = k_p I, K_v = k_v I; S (S = S I,
+  condition (20)); Lambda (n, Lambda = diag(Lambda); :mod:`derive.mechanics.gain_form` says
+  whether the entries are n gains or one); Q (Q = Q I, only for the closed-form
   P of :func:`closed_form_P`). Limits (:class:`Limits`): tau_max (n), delta (n, 0 < delta <
   tau_max), mu >= 0 (dimensionless).
 - P (2n x 2n): the Lyapunov matrix, P A_m + A_m^T P = -Q. Proofs pass a general symmetric
@@ -33,7 +33,7 @@ The laws (equation numbers of the paper, signs as in ``shared/spec/equations.md`
 - actuator (18), (10): tau_c = (tau_ad + mu sat_{tau_max - delta}(tau_ad)) / (1 + mu),
   tau = sat_{tau_max}(tau_c), Delta_tau_ad = tau - tau_ad; sat_b(x) = Min(Max(x, -b), b)
   elementwise (CasADi fmin/fmax).
-- adaptive laws (21)/(39): s = B_m^T P e (n); Theta_k' = -gamma (s w_k^T) o mask_k;
+- adaptive laws (21)/(39): s = B_m^T P e (n); Theta_k' = -S (s w_k^T) o mask_k;
   K_tau' = Lambda s Delta_tau_ad^T.
 - hedged reference model (7): q_m' = qd_m, qd_m' = -k_p q_m - k_v qd_m + r + K_tau Delta_tau_ad.
 - plant with the injection (8): q' = qd, qd' = M^-1 (tau + u - C qd - G), u = sum over the
@@ -72,20 +72,21 @@ FOLLOWER_BLOCKS: tuple[tuple[str, str], ...] = (
 class Gains:
     """Controller gains as SymPy scalars (symbols by default, see :meth:`symbols`).
 
-    kp (1/s^2), kv (1/s), gamma (S = gamma I), lam (n x 1, Lambda = diag(lam); under the
-    ``"scalar"`` form of :mod:`derive.mechanics.gain_form` its n entries are one symbol), q_Q (Q =
-    q_Q I, used only by :func:`closed_form_P`).
+    The names are the scenario's, the C structs' and the kernels' (codegen.layout.GAINS): k_p
+    (1/s^2), k_v (1/s), S (S = S I), Lambda (n x 1: Lambda = diag(Lambda); under the ``"scalar"``
+    form of :mod:`derive.mechanics.gain_form` its n entries are one symbol), Q (Q = Q I, used only
+    by :func:`closed_form_P`).
     """
 
-    kp: sp.Expr
-    kv: sp.Expr
-    gamma: sp.Expr
-    lam: sp.Matrix
-    q_Q: sp.Expr
+    k_p: sp.Expr
+    k_v: sp.Expr
+    S: sp.Expr
+    Lambda: sp.Matrix
+    Q: sp.Expr
 
     @classmethod
     def symbols(cls, n: int, lambda_form: str = gain_form.DEFAULT) -> Gains:
-        """k_p, k_v (those of :func:`derive.proofs.matching.gains`), gamma, lam, q_Q; positive. lam
+        """k_p, k_v (those of :func:`derive.proofs.matching.gains`), S, Lambda, Q; positive. Lambda
         is lambda_1..n (``"diagonal"``) or lambda_1 n times (``"scalar"``,
         :func:`derive.mechanics.gain_form.lambda_symbols`).
 
@@ -96,15 +97,15 @@ class Gains:
         return cls(
             kp,
             kv,
-            sp.Symbol("gamma", positive=True),
+            sp.Symbol("S", positive=True),
             gain_form.lambda_symbols(lambda_form, n),
-            sp.Symbol("q_Q", positive=True),
+            sp.Symbol("Q", positive=True),
         )
 
     @property
-    def Lambda(self) -> sp.Matrix:
-        """diag(lam), n x n."""
-        return sp.diag(*self.lam)
+    def Lambda_matrix(self) -> sp.Matrix:
+        """diag(Lambda), n x n."""
+        return sp.diag(*self.Lambda)
 
 
 @dataclass(frozen=True)
@@ -147,7 +148,7 @@ def general_P(n: int) -> sp.Matrix:
 
 @lru_cache(maxsize=1)
 def _blocks_solution() -> tuple[tuple[sp.Symbol, ...], tuple[sp.Expr, ...]]:
-    kp, kv, qq = sp.symbols("k_p k_v q_Q", positive=True)
+    kp, kv, qq = sp.symbols("k_p k_v Q", positive=True)
     p11, p12, p22 = sp.symbols("p11 p12 p22")
     a = sp.Matrix([[0, 1], [-kp, -kv]])
     p = sp.Matrix([[p11, p12], [p12, p22]])
@@ -168,7 +169,7 @@ def closed_form_blocks(kp: sp.Expr, kv: sp.Expr, q_Q: sp.Expr) -> tuple[sp.Expr,
 
 def closed_form_P(n: int, g: Gains) -> sp.Matrix:
     """2n x 2n closed-form P for Q = q_Q I (see :func:`closed_form_blocks`); for code."""
-    p11, p12, p22 = closed_form_blocks(g.kp, g.kv, g.q_Q)
+    p11, p12, p22 = closed_form_blocks(g.k_p, g.k_v, g.Q)
     I = sp.eye(n)
     return sp.Matrix(sp.BlockMatrix([[p11 * I, p12 * I], [p12 * I, p22 * I]]))
 
@@ -260,7 +261,7 @@ class Block:
         return self.estimate.multiply_elementwise(self.mask)
 
     def rate(self, s: sp.MatrixBase, gamma: sp.Expr) -> sp.Matrix:
-        """Theta_k' = -gamma (s w_k^T) o mask_k (n x m), s = B_m^T P e (n x 1); (21)/(39)."""
+        """Theta_k' = -S (s w_k^T) o mask_k (n x m), s = B_m^T P e (n x 1); (21)/(39)."""
         return (-gamma * sp.Matrix(s) * self.w.T).multiply_elementwise(self.mask)
 
     def adapted(self) -> list[tuple[sp.Symbol, int, int]]:
@@ -314,7 +315,7 @@ class Law:
 
     def K_rate(self, s: sp.MatrixBase, g: Gains, dtau: sp.MatrixBase) -> sp.Matrix:
         """K_tau' = Lambda s Delta_tau_ad^T (n x n)."""
-        return g.Lambda * sp.Matrix(s) * sp.Matrix(dtau).T
+        return g.Lambda_matrix * sp.Matrix(s) * sp.Matrix(dtau).T
 
     def hedge(self, dtau: sp.MatrixBase) -> sp.Matrix:
         """K_tau Delta_tau_ad (n x 1): the leader's reference-model hedge (7) or the follower's
@@ -367,7 +368,7 @@ def leader(a: Agent, regs: dict[str, Regressor], masks: dict[str, sp.MatrixBase]
     n = a.n
     q, qd = sp.Matrix(a.q), sp.Matrix(a.qd)
     r, qm, qdm = symbol_vector("r", n), symbol_vector("q_m", n), symbol_vector("qdot_m", n)
-    acc = -g.kp * q - g.kv * qd + r
+    acc = -g.k_p * q - g.k_v * qd + r
     signals = {"M": acc, "C": qd, "G": sp.Matrix([1])}
     blocks = tuple(block(k, regs[name], signals[k], masks[k], n) for k, name in LEADER_BLOCKS)
     K = K_symbols(n)
@@ -399,7 +400,7 @@ def follower(
     one = sp.Matrix([1])
     ebar, ebard = qj - qi, qdj - qdi
     signals = {
-        "M": -(g.kp * ebar + g.kv * ebard),
+        "M": -(g.k_p * ebar + g.k_v * ebard),
         "C": qdj,
         "L": tau_i,
         "MC": -qdi,
@@ -423,7 +424,7 @@ def reference_rates(
     """(q_m', qd_m') of the hedged reference model (7): qd_m, -k_p q_m - k_v qd_m + r + hedge,
     hedge = K_tau Delta_tau_ad of the leader (:meth:`Law.hedge`)."""
     qm, qdm = sp.Matrix(qm), sp.Matrix(qdm)
-    return qdm, -g.kp * qm - g.kv * qdm + sp.Matrix(r) + sp.Matrix(hedge)
+    return qdm, -g.k_p * qm - g.k_v * qdm + sp.Matrix(r) + sp.Matrix(hedge)
 
 
 def plant_acceleration(
@@ -465,7 +466,7 @@ def kernel(law: Law, g: Gains, lim: Limits, P: sp.MatrixBase | None = None) -> d
     act = actuator(tau_ad, lim)
     s = law.s(P)
     out = {"tau_ad": tau_ad, "tau_c": act.tau_c, "tau": act.tau, "dtau_ad": act.dtau}
-    out.update({f"dTheta_{k}": v for k, v in law.theta_rates(s, g.gamma).items()})
+    out.update({f"dTheta_{k}": v for k, v in law.theta_rates(s, g.S).items()})
     out["dK_tau"] = law.K_rate(s, g, act.dtau)
     if law.role == "leader":
         i = law.inputs

@@ -187,7 +187,7 @@ def _leader_loop(
     n = a.n
     g = cl.Gains.symbols(n, lambda_form)
     P = cl.general_P(n)
-    A, B = cl.reference_matrices(n, g.kp, g.kv)
+    A, B = cl.reference_matrices(n, g.k_p, g.k_v)
     loop = Loop(sp.zeros(2 * n, 1), P, A)
     (a_sym,), sym = _stand_ins(loop, [a], regs)
     law = cl.leader(a, sym, _masks(structure, regs, cl.LEADER_BLOCKS, n), g)
@@ -198,8 +198,8 @@ def _leader_loop(
     dtau, u = symbol_vector("Delta_tau", n), symbol_vector("u", n)
     loop.injection = list(u)
     s = law.s(P)
-    _blocks(loop, law, s, g.gamma, W)
-    _K(loop, law, law.K_rate(s, g, dtau), W, g.Lambda.inv())
+    _blocks(loop, law, s, g.S, W)
+    _K(loop, law, law.K_rate(s, g, dtau), W, g.Lambda_matrix.inv())
     qdd = cl.plant_acceleration(W, a_sym, law.tau_ad + dtau, u)
     i = law.inputs
     dqm, dqdm = cl.reference_rates(i["qm"], i["qdm"], i["r"], law.hedge(dtau), g)
@@ -251,7 +251,7 @@ def _follower_loop(
     n = leader.n
     g = cl.Gains.symbols(n, lambda_form)
     P = cl.general_P(n)
-    A, B = cl.reference_matrices(n, g.kp, g.kv)
+    A, B = cl.reference_matrices(n, g.k_p, g.k_v)
     loop = Loop(sp.zeros(2 * n, 1), P, A)
     (lead_sym, foll_sym), sym = _stand_ins(loop, [leader, follower], regs)
     law = cl.follower(leader, follower, sym, _masks(structure, regs, cl.FOLLOWER_BLOCKS, n), g)
@@ -265,8 +265,8 @@ def _follower_loop(
     dtau, u = symbol_vector("Delta_tau_j", n), symbol_vector("u", n)
     loop.injection = list(u)
     s = law.s(P)
-    _blocks(loop, law, s, g.gamma, Wj)
-    _K(loop, law, law.K_rate(s, g, dtau), leader.M * Wj, Wi * g.Lambda.inv())
+    _blocks(loop, law, s, g.S, Wj)
+    _K(loop, law, law.K_rate(s, g, dtau), leader.M * Wj, Wi * g.Lambda_matrix.inv())
     i = law.inputs
     qdd_j = cl.plant_acceleration(Wj, foll_sym, law.tau_ad + dtau)
     qdd_i = cl.plant_acceleration(Wi, lead_sym, i["tau_i"], law.hedge(dtau) + u)
@@ -340,12 +340,12 @@ def theorem_2_weights(
     assert reg_M.phi is not None  # the caller checked that the regressor exists
     b = cl.block("M", reg_M, sp.zeros(reg_M.phi.cols, 1), masks["M"], n)
     law = cl.Law("follower", n, (b,), sp.zeros(2 * n, 1), cl.K_symbols(n))
-    A, _ = cl.reference_matrices(n, g.kp, g.kv)
+    A, _ = cl.reference_matrices(n, g.k_p, g.k_v)
     loop = Loop(law.e, cl.general_P(n), A)
     Wj, explicit = _inverse(follower, "Minv_j")
     if not explicit:
         loop.placeholders.append((follower, Wj))
-    _blocks(loop, law, law.s(loop.P), g.gamma, Wj)
+    _blocks(loop, law, law.s(loop.P), g.S, Wj)
     loop.flows.update(zip(follower.q, follower.qd, strict=True))
     loop.weight_states = follower.q
     try:

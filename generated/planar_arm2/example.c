@@ -32,8 +32,8 @@ int main(void) {
   planar_arm2_real dt = (planar_arm2_real)2e-05;
   planar_arm2_status_t st;
   planar_arm2_leader_mask_t lmask;
-  g.kp = 50; g.kv = 10; g.q = 10; g.gamma = 10;
-  fill(g.lambda, PLANAR_ARM2_NQ, 1.0);
+  g.k_p = 50; g.k_v = 10; g.Q = 10; g.S = 10;
+  fill(g.Lambda, PLANAR_ARM2_NQ, 1.0);
   fill(lim.tau_max, PLANAR_ARM2_NQ, 1.0);
   fill(lim.delta, PLANAR_ARM2_NQ, 0.1);
   lim.mu = 1;

@@ -102,12 +102,12 @@ static int leader_finite(const planar_arm2_leader_t *e) {
 
 /* Gains: every member finite, then every member > 0. */
 static planar_arm2_status_t check_gains(const planar_arm2_gains_t *g) {
-  if (!is_finite(g->kp) || !is_finite(g->kv) || !is_finite(g->q) || !is_finite(g->gamma) ||
-      !all_finite(g->lambda, PLANAR_ARM2_NQ)) {
+  if (!is_finite(g->k_p) || !is_finite(g->k_v) || !is_finite(g->Q) || !is_finite(g->S) ||
+      !all_finite(g->Lambda, PLANAR_ARM2_NQ)) {
     return PLANAR_ARM2_E_NONFINITE;
   }
-  if (!(g->kp > 0) || !(g->kv > 0) || !(g->q > 0) || !(g->gamma > 0) ||
-      !all_positive(g->lambda, PLANAR_ARM2_NQ)) {
+  if (!(g->k_p > 0) || !(g->k_v > 0) || !(g->Q > 0) || !(g->S > 0) ||
+      !all_positive(g->Lambda, PLANAR_ARM2_NQ)) {
     return PLANAR_ARM2_E_GAIN;
   }
   return PLANAR_ARM2_OK;
@@ -298,11 +298,11 @@ static int step_bound(const planar_arm2_gains_t *g, const planar_arm2_limits_t *
   {
     const planar_arm2_real *arg[planar_arm2_kernel_bound_start_SZ_ARG] = {0};
     planar_arm2_real *res[planar_arm2_kernel_bound_start_SZ_RES] = {0};
-    arg[0] = &g->kp;
-    arg[1] = &g->kv;
-    arg[2] = &g->q;
-    arg[3] = &g->gamma;
-    arg[4] = g->lambda;
+    arg[0] = &g->k_p;
+    arg[1] = &g->k_v;
+    arg[2] = &g->Q;
+    arg[3] = &g->S;
+    arg[4] = g->Lambda;
     arg[5] = &lim->m_min;
     arg[6] = &m_k;
     arg[7] = &w2;
@@ -384,11 +384,11 @@ static planar_arm2_status_t leader_eval(const planar_arm2_state_t *x, const plan
     arg[9] = mask->Theta_C;
     arg[10] = mask->Theta_G;
     arg[11] = est->K_tau;
-    arg[12] = &g->kp;
-    arg[13] = &g->kv;
-    arg[14] = &g->q;
-    arg[15] = &g->gamma;
-    arg[16] = g->lambda;
+    arg[12] = &g->k_p;
+    arg[13] = &g->k_v;
+    arg[14] = &g->Q;
+    arg[15] = &g->S;
+    arg[16] = g->Lambda;
     arg[17] = lim->tau_max;
     arg[18] = lim->delta;
     arg[19] = &lim->mu;
@@ -589,11 +589,11 @@ static void planar_arm2_leader_control_rates_unchecked(const planar_arm2_state_t
   arg[9] = mask->Theta_C;
   arg[10] = mask->Theta_G;
   arg[11] = est->K_tau;
-  arg[12] = &g->kp;
-  arg[13] = &g->kv;
-  arg[14] = &g->q;
-  arg[15] = &g->gamma;
-  arg[16] = g->lambda;
+  arg[12] = &g->k_p;
+  arg[13] = &g->k_v;
+  arg[14] = &g->Q;
+  arg[15] = &g->S;
+  arg[16] = g->Lambda;
   arg[17] = lim->tau_max;
   arg[18] = lim->delta;
   arg[19] = &lim->mu;

@@ -82,7 +82,7 @@ typedef enum {
   PLANAR_ARM2_OK = 0,              /**< success */
   PLANAR_ARM2_E_NULL = 1,          /**< a pointer argument is NULL */
   PLANAR_ARM2_E_NONFINITE = 2,     /**< an input (state, signal, estimate, gain, limit) is NaN or +-Inf */
-  PLANAR_ARM2_E_GAIN = 3,          /**< k_p, k_v, q, gamma or a lambda entry is not > 0 */
+  PLANAR_ARM2_E_GAIN = 3,          /**< k_p, k_v, Q, S or a Lambda entry is not > 0 */
   PLANAR_ARM2_E_LIMIT = 4,         /**< tau_max <= 0, delta not in (0, tau_max), mu < 0 or m_min <= 0 */
   PLANAR_ARM2_E_DT = 5,            /**< dt is not > 0 */
   PLANAR_ARM2_E_DT_UNSTABLE = 6,   /**< dt exceeds the forward-Euler bound dt_max of this step */
@@ -94,19 +94,19 @@ typedef enum {
 
 /** Controller gains (same for leaders and followers). */
 typedef struct {
-  planar_arm2_real kp;        /**< K_p = kp I, 1/s^2, > 0 */
-  planar_arm2_real kv;        /**< K_v = kv I, 1/s, > 0 */
-  planar_arm2_real q;         /**< Lyapunov weight Q = q I, > 0 */
-  planar_arm2_real gamma;     /**< adaptation gain S = gamma I, > 0 */
-  planar_arm2_real lambda[PLANAR_ARM2_NQ]; /**< Lambda = diag(lambda), gain of K_tau, each > 0 */
+  planar_arm2_real k_p; /**< K_p = k_p I, 1/s^2, > 0 */
+  planar_arm2_real k_v; /**< K_v = k_v I, 1/s, > 0 */
+  planar_arm2_real Q; /**< Lyapunov weight: Q = Q I, > 0 */
+  planar_arm2_real S; /**< adaptation gain: S = S I, > 0 */
+  planar_arm2_real Lambda[PLANAR_ARM2_NQ]; /**< gain of K_tau: Lambda = diag(Lambda), each > 0 */
 } planar_arm2_gains_t;
 
 /** Actuator limits, mu-modification and the parameter bound of the step-size check. */
 typedef struct {
   planar_arm2_real tau_max[PLANAR_ARM2_NQ]; /**< actuator bound per axis, N m, > 0 */
-  planar_arm2_real delta[PLANAR_ARM2_NQ];   /**< virtual-bound margin, 0 < delta < tau_max, N m */
-  planar_arm2_real mu;                  /**< mu-modification weight, >= 0 */
-  planar_arm2_real m_min;               /**< lower bound of eig(M) over the parameter set, kg m^2, > 0 */
+  planar_arm2_real delta[PLANAR_ARM2_NQ]; /**< virtual-bound margin, 0 < delta < tau_max, N m */
+  planar_arm2_real mu; /**< mu-modification weight, >= 0 */
+  planar_arm2_real m_min; /**< lower bound of eig(M) over the parameter set, kg m^2, > 0 */
 } planar_arm2_limits_t;
 
 /** Measured state x = [q; qd] of one agent. */

@@ -72,7 +72,7 @@ static PLANAR_ARM2_INLINE planar_arm2_real casadi_fabs(planar_arm2_real x) {
 #endif
 }
 
-/* planar_arm2_kernel_leader_control_rates:(q[2],qd[2],r[2],qm[2],qdm[2],Theta_M[2x5],Theta_C[2x2],Theta_G[2x3],mask_M[2x5],mask_C[2x2],mask_G[2x3],K_tau[2x2],kp,kv,qlyap,gamma,lambda[2],tau_max[2],delta[2],mu)->(tau_ad[2],tau_c[2],tau[2],dtau_ad[2],dTheta_M[2x5],dTheta_C[2x2],dTheta_G[2x3],dK_tau[2x2],dqm[2],dqdm[2],w2,dtau2) */
+/* planar_arm2_kernel_leader_control_rates:(q[2],qd[2],r[2],qm[2],qdm[2],Theta_M[2x5],Theta_C[2x2],Theta_G[2x3],mask_M[2x5],mask_C[2x2],mask_G[2x3],K_tau[2x2],k_p,k_v,Q,S,Lambda[2],tau_max[2],delta[2],mu)->(tau_ad[2],tau_c[2],tau[2],dtau_ad[2],dTheta_M[2x5],dTheta_C[2x2],dTheta_G[2x3],dK_tau[2x2],dqm[2],dqdm[2],w2,dtau2) */
 static int casadi_f0(const planar_arm2_real** arg, planar_arm2_real** res, planar_arm2_int* iw, planar_arm2_real* w, int mem) {
   planar_arm2_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   planar_arm2_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -404,7 +404,7 @@ int planar_arm2_kernel_leader_control_rates(const planar_arm2_real** arg, planar
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-/* planar_arm2_kernel_bound_start:(kp,kv,qlyap,gamma,lambda[2],m_min,m_k,w2,dtau2,eps)->(bound[9]) */
+/* planar_arm2_kernel_bound_start:(k_p,k_v,Q,S,Lambda[2],m_min,m_k,w2,dtau2,eps)->(bound[9]) */
 static int casadi_f1(const planar_arm2_real** arg, planar_arm2_real** res, planar_arm2_int* iw, planar_arm2_real* w, int mem) {
   planar_arm2_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[1][0];

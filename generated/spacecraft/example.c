@@ -33,8 +33,8 @@ int main(void) {
   spacecraft_status_t st;
   spacecraft_leader_mask_t lmask;
   spacecraft_follower_mask_t fmask;
-  g.kp = 50; g.kv = 10; g.q = 10; g.gamma = 10;
-  fill(g.lambda, SPACECRAFT_NQ, 1.0);
+  g.k_p = 50; g.k_v = 10; g.Q = 10; g.S = 10;
+  fill(g.Lambda, SPACECRAFT_NQ, 1.0);
   fill(lim.tau_max, SPACECRAFT_NQ, 1.0);
   fill(lim.delta, SPACECRAFT_NQ, 0.1);
   lim.mu = 1;

@@ -109,12 +109,12 @@ static int follower_finite(const spacecraft_follower_t *e) {
 
 /* Gains: every member finite, then every member > 0. */
 static spacecraft_status_t check_gains(const spacecraft_gains_t *g) {
-  if (!is_finite(g->kp) || !is_finite(g->kv) || !is_finite(g->q) || !is_finite(g->gamma) ||
-      !all_finite(g->lambda, SPACECRAFT_NQ)) {
+  if (!is_finite(g->k_p) || !is_finite(g->k_v) || !is_finite(g->Q) || !is_finite(g->S) ||
+      !all_finite(g->Lambda, SPACECRAFT_NQ)) {
     return SPACECRAFT_E_NONFINITE;
   }
-  if (!(g->kp > 0) || !(g->kv > 0) || !(g->q > 0) || !(g->gamma > 0) ||
-      !all_positive(g->lambda, SPACECRAFT_NQ)) {
+  if (!(g->k_p > 0) || !(g->k_v > 0) || !(g->Q > 0) || !(g->S > 0) ||
+      !all_positive(g->Lambda, SPACECRAFT_NQ)) {
     return SPACECRAFT_E_GAIN;
   }
   return SPACECRAFT_OK;
@@ -351,11 +351,11 @@ static int step_bound(const spacecraft_gains_t *g, const spacecraft_limits_t *li
   {
     const spacecraft_real *arg[spacecraft_kernel_bound_start_SZ_ARG] = {0};
     spacecraft_real *res[spacecraft_kernel_bound_start_SZ_RES] = {0};
-    arg[0] = &g->kp;
-    arg[1] = &g->kv;
-    arg[2] = &g->q;
-    arg[3] = &g->gamma;
-    arg[4] = g->lambda;
+    arg[0] = &g->k_p;
+    arg[1] = &g->k_v;
+    arg[2] = &g->Q;
+    arg[3] = &g->S;
+    arg[4] = g->Lambda;
     arg[5] = &lim->m_min;
     arg[6] = &m_k;
     arg[7] = &w2;
@@ -435,11 +435,11 @@ static spacecraft_status_t leader_eval(const spacecraft_state_t *x, const spacec
     arg[7] = mask->Theta_M;
     arg[8] = mask->Theta_C;
     arg[9] = est->K_tau;
-    arg[10] = &g->kp;
-    arg[11] = &g->kv;
-    arg[12] = &g->q;
-    arg[13] = &g->gamma;
-    arg[14] = g->lambda;
+    arg[10] = &g->k_p;
+    arg[11] = &g->k_v;
+    arg[12] = &g->Q;
+    arg[13] = &g->S;
+    arg[14] = g->Lambda;
     arg[15] = lim->tau_max;
     arg[16] = lim->delta;
     arg[17] = &lim->mu;
@@ -516,11 +516,11 @@ static spacecraft_status_t follower_eval(const spacecraft_state_t *xj, const spa
     arg[11] = mask->Theta_L;
     arg[12] = mask->Theta_MC;
     arg[13] = est->K_tau;
-    arg[14] = &g->kp;
-    arg[15] = &g->kv;
-    arg[16] = &g->q;
-    arg[17] = &g->gamma;
-    arg[18] = g->lambda;
+    arg[14] = &g->k_p;
+    arg[15] = &g->k_v;
+    arg[16] = &g->Q;
+    arg[17] = &g->S;
+    arg[18] = g->Lambda;
     arg[19] = lim->tau_max;
     arg[20] = lim->delta;
     arg[21] = &lim->mu;
@@ -860,11 +860,11 @@ static void spacecraft_leader_control_rates_unchecked(const spacecraft_state_t *
   arg[7] = mask->Theta_M;
   arg[8] = mask->Theta_C;
   arg[9] = est->K_tau;
-  arg[10] = &g->kp;
-  arg[11] = &g->kv;
-  arg[12] = &g->q;
-  arg[13] = &g->gamma;
-  arg[14] = g->lambda;
+  arg[10] = &g->k_p;
+  arg[11] = &g->k_v;
+  arg[12] = &g->Q;
+  arg[13] = &g->S;
+  arg[14] = g->Lambda;
   arg[15] = lim->tau_max;
   arg[16] = lim->delta;
   arg[17] = &lim->mu;
@@ -905,11 +905,11 @@ static void spacecraft_follower_control_rates_unchecked(const spacecraft_state_t
   arg[11] = mask->Theta_L;
   arg[12] = mask->Theta_MC;
   arg[13] = est->K_tau;
-  arg[14] = &g->kp;
-  arg[15] = &g->kv;
-  arg[16] = &g->q;
-  arg[17] = &g->gamma;
-  arg[18] = g->lambda;
+  arg[14] = &g->k_p;
+  arg[15] = &g->k_v;
+  arg[16] = &g->Q;
+  arg[17] = &g->S;
+  arg[18] = g->Lambda;
   arg[19] = lim->tau_max;
   arg[20] = lim->delta;
   arg[21] = &lim->mu;

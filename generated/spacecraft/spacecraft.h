@@ -75,7 +75,7 @@ typedef enum {
   SPACECRAFT_OK = 0,              /**< success */
   SPACECRAFT_E_NULL = 1,          /**< a pointer argument is NULL */
   SPACECRAFT_E_NONFINITE = 2,     /**< an input (state, signal, estimate, gain, limit) is NaN or +-Inf */
-  SPACECRAFT_E_GAIN = 3,          /**< k_p, k_v, q, gamma or a lambda entry is not > 0 */
+  SPACECRAFT_E_GAIN = 3,          /**< k_p, k_v, Q, S or a Lambda entry is not > 0 */
   SPACECRAFT_E_LIMIT = 4,         /**< tau_max <= 0, delta not in (0, tau_max), mu < 0 or m_min <= 0 */
   SPACECRAFT_E_DT = 5,            /**< dt is not > 0 */
   SPACECRAFT_E_DT_UNSTABLE = 6,   /**< dt exceeds the forward-Euler bound dt_max of this step */
@@ -87,19 +87,19 @@ typedef enum {
 
 /** Controller gains (same for leaders and followers). */
 typedef struct {
-  spacecraft_real kp;        /**< K_p = kp I, 1/s^2, > 0 */
-  spacecraft_real kv;        /**< K_v = kv I, 1/s, > 0 */
-  spacecraft_real q;         /**< Lyapunov weight Q = q I, > 0 */
-  spacecraft_real gamma;     /**< adaptation gain S = gamma I, > 0 */
-  spacecraft_real lambda[SPACECRAFT_NQ]; /**< Lambda = diag(lambda), gain of K_tau, each > 0 */
+  spacecraft_real k_p; /**< K_p = k_p I, 1/s^2, > 0 */
+  spacecraft_real k_v; /**< K_v = k_v I, 1/s, > 0 */
+  spacecraft_real Q; /**< Lyapunov weight: Q = Q I, > 0 */
+  spacecraft_real S; /**< adaptation gain: S = S I, > 0 */
+  spacecraft_real Lambda[SPACECRAFT_NQ]; /**< gain of K_tau: Lambda = diag(Lambda), each > 0 */
 } spacecraft_gains_t;
 
 /** Actuator limits, mu-modification and the parameter bound of the step-size check. */
 typedef struct {
   spacecraft_real tau_max[SPACECRAFT_NQ]; /**< actuator bound per axis, N m, > 0 */
-  spacecraft_real delta[SPACECRAFT_NQ];   /**< virtual-bound margin, 0 < delta < tau_max, N m */
-  spacecraft_real mu;                  /**< mu-modification weight, >= 0 */
-  spacecraft_real m_min;               /**< lower bound of eig(M) over the parameter set, kg m^2, > 0 */
+  spacecraft_real delta[SPACECRAFT_NQ]; /**< virtual-bound margin, 0 < delta < tau_max, N m */
+  spacecraft_real mu; /**< mu-modification weight, >= 0 */
+  spacecraft_real m_min; /**< lower bound of eig(M) over the parameter set, kg m^2, > 0 */
 } spacecraft_limits_t;
 
 /** Measured state x = [q; qd] of one agent. */

@@ -71,7 +71,7 @@ static SPACECRAFT_INLINE spacecraft_real casadi_fabs(spacecraft_real x) {
 #endif
 }
 
-/* spacecraft_kernel_leader_control_rates:(q[3],qd[3],r[3],qm[3],qdm[3],Theta_M[3x3],Theta_C[3x6],mask_M[3x3],mask_C[3x6],K_tau[3x3],kp,kv,qlyap,gamma,lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],dTheta_M[3x3],dTheta_C[3x6],dK_tau[3x3],dqm[3],dqdm[3],w2,dtau2) */
+/* spacecraft_kernel_leader_control_rates:(q[3],qd[3],r[3],qm[3],qdm[3],Theta_M[3x3],Theta_C[3x6],mask_M[3x3],mask_C[3x6],K_tau[3x3],k_p,k_v,Q,S,Lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],dTheta_M[3x3],dTheta_C[3x6],dK_tau[3x3],dqm[3],dqdm[3],w2,dtau2) */
 static int casadi_f0(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
   spacecraft_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   spacecraft_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -494,7 +494,7 @@ int spacecraft_kernel_leader_control_rates(const spacecraft_real** arg, spacecra
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-/* spacecraft_kernel_follower_control_rates:(q[3],qd[3],q_i[3],qd_i[3],tau_i[3],Theta_M[3x3],Theta_C[3x6],Theta_L[3x3],Theta_MC[3x6],mask_M[3x3],mask_C[3x6],mask_L[3x3],mask_MC[3x6],K_tau[3x3],kp,kv,qlyap,gamma,lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],inject[3],dTheta_M[3x3],dTheta_C[3x6],dTheta_L[3x3],dTheta_MC[3x6],dK_tau[3x3],w2,dtau2) */
+/* spacecraft_kernel_follower_control_rates:(q[3],qd[3],q_i[3],qd_i[3],tau_i[3],Theta_M[3x3],Theta_C[3x6],Theta_L[3x3],Theta_MC[3x6],mask_M[3x3],mask_C[3x6],mask_L[3x3],mask_MC[3x6],K_tau[3x3],k_p,k_v,Q,S,Lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],inject[3],dTheta_M[3x3],dTheta_C[3x6],dTheta_L[3x3],dTheta_MC[3x6],dK_tau[3x3],w2,dtau2) */
 static int casadi_f1(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
   spacecraft_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   spacecraft_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1117,7 +1117,7 @@ int spacecraft_kernel_follower_control_rates(const spacecraft_real** arg, spacec
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-/* spacecraft_kernel_bound_start:(kp,kv,qlyap,gamma,lambda[3],m_min,m_k,w2,dtau2,eps)->(bound[9]) */
+/* spacecraft_kernel_bound_start:(k_p,k_v,Q,S,Lambda[3],m_min,m_k,w2,dtau2,eps)->(bound[9]) */
 static int casadi_f2(const spacecraft_real** arg, spacecraft_real** res, spacecraft_int* iw, spacecraft_real* w, int mem) {
   spacecraft_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[1][0];

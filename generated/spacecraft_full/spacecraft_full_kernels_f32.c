@@ -71,7 +71,7 @@ static SPACECRAFT_FULL_INLINE spacecraft_full_real casadi_fabs(spacecraft_full_r
 #endif
 }
 
-/* spacecraft_full_kernel_leader_control_rates:(q[3],qd[3],r[3],qm[3],qdm[3],Theta_M[3x9],Theta_C[3x15],mask_M[3x9],mask_C[3x15],K_tau[3x3],kp,kv,qlyap,gamma,lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],dTheta_M[3x9],dTheta_C[3x15],dK_tau[3x3],dqm[3],dqdm[3],w2,dtau2) */
+/* spacecraft_full_kernel_leader_control_rates:(q[3],qd[3],r[3],qm[3],qdm[3],Theta_M[3x9],Theta_C[3x15],mask_M[3x9],mask_C[3x15],K_tau[3x3],k_p,k_v,Q,S,Lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],dTheta_M[3x9],dTheta_C[3x15],dK_tau[3x3],dqm[3],dqdm[3],w2,dtau2) */
 static int casadi_f0(const spacecraft_full_real** arg, spacecraft_full_real** res, spacecraft_full_int* iw, spacecraft_full_real* w, int mem) {
   spacecraft_full_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   spacecraft_full_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -863,7 +863,7 @@ int spacecraft_full_kernel_leader_control_rates(const spacecraft_full_real** arg
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-/* spacecraft_full_kernel_follower_control_rates:(q[3],qd[3],q_i[3],qd_i[3],tau_i[3],Theta_M[3x9],Theta_C[3x15],Theta_L[3x15],Theta_MC[3x111],mask_M[3x9],mask_C[3x15],mask_L[3x15],mask_MC[3x111],K_tau[3x3],kp,kv,qlyap,gamma,lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],inject[3],dTheta_M[3x9],dTheta_C[3x15],dTheta_L[3x15],dTheta_MC[3x111],dK_tau[3x3],w2,dtau2) */
+/* spacecraft_full_kernel_follower_control_rates:(q[3],qd[3],q_i[3],qd_i[3],tau_i[3],Theta_M[3x9],Theta_C[3x15],Theta_L[3x15],Theta_MC[3x111],mask_M[3x9],mask_C[3x15],mask_L[3x15],mask_MC[3x111],K_tau[3x3],k_p,k_v,Q,S,Lambda[3],tau_max[3],delta[3],mu)->(tau_ad[3],tau_c[3],tau[3],dtau_ad[3],inject[3],dTheta_M[3x9],dTheta_C[3x15],dTheta_L[3x15],dTheta_MC[3x111],dK_tau[3x3],w2,dtau2) */
 static int casadi_f1(const spacecraft_full_real** arg, spacecraft_full_real** res, spacecraft_full_int* iw, spacecraft_full_real* w, int mem) {
   spacecraft_full_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   spacecraft_full_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -4328,7 +4328,7 @@ int spacecraft_full_kernel_follower_control_rates(const spacecraft_full_real** a
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-/* spacecraft_full_kernel_bound_start:(kp,kv,qlyap,gamma,lambda[3],m_min,m_k,w2,dtau2,eps)->(bound[9]) */
+/* spacecraft_full_kernel_bound_start:(k_p,k_v,Q,S,Lambda[3],m_min,m_k,w2,dtau2,eps)->(bound[9]) */
 static int casadi_f2(const spacecraft_full_real** arg, spacecraft_full_real** res, spacecraft_full_int* iw, spacecraft_full_real* w, int mem) {
   spacecraft_full_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[1][0];

@@ -338,12 +338,12 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
   double *sig = c->sig;
   const gains_t *g0 = &c->g[c->order[0]];
   c->n_rhs++;
-  reference(c, t, g0->kp, g0->kv, qdes, r);
+  reference(c, t, g0->k_p, g0->k_v, qdes, r);
   for (i = 0; i < NQ; ++i) {
     sig[i] = qdes[i];
     sig[NQ + i] = r[i];
     dy[i] = y[NQ + i];
-    dy[NQ + i] = -g0->kp * y[i] - g0->kv * y[NQ + i] + r[i];
+    dy[NQ + i] = -g0->k_p * y[i] - g0->k_v * y[NQ + i] + r[i];
   }
   memset(c->inj, 0, ((size_t)c->N + 1) * NQ * sizeof(double));
   fast = c->lib_ok && finite_all(y, c->D) && finite_all(r, NQ);
@@ -434,6 +434,86 @@ int els_eval(void *vctx, double t, const double *y, double *dy, double *sig) {
     memcpy(sig, c->sig, (size_t)els_signal_size(c) * sizeof(double));
   }
   return st;
+}
+
+/* The flight loop's host half (issue 22): the reference signal at t (qdes, r: NQ each, for the
+ * controllers sampled at t) and the network between two samples. els_hold advances, over
+ * [t, t + dt] with `substeps` classical RK4 steps, node 0's reference model and every agent's
+ * plant with its input u (N x NQ, agent a at (a - 1) NQ: its torque plus injections) held; the
+ * estimate parts of y are the controllers' and are not touched. Returns an ELS_* status. */
+void els_reference(void *vctx, double t, double *qdes, double *r) {
+  els_ctx *c = (els_ctx *)vctx;
+  const gains_t *g0 = &c->g[c->order[0]];
+  real_t rr[NQ];
+  int i;
+  reference(c, t, g0->k_p, g0->k_v, qdes, rr);
+  for (i = 0; i < NQ; ++i) {
+    r[i] = rr[i];
+  }
+}
+
+static int hold_rate(els_ctx *c, int a, double t, const double *x, const double *u, double *dx) {
+  int i;
+  if (a == 0) {
+    const gains_t *g0 = &c->g[c->order[0]];
+    double qdes[NQ];
+    real_t r[NQ];
+    reference(c, t, g0->k_p, g0->k_v, qdes, r);
+    for (i = 0; i < NQ; ++i) {
+      dx[i] = x[NQ + i];
+      dx[NQ + i] = -g0->k_p * x[i] - g0->k_v * x[NQ + i] + r[i];
+    }
+    return ELS_OK;
+  } else {
+    state_t xs, d;
+    real_t uu[NQ];
+    load_state(x, &xs);
+    for (i = 0; i < NQ; ++i) {
+      uu[i] = u[i];
+    }
+    if (SYM(_plant)(&xs, uu, &c->p[(size_t)a * NP], &d) != 0) {
+      return ELS_E_LIB;
+    }
+    for (i = 0; i < NQ; ++i) {
+      dx[i] = d.q[i];
+      dx[NQ + i] = d.qd[i];
+    }
+    return ELS_OK;
+  }
+}
+
+int els_hold(void *vctx, double t, double dt, int substeps, double *y, const double *u) {
+  els_ctx *c = (els_ctx *)vctx;
+  int a, s, i, j;
+  double h;
+  if (c == 0 || y == 0 || u == 0 || substeps < 1 || !(dt > 0)) {
+    return ELS_E_ARG;
+  }
+  h = dt / substeps;
+  for (a = 0; a <= c->N; ++a) {
+    double *x = a == 0 ? y : y + c->off[a];
+    const double *ua = a == 0 ? u : u + (size_t)(a - 1) * NQ;
+    for (s = 0; s < substeps; ++s) {
+      double k[4][2 * NQ], tmp[2 * NQ];
+      double ts = t + s * h;
+      static const double cs[4] = {0.0, 0.5, 0.5, 1.0};
+      for (j = 0; j < 4; ++j) {
+        for (i = 0; i < 2 * NQ; ++i) {
+          tmp[i] = j == 0 ? x[i] : x[i] + cs[j] * h * k[j - 1][i];
+        }
+        if (hold_rate(c, a, ts + cs[j] * h, tmp, ua, k[j]) != ELS_OK) {
+          return ELS_E_LIB;
+        }
+      }
+      for (i = 0; i < 2 * NQ; ++i) {
+        x[i] += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+      }
+      if (!finite_all(x, 2 * NQ)) {
+        return ELS_E_NONFINITE;
+      }
+    }
+  }
+  return ELS_OK;
 }
 
 static double fmax3(double a, double b) { return a > b ? a : b; }

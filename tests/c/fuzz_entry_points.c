@@ -107,11 +107,11 @@ static void draw_mask(real *m, int len) {
 static void draw_all(void) {
   int i;
   double wild = uni() < 0.5 ? 0.0 : 0.3;
-  draw_n(&g.kp, 1, 100, 1, wild * 0.3);
-  draw_n(&g.kv, 1, 20, 1, wild * 0.3);
-  draw_n(&g.q, 1, 20, 1, wild * 0.3);
-  draw_n(&g.gamma, 1, 20, 1, wild * 0.3);
-  draw_n(g.lambda, NQ, 2, 1, wild * 0.3);
+  draw_n(&g.k_p, 1, 100, 1, wild * 0.3);
+  draw_n(&g.k_v, 1, 20, 1, wild * 0.3);
+  draw_n(&g.Q, 1, 20, 1, wild * 0.3);
+  draw_n(&g.S, 1, 20, 1, wild * 0.3);
+  draw_n(g.Lambda, NQ, 2, 1, wild * 0.3);
   draw_n(lim.tau_max, NQ, 2, 1, wild * 0.3);
   for (i = 0; i < NQ; ++i) lim.delta[i] = lim.tau_max[i] * (real)(0.05 + 0.9 * uni());
   draw_n(&lim.mu, 1, 100, 1, wild * 0.3);

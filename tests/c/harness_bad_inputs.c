@@ -123,8 +123,8 @@ static follower_mask_t fmask;
 static FN(structure_t) structure;
 
 static void reset(void) {
-  g.kp = 50; g.kv = 10; g.q = 10; g.gamma = 10;
-  fill(g.lambda, NQ, 1.0, 0.0);
+  g.k_p = 50; g.k_v = 10; g.Q = 10; g.S = 10;
+  fill(g.Lambda, NQ, 1.0, 0.0);
   fill(lim.tau_max, NQ, 1.0, 0.0);
   fill(lim.delta, NQ, 0.1, 0.0);
   lim.mu = 1; lim.m_min = (real)0.01;
@@ -228,11 +228,11 @@ static void nonfinite(int which) {
 static void bad_values(int which) {
   char what[96];
   sprintf(what, "%s gain", NAMES[which]);
-  poke(which, &g.kp, 1, 0, ST(E_GAIN), what);
-  poke(which, &g.kv, 1, -1, ST(E_GAIN), what);
-  poke(which, &g.q, 1, 0, ST(E_GAIN), what);
-  poke(which, &g.gamma, 1, 0, ST(E_GAIN), what);
-  poke(which, g.lambda, NQ, 0, ST(E_GAIN), what);
+  poke(which, &g.k_p, 1, 0, ST(E_GAIN), what);
+  poke(which, &g.k_v, 1, -1, ST(E_GAIN), what);
+  poke(which, &g.Q, 1, 0, ST(E_GAIN), what);
+  poke(which, &g.S, 1, 0, ST(E_GAIN), what);
+  poke(which, g.Lambda, NQ, 0, ST(E_GAIN), what);
   sprintf(what, "%s limit", NAMES[which]);
   poke(which, lim.tau_max, NQ, 0, ST(E_LIMIT), what);
   poke(which, lim.tau_max, NQ, -1, ST(E_LIMIT), what);
@@ -276,7 +276,7 @@ static void precedence(int which) {
         if (d < 4) {
           dt = dts[d];
         } else {
-          g.kp = 0;
+          g.k_p = 0;
         }
         memcpy(&lead0, &lead, sizeof lead);
         memcpy(&foll0, &foll, sizeof foll);
@@ -330,7 +330,7 @@ static void mask_precedence(int which) {
           ((real *)&fmask)[k] = b == 0 ? (real)0.5 : v_nan;
         }
         if (c == 0) {
-          g.kp = 0;
+          g.k_p = 0;
         } else if (c == 1) {
           xi.q[0] = v_nan;
           xj.q[0] = v_nan;
@@ -423,8 +423,8 @@ static void extremes(int which) {
       extreme_one(which, tau_i, NQ, vals[b], what);
       extreme_one(which, (real *)&foll, LEN(foll), vals[b], what);
     }
-    extreme_one(which, &g.kp, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
-    extreme_one(which, &g.gamma, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
+    extreme_one(which, &g.k_p, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
+    extreme_one(which, &g.S, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
     extreme_one(which, &lim.mu, 1, vals[b] > 0 ? vals[b] : -vals[b], what);
   }
 }

@@ -1,0 +1,56 @@
+/* The board side of processor-in-the-loop (issue 22): flight_ctl.c driven by frames exchanged
+ * with the host through semihosting files (FIFOs the host created in QEMU's working folder):
+ * hello, config, then one measurement -> response exchange per control period, in lockstep,
+ * until the host closes its end. Exit status 0 after a clean end, 1 on a protocol error. */
+#include <stdint.h>
+#include "flight_ctl.h"
+#include "semihost.h"
+
+#define FLIGHT_BUF 4096 /* reals: the largest frame (config of FLIGHT_MAX_AGENTS agents) */
+
+static flight_real buf_in[FLIGHT_BUF];
+static flight_real buf_out[FLIGHT_BUF];
+
+static int read_all(int fd, flight_real *dst, int count) {
+  return semihost_read(fd, dst, (unsigned)count * (unsigned)sizeof(flight_real));
+}
+
+static int write_all(int fd, const flight_real *src, int count) {
+  return semihost_write(fd, src, (unsigned)count * (unsigned)sizeof(flight_real));
+}
+
+int main(void);
+
+int main(void) {
+  int down = semihost_open("flight_down.fifo", 1); /* "rb" */
+  int up = semihost_open("flight_up.fifo", 5);     /* "wb" */
+  int n, size;
+  if (down < 0 || up < 0) {
+    semihost_write0("flight: cannot open the exchange files\n");
+    semihost_exit(1);
+  }
+  if (write_all(up, buf_out, flight_hello(buf_out)) != 0 || read_all(down, buf_in, 2) != 0) {
+    semihost_exit(1);
+  }
+  n = (int)buf_in[0];
+  size = (int)buf_in[1];
+  if (n < 1 || n > FLIGHT_MAX_AGENTS || size < 2 || size > FLIGHT_BUF ||
+      read_all(down, buf_in, size) != 0 || flight_configure(buf_in, size) != 0) {
+    semihost_write0("flight: bad configuration\n");
+    semihost_exit(1);
+  }
+  for (;;) {
+    int m = flight_measurement_size();
+    int st = read_all(down, buf_in, m);
+    if (st == 1) {
+      semihost_exit(0); /* the host closed its end: the run is over */
+    }
+    if (st != 0) {
+      semihost_exit(1);
+    }
+    (void)flight_period(buf_in, buf_out);
+    if (write_all(up, buf_out, flight_response_size()) != 0) {
+      semihost_exit(1);
+    }
+  }
+}
