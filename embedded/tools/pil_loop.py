@@ -1,0 +1,235 @@
+"""The closed loop on the target (issue 22): processor-in-the-loop at the scenario's control rate.
+
+    python embedded/tools/pil_loop.py sil SCENARIO [--precision float|double] [--rate HZ] ...
+    python embedded/tools/pil_loop.py pil SCENARIO [--board NAME] [--precision ...] [--icount]
+
+``pil`` cross-builds ``runtime/csrc/flight_ctl.c`` with the generated library and
+``embedded/flight/flight_target.c`` for the board (``embedded/boards/<board>.toml``), starts it
+on QEMU and exchanges one measurement/response frame per control period with it through two
+FIFOs (ARM semihosting file I/O), in lockstep; the host half (reference, plants, node 0) is
+``elsync.runtime.flight``, the same as SIL's. It also runs SIL and compares: the digest of every
+frame and plant state must be equal bit for bit. Writes ``out/target/flight/<run>.json`` and
+prints a summary; exit 1 when the digests differ, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import boards as B  # noqa: E402
+
+from elsync.derive.codegen import toolchain  # noqa: E402
+from elsync.runtime import flight, metrics  # noqa: E402
+from elsync.runtime.build import flight_defines  # noqa: E402
+from elsync.runtime.errors import FlightError, RuntimeElsyncError  # noqa: E402
+from elsync.runtime.scenario import Scenario, load  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+EMB = ROOT / "embedded"
+CSRC = ROOT / "runtime" / "csrc"
+TIMEOUT = 60.0  # s without an answer from the board: it is taken as dead
+
+
+def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path) -> Path:
+    """Cross-build the flight controller of ``sc``'s system for ``board`` in ``precision``."""
+    if precision not in board.precisions:
+        raise FlightError("precision", f"board {board.name} builds {list(board.precisions)}, "
+                          f"not {precision!r}")
+    system, gen = sc.system.name, sc.system.folder
+    kern = gen / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
+    flags = [*board.cflags, *toolchain.OPT, *toolchain.STRICT, "-ffunction-sections",
+             "-fdata-sections", *flight_defines(system, precision)]
+    inc = ["-I", str(gen), "-I", str(CSRC), "-I", str(EMB)]
+    build.mkdir(parents=True, exist_ok=True)
+    objs = []
+    for src in (gen / f"{system}.c", kern, CSRC / "flight_ctl.c",
+                EMB / "flight" / "flight_target.c", board.semihost):
+        obj = build / f"{src.stem}.o"
+        extra = ["-Wno-unused-parameter"] if "_kernels" in src.name else []
+        _run([board.cc, *flags, *extra, *inc, "-c", str(src), "-o", str(obj)])
+        objs.append(str(obj))
+    elf = build / f"flight_{system}_{board.name}_{precision}.elf"
+    _run([board.cc, *board.cflags, *board.ldflags, "-T", str(board.linker_script),
+          "-Wl,--gc-sections", str(board.startup), *objs, "-lm", "-o", str(elf)])
+    return elf
+
+
+def _run(cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise FlightError("build", " ".join(cmd) + "\n" + proc.stderr.strip()[-3000:])
+
+
+class OnBoard:
+    """A :class:`elsync.runtime.flight.Controller` on QEMU: frames through two FIFOs that the
+    board opens by semihosting (``flight_down.fifo`` it reads, ``flight_up.fifo`` it writes)."""
+
+    def __init__(self, board: B.Board, elf: Path, precision: str, icount: bool = False) -> None:
+        self.dtype = np.float32 if precision == "float" else np.float64
+        self.name = f"pil-{board.name}-{precision}" + ("-icount" if icount else "")
+        self._dir = Path(tempfile.mkdtemp(prefix="elsync-pil-"))
+        down, up = self._dir / "flight_down.fifo", self._dir / "flight_up.fifo"
+        os.mkfifo(down, 0o600)
+        os.mkfifo(up, 0o600)
+        # O_RDWR: neither open blocks; the board sees end of file on "down" when we close it.
+        self._down = os.open(down, os.O_RDWR)
+        self._up = os.open(up, os.O_RDWR)
+        cmd = [*board.qemu, "-display", "none", "-monitor", "none", "-serial", "none",
+               "-semihosting-config", "enable=on,target=native",
+               *(["-icount", "shift=0"] if icount else []), "-kernel", str(elf)]
+        self._log = open(self._dir / "qemu.log", "w+b")  # noqa: SIM115 - closed in close()
+        self._proc = subprocess.Popen(cmd, cwd=self._dir, stdout=self._log,
+                                      stderr=subprocess.STDOUT)
+        self.exit_status: int | None = None
+
+    def _read(self, count: int) -> np.ndarray:
+        want = count * np.dtype(self.dtype).itemsize
+        buf = bytearray()
+        while len(buf) < want:
+            ready, _, _ = select.select([self._up], [], [], TIMEOUT)
+            if not ready:
+                raise FlightError("board", f"no answer for {TIMEOUT:.0f} s ({self._tail()})")
+            chunk = os.read(self._up, want - len(buf))
+            if not chunk:
+                raise FlightError("board", f"the board closed its end ({self._tail()})")
+            buf += chunk
+        return np.frombuffer(bytes(buf), self.dtype).copy()
+
+    def _write(self, a: np.ndarray) -> None:
+        data = np.ascontiguousarray(a, self.dtype).tobytes()
+        while data:
+            if self._proc.poll() is not None:
+                raise FlightError("board", f"QEMU exited with {self._proc.returncode} "
+                                  f"({self._tail()})")
+            n = os.write(self._down, data)
+            data = data[n:]
+
+    def _tail(self) -> str:
+        self._log.flush()
+        self._log.seek(0)
+        text = self._log.read().decode(errors="replace").strip()
+        return text[-400:] or "QEMU printed nothing"
+
+    def hello(self) -> np.ndarray:
+        return self._read(flight.HELLO)
+
+    def configure(self, cfg: np.ndarray) -> None:
+        self._write(np.array([cfg[0], len(cfg)], self.dtype))
+        self._write(cfg)
+
+    def period(self, meas: np.ndarray, n_out: int) -> np.ndarray:
+        self._write(meas)
+        return self._read(n_out)
+
+    def close(self) -> None:
+        if self._down >= 0:
+            os.close(self._down)
+            self._down = -1
+            try:
+                self.exit_status = self._proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self.exit_status = self._proc.wait()
+            os.close(self._up)
+            self._log.close()
+            shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def _summary(run: flight.FlightRun) -> dict:
+    m = metrics.metrics(run.result)
+    return {"controller": run.controller, "precision": run.precision, "rate_hz": run.rate_hz,
+            "substeps": run.substeps, "guard": run.guard, "periods": run.periods,
+            "digest": run.digest, "wall_s": round(run.wall_s, 3),
+            "refusals": {str(a): {str(s): c for s, c in d.items()}
+                         for a, d in run.refusals.items()},
+            "dt_max_min": run.dt_max if np.isfinite(run.dt_max) else None,
+            "agents": {a: {k: v[k] for k in ("max_abs_tau_c", "rms_error_window",
+                                              "saturated_fraction", "final_error")}
+                       for a, v in m["agents"].items()}}
+
+
+def _scenario(args: argparse.Namespace) -> Scenario:
+    over: dict = {}
+    if args.t_final is not None:
+        over["output"] = {"t_final": args.t_final}
+    if args.rate is not None:
+        over["flight"] = {"rate_hz": args.rate}
+    return load(args.scenario, over or None)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="pil_loop", description=__doc__.split("\n\n")[0])
+    ap.add_argument("mode", choices=("sil", "pil"))
+    ap.add_argument("scenario", help="a scenario name (scenarios/) or a .toml file")
+    ap.add_argument("--board", default=B.DEFAULT, help=f"one of {', '.join(B.names())}")
+    ap.add_argument("--precision", choices=B.PRECISIONS, default=None,
+                    help="float or double (default: the board's first hardware precision)")
+    ap.add_argument("--rate", type=float, default=None, help="control rate, Hz ([flight] rate_hz)")
+    ap.add_argument("--t-final", type=float, default=None, help="shorten the run, s")
+    ap.add_argument("--unguarded", action="store_true",
+                    help="update without the step's dt_max refusal (see runtime/flight.py)")
+    ap.add_argument("--icount", action="store_true", help="QEMU -icount shift=0")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "target" / "flight")
+    args = ap.parse_args(argv)
+    try:
+        board = B.load(args.board)
+        prec = args.precision or board.hardware_precisions[0]
+        sc = _scenario(args)
+        guard = not args.unguarded
+        t0 = time.perf_counter()
+        sil = flight.simulate_flight(sc, flight.InProcess(sc.system, prec), guard=guard)
+        report: dict = {"scenario": sc.name, "system": sc.system.name, "sil": _summary(sil),
+                        "sil_wall_s": round(time.perf_counter() - t0, 3)}
+        ok = True
+        if args.mode == "pil":
+            missing = [t for t in board.tools if shutil.which(t) is None]
+            if missing:
+                print(f"pil: skipped, {', '.join(missing)} not installed (packages: "
+                      f"{' '.join(board.packages)})", file=sys.stderr)
+                return 1 if os.environ.get("CI", "").lower() in ("1", "true") else 0
+            with tempfile.TemporaryDirectory(prefix="elsync-pil-build-") as tmp:
+                elf = target_elf(sc, board, prec, Path(tmp))
+                t0 = time.perf_counter()
+                ctl = OnBoard(board, elf, prec, args.icount)
+                try:
+                    pil = flight.simulate_flight(sc, ctl, guard=guard)
+                finally:
+                    ctl.close()
+            report.update({"board": board.name, "pil": _summary(pil),
+                           "pil_wall_s": round(time.perf_counter() - t0, 3),
+                           "board_exit_status": ctl.exit_status,
+                           "digest_equal": pil.digest == sil.digest})
+            ok = pil.digest == sil.digest and ctl.exit_status == 0
+    except (RuntimeElsyncError, B.BoardError) as exc:
+        print(f"pil_loop: {exc}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    tag = f"{sc.name}-{args.mode}-{report.get('board', 'host')}-{prec}"
+    (args.out / f"{tag}.json").write_text(json.dumps(report, indent=2) + "\n")
+    s = report["sil"]
+    print(f"{sc.name}: {s['periods']} periods at {s['rate_hz']:g} Hz, {prec}, "
+          f"{'guarded' if guard else 'unguarded'}; SIL digest {s['digest'][:16]} "
+          f"({report['sil_wall_s']} s)")
+    if args.mode == "pil":
+        p = report["pil"]
+        print(f"PIL on {board.name}: digest {p['digest'][:16]} ({report['pil_wall_s']} s), "
+              f"{'EQUAL' if report['digest_equal'] else 'DIFFERENT'}; board exit "
+              f"{report['board_exit_status']}")
+    print(f"report: {args.out / (tag + '.json')}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
