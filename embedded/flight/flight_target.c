@@ -8,6 +8,16 @@
 
 #define FLIGHT_BUF 4096 /* reals: the largest frame (config of FLIGHT_MAX_AGENTS agents) */
 
+#ifdef FLIGHT_PROBE
+void flight_probe_start(void);
+void flight_probe_report(void);
+#define PROBE_START() flight_probe_start()
+#define PROBE_REPORT() flight_probe_report()
+#else
+#define PROBE_START() ((void)0)
+#define PROBE_REPORT() ((void)0)
+#endif
+
 static flight_real buf_in[FLIGHT_BUF];
 static flight_real buf_out[FLIGHT_BUF];
 
@@ -39,10 +49,12 @@ int main(void) {
     semihost_write0("flight: bad configuration\n");
     semihost_exit(1);
   }
+  PROBE_START();
   for (;;) {
     int m = flight_measurement_size();
     int st = read_all(down, buf_in, m);
     if (st == 1) {
+      PROBE_REPORT();
       semihost_exit(0); /* the host closed its end: the run is over */
     }
     if (st != 0) {

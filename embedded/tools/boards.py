@@ -16,7 +16,8 @@ EMB = Path(__file__).resolve().parents[1]
 BOARDS = EMB / "boards"
 DEFAULT = "mps2_an386"
 KEYS = {"description": str, "arch": str, "cc": str, "tool_prefix": str, "cflags": list,
-        "ldflags": list, "linker_script": str, "startup": str, "semihost": str, "qemu": list,
+        "ldflags": list, "linker_script": str, "startup": str, "semihost": str, "probe": str,
+        "icount_shift": int, "qemu": list,
         "hardware_precisions": list, "precisions": list, "clock_hz": float, "packages": list,
         "ci": str}
 OPTIONAL = {"opt_in_reason": str}
@@ -45,6 +46,8 @@ class Board:
     linker_script: Path
     startup: Path
     semihost: Path
+    probe: Path
+    icount_shift: int
     qemu: tuple[str, ...]
     hardware_precisions: tuple[str, ...]
     precisions: tuple[str, ...]
@@ -100,7 +103,9 @@ def load(name: str) -> Board:
         raise BoardError(name, "ci", f"'required' or 'opt-in', got {vals['ci']!r}")
     if vals["ci"] == "opt-in" and not vals.get("opt_in_reason"):
         raise BoardError(name, "opt_in_reason", "an opt-in board says why it is not in CI")
-    for key in ("linker_script", "startup", "semihost"):
+    if not 0 <= vals["icount_shift"] <= 10:
+        raise BoardError(name, "icount_shift", f"expected 0..10, got {vals['icount_shift']}")
+    for key in ("linker_script", "startup", "semihost", "probe"):
         f = EMB / vals[key]
         if not f.is_file() or EMB not in f.resolve().parents:
             raise BoardError(name, key, f"{vals[key]!r} is not a file of embedded/")

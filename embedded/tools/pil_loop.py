@@ -42,20 +42,24 @@ CSRC = ROOT / "runtime" / "csrc"
 TIMEOUT = 60.0  # s without an answer from the board: it is taken as dead
 
 
-def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path) -> Path:
-    """Cross-build the flight controller of ``sc``'s system for ``board`` in ``precision``."""
+def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path,
+               probe: bool = False) -> Path:
+    """Cross-build the flight controller of ``sc``'s system for ``board`` in ``precision``
+    (``probe``: with the board's cost probe around each step)."""
     if precision not in board.precisions:
         raise FlightError("precision", f"board {board.name} builds {list(board.precisions)}, "
                           f"not {precision!r}")
     system, gen = sc.system.name, sc.system.folder
     kern = gen / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
     flags = [*board.cflags, *toolchain.OPT, *toolchain.STRICT, "-ffunction-sections",
-             "-fdata-sections", *flight_defines(system, precision)]
+             "-fdata-sections", *flight_defines(system, precision),
+             *(["-DFLIGHT_PROBE"] if probe else [])]
     inc = ["-I", str(gen), "-I", str(CSRC), "-I", str(EMB)]
     build.mkdir(parents=True, exist_ok=True)
     objs = []
     for src in (gen / f"{system}.c", kern, CSRC / "flight_ctl.c",
-                EMB / "flight" / "flight_target.c", board.semihost):
+                EMB / "flight" / "flight_target.c", board.semihost,
+                *([board.probe] if probe else [])):
         obj = build / f"{src.stem}.o"
         extra = ["-Wno-unused-parameter"] if "_kernels" in src.name else []
         _run([board.cc, *flags, *extra, *inc, "-c", str(src), "-o", str(obj)])
@@ -76,9 +80,11 @@ class OnBoard:
     """A :class:`elsync.runtime.flight.Controller` on QEMU: frames through two FIFOs that the
     board opens by semihosting (``flight_down.fifo`` it reads, ``flight_up.fifo`` it writes)."""
 
-    def __init__(self, board: B.Board, elf: Path, precision: str, icount: bool = False) -> None:
+    def __init__(self, board: B.Board, elf: Path, precision: str,
+                 icount: int | None = None) -> None:
         self.dtype = np.float32 if precision == "float" else np.float64
-        self.name = f"pil-{board.name}-{precision}" + ("-icount" if icount else "")
+        self.name = f"pil-{board.name}-{precision}" + ("" if icount is None else
+                                                        f"-icount{icount}")
         self._dir = Path(tempfile.mkdtemp(prefix="elsync-pil-"))
         down, up = self._dir / "flight_down.fifo", self._dir / "flight_up.fifo"
         os.mkfifo(down, 0o600)
@@ -88,11 +94,12 @@ class OnBoard:
         self._up = os.open(up, os.O_RDWR)
         cmd = [*board.qemu, "-display", "none", "-monitor", "none", "-serial", "none",
                "-semihosting-config", "enable=on,target=native",
-               *(["-icount", "shift=0"] if icount else []), "-kernel", str(elf)]
+               *([] if icount is None else ["-icount", f"shift={icount}"]), "-kernel", str(elf)]
         self._log = open(self._dir / "qemu.log", "w+b")  # noqa: SIM115 - closed in close()
         self._proc = subprocess.Popen(cmd, cwd=self._dir, stdout=self._log,
                                       stderr=subprocess.STDOUT)
         self.exit_status: int | None = None
+        self.log = ""
 
     def _read(self, count: int) -> np.ndarray:
         want = count * np.dtype(self.dtype).itemsize
@@ -122,6 +129,11 @@ class OnBoard:
         text = self._log.read().decode(errors="replace").strip()
         return text[-400:] or "QEMU printed nothing"
 
+    def _tail_all(self) -> str:
+        self._log.flush()
+        self._log.seek(0)
+        return self._log.read().decode(errors="replace")
+
     def hello(self) -> np.ndarray:
         return self._read(flight.HELLO)
 
@@ -143,8 +155,35 @@ class OnBoard:
                 self._proc.kill()
                 self.exit_status = self._proc.wait()
             os.close(self._up)
+            self.log = self._tail_all()
             self._log.close()
             shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def probe_costs(log: str) -> dict:
+    """Guest instructions per step, per agent position, from the probe lines of a board's log:
+    ticks minus the probe's own cost, over the ticks per instruction of the calibration loop
+    (two instructions per iteration)."""
+    calib = next((ln.split() for ln in log.splitlines() if ln.startswith("probe calib")), None)
+    if calib is None:
+        raise FlightError("probe", "the board printed no calibration line")
+    c1, c2, over = int(calib[3]), int(calib[5]), int(calib[7])
+    per_instr = (c2 - c1) / 20000.0
+    if not per_instr > 0:
+        raise FlightError("probe", f"calibration gave {c1}, {c2} ticks: is -icount on?")
+    out = {"ticks_per_instruction": per_instr, "agents": {}}
+    for ln in log.splitlines():
+        w = ln.split()
+        if w[:2] == ["probe", "agent"]:
+            calls = int(w[5])
+
+            def instr(ticks: float) -> int:
+                return int(round((ticks - over) / per_instr))
+            out["agents"][int(w[2])] = {
+                "role": w[3], "calls": calls, "first": instr(int(w[7])),
+                "min": instr(int(w[9])), "max": instr(int(w[11])),
+                "mean": instr(int(w[13]) / calls) if calls else 0}
+    return out
 
 
 def _summary(run: flight.FlightRun) -> dict:
@@ -181,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--unguarded", action="store_true",
                     help="update without the step's dt_max refusal (see runtime/flight.py)")
     ap.add_argument("--icount", action="store_true", help="QEMU -icount shift=0")
+    ap.add_argument("--probe", action="store_true",
+                    help="count guest instructions per step (the board's probe, -icount)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "target" / "flight")
     args = ap.parse_args(argv)
     try:
@@ -200,9 +241,10 @@ def main(argv: list[str] | None = None) -> int:
                       f"{' '.join(board.packages)})", file=sys.stderr)
                 return 1 if os.environ.get("CI", "").lower() in ("1", "true") else 0
             with tempfile.TemporaryDirectory(prefix="elsync-pil-build-") as tmp:
-                elf = target_elf(sc, board, prec, Path(tmp))
+                elf = target_elf(sc, board, prec, Path(tmp), probe=args.probe)
                 t0 = time.perf_counter()
-                ctl = OnBoard(board, elf, prec, args.icount)
+                shift = board.icount_shift if args.probe else (0 if args.icount else None)
+                ctl = OnBoard(board, elf, prec, shift)
                 try:
                     pil = flight.simulate_flight(sc, ctl, guard=guard)
                 finally:
@@ -212,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
                            "board_exit_status": ctl.exit_status,
                            "digest_equal": pil.digest == sil.digest})
             ok = pil.digest == sil.digest and ctl.exit_status == 0
+            if args.probe:
+                report["instructions_per_step"] = probe_costs(ctl.log)
     except (RuntimeElsyncError, B.BoardError) as exc:
         print(f"pil_loop: {exc}", file=sys.stderr)
         return 2
@@ -227,6 +271,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"PIL on {board.name}: digest {p['digest'][:16]} ({report['pil_wall_s']} s), "
               f"{'EQUAL' if report['digest_equal'] else 'DIFFERENT'}; board exit "
               f"{report['board_exit_status']}")
+    if "instructions_per_step" in report:
+        costs = report["instructions_per_step"]
+        print(f"guest instructions per step on {board.name} ({prec}; clock {board.clock_hz:.3g} "
+              f"Hz, share of a {s['rate_hz']:g} Hz period at 1 instruction per cycle):")
+        for pos, c in sorted(costs["agents"].items()):
+            share = c["max"] * s["rate_hz"] / board.clock_hz
+            print(f"  position {pos} {c['role']:>8}: first {c['first']}, min {c['min']}, "
+                  f"mean {c['mean']}, max {c['max']} ({share:.2%})")
     print(f"report: {args.out / (tag + '.json')}")
     return 0 if ok else 1
 

@@ -54,6 +54,15 @@ typedef SYM(_follower_mask_t) fmask_t;
 #define NG (NG_GAINS + (int)(sizeof(limits_t) / sizeof(flight_real)))
 #define NEST (NL > NF ? NL : NF)
 
+/* Cost probes (PIL with -DFLIGHT_PROBE): the board's flight_probe(position, 1) before and
+ * flight_probe(position, 0) after each agent's step; nothing in SIL. */
+#ifdef FLIGHT_PROBE
+void flight_probe(int position, int begin);
+#define PROBE(a, b) flight_probe((a), (b))
+#else
+#define PROBE(a, b) ((void)0)
+#endif
+
 typedef char flight_real_is_library_real[sizeof(flight_real) == sizeof(SYM(_real)) ? 1 : -1];
 
 typedef struct {
@@ -149,6 +158,10 @@ int flight_configure(const flight_real *cfg, int size) {
   return pos == size ? 0 : FLIGHT_E_CONFIG;
 }
 
+int flight_agents(void) { return flight.n; }
+
+int flight_is_leader(int position) { return flight.agent[position].leader; }
+
 int flight_measurement_size(void) { return NQ + flight.n * 2 * NQ; }
 
 int flight_response_size(void) {
@@ -179,6 +192,7 @@ int flight_period(const flight_real *meas, flight_real *resp) {
     int st, len;
     memcpy(x.q, meas + NQ + a * 2 * NQ, NQ * sizeof(flight_real));
     memcpy(x.qd, meas + NQ + a * 2 * NQ + NQ, NQ * sizeof(flight_real));
+    PROBE(a, 1);
     if (ag->leader) {
       len = NL;
       if (flight.guard) {
@@ -216,6 +230,7 @@ int flight_period(const flight_real *meas, flight_real *resp) {
       len = NF;
 #endif
     }
+    PROBE(a, 0);
     if (st != 0) {
       worst = st;
     }

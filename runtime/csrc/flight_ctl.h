@@ -19,6 +19,8 @@ typedef double flight_real;
 int flight_hello(flight_real *hello);
 int flight_config_size(int n_agents, const flight_real *roles);
 int flight_configure(const flight_real *cfg, int size);
+int flight_agents(void);
+int flight_is_leader(int position);
 int flight_measurement_size(void);
 int flight_response_size(void);
 int flight_period(const flight_real *meas, flight_real *resp);
