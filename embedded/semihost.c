@@ -1,14 +1,24 @@
-/* ARM semihosting (QEMU: -semihosting-config enable=on,target=native): console output, exit, and
- * the host files of the closed-loop exchange: SYS_OPEN (0x01), SYS_WRITE (0x05), SYS_READ (0x06),
+/* ARM and RISC-V semihosting (QEMU: -semihosting-config enable=on,target=native): console
+ * output, exit, and the host files of the closed-loop exchange: SYS_OPEN (0x01), SYS_WRITE (0x05), SYS_READ (0x06),
  * SYS_WRITE0 (0x04), SYS_EXIT (0x18). */
 #include <stdint.h>
 #include "semihost.h"
 
 static int semihost_call(int op, const void *arg) {
+#if defined(__riscv)
+  /* RISC-V semihosting: the ebreak between the two marker instructions, uncompressed. */
+  register int a0 __asm__("a0") = op;
+  register const void *a1 __asm__("a1") = arg;
+  __asm__ volatile(".option push\n\t.option norvc\n\t.balign 16\n\t"
+                   "slli x0, x0, 0x1f\n\tebreak\n\tsrai x0, x0, 7\n\t.option pop"
+                   : "+r"(a0) : "r"(a1) : "memory");
+  return a0;
+#else
   register int r0 __asm__("r0") = op;
   register const void *r1 __asm__("r1") = arg;
   __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
   return r0;
+#endif
 }
 
 int semihost_open(const char *name, int mode) {
