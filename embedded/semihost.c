@@ -9,7 +9,7 @@ static int semihost_call(int op, const void *arg) {
   /* RISC-V semihosting: the ebreak between the two marker instructions, uncompressed. */
   register int a0 __asm__("a0") = op;
   register const void *a1 __asm__("a1") = arg;
-  __asm__ volatile(".option push\n\t.option norvc\n\t.balign 16\n\t"
+  __asm__ volatile(".option push\n\t.option norvc\n\t"
                    "slli x0, x0, 0x1f\n\tebreak\n\tsrai x0, x0, 7\n\t.option pop"
                    : "+r"(a0) : "r"(a1) : "memory");
   return a0;

@@ -8,20 +8,34 @@ EMBEDDED := $(PY) embedded/tools/embedded_gates.py
 EMBEDDED_SYSTEM = @case $(SYSTEM_ARG) in ''|*[!A-Za-z0-9_]*|[!A-Za-z]*) \
 	echo "SYSTEM must be a system name [A-Za-z][A-Za-z0-9_]* (generated/SYSTEM)" >&2; exit 2;; esac
 
-.PHONY: target pil embedded-analysis embedded
+.PHONY: target pil pil-golden sil embedded-analysis embedded
 target: $(STAMP)  ## cross-compile SYSTEM for Cortex-M4F (double, float): sizes, stack, no-double, budgets
 	$(EMBEDDED_SYSTEM)
 	$(EMBEDDED) target --system $(SYSTEM_ARG)
 
-pil: $(STAMP)  ## run the golden vectors on QEMU mps2-an386 and on the host: hashes must be equal
+pil-golden: $(STAMP)  ## run the golden vectors on QEMU mps2-an386 and on the host: hashes must be equal
 	$(EMBEDDED_SYSTEM)
 	$(EMBEDDED) pil --system $(SYSTEM_ARG)
+
+# The closed loop (issue 22): SCENARIO (default paper_mu1) at its [flight] rate (RATE=Hz
+# overrides), on BOARD (embedded/boards/, default mps2_an386) in PRECISION (float|double, default
+# the board's first hardware precision); T_FINAL=s shortens the run, UNGUARDED=1 updates without
+# the step's dt_max refusal, PROBE=1 counts guest instructions per step.
+FLIGHT_ARGS = $(call qv,SCENARIO) $(if $(value BOARD),--board $(call qv,BOARD),) \
+  $(if $(value PRECISION),--precision $(call qv,PRECISION),) \
+  $(if $(value RATE),--rate $(call qv,RATE),) $(if $(value T_FINAL),--t-final $(call qv,T_FINAL),) \
+  $(if $(value UNGUARDED),--unguarded,) $(if $(value PROBE),--probe,)
+pil: $(STAMP)  ## closed loop of SCENARIO with the controllers on BOARD (QEMU), lockstep: digest must equal SIL's
+	$(PY) embedded/tools/pil_loop.py pil $(FLIGHT_ARGS)
+
+sil: $(STAMP)  ## the same discrete-time flight loop with the controllers on the host (SIL)
+	$(PY) embedded/tools/pil_loop.py sil $(FLIGHT_ARGS)
 
 embedded-analysis: $(STAMP)  ## ASan/UBSan, valgrind, cppcheck, MISRA baseline, grep, flag hygiene, C89/C99 bad inputs
 	$(EMBEDDED_SYSTEM)
 	$(EMBEDDED) analysis --system $(SYSTEM_ARG)
 
-embedded: target pil embedded-analysis  ## every embedded gate
+embedded: target pil-golden pil embedded-analysis  ## every embedded gate
 
 .PHONY: fuzz-c
 fuzz-c: $(STAMP)  ## C fuzz of generated/SYSTEM under ASan/UBSan, FUZZ_CALLS per entry point (default 200000)

@@ -9,12 +9,21 @@ and the held-input RK4 of ``els_hold`` (double), so a PIL digest equals SIL's bi
 the board computes the library's bits.
 
 >>> from elsync.runtime.scenario import load
->>> sc = load("paper_mu1", {"output": {"t_final": 0.2, "dt": 0.01}})
->>> run = simulate_flight(sc, InProcess(sc.system, "double"))
->>> run.periods, run.refusals, len(run.digest)
-(201, {}, 64)
->>> run.result.y.shape[0]
-21
+>>> sc = load("paper_mu1", {"output": {"t_final": 0.01, "dt": 0.001},
+...                         "flight": {"rate_hz": 10000}})
+>>> run = simulate_flight(sc, InProcess(sc.system, "float"))
+>>> run.periods, run.result.y.shape[0], len(run.digest)
+(101, 11, 64)
+
+The library's ``*_step`` refuses a period longer than its forward-Euler bound dt_max (zero
+torque, estimates kept); the run says which agents and how often. With the paper's gains the
+bound is microseconds for the lightest agents:
+
+>>> sorted(run.refusals), f"{run.dt_max:.1e} s"
+([3, 5, 6], '5.5e-07 s')
+>>> unguarded = simulate_flight(sc, InProcess(sc.system, "float"), guard=False)
+>>> unguarded.refusals
+{}
 """
 
 from __future__ import annotations
@@ -116,6 +125,45 @@ def _positions(sc: Scenario) -> tuple[list[int], list[int]]:
     return ks, preds
 
 
+class _Indices:
+    """Where each value of the frames comes from and goes to: index arrays over y (layout
+    order), the response frame (position order), the signals and the plant inputs u (N n)."""
+
+    def __init__(self, sc: Scenario, lay: Layout, ks: list[int], preds: list[int],
+                 est_len: list[int]) -> None:
+        n = lay.n
+        ar = np.arange
+        self.meas = np.concatenate([ar(lay.off[k], lay.off[k] + 2 * n) for k in ks])
+        status, dt_max, sig_src, sig_dst, tau_src, tau_dst = [], [], [], [], [], []
+        inj_src, inj_dst, est_src, est_dst = [], [], [], []
+        at = 0
+        for p, k in enumerate(ks):
+            status.append(at)
+            dt_max.append(at + 1)
+            b = 2 * n + 4 * n * k
+            sig_src.append(ar(at + 2, at + 2 + 3 * n))
+            sig_dst.append(ar(b, b + 3 * n))
+            tau_src.append(ar(at + 2 + 2 * n, at + 2 + 3 * n))
+            tau_dst.append(ar(k * n, (k + 1) * n))
+            if preds[p] >= 0:
+                inj_src.append(ar(at + 2 + 3 * n, at + 2 + 4 * n))
+                inj_dst.append(ar(ks[preds[p]] * n, (ks[preds[p]] + 1) * n))
+            at += 2 + 4 * n
+            o = lay.off[k] + 2 * n
+            est_src.append(ar(at, at + est_len[p]))
+            est_dst.append(ar(o, o + est_len[p]))
+            at += est_len[p]
+
+        def cat(xs: list[np.ndarray]) -> np.ndarray:
+            return np.concatenate(xs) if xs else np.zeros(0, int)
+
+        self.status, self.dt_max = np.array(status), np.array(dt_max)
+        self.sig_src, self.sig_dst = cat(sig_src), cat(sig_dst)
+        self.tau_src, self.tau_dst = cat(tau_src), cat(tau_dst)
+        self.inj_src, self.inj_dst = cat(inj_src), cat(inj_dst)
+        self.est_src, self.est_dst = cat(est_src), cat(est_dst)
+
+
 def config_frame(sc: Scenario, dt: float, dtype: type, guard: bool = True) -> np.ndarray:
     """The configuration frame (flight_ctl.c): N, dt, guard, per position role, predecessor,
     structure, gain row, initial estimates."""
@@ -176,54 +224,44 @@ def simulate_flight(sc: Scenario, ctl: Controller, guard: bool = True,
     tau_max = np.asarray(sc.tau_max, float)
     refusals: dict[int, dict[int, int]] = {}
     h = hashlib.sha256()
+    ix = _Indices(sc, lay, ks, preds, est_len)
     meas = np.zeros(n + 2 * n * N)
-    u = np.zeros((N, n))
+    u = np.zeros(N * n)
     sig = np.zeros(2 * n + 4 * n * N)
-    bound = [np.inf] * N  # smallest forward-Euler bound dt_max seen, per position
+    bound = np.full(N, np.inf)  # smallest forward-Euler bound dt_max seen, per position
     wall = time.perf_counter()
     for k in range(periods + 1):
         t = k * dt
         qdes, r = net.reference(t)
         meas[:n] = r
-        for p, kk in enumerate(ks):
-            o = lay.off[kk]
-            meas[n + 2 * n * p:n + 2 * n * (p + 1)] = y[o:o + 2 * n]
+        meas[n:] = y[ix.meas]
         resp = ctl.period(meas.astype(ctl.dtype), n_out)
         if resp.shape != (n_out,):
             raise FlightError("response", f"{resp.size} reals, expected {n_out}")
         h.update(resp.tobytes())
+        status = resp[ix.status]
+        if np.any(status != 0):
+            for p in np.flatnonzero(status):
+                aid, code = sc.agents[ks[p]].id, int(status[p])
+                refusals.setdefault(aid, {}).setdefault(code, 0)
+                refusals[aid][code] += 1
+        d = resp[ix.dt_max]
+        bound = np.minimum(bound, np.where(d > 0, d, np.inf))
         u[:] = 0.0
+        u[ix.tau_dst] += resp[ix.tau_src]
+        if sc.inject:  # each follower's K_tau dtau_ad into its predecessor's plant, in order
+            np.add.at(u, ix.inj_dst, resp[ix.inj_src].astype(float))
         sig[:n], sig[n:2 * n] = qdes, r
-        at, new_est = 0, []
-        for p, kk in enumerate(ks):
-            status, dt_max = int(resp[at]), float(resp[at + 1])
-            tau_ad, tau_c, tau, inj = (resp[at + 2 + j * n:at + 2 + (j + 1) * n].astype(float)
-                                       for j in range(4))
-            at += 2 + 4 * n
-            bound[p] = min(bound[p], dt_max) if dt_max > 0 else bound[p]
-            new_est.append((lay.off[kk] + 2 * n, resp[at:at + est_len[p]]))
-            at += est_len[p]
-            if status:
-                aid = sc.agents[kk].id
-                refusals.setdefault(aid, {}).setdefault(status, 0)
-                refusals[aid][status] += 1
-            u[kk] += tau
-            if sc.inject and preds[p] >= 0:
-                u[ks[preds[p]]] += inj
-            b = 2 * n + 4 * n * kk
-            sig[b:b + n], sig[b + n:b + 2 * n], sig[b + 2 * n:b + 3 * n] = tau_ad, tau_c, tau
-        for kk in range(N):
-            b = 2 * n + 4 * n * kk
-            sig[b + 3 * n:b + 4 * n] = u[kk]
-            sa = sig[b:b + 4 * n].reshape(4, n)
-            peaks[kk, :4] = np.maximum(peaks[kk, :4], np.abs(sa).max(axis=1))
-            if k < periods and np.any(np.abs(sa[1]) > tau_max):
-                peaks[kk, 4] += dt
+        sig[ix.sig_dst] = resp[ix.sig_src]
+        sa = sig[2 * n:].reshape(N, 4, n)
+        sa[:, 3, :] = u.reshape(N, n)
+        peaks[:, :4] = np.maximum(peaks[:, :4], np.abs(sa).max(axis=2))
+        if k < periods:
+            peaks[:, 4] += dt * np.any(np.abs(sa[:, 1, :]) > tau_max, axis=1)
         if k % every == 0:  # the sample at t: states, and the estimates the torques used
             i = k // every
             t_s[i], y_s[i], sig_s[i] = t, y, sig
-        for o, e in new_est:  # the estimates after this period's step
-            y[o:o + len(e)] = e
+        y[ix.est_dst] = resp[ix.est_src]  # the estimates after this period's step
         if k == periods:
             break
         net.hold(t, dt, substeps, y, u)
@@ -238,4 +276,4 @@ def simulate_flight(sc: Scenario, ctl: Controller, guard: bool = True,
     return FlightRun(res, h.hexdigest(), rate, substeps,
                      "float" if ctl.dtype == np.float32 else "double", guard,
                      getattr(ctl, "name", type(ctl).__name__), periods + 1, refusals,
-                     min(bound), wall)
+                     float(bound.min()), wall)

@@ -159,7 +159,7 @@ def test_make_variables_are_quoted_and_validated(tmp_path: Path) -> None:
         res = _make("derive", f"SYSTEM={value}")
         assert res.returncode == 2, (value, res.stdout, res.stderr)
         assert "elsync: error: system " in res.stderr and "Traceback" not in res.stderr
-        res = _make("pil", f"SYSTEM={value}")
+        res = _make("pil-golden", f"SYSTEM={value}")
         assert res.returncode == 2 and "SYSTEM must be a system name" in res.stderr
     assert not marker.exists()
     res = _make("derive", "ALLOW_FAILED_CHECKS=yes")

@@ -467,11 +467,16 @@ static int hold_rate(els_ctx *c, int a, double t, const double *x, const double 
   } else {
     state_t xs, d;
     real_t uu[NQ];
+    int st;
     load_state(x, &xs);
     for (i = 0; i < NQ; ++i) {
       uu[i] = u[i];
     }
-    if (SYM(_plant)(&xs, uu, &c->p[(size_t)a * NP], &d) != 0) {
+    st = SYM(_plant)(&xs, uu, &c->p[(size_t)a * NP], &d);
+    if (st != 0) {  /* reported like rhs's plant failures: agent, status, where = plant */
+      c->err_agent = a;
+      c->err_status = st;
+      c->err_where = 5;
       return ELS_E_LIB;
     }
     for (i = 0; i < NQ; ++i) {

@@ -1,0 +1,126 @@
+"""The closed loop on the target (issue 22): every board's controllers on QEMU, in lockstep with
+the host's plants, give the SIL digest bit for bit, in float and in double, with -icount on and
+off; the cost of a step is counted on the board and gated by embedded/flight_budgets.json.
+A required board's missing tool skips locally and fails when CI=true; an opt-in board (its file
+says why) skips when its tools are absent."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "embedded" / "tools"))
+import boards as B  # noqa: E402
+import pil_loop  # noqa: E402
+
+from elsync.runtime import flight  # noqa: E402
+from elsync.runtime.scenario import load  # noqa: E402
+
+BUDGETS = json.loads((ROOT / "embedded" / "flight_budgets.json").read_text())
+CASES = [(b, p) for b in B.names() for p in B.load(b).precisions]
+
+
+def _require(board: B.Board) -> None:
+    absent = [t for t in board.tools if shutil.which(t) is None]
+    if absent:
+        if board.ci == "required" and os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"CI=true and board {board.name} misses {absent}")
+        pytest.skip(f"board {board.name}: missing {absent} ({board.opt_in_reason or 'local'})")
+
+
+def _sc(t_final: float = 0.02, rate: float = 10000.0):
+    return load("paper_mu1", {"output": {"t_final": t_final, "dt": 0.001},
+                              "flight": {"rate_hz": rate}})
+
+
+def _pil(sc, board: B.Board, prec: str, tmp: Path, guard: bool = True, probe: bool = False,
+         icount: int | None = None) -> tuple[flight.FlightRun, pil_loop.OnBoard]:
+    elf = pil_loop.target_elf(sc, board, prec, tmp, probe=probe)
+    ctl = pil_loop.OnBoard(board, elf, prec, icount)
+    try:
+        run = flight.simulate_flight(sc, ctl, guard=guard)
+    finally:
+        ctl.close()
+    assert ctl.exit_status == 0, ctl.log
+    return run, ctl
+
+
+def test_every_board_file_is_valid() -> None:
+    assert {"mps2_an386", "mps2_an500", "riscv32_virt"} <= set(B.names())
+    for name in B.names():
+        b = B.load(name)
+        assert b.hardware_precisions and set(b.hardware_precisions) <= set(b.precisions)
+        assert b.ci == "required" or b.opt_in_reason
+    assert B.load("mps2_an500").ci == "required"
+    assert "double" in B.load("mps2_an500").hardware_precisions
+
+
+def test_a_bad_board_file_names_its_key(tmp_path: Path, monkeypatch) -> None:
+    good = (B.BOARDS / "mps2_an386.toml").read_text()
+    monkeypatch.setattr(B, "BOARDS", tmp_path)
+    for text, item in ((good.replace('ci = "required"', 'ci = "sometimes"'), "ci"),
+                       (good.replace('"float", "double"]', '"half"]'), "precisions"),
+                       (good + "\nrun = 'rm -rf /'\n", "run"),
+                       (good.replace('linker_script = "mps2_an386.ld"',
+                                     'linker_script = "../../etc/passwd"'), "linker_script")):
+        (tmp_path / "x.toml").write_text(text)
+        with pytest.raises(B.BoardError) as exc:
+            B.load("x")
+        assert exc.value.item == item
+    with pytest.raises(B.BoardError, match="no such board"):
+        B.load("nope")
+
+
+@pytest.mark.parametrize("board_name, prec", CASES)
+def test_pil_digest_equals_sil(board_name: str, prec: str, tmp_path: Path) -> None:
+    board = B.load(board_name)
+    _require(board)
+    sc = _sc(0.005 if (prec == "double" and "double" not in board.hardware_precisions)
+             else 0.02)
+    sil = flight.simulate_flight(sc, flight.InProcess(sc.system, prec), guard=False)
+    pil, _ = _pil(sc, board, prec, tmp_path, guard=False)
+    assert pil.digest == sil.digest and pil.periods == sil.periods
+
+
+def test_icount_and_the_probe_change_no_bit_and_steps_stay_in_budget(tmp_path: Path) -> None:
+    for name in B.names():
+        board = B.load(name)
+        if any(shutil.which(t) is None for t in board.tools):
+            continue
+        for prec in board.hardware_precisions:
+            sc = _sc(0.01)
+            sil = flight.simulate_flight(sc, flight.InProcess(sc.system, prec))
+            plain, _ = _pil(sc, board, prec, tmp_path / f"{name}-{prec}-a", icount=0)
+            probed, ctl = _pil(sc, board, prec, tmp_path / f"{name}-{prec}-b", probe=True,
+                               icount=board.icount_shift)
+            assert sil.digest == plain.digest == probed.digest, (name, prec)
+            costs = pil_loop.probe_costs(ctl.log)
+            budget = BUDGETS[name]["spacecraft"][prec]
+            for c in costs["agents"].values():
+                assert c["calls"] == sil.periods and 0 < c["min"] <= c["mean"] <= c["max"]
+                limit = budget[f"{c['role']}_step"] * (1 + BUDGETS["margin"])
+                assert c["max"] <= limit, (name, prec, c, limit)
+
+
+def test_make_pil_runs_the_closed_loop_and_reports(tmp_path: Path) -> None:
+    _require(B.load(B.DEFAULT))
+    out = tmp_path / "flight"
+    proc = subprocess.run([sys.executable, str(ROOT / "embedded" / "tools" / "pil_loop.py"),
+                           "pil", "paper_mu1", "--t-final", "0.01", "--rate", "10000",
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "EQUAL" in proc.stdout
+    report = json.loads(next(out.glob("*.json")).read_text())
+    assert report["digest_equal"] and report["pil"]["digest"] == report["sil"]["digest"]
+    for args in (["pil", "no_such_scenario"], ["pil", "paper_mu1", "--board", "x;touch y"],
+                 ["pil", "paper_mu1", "--precision", "half"]):
+        proc = subprocess.run([sys.executable, str(ROOT / "embedded" / "tools" / "pil_loop.py"),
+                               *args, "--out", str(out)], capture_output=True, text=True)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, (args, proc.stderr)
