@@ -235,7 +235,9 @@ def simulate_flight(sc: Scenario, ctl: Controller, guard: bool = True,
         qdes, r = net.reference(t)
         meas[:n] = r
         meas[n:] = y[ix.meas]
-        resp = ctl.period(meas.astype(ctl.dtype), n_out)
+        with np.errstate(over="ignore"):  # a diverging state: the controller sees +-Inf and
+            frame = meas.astype(ctl.dtype)  # refuses (E_NONFINITE), the plant stops the run
+        resp = ctl.period(frame, n_out)
         if resp.shape != (n_out,):
             raise FlightError("response", f"{resp.size} reals, expected {n_out}")
         h.update(resp.tobytes())
