@@ -236,7 +236,7 @@ def simulate_flight(sc: Scenario, ctl: Controller, guard: bool = True,
         meas[:n] = r
         meas[n:] = y[ix.meas]
         with np.errstate(over="ignore"):  # a diverging state: the controller sees +-Inf and
-            frame = meas.astype(ctl.dtype)  # refuses (E_NONFINITE), the plant stops the run
+            frame: np.ndarray = meas.astype(ctl.dtype)  # refuses (E_NONFINITE); the plant stops
         resp = ctl.period(frame, n_out)
         if resp.shape != (n_out,):
             raise FlightError("response", f"{resp.size} reals, expected {n_out}")
