@@ -126,7 +126,7 @@ def test_one_name_per_quantity() -> None:
     from elsync.derive.proofs.closedloop import Gains, Limits
     from elsync.runtime.scenario import SECTIONS, Scenario
 
-    gains, limits = [k for k, _, _ in GAINS], [k for k, _, _ in LIMITS]
+    gains, limits = [q.name for q in GAINS], [q.name for q in LIMITS]
     assert set(gains) == SECTIONS["gains"] and set(limits) == SECTIONS["limits"] | {"m_min"}
     fields = {f.name for f in dataclasses.fields(Scenario)}
     assert set(gains) | set(limits) - {"m_min"} <= fields

@@ -25,6 +25,7 @@ null; the runtime then refuses any follower edge (a node whose predecessor is no
 from __future__ import annotations
 
 import json
+from typing import NamedTuple
 
 from ..mechanics.model import SystemSpec
 from ..regressors.structure import DEFAULT as DEFAULT_STRUCTURE
@@ -32,25 +33,43 @@ from ..regressors.structure import STRUCTURES, pattern
 from .laws import Block, Laws
 
 SCHEMA = "elsync.layout/1"
-# The gains and limits, in the order of the C structs and of the runtime's gain row: one name per
-# quantity from the scenario's TOML key to the C member, the CasADi input and the SymPy symbol
-# (the paper's symbols: K_p = k_p I, K_v = k_v I, Q = Q I, S = S I, Lambda = diag(Lambda)).
-# (name, size: 1 or None for n, what it is: the C header's member comment and layout.json's doc).
+class Quantity(NamedTuple):
+    """A gain or limit: its one name (TOML key, layout.json, C member, kernel input), its size
+    (1, or None for n), what it is, and the range the proofs need: value > lower (``strict``)
+    or >= lower, and, when ``upper`` names another member, value < that member (entrywise). The
+    wrapper's checks, layout.json and every flight-software parameter table come from here."""
+
+    name: str
+    size: int | None
+    doc: str
+    lower: float
+    strict: bool = True
+    upper: str | None = None
+
+
+# The gains and limits, in the order of the C structs and of the runtime's gain row (the paper's
+# symbols: K_p = k_p I, K_v = k_v I, Q = Q I, S = S I, Lambda = diag(Lambda)).
 GAINS = (
-    ("k_p", 1, "K_p = k_p I, 1/s^2, > 0"),
-    ("k_v", 1, "K_v = k_v I, 1/s, > 0"),
-    ("Q", 1, "Lyapunov weight: Q = Q I, > 0"),
-    ("S", 1, "adaptation gain: S = S I, > 0"),
-    ("Lambda", None, "gain of K_tau: Lambda = diag(Lambda), each > 0"),
+    Quantity("k_p", 1, "K_p = k_p I, 1/s^2, > 0", 0.0),
+    Quantity("k_v", 1, "K_v = k_v I, 1/s, > 0", 0.0),
+    Quantity("Q", 1, "Lyapunov weight: Q = Q I, > 0", 0.0),
+    Quantity("S", 1, "adaptation gain: S = S I, > 0", 0.0),
+    Quantity("Lambda", None, "gain of K_tau: Lambda = diag(Lambda), each > 0", 0.0),
 )
 LIMITS = (
-    ("tau_max", None, "actuator bound per axis, N m, > 0"),
-    ("delta", None, "virtual-bound margin, 0 < delta < tau_max, N m"),
-    ("mu", 1, "mu-modification weight, >= 0"),
-    ("m_min", 1, "lower bound of eig(M) over the parameter set, kg m^2, > 0"),
+    Quantity("tau_max", None, "actuator bound per axis, N m, > 0", 0.0),
+    Quantity("delta", None, "virtual-bound margin, 0 < delta < tau_max, N m", 0.0, True,
+             "tau_max"),
+    Quantity("mu", 1, "mu-modification weight, >= 0", 0.0, False),
+    Quantity("m_min", 1, "lower bound of eig(M) over the parameter set, kg m^2, > 0", 0.0),
 )
 SCALAR_LAMBDA_DOC = ("gain of K_tau: Lambda = Lambda_1 I, every entry equal and > 0 (the theorems "
                      "of this system hold only for a scalar Lambda; see derivation.md)")
+
+
+def bounds(q: Quantity) -> dict:
+    """layout.json's range of ``q``: lower, lower_strict, upper (a member name or None)."""
+    return {"lower": q.lower, "lower_strict": q.strict, "upper": q.upper}
 
 
 def gain_doc(name: str, doc: str, lambda_form: str) -> str:
@@ -122,10 +141,12 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "",
         "follower": follower,
         **({} if laws.follower_absent is None else
            {"follower_absent": laws.follower_absent.document()}),
-        "gains": [{"name": k, "size": m or n, "doc": gain_doc(k, d, laws.lambda_form),
-                   **({"form": laws.lambda_form} if k == "Lambda" else {})}
-                  for k, m, d in GAINS],
-        "limits": [{"name": k, "size": m or n, "doc": d} for k, m, d in LIMITS],
+        "gains": [{"name": q.name, "size": q.size or n,
+                   "doc": gain_doc(q.name, q.doc, laws.lambda_form), **bounds(q),
+                   **({"form": laws.lambda_form} if q.name == "Lambda" else {})}
+                  for q in GAINS],
+        "limits": [{"name": q.name, "size": q.size or n, "doc": q.doc, **bounds(q)}
+                   for q in LIMITS],
         "kernels": {"mass_matrix": f"{s}_mass_matrix", "ideal_leader": f"{s}_ideal_leader",
                     "ideal_follower": f"{s}_ideal_follower" if laws.has_follower else None},
         "banner": banner,

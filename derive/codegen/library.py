@@ -17,7 +17,7 @@ from ..resources import TEMPLATES
 from . import toolchain
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws
-from .layout import DEFAULT_STRUCTURE, GAINS, LIMITS, STRUCTURES, gain_doc, masks
+from .layout import DEFAULT_STRUCTURE, GAINS, LIMITS, STRUCTURES, Quantity, gain_doc, masks
 from .stability import NEWTON_STEPS, STATE
 
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
@@ -26,8 +26,8 @@ CHECKED = ("est->", "g->", "&g->", "lim->", "&lim->", "mask->")
 
 # Kernel input name -> C expression, per wrapper context.
 # Gains and limits: the kernel input is the struct member of the same name (layout.GAINS/LIMITS).
-_GAINS = {**{k: ("&g->" if m == 1 else "g->") + k for k, m, _ in GAINS},
-          **{k: ("&lim->" if m == 1 else "lim->") + k for k, m, _ in LIMITS},
+_GAINS = {**{q.name: ("&g->" if q.size == 1 else "g->") + q.name for q in GAINS},
+          **{q.name: ("&lim->" if q.size == 1 else "lim->") + q.name for q in LIMITS},
           "dt": "&dt", "w2": "&w2", "dtau2": "&dtau2", "m_k": "&m_k", "eps": "&eps"}
 _LEADER_IN = {"q": "x->q", "qd": "x->qd", "r": "r", "qm": "est->qm", "qdm": "est->qdm",
               "K_tau": "est->K_tau", **_GAINS}
@@ -177,15 +177,33 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "unsafe_math_flags": " ".join(toolchain.UNSAFE_MATH),
         "lambda_scalar": laws.lambda_form == "scalar",
         # The gains and limits structs, member by member (name, C array size or None, doc).
-        "gain_members": [(k, None if m == 1 else "NQ", gain_doc(k, d, laws.lambda_form))
-                         for k, m, d in GAINS],
-        "limit_members": [(k, None if m == 1 else "NQ", d) for k, m, d in LIMITS],
+        "gain_members": [(q.name, None if q.size == 1 else "NQ",
+                          gain_doc(q.name, q.doc, laws.lambda_form)) for q in GAINS],
+        "limit_members": [(q.name, None if q.size == 1 else "NQ", q.doc) for q in LIMITS],
+        "gain_checks": range_checks(GAINS, "g", laws.system.upper()),
+        "limit_checks": range_checks(LIMITS, "lim", laws.system.upper()),
         # Leaders-only library: the follower types and entry points are not emitted.
         "has_follower": laws.has_follower,
         "follower_absent": None if laws.follower_absent is None else
         laws.follower_absent.document(),
         **der_info,
     }
+
+
+def range_checks(members: tuple[Quantity, ...], ptr: str, S: str) -> dict[str, list[str]]:
+    """The C conditions of a gains or limits struct's checks, from the table's ranges (the one
+    home of what the proofs require): ``finite`` (one per member), ``scalars`` and ``arrays``
+    (each true when the member is out of range; arrays indexed by ``i``)."""
+    finite, scalars, arrays = [], [], []
+    for q in members:
+        x = f"{ptr}->{q.name}"
+        finite.append(f"!is_finite({x})" if q.size == 1 else f"!all_finite({x}, {S}_NQ)")
+        v = x if q.size == 1 else f"{x}[i]"
+        conds = [f"!({v} {'>' if q.strict else '>='} {q.lower:g})"]
+        if q.upper is not None:
+            conds.append(f"!({v} < {ptr}->{q.upper}{'' if q.size == 1 else '[i]'})")
+        (scalars if q.size == 1 else arrays).extend(conds)
+    return {"finite": finite, "scalars": scalars, "arrays": arrays}
 
 
 def environment() -> jinja2.Environment:

@@ -100,32 +100,48 @@ static int leader_finite(const planar_arm2_leader_t *e) {
   return ok && all_finite(e->qdm, PLANAR_ARM2_NQ);
 }
 
-/* Gains: every member finite, then every member > 0. */
+/* Gains: every member finite, then in the range the proofs need (layout.json "gains"). */
 static planar_arm2_status_t check_gains(const planar_arm2_gains_t *g) {
-  if (!is_finite(g->k_p) || !is_finite(g->k_v) || !is_finite(g->Q) || !is_finite(g->S) ||
+  int i;
+  if (!is_finite(g->k_p) ||
+      !is_finite(g->k_v) ||
+      !is_finite(g->Q) ||
+      !is_finite(g->S) ||
       !all_finite(g->Lambda, PLANAR_ARM2_NQ)) {
     return PLANAR_ARM2_E_NONFINITE;
   }
-  if (!(g->k_p > 0) || !(g->k_v > 0) || !(g->Q > 0) || !(g->S > 0) ||
-      !all_positive(g->Lambda, PLANAR_ARM2_NQ)) {
+  if (!(g->k_p > 0) ||
+      !(g->k_v > 0) ||
+      !(g->Q > 0) ||
+      !(g->S > 0)) {
     return PLANAR_ARM2_E_GAIN;
+  }
+  for (i = 0; i < PLANAR_ARM2_NQ; ++i) {
+    if (!(g->Lambda[i] > 0)) {
+      return PLANAR_ARM2_E_GAIN;
+    }
   }
   return PLANAR_ARM2_OK;
 }
 
-/* Limits: every member finite, tau_max > 0, 0 < delta < tau_max, mu >= 0, m_min > 0. */
+/* Limits: every member finite, then in the range the proofs need (layout.json "limits"). */
 static planar_arm2_status_t check_limits(const planar_arm2_limits_t *lim) {
   int i;
-  if (!all_finite(lim->tau_max, PLANAR_ARM2_NQ) || !all_finite(lim->delta, PLANAR_ARM2_NQ) ||
-      !is_finite(lim->mu) || !is_finite(lim->m_min)) {
+  if (!all_finite(lim->tau_max, PLANAR_ARM2_NQ) ||
+      !all_finite(lim->delta, PLANAR_ARM2_NQ) ||
+      !is_finite(lim->mu) ||
+      !is_finite(lim->m_min)) {
     return PLANAR_ARM2_E_NONFINITE;
   }
   for (i = 0; i < PLANAR_ARM2_NQ; ++i) {
-    if (!(lim->tau_max[i] > 0) || !(lim->delta[i] > 0) || !(lim->delta[i] < lim->tau_max[i])) {
+    if (!(lim->tau_max[i] > 0) ||
+        !(lim->delta[i] > 0) ||
+        !(lim->delta[i] < lim->tau_max[i])) {
       return PLANAR_ARM2_E_LIMIT;
     }
   }
-  if (!(lim->mu >= 0) || !(lim->m_min > 0)) {
+  if (!(lim->mu >= 0) ||
+      !(lim->m_min > 0)) {
     return PLANAR_ARM2_E_LIMIT;
   }
   return PLANAR_ARM2_OK;

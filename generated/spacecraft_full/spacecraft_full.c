@@ -107,41 +107,54 @@ static int follower_finite(const spacecraft_full_follower_t *e) {
   return ok && all_finite(e->K_tau, SPACECRAFT_FULL_NQ * SPACECRAFT_FULL_NQ);
 }
 
-/* Gains: every member finite, then every member > 0. */
+/* Gains: every member finite, then in the range the proofs need (layout.json "gains"). */
 static spacecraft_full_status_t check_gains(const spacecraft_full_gains_t *g) {
-  if (!is_finite(g->k_p) || !is_finite(g->k_v) || !is_finite(g->Q) || !is_finite(g->S) ||
+  int i;
+  if (!is_finite(g->k_p) ||
+      !is_finite(g->k_v) ||
+      !is_finite(g->Q) ||
+      !is_finite(g->S) ||
       !all_finite(g->Lambda, SPACECRAFT_FULL_NQ)) {
     return SPACECRAFT_FULL_E_NONFINITE;
   }
-  if (!(g->k_p > 0) || !(g->k_v > 0) || !(g->Q > 0) || !(g->S > 0) ||
-      !all_positive(g->Lambda, SPACECRAFT_FULL_NQ)) {
+  if (!(g->k_p > 0) ||
+      !(g->k_v > 0) ||
+      !(g->Q > 0) ||
+      !(g->S > 0)) {
     return SPACECRAFT_FULL_E_GAIN;
   }
-  {
-    /* Lambda = lambda I: the proofs of this system hold only for equal entries. */
-    int i;
-    for (i = 1; i < SPACECRAFT_FULL_NQ; ++i) {
-      if (!(g->Lambda[i] == g->Lambda[0])) {
-        return SPACECRAFT_FULL_E_GAIN;
-      }
+  for (i = 0; i < SPACECRAFT_FULL_NQ; ++i) {
+    if (!(g->Lambda[i] > 0)) {
+      return SPACECRAFT_FULL_E_GAIN;
+    }
+  }
+  /* Lambda = Lambda_1 I: the proofs of this system hold only for equal entries. */
+  for (i = 1; i < SPACECRAFT_FULL_NQ; ++i) {
+    if (!(g->Lambda[i] == g->Lambda[0])) {
+      return SPACECRAFT_FULL_E_GAIN;
     }
   }
   return SPACECRAFT_FULL_OK;
 }
 
-/* Limits: every member finite, tau_max > 0, 0 < delta < tau_max, mu >= 0, m_min > 0. */
+/* Limits: every member finite, then in the range the proofs need (layout.json "limits"). */
 static spacecraft_full_status_t check_limits(const spacecraft_full_limits_t *lim) {
   int i;
-  if (!all_finite(lim->tau_max, SPACECRAFT_FULL_NQ) || !all_finite(lim->delta, SPACECRAFT_FULL_NQ) ||
-      !is_finite(lim->mu) || !is_finite(lim->m_min)) {
+  if (!all_finite(lim->tau_max, SPACECRAFT_FULL_NQ) ||
+      !all_finite(lim->delta, SPACECRAFT_FULL_NQ) ||
+      !is_finite(lim->mu) ||
+      !is_finite(lim->m_min)) {
     return SPACECRAFT_FULL_E_NONFINITE;
   }
   for (i = 0; i < SPACECRAFT_FULL_NQ; ++i) {
-    if (!(lim->tau_max[i] > 0) || !(lim->delta[i] > 0) || !(lim->delta[i] < lim->tau_max[i])) {
+    if (!(lim->tau_max[i] > 0) ||
+        !(lim->delta[i] > 0) ||
+        !(lim->delta[i] < lim->tau_max[i])) {
       return SPACECRAFT_FULL_E_LIMIT;
     }
   }
-  if (!(lim->mu >= 0) || !(lim->m_min > 0)) {
+  if (!(lim->mu >= 0) ||
+      !(lim->m_min > 0)) {
     return SPACECRAFT_FULL_E_LIMIT;
   }
   return SPACECRAFT_FULL_OK;
