@@ -194,7 +194,9 @@ def range_checks(members: tuple[Quantity, ...], ptr: str, S: str) -> dict[str, l
     """The C conditions of a gains or limits struct's checks, from the table's ranges (the one
     home of what the proofs require): ``finite`` (one per member), ``scalars`` and ``arrays``
     (each true when the member is out of range; arrays indexed by ``i``)."""
-    finite, scalars, arrays = [], [], []
+    finite: list[str] = []
+    scalars: list[str] = []
+    arrays: list[str] = []
     for q in members:
         x = f"{ptr}->{q.name}"
         finite.append(f"!is_finite({x})" if q.size == 1 else f"!all_finite({x}, {S}_NQ)")
