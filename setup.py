@@ -14,7 +14,7 @@ from pathlib import Path
 from setuptools import setup
 from setuptools.command.build_py import build_py
 
-DATA = {"templates": "*.jinja", "scenarios": "*.toml", "campaigns": "*.toml"}
+DATA = {"templates": "**/*.jinja", "scenarios": "*.toml", "campaigns": "*.toml"}
 
 
 class BuildPyWithData(build_py):
@@ -31,7 +31,9 @@ class BuildPyWithData(build_py):
                 shutil.rmtree(dest)
             dest.mkdir(parents=True)
             for f in sorted((here / folder).glob(pattern)):
-                shutil.copy2(f, dest / f.name)
+                rel = f.relative_to(here / folder)
+                (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, dest / rel)
 
 
 setup(cmdclass={"build_py": BuildPyWithData})

@@ -1,5 +1,5 @@
 """The one command line: ``elsync derive | systems | check-tree | simulate | scenarios |
-campaign``, ``--help`` on each. ``python -m derive`` and ``python -m runtime`` (in a checkout)
+campaign | fsw``, ``--help`` on each. ``python -m derive`` and ``python -m runtime`` (in a checkout)
 are aliases of it.
 """
 
@@ -21,6 +21,7 @@ commands:
   simulate SCENARIO   run a scenario on the generated C (figures, metrics.json)
   scenarios           list the shipped scenarios
   campaign ...        Monte Carlo campaigns: run | status | rerun | report
+  fsw SYSTEM          flight-software glue: --target baremetal | cfs-eci (docs/flight.md)
 
 `elsync COMMAND --help` describes each command. See README.md.
 """
@@ -50,6 +51,10 @@ def _main(argv: list[str] | None) -> int:
         from .derive.cli import main as derive_main
 
         return derive_main(argv)
+    if argv[0] == "fsw":
+        from .fsw_cli import main as fsw_main
+
+        return fsw_main(argv[1:])
     if argv[0] in RUNTIME:
         from .runtime.cli import main as runtime_main
 

@@ -41,3 +41,7 @@ embedded: target pil-golden pil embedded-analysis  ## every embedded gate
 fuzz-c: $(STAMP)  ## C fuzz of generated/SYSTEM under ASan/UBSan, FUZZ_CALLS per entry point (default 200000)
 	$(PY) embedded/tools/fuzz_c.py --system $(SYSTEM_ARG) \
 	  --calls $(if $(value FUZZ_CALLS),$(call qv,FUZZ_CALLS),200000)
+
+.PHONY: fsw
+fsw: $(STAMP)  ## flight-software glue of SYSTEM for TARGET (baremetal | cfs-eci) into OUT (default out/fsw)
+	$(PY) -m elsync fsw $(SYSTEM_ARG) --target $(call qv,TARGET) $(if $(value OUT),--out $(call qv,OUT),)

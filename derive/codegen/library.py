@@ -18,6 +18,7 @@ from . import toolchain
 from .emit import C99, fast_math_refusal
 from .laws import BOUND, Block, Laws
 from .layout import DEFAULT_STRUCTURE, GAINS, LIMITS, STRUCTURES, Quantity, gain_doc, masks
+from .ranges import range_checks
 from .stability import NEWTON_STEPS, STATE
 
 LOCALS = ("o.", "d.", "next.", "&o.", "&d.", "&h")
@@ -180,8 +181,8 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "gain_members": [(q.name, None if q.size == 1 else "NQ",
                           gain_doc(q.name, q.doc, laws.lambda_form)) for q in GAINS],
         "limit_members": [(q.name, None if q.size == 1 else "NQ", q.doc) for q in LIMITS],
-        "gain_checks": range_checks(GAINS, "g", laws.system.upper()),
-        "limit_checks": range_checks(LIMITS, "lim", laws.system.upper()),
+        "gain_checks": _struct_checks(GAINS, "g", laws.system.upper()),
+        "limit_checks": _struct_checks(LIMITS, "lim", laws.system.upper()),
         # Leaders-only library: the follower types and entry points are not emitted.
         "has_follower": laws.has_follower,
         "follower_absent": None if laws.follower_absent is None else
@@ -190,22 +191,10 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
     }
 
 
-def range_checks(members: tuple[Quantity, ...], ptr: str, S: str) -> dict[str, list[str]]:
-    """The C conditions of a gains or limits struct's checks, from the table's ranges (the one
-    home of what the proofs require): ``finite`` (one per member), ``scalars`` and ``arrays``
-    (each true when the member is out of range; arrays indexed by ``i``)."""
-    finite: list[str] = []
-    scalars: list[str] = []
-    arrays: list[str] = []
-    for q in members:
-        x = f"{ptr}->{q.name}"
-        finite.append(f"!is_finite({x})" if q.size == 1 else f"!all_finite({x}, {S}_NQ)")
-        v = x if q.size == 1 else f"{x}[i]"
-        conds = [f"!({v} {'>' if q.strict else '>='} {q.lower:g})"]
-        if q.upper is not None:
-            conds.append(f"!({v} < {ptr}->{q.upper}{'' if q.size == 1 else '[i]'})")
-        (scalars if q.size == 1 else arrays).extend(conds)
-    return {"finite": finite, "scalars": scalars, "arrays": arrays}
+def _struct_checks(members: tuple[Quantity, ...], ptr: str, S: str) -> dict[str, list[str]]:
+    def access(name: str, indexed: bool) -> str:
+        return f"{ptr}->{name}" + ("[i]" if indexed else "")
+    return range_checks(((q, q.size != 1) for q in members), access, S)
 
 
 def environment() -> jinja2.Environment:

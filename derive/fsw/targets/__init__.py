@@ -1,0 +1,1 @@
+"""Flight-software targets: one module per framework (``NAME``, ``DESCRIPTION``, ``files``)."""
