@@ -21,7 +21,7 @@ commands:
   simulate SCENARIO   run a scenario on the generated C (figures, metrics.json)
   scenarios           list the shipped scenarios
   campaign ...        Monte Carlo campaigns: run | status | rerun | report
-  fsw SYSTEM          flight-software glue: --target baremetal | cfs-eci (docs/flight.md)
+  fsw SYSTEM          flight-software glue: --target baremetal | cfs-eci | fprime (docs/flight.md)
 
 `elsync COMMAND --help` describes each command. See README.md.
 """

@@ -43,5 +43,5 @@ fuzz-c: $(STAMP)  ## C fuzz of generated/SYSTEM under ASan/UBSan, FUZZ_CALLS per
 	  --calls $(if $(value FUZZ_CALLS),$(call qv,FUZZ_CALLS),200000)
 
 .PHONY: fsw
-fsw: $(STAMP)  ## flight-software glue of SYSTEM for TARGET (baremetal | cfs-eci) into OUT (default out/fsw)
+fsw: $(STAMP)  ## flight-software glue of SYSTEM for TARGET (baremetal | cfs-eci | fprime) into OUT (default out/fsw)
 	$(PY) -m elsync fsw $(SYSTEM_ARG) --target $(call qv,TARGET) $(if $(value OUT),--out $(call qv,OUT),)

@@ -44,11 +44,14 @@ class Param:
 
 @dataclass(frozen=True)
 class Item:
-    """A telemetry channel, event or command: name, id, what it carries."""
+    """A telemetry channel, event or command: name, id, what it carries; ``kind``: a channel's
+    type (I32, U32, F64), an event's severity (warning high, warning low, activity high), a
+    command's argument (the empty string: none)."""
 
     name: str
     id: int
     doc: str
+    kind: str = ""
 
 
 @dataclass(frozen=True)
@@ -80,25 +83,30 @@ class Interface:
 
 
 TELEMETRY = (
-    Item("status", 1, "library status of the last step (0: OK)"),
+    Item("status", 1, "library status of the last step (0: OK)", "I32"),
     Item("sync_error", 2, "|x - x_target|: a leader against its hedged reference copy, a "
-         "follower against its leader"),
-    Item("saturated_share", 3, "share of the ticks with some |tau_c| > tau_max"),
-    Item("estimate_norm", 4, "Euclidean norm of every adapted estimate"),
-    Item("dt_max", 5, "forward-Euler bound of the last step, s"),
-    Item("refusals", 6, "steps refused since start"),
-    Item("safe_mode", 7, "1 while the component holds zero torque after a refusal"),
+         "follower against its leader", "F64"),
+    Item("saturated_share", 3, "share of the ticks with some |tau_c| > tau_max", "F64"),
+    Item("estimate_norm", 4, "Euclidean norm of every adapted estimate", "F64"),
+    Item("dt_max", 5, "forward-Euler bound of the last step, s", "F64"),
+    Item("refusals", 6, "steps refused since start", "U32"),
+    Item("safe_mode", 7, "1 while the component holds zero torque after a refusal", "I32"),
 )
 EVENTS = (
-    Item("STEP_REFUSED", 1, "the library refused a step (status, dt_max): zero torque, safe mode"),
-    Item("SATURATED", 2, "some |tau_c| went above tau_max (axis)"),
-    Item("PARAM_REJECTED", 3, "a parameter table was refused (entry index; never clamped)"),
-    Item("SAFE_MODE_EXITED", 4, "a command released safe mode (estimates kept or reset)"),
-    Item("STRUCTURE_SELECTED", 5, "the estimate structure changed (structure code)"),
+    Item("STEP_REFUSED", 1, "the library refused a step (status, dt_max): zero torque, safe mode",
+         "warning high"),
+    Item("SATURATED", 2, "some |tau_c| went above tau_max (axis)", "warning low"),
+    Item("PARAM_REJECTED", 3, "a parameter table was refused (entry index; never clamped)",
+         "warning high"),
+    Item("SAFE_MODE_EXITED", 4, "a command released safe mode (estimates kept or reset)",
+         "activity high"),
+    Item("STRUCTURE_SELECTED", 5, "the estimate structure changed (structure code)",
+         "activity high"),
 )
 COMMANDS = (
     Item("RESET_ESTIMATES", 1, "zero every estimate (a leader's reference copy to the state)"),
-    Item("SELECT_STRUCTURE", 2, "argument: a structure code of layout.json \"structures\""),
+    Item("SELECT_STRUCTURE", 2, "argument: a structure code of layout.json \"structures\"",
+         "structure"),
     Item("EXIT_SAFE_MODE", 3, "resume stepping after a refusal"),
 )
 
