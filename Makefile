@@ -20,7 +20,7 @@ qv = $(call q,$(value $(1)))
 # Variables a user sets (command line or environment) become simple variables holding their raw
 # text: make otherwise expands them (a `$(shell ...)` inside runs) when it exports them to recipes.
 USER_VARS := SYSTEM OUT ALLOW_FAILED_CHECKS SCENARIO GENERATED QUIET CAMPAIGN RUNS SCHEDULER \
-  FUZZ_EXAMPLES FUZZ_CALLS PYTHON BOARD PRECISION RATE T_FINAL UNGUARDED PROBE TARGET
+  FUZZ_EXAMPLES FUZZ_CALLS PYTHON BOARD PRECISION RATE T_FINAL UNGUARDED PROBE EXECUTIVE TARGET
 $(foreach v,$(USER_VARS),$(if $(filter command line environment,$(origin $(v))),\
   $(eval override $(v) := $$(value $(v)))))
 SYSTEM_ARG := $(call qv,SYSTEM)

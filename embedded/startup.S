@@ -22,7 +22,10 @@ __vectors:
   .word Fault_Handler      /* DebugMon */
   .word 0
   .word Fault_Handler      /* PendSV */
-  .word Fault_Handler      /* SysTick */
+  .word SysTick_Handler    /* SysTick: weak, the fault handler unless a timer defines it */
+
+  .weak SysTick_Handler
+  .thumb_set SysTick_Handler, Fault_Handler
 
   .text
   .thumb_func

@@ -20,11 +20,13 @@ pil-golden: $(STAMP)  ## run the golden vectors on QEMU mps2-an386 and on the ho
 # The closed loop (issue 22): SCENARIO (default paper_mu1) at its [flight] rate (RATE=Hz
 # overrides), on BOARD (embedded/boards/, default mps2_an386) in PRECISION (float|double, default
 # the board's first hardware precision); T_FINAL=s shortens the run, UNGUARDED=1 updates without
-# the step's dt_max refusal, PROBE=1 counts guest instructions per step.
+# the step's dt_max refusal, PROBE=1 counts guest instructions per step, EXECUTIVE=1 runs every
+# agent through the generated bare-metal executive paced by the board's timer (overruns).
 FLIGHT_ARGS = $(call qv,SCENARIO) $(if $(value BOARD),--board $(call qv,BOARD),) \
   $(if $(value PRECISION),--precision $(call qv,PRECISION),) \
   $(if $(value RATE),--rate $(call qv,RATE),) $(if $(value T_FINAL),--t-final $(call qv,T_FINAL),) \
-  $(if $(value UNGUARDED),--unguarded,) $(if $(value PROBE),--probe,)
+  $(if $(value UNGUARDED),--unguarded,) $(if $(value PROBE),--probe,) \
+  $(if $(value EXECUTIVE),--executive,)
 pil: $(STAMP)  ## closed loop of SCENARIO with the controllers on BOARD (QEMU), lockstep: digest must equal SIL's
 	$(PY) embedded/tools/pil_loop.py pil $(FLIGHT_ARGS)
 

@@ -239,10 +239,13 @@ def bench_executable(system: str, gen: Path | None = None, cc: str | None = None
 FLIGHT_PRECISIONS = ("double", "float")
 
 
-def flight_defines(system: str, precision: str) -> list[str]:
+def flight_defines(system: str, precision: str, executive: bool = False) -> list[str]:
     """Flags of ``csrc/flight_ctl.c`` and the library it drives, in ``precision``; the same
-    (with the board's CPU flags) as the target build of processor-in-the-loop."""
+    (with the board's CPU flags) as the target build of processor-in-the-loop. ``executive``:
+    every agent through the generated bare-metal executive (``elsync fsw --target baremetal``)."""
     out = [f"-DELS_SYS={system}", f"-DELS_SYS_UP={system.upper()}", f'-DELS_HEADER="{system}.h"']
+    if executive:
+        out += ["-DFLIGHT_EXEC", f'-DELS_EXEC_HEADER="{system}_exec.h"']
     if precision == "float":
         out += [f"-D{system.upper()}_FLOAT32", "-DFLIGHT_REAL_FLOAT"]
     return out
@@ -255,10 +258,18 @@ def flight_sources(system: str, gen: Path, precision: str) -> list[Path]:
     return [gen / f"{system}.c", kern, CSRC / "flight_ctl.c"]
 
 
+def executive_files(gen: Path) -> dict[str, bytes]:
+    """The generated bare-metal executive and core of the library in ``gen`` (name -> bytes)."""
+    from elsync.derive.fsw import generate
+
+    return {k: v.encode() for k, v in generate(gen, "baremetal").items()}
+
+
 def flight_library(system: str, precision: str, gen: Path | None = None,
-                   cc: str | None = None) -> Path:
+                   cc: str | None = None, executive: bool = False) -> Path:
     """Shared object of the flight controller (SIL): ``csrc/flight_ctl.c`` with the generated
-    library in ``precision``, cached like the runtime (private folder, SHA-256 sidecar)."""
+    library in ``precision`` (and, with ``executive``, the generated bare-metal executive),
+    cached like the runtime (private folder, SHA-256 sidecar)."""
     if precision not in FLIGHT_PRECISIONS:
         raise BuildError(system, f"precision {precision!r}: expected one of {FLIGHT_PRECISIONS}")
     gen = gen or generated_dir(system)
@@ -272,11 +283,16 @@ def flight_library(system: str, precision: str, gen: Path | None = None,
     if shutil.which(cc) is None:
         raise BuildError(system, f"C compiler {cc!r} not found")
     blobs = {f.name: f.read_bytes() for f in srcs + headers}
-    flags = [*STRICT, *OPT, *flight_defines(system, precision)]
+    names = [f.name for f in srcs]
+    if executive:
+        blobs.update(executive_files(gen))
+        names += [f"{system}_fsw.c", f"{system}_exec.c"]
+    flags = [*STRICT, *OPT, *flight_defines(system, precision, executive)]
     h = hashlib.sha256(" ".join([cc, *flags]).encode())
     for name, data in blobs.items():
         h.update(name.encode() + b"\0" + data)
-    out_dir = cache_root() / f"{system}-flight-{precision}-{h.hexdigest()[:16]}"
+    kind = "exec" if executive else "flight"
+    out_dir = cache_root() / f"{system}-{kind}-{precision}-{h.hexdigest()[:16]}"
     lib = out_dir / f"libflight_{system}_{precision}.so"
     if lib.is_file() and _verified(lib):
         return lib
@@ -287,11 +303,10 @@ def flight_library(system: str, precision: str, gen: Path | None = None,
         for name, data in blobs.items():
             (wd / name).write_bytes(data)
         objs = []
-        for src in srcs:
-            obj = wd / f"{src.stem}.o"
-            extra = ["-Wno-unused-parameter"] if "_kernels" in src.stem else []
-            _run(system, [cc, *flags, *extra, f"-I{wd}", "-c", str(wd / src.name), "-o",
-                          str(obj)])
+        for name in names:
+            obj = wd / f"{Path(name).stem}.o"
+            extra = ["-Wno-unused-parameter"] if "_kernels" in name else []
+            _run(system, [cc, *flags, *extra, f"-I{wd}", "-c", str(wd / name), "-o", str(obj)])
             objs.append(obj)
         tmp = wd / lib.name
         _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])

@@ -66,12 +66,14 @@ class InProcess:
     """SIL: ``csrc/flight_ctl.c`` and the generated library of ``system`` in ``precision``, in
     this process (ctypes)."""
 
-    def __init__(self, system: SystemInfo, precision: str = "double") -> None:
+    def __init__(self, system: SystemInfo, precision: str = "double",
+                 executive: bool = False) -> None:
         if precision not in FLIGHT_PRECISIONS:
             raise FlightError("precision", f"{precision!r}: expected one of {FLIGHT_PRECISIONS}")
         self.dtype = np.float32 if precision == "float" else np.float64
-        self.name = f"sil-{precision}"
-        lib = C.CDLL(str(flight_library(system.name, precision, system.folder)))
+        self.name = f"sil-{precision}" + ("-executive" if executive else "")
+        lib = C.CDLL(str(flight_library(system.name, precision, system.folder,
+                                        executive=executive)))
         arr = np.ctypeslib.ndpointer(self.dtype, flags="C_CONTIGUOUS")
         lib.flight_hello.argtypes = [arr]
         lib.flight_configure.argtypes = [arr, C.c_int]

@@ -53,7 +53,7 @@ SECTIONS = {
     "metrics": {"window"},
     "flight": {"rate_hz", "substeps"},
 }
-MAX_RATE_HZ = 1e6                 # flight.rate_hz: control periods of at least 1 us
+MAX_RATE_HZ = 1e7                 # flight.rate_hz: control periods of at least 0.1 us
 AGENT_KEYS = {"id", "inertia", "params", "q0", "qd0"}
 
 

@@ -109,7 +109,7 @@ def test_metrics_of_a_flight_run_use_the_runtimes_definitions() -> None:
 
 @pytest.mark.parametrize("flight_table, item", [
     ({"rate_hz": 0.0}, "flight.rate_hz"),
-    ({"rate_hz": 3e6}, "flight.rate_hz"),
+    ({"rate_hz": 3e7}, "flight.rate_hz"),
     ({"rate_hz": 333.0}, "flight.rate_hz"),      # 60 s and 0.01 s are not whole periods
     ({"substeps": 0}, "flight.substeps"),
     ({"rate": 1000.0}, "flight"),
@@ -133,3 +133,17 @@ def test_a_controller_of_another_system_is_refused() -> None:
         flight.simulate_flight(sc, Wrong(sc.system, "double"))
     with pytest.raises(E.FlightError, match="precision"):
         flight.InProcess(sc.system, "half")
+
+
+def test_the_bare_metal_executive_is_the_librarys_step_where_no_step_is_refused() -> None:
+    """The generated executive (CRC-checked table, safe mode) around every agent gives the bits
+    of the library's step on the whole network while no step is refused (4 MHz: every agent's
+    dt_max is above the period); once a step is refused, safe mode holds zero torque."""
+    sc = load("paper_mu1", {"output": {"t_final": 0.0002, "dt": 0.0001},
+                            "flight": {"rate_hz": 4e6}})
+    a = flight.simulate_flight(sc, flight.InProcess(sc.system, "double"))
+    b = flight.simulate_flight(sc, flight.InProcess(sc.system, "double", executive=True))
+    assert a.refusals == {} and a.digest == b.digest
+    sc = _sc(0.005, 10000.0, dt=0.001)
+    run = flight.simulate_flight(sc, flight.InProcess(sc.system, "double", executive=True))
+    assert set(run.refusals) == {3, 5, 6}

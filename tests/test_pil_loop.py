@@ -124,3 +124,27 @@ def test_make_pil_runs_the_closed_loop_and_reports(tmp_path: Path) -> None:
         proc = subprocess.run([sys.executable, str(ROOT / "embedded" / "tools" / "pil_loop.py"),
                                *args, "--out", str(out)], capture_output=True, text=True)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr, (args, proc.stderr)
+
+
+def test_the_executive_on_the_board_keeps_its_rate(tmp_path: Path) -> None:
+    """The bare-metal executive on the M4F, paced by SysTick under -icount (8 ns per guest
+    instruction): PIL digest = SIL digest, 0 overruns at the scenario's 1 kHz, and overruns
+    counted when six agents cannot fit in a 10 us period."""
+    board = B.load(B.DEFAULT)
+    _require(board)
+    for rate, t_final, overruns in ((1000.0, 0.05, 0), (100000.0, 0.001, None)):
+        sc = _sc(t_final, rate)
+        sil = flight.simulate_flight(sc, flight.InProcess(sc.system, "float", executive=True))
+        elf = pil_loop.target_elf(sc, board, "float", tmp_path / str(rate), executive=True)
+        ctl = pil_loop.OnBoard(board, elf, "float", board.timing_shift, sleep_off=True)
+        try:
+            pil = flight.simulate_flight(sc, ctl)
+        finally:
+            ctl.close()
+        assert pil.digest == sil.digest and ctl.exit_status == 0
+        timer = pil_loop.timer_report(ctl.log)
+        assert timer["ticks"] >= sil.periods
+        if overruns is None:
+            assert timer["overruns"] > 0, timer
+        else:
+            assert timer["overruns"] == overruns, timer

@@ -18,6 +18,12 @@ void flight_probe_report(void);
 #define PROBE_REPORT() ((void)0)
 #endif
 
+#ifdef FLIGHT_TIMER
+int flight_timer_start(flight_real dt);
+void flight_timer_wait(void);
+unsigned long flight_timer_ticks(void);
+#endif
+
 static flight_real buf_in[FLIGHT_BUF];
 static flight_real buf_out[FLIGHT_BUF];
 
@@ -30,6 +36,39 @@ static int write_all(int fd, const flight_real *src, int count) {
 }
 
 int main(void);
+
+#ifdef FLIGHT_TIMER
+static char *put_dec(char *p, unsigned long v) {
+  char tmp[24];
+  int n = 0;
+  do {
+    tmp[n++] = (char)('0' + (int)(v % 10u));
+    v /= 10u;
+  } while (v != 0u);
+  while (n > 0) {
+    *p++ = tmp[--n];
+  }
+  return p;
+}
+
+static void report_timer(void) {
+  static const char a[] = "timer ticks ", b[] = " overruns ";
+  char line[80];
+  char *p = line;
+  const char *s;
+  for (s = a; *s != '\0'; ++s) {
+    *p++ = *s;
+  }
+  p = put_dec(p, flight_timer_ticks());
+  for (s = b; *s != '\0'; ++s) {
+    *p++ = *s;
+  }
+  p = put_dec(p, flight_overruns());
+  *p++ = '\n';
+  *p = '\0';
+  semihost_write0(line);
+}
+#endif
 
 int main(void) {
   int down = semihost_open("flight_down.fifo", 1); /* "rb" */
@@ -50,11 +89,24 @@ int main(void) {
     semihost_exit(1);
   }
   PROBE_START();
+#ifdef FLIGHT_TIMER
+  if (flight_timer_start(buf_in[1]) != 0) {
+    semihost_write0("flight: the control period does not fit the timer\n");
+    semihost_exit(1);
+  }
+#endif
   for (;;) {
     int m = flight_measurement_size();
-    int st = read_all(down, buf_in, m);
+    int st;
+#ifdef FLIGHT_TIMER
+    flight_timer_wait(); /* the rate timer says a period is due */
+#endif
+    st = read_all(down, buf_in, m);
     if (st == 1) {
       PROBE_REPORT();
+#ifdef FLIGHT_TIMER
+      report_timer();
+#endif
       semihost_exit(0); /* the host closed its end: the run is over */
     }
     if (st != 0) {

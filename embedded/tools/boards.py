@@ -20,7 +20,7 @@ KEYS = {"description": str, "arch": str, "cc": str, "tool_prefix": str, "cflags"
         "icount_shift": int, "qemu": list,
         "hardware_precisions": list, "precisions": list, "clock_hz": float, "packages": list,
         "ci": str}
-OPTIONAL = {"opt_in_reason": str}
+OPTIONAL = {"opt_in_reason": str, "timer": str, "timer_hz": float, "timing_shift": int}
 PRECISIONS = ("float", "double")
 
 
@@ -55,6 +55,9 @@ class Board:
     packages: tuple[str, ...]
     ci: str
     opt_in_reason: str = ""
+    timer: Path | None = None     # rate-timer source of the bare-metal executive (PIL)
+    timer_hz: float = 0.0         # its clock
+    timing_shift: int = 0         # -icount shift of an executive run (2^shift ns/instruction)
 
     @property
     def tools(self) -> tuple[str, ...]:
@@ -110,6 +113,14 @@ def load(name: str) -> Board:
         if not f.is_file() or EMB not in f.resolve().parents:
             raise BoardError(name, key, f"{vals[key]!r} is not a file of embedded/")
         vals[key] = f
+    if "timer" in vals:
+        f = EMB / vals["timer"]
+        if not f.is_file() or EMB not in f.resolve().parents:
+            raise BoardError(name, "timer", f"{vals['timer']!r} is not a file of embedded/")
+        vals["timer"] = f
+        if not vals.get("timer_hz", 0) > 0 or not 0 <= vals.get("timing_shift", -1) <= 10:
+            raise BoardError(name, "timer_hz", "a timer needs timer_hz > 0 and timing_shift "
+                             "in 0..10")
     if not vals["clock_hz"] > 0:
         raise BoardError(name, "clock_hz", "must be > 0")
     return Board(name=name, **vals)

@@ -32,7 +32,7 @@ import boards as B  # noqa: E402
 
 from elsync.derive.codegen import toolchain  # noqa: E402
 from elsync.runtime import flight, metrics  # noqa: E402
-from elsync.runtime.build import flight_defines  # noqa: E402
+from elsync.runtime.build import executive_files, flight_defines  # noqa: E402
 from elsync.runtime.errors import FlightError, RuntimeElsyncError  # noqa: E402
 from elsync.runtime.scenario import Scenario, load  # noqa: E402
 
@@ -43,23 +43,33 @@ TIMEOUT = 60.0  # s without an answer from the board: it is taken as dead
 
 
 def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path,
-               probe: bool = False) -> Path:
+               probe: bool = False, executive: bool = False) -> Path:
     """Cross-build the flight controller of ``sc``'s system for ``board`` in ``precision``
-    (``probe``: with the board's cost probe around each step)."""
+    (``probe``: with the board's cost probe around each step; ``executive``: every agent
+    through the generated bare-metal executive, paced by the board's rate timer)."""
     if precision not in board.precisions:
         raise FlightError("precision", f"board {board.name} builds {list(board.precisions)}, "
                           f"not {precision!r}")
     system, gen = sc.system.name, sc.system.folder
     kern = gen / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
-    flags = [*board.cflags, *toolchain.OPT, *toolchain.STRICT, "-ffunction-sections",
-             "-fdata-sections", *flight_defines(system, precision),
-             *(["-DFLIGHT_PROBE"] if probe else [])]
-    inc = ["-I", str(gen), "-I", str(CSRC), "-I", str(EMB)]
+    extra_src: list[Path] = []
     build.mkdir(parents=True, exist_ok=True)
+    if executive:
+        if board.timer is None:
+            raise FlightError("board", f"{board.name} has no rate timer for the executive")
+        for name, data in executive_files(gen).items():
+            (build / name).write_bytes(data)
+        extra_src = [build / f"{system}_fsw.c", build / f"{system}_exec.c", board.timer]
+    flags = [*board.cflags, *toolchain.OPT, *toolchain.STRICT, "-ffunction-sections",
+             "-fdata-sections", *flight_defines(system, precision, executive),
+             *(["-DFLIGHT_PROBE"] if probe else []),
+             *(["-DFLIGHT_TIMER", f"-DFLIGHT_TIMER_HZ={int(board.timer_hz)}u"]
+               if executive else [])]
+    inc = ["-I", str(build), "-I", str(gen), "-I", str(CSRC), "-I", str(EMB)]
     objs = []
     for src in (gen / f"{system}.c", kern, CSRC / "flight_ctl.c",
                 EMB / "flight" / "flight_target.c", board.semihost,
-                *([board.probe] if probe else [])):
+                *([board.probe] if probe else []), *extra_src):
         obj = build / f"{src.stem}.o"
         extra = ["-Wno-unused-parameter"] if "_kernels" in src.name else []
         _run([board.cc, *flags, *extra, *inc, "-c", str(src), "-o", str(obj)])
@@ -81,7 +91,7 @@ class OnBoard:
     board opens by semihosting (``flight_down.fifo`` it reads, ``flight_up.fifo`` it writes)."""
 
     def __init__(self, board: B.Board, elf: Path, precision: str,
-                 icount: int | None = None) -> None:
+                 icount: int | None = None, sleep_off: bool = False) -> None:
         self.dtype = np.float32 if precision == "float" else np.float64
         self.name = f"pil-{board.name}-{precision}" + ("" if icount is None else
                                                         f"-icount{icount}")
@@ -94,7 +104,9 @@ class OnBoard:
         self._up = os.open(up, os.O_RDWR)
         cmd = [*board.qemu, "-display", "none", "-monitor", "none", "-serial", "none",
                "-semihosting-config", "enable=on,target=native",
-               *([] if icount is None else ["-icount", f"shift={icount}"]), "-kernel", str(elf)]
+               *([] if icount is None else
+                 ["-icount", f"shift={icount}" + (",sleep=off" if sleep_off else "")]),
+               "-kernel", str(elf)]
         self._log = open(self._dir / "qemu.log", "w+b")  # noqa: SIM115 - closed in close()
         self._proc = subprocess.Popen(cmd, cwd=self._dir, stdout=self._log,
                                       stderr=subprocess.STDOUT)
@@ -186,6 +198,14 @@ def probe_costs(log: str) -> dict:
     return out
 
 
+def timer_report(log: str) -> dict:
+    """Timer ticks and overruns of an executive run, from the board's log."""
+    line = next((ln.split() for ln in log.splitlines() if ln.startswith("timer ticks")), None)
+    if line is None:
+        raise FlightError("timer", "the board printed no timer line")
+    return {"ticks": int(line[2]), "overruns": int(line[4])}
+
+
 def _summary(run: flight.FlightRun) -> dict:
     m = metrics.metrics(run.result)
     return {"controller": run.controller, "precision": run.precision, "rate_hz": run.rate_hz,
@@ -220,6 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--unguarded", action="store_true",
                     help="update without the step's dt_max refusal (see runtime/flight.py)")
     ap.add_argument("--icount", action="store_true", help="QEMU -icount shift=0")
+    ap.add_argument("--executive", action="store_true",
+                    help="every agent through the generated bare-metal executive (docs/flight.md)"
+                    ", paced on the board by its rate timer: overruns are counted")
     ap.add_argument("--probe", action="store_true",
                     help="count guest instructions per step (the board's probe, -icount)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "target" / "flight")
@@ -230,7 +253,8 @@ def main(argv: list[str] | None = None) -> int:
         sc = _scenario(args)
         guard = not args.unguarded
         t0 = time.perf_counter()
-        sil = flight.simulate_flight(sc, flight.InProcess(sc.system, prec), guard=guard)
+        sil = flight.simulate_flight(sc, flight.InProcess(sc.system, prec, args.executive),
+                                     guard=guard)
         report: dict = {"scenario": sc.name, "system": sc.system.name, "sil": _summary(sil),
                         "sil_wall_s": round(time.perf_counter() - t0, 3)}
         ok = True
@@ -241,10 +265,12 @@ def main(argv: list[str] | None = None) -> int:
                       f"{' '.join(board.packages)})", file=sys.stderr)
                 return 1 if os.environ.get("CI", "").lower() in ("1", "true") else 0
             with tempfile.TemporaryDirectory(prefix="elsync-pil-build-") as tmp:
-                elf = target_elf(sc, board, prec, Path(tmp), probe=args.probe)
+                elf = target_elf(sc, board, prec, Path(tmp), probe=args.probe,
+                                 executive=args.executive)
                 t0 = time.perf_counter()
-                shift = board.icount_shift if args.probe else (0 if args.icount else None)
-                ctl = OnBoard(board, elf, prec, shift)
+                shift = (board.timing_shift if args.executive else board.icount_shift
+                         if args.probe else 0 if args.icount else None)
+                ctl = OnBoard(board, elf, prec, shift, sleep_off=args.executive)
                 try:
                     pil = flight.simulate_flight(sc, ctl, guard=guard)
                 finally:
@@ -256,6 +282,8 @@ def main(argv: list[str] | None = None) -> int:
             ok = pil.digest == sil.digest and ctl.exit_status == 0
             if args.probe:
                 report["instructions_per_step"] = probe_costs(ctl.log)
+            if args.executive:
+                report["timer"] = timer_report(ctl.log)
     except (RuntimeElsyncError, B.BoardError) as exc:
         print(f"pil_loop: {exc}", file=sys.stderr)
         return 2
@@ -271,6 +299,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"PIL on {board.name}: digest {p['digest'][:16]} ({report['pil_wall_s']} s), "
               f"{'EQUAL' if report['digest_equal'] else 'DIFFERENT'}; board exit "
               f"{report['board_exit_status']}")
+    if "timer" in report:
+        tm = report["timer"]
+        print(f"executive on {board.name}: {tm['ticks']} timer ticks, {tm['overruns']} overruns "
+              f"(2^{board.timing_shift} ns per guest instruction)")
     if "instructions_per_step" in report:
         costs = report["instructions_per_step"]
         print(f"guest instructions per step on {board.name} ({prec}; clock {board.clock_hz:.3g} "

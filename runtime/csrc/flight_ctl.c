@@ -27,6 +27,12 @@
 #include <string.h>
 #include ELS_HEADER
 #include "flight_ctl.h"
+#ifdef FLIGHT_EXEC
+/* -DFLIGHT_EXEC: each agent runs through the generated bare-metal executive
+ * (`elsync fsw SYSTEM --target baremetal`: CRC-checked table, safe mode after a refusal) instead
+ * of calling the library's step directly; ELS_EXEC_HEADER names its header. */
+#include ELS_EXEC_HEADER
+#endif
 
 #define ELS_CAT2(a, b) a##b
 #define ELS_CAT(a, b) ELS_CAT2(a, b)
@@ -76,6 +82,9 @@ typedef struct {
 #endif
   flight_real est[NEST];
   output_t out;
+#ifdef FLIGHT_EXEC
+  SYM(_exec_t) ex;
+#endif
 } agent_t;
 
 typedef struct {
@@ -154,11 +163,48 @@ int flight_configure(const flight_real *cfg, int size) {
       }
 #endif
     }
+#ifdef FLIGHT_EXEC
+    {
+      SYM(_fsw_params_t) table;
+      SYM(_fsw_events_t) ev;
+      memcpy(table.value, cfg + pos - len - NG, sizeof table.value);
+      SYM(_fsw_params_seal)(&table);
+      if (SYM(_exec_init)(&ag->ex, ag->leader ? MAC(_FSW_LEADER) : 1, st, &table, flight.dt, &ev) !=
+          0) {
+        return FLIGHT_E_CONFIG;
+      }
+      if (ag->leader) {
+        memcpy(&ag->ex.agent.lest, ag->est, sizeof ag->ex.agent.lest);
+      } else {
+#if FLIGHT_FOLLOWERS
+        memcpy(&ag->ex.agent.fest, ag->est, sizeof ag->ex.agent.fest);
+#endif
+      }
+    }
+#endif
   }
   return pos == size ? 0 : FLIGHT_E_CONFIG;
 }
 
 int flight_agents(void) { return flight.n; }
+
+#ifdef FLIGHT_EXEC
+void flight_timer_tick(void) {
+  int a;
+  for (a = 0; a < flight.n; ++a) {
+    SYM(_exec_isr)(&flight.agent[a].ex);
+  }
+}
+
+unsigned long flight_overruns(void) {
+  int a;
+  unsigned long n = 0;
+  for (a = 0; a < flight.n; ++a) {
+    n += flight.agent[a].ex.overruns;
+  }
+  return n;
+}
+#endif
 
 int flight_is_leader(int position) { return flight.agent[position].leader; }
 
@@ -172,6 +218,7 @@ int flight_response_size(void) {
   return size;
 }
 
+#ifndef FLIGHT_EXEC
 /* est += dt rates where the rate is not zero (a masked-out entry has rate 0 and stays as it is):
  * the library's forward-Euler update, without its step-size refusal. */
 static void euler(flight_real *est, const flight_real *rates, flight_real dt, int len) {
@@ -182,6 +229,7 @@ static void euler(flight_real *est, const flight_real *rates, flight_real dt, in
     }
   }
 }
+#endif
 
 int flight_period(const flight_real *meas, flight_real *resp) {
   int a, i, pos = 0, worst = 0;
@@ -193,6 +241,47 @@ int flight_period(const flight_real *meas, flight_real *resp) {
     memcpy(x.q, meas + NQ + a * 2 * NQ, NQ * sizeof(flight_real));
     memcpy(x.qd, meas + NQ + a * 2 * NQ + NQ, NQ * sizeof(flight_real));
     PROBE(a, 1);
+#ifdef FLIGHT_EXEC
+    {
+      SYM(_fsw_out_t) fo;
+      SYM(_fsw_tlm_t) tlm;
+      SYM(_fsw_events_t) ev;
+      int i2;
+#ifndef FLIGHT_TIMER
+      SYM(_exec_isr)(&ag->ex);  /* this period is due (on a board, its timer: flight_timer_tick) */
+#endif
+      if (ag->leader) {
+        SYM(_fsw_leader_in_t) in;
+        memcpy(in.q, x.q, sizeof in.q);
+        memcpy(in.qd, x.qd, sizeof in.qd);
+        memcpy(in.r, r, sizeof in.r);
+        (void)SYM(_exec_leader_period)(&ag->ex, 0, &in, &fo, &tlm, &ev);
+        memcpy(ag->est, &ag->ex.agent.lest, sizeof ag->ex.agent.lest);
+        len = NL;
+      } else {
+#if FLIGHT_FOLLOWERS
+        SYM(_fsw_follower_in_t) in;
+        const agent_t *lead = &flight.agent[ag->pred];
+        memcpy(in.q, x.q, sizeof in.q);
+        memcpy(in.qd, x.qd, sizeof in.qd);
+        memcpy(in.q_i, meas + NQ + ag->pred * 2 * NQ, sizeof in.q_i);
+        memcpy(in.qd_i, meas + NQ + ag->pred * 2 * NQ + NQ, sizeof in.qd_i);
+        memcpy(in.tau_i, lead->out.tau, sizeof in.tau_i);
+        (void)SYM(_exec_follower_period)(&ag->ex, 0, &in, &fo, &tlm, &ev);
+        memcpy(ag->est, &ag->ex.agent.fest, sizeof ag->ex.agent.fest);
+#endif
+        len = NF;
+      }
+      for (i2 = 0; i2 < NQ; ++i2) {
+        ag->out.tau[i2] = fo.tau[i2];
+        ag->out.tau_c[i2] = fo.tau_c[i2];
+        ag->out.tau_ad[i2] = fo.tau_ad[i2];
+        ag->out.inject[i2] = fo.inject[i2];
+      }
+      ag->out.dt_max = tlm.dt_max;
+      st = (int)tlm.status;
+    }
+#else
     if (ag->leader) {
       len = NL;
       if (flight.guard) {
@@ -230,6 +319,7 @@ int flight_period(const flight_real *meas, flight_real *resp) {
       len = NF;
 #endif
     }
+#endif
     PROBE(a, 0);
     if (st != 0) {
       worst = st;

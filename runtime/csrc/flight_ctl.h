@@ -24,5 +24,8 @@ int flight_is_leader(int position);
 int flight_measurement_size(void);
 int flight_response_size(void);
 int flight_period(const flight_real *meas, flight_real *resp);
+/* -DFLIGHT_EXEC only: a period is due for every agent (the board's rate timer); overruns. */
+void flight_timer_tick(void);
+unsigned long flight_overruns(void);
 
 #endif
