@@ -76,6 +76,12 @@ def MaxNLocator(n: int):  # noqa: N802 - the matplotlib class, imported lazily
     return L(n)
 
 
+def _dkw(n: int) -> float:
+    from .analysis import dkw
+
+    return dkw(n)
+
+
 def _threshold(camp: Campaign, attr: str | None) -> float | None:
     return getattr(camp.criteria, attr) if attr else None
 
@@ -93,8 +99,13 @@ def _cdf_hist(camp: Campaign, ok: pd.DataFrame, path: Path, cdf: bool) -> None:
                 continue
             style = {"lw": 2.0, "color": "k"} if name == "all runs" else {"lw": 1.0}
             if cdf:
-                ax.step(np.r_[x[0], x], np.arange(len(x) + 1) / len(x), where="post",
-                        label=name, **style)
+                f = np.arange(len(x) + 1) / len(x)
+                ax.step(np.r_[x[0], x], f, where="post", label=name, **style)
+                if name == "all runs":  # the simultaneous 95 % DKW band of this CDF
+                    eps = _dkw(len(x))
+                    ax.fill_between(np.r_[x[0], x], np.clip(f - eps, 0, 1),
+                                    np.clip(f + eps, 0, 1), step="post", color="k", alpha=0.12,
+                                    lw=0, label=f"95 % DKW band (±{eps:.3f})")
             else:
                 bins = np.geomspace(x.min(), x.max() * 1.0001, 40) if log and x.max() > x.min() \
                     else 40
@@ -202,12 +213,27 @@ def _scatter(camp: Campaign, ok: pd.DataFrame, path: Path) -> dict[str, list]:
     return found
 
 
-def _ratio_table(ok_all: pd.DataFrame, n_all: int) -> list[str]:
-    lines = ["| peak \\|τ_c\\| ≤ x τ_max | runs | rate | 95 % Wilson |", "|---|---|---|---|"]
-    for x in RATIOS:
-        k = int((ok_all["m.peak_tau_c_ratio"] <= x).sum())
-        lo, hi = wilson(k, n_all)
-        lines.append(f"| x = {x:g} | {k}/{n_all} | {k / n_all:.3f} | [{lo:.3f}, {hi:.3f}] |")
+def graded_lines(df: pd.DataFrame) -> list[str]:
+    """Graded claims per group: P(peak |tau_c| <= x tau_max) for x in RATIOS, and jointly with
+    synchronization when the campaign checks it, each with its 95 % Wilson interval and the
+    simultaneous 95 % DKW band of the peak's CDF (a failed run counts as not passing)."""
+    from .analysis import graded
+
+    sync = "pass.rms_sync_error" in df.columns
+    lines = ["| group | claim | runs | P | 95 % Wilson | 95 % DKW band |",
+             "|---|---|---|---|---|---|"]
+    for name, g in groups(df):
+        ok = g[g["status"] == "ok"]
+        peak = ok["m.peak_tau_c_ratio"].to_numpy(float)
+        for r in graded(peak, RATIOS, n=len(g)):
+            lines.append(f"| {name} | peak ≤ {r.x:g} τ_max | {r.k}/{r.n} | {r.p:.3f} | "
+                         f"[{r.lo:.3f}, {r.hi:.3f}] | [{r.band_lo:.3f}, {r.band_hi:.3f}] |")
+        if sync:
+            synced = ok["pass.rms_sync_error"].astype(bool).to_numpy()
+            for r in graded(np.where(synced, peak, np.inf), RATIOS, n=len(g)):
+                lines.append(f"| {name} | peak ≤ {r.x:g} τ_max and synchronized | {r.k}/{r.n} |"
+                             f" {r.p:.3f} | [{r.lo:.3f}, {r.hi:.3f}] | "
+                             f"[{r.band_lo:.3f}, {r.band_hi:.3f}] |")
     return lines
 
 
@@ -240,8 +266,10 @@ def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
            f"[{r['lo']:.3f}, {r['hi']:.3f}] |" for r in rows]
     md += ["", "Criteria: " + ", ".join(f"{k} = {getattr(camp.criteria, k)}" for k in
                                         camp.criteria.names()) + f" (window {camp.criteria.window}"
-           " s).", "", "## Peak commanded torque (all runs)", ""]
-    md += _ratio_table(ok, len(df)) if len(ok) else ["no completed run"]
+           " s).", "", "## Graded claims (how likely is \"nearly\")", "",
+           "P(peak |τ_c| ≤ x τ_max) per group, alone and with synchronization; the DKW band is "
+           "simultaneous over every x (the shaded band of the CDF figure).", ""]
+    md += graded_lines(df) if len(ok) else ["no completed run"]
     md += ["", "## Statuses", "", "| status | runs |", "|---|---|"]
     md += [f"| {s} | {k} |" for s, k in df["status"].value_counts().items()]
     bad = df[df["status"] != "ok"].head(10)
