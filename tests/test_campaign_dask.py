@@ -175,3 +175,36 @@ def test_killed_worker_campaign_completes_each_run_once(client, serial, tmp_path
     assert sorted(df["run_id"]) == list(range(12)) and df["run_id"].is_unique
     pd.testing.assert_frame_equal(stable(df), stable(serial), check_exact=True)
     client.wait_for_workers(2, timeout=600)  # the nanny restarted the killed worker
+
+
+def test_sequential_stopping_ends_early_and_resumes_stopped(tmp_path: Path, client) -> None:
+    """[stop] width: the campaign stops once the 95 % Wilson interval of P(criterion) over the
+    run-id prefix stored is that narrow; a resumed campaign sees the rule met and runs nothing."""
+    text = SHORT.format(runs=60) + '\n[stop]\nwidth = 0.35\ncriterion = "tau_c_ratio"\n'
+    p = tmp_path / "stopping.toml"
+    p.write_text(text)
+    camp = spec.load(str(p))
+    assert camp.stop == (0.35, "pass.tau_c_ratio")
+    assert camp.digest() == campaign(tmp_path, 60).digest()  # [stop] decides how many, not what
+    with Store(tmp_path / "out", camp) as store:
+        out = execute(camp, client, store, batch=1, progress=False)
+        k, n = store.headline()
+        stored = store.count
+    assert out.stopped and n < 60 and stored < 60, (n, stored)
+    from elsync.runtime.campaign.analysis import stop_reached
+
+    assert stop_reached(k, n, 0.35) and n <= stored
+    with Store(tmp_path / "out", camp) as store:
+        again = execute(camp, client, store, batch=1, progress=False)
+        assert again.stopped and again.stored == 0 and store.count == stored
+
+
+@pytest.mark.parametrize("table, item", [("width = 1.5", "stop.width"),
+                                         ('width = 0.1\ncriterion = "nope"', "stop.criterion"),
+                                         ("widht = 0.1", "stop")])
+def test_stop_table_is_validated(tmp_path: Path, table: str, item: str) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text(SHORT.format(runs=4) + f"\n[stop]\n{table}\n")
+    with pytest.raises(spec.CampaignError) as exc:
+        spec.load(str(p))
+    assert exc.value.item.startswith(item), exc.value.item

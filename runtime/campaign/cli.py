@@ -106,10 +106,12 @@ def _run(args: argparse.Namespace) -> int:
 
     cluster, client, out = None, None, None
     try:
-        if not set(range(camp.runs)) - store.done_ids():
-            from .execute import Outcome
+        from .execute import Outcome, stop_met
 
+        if not set(range(camp.runs)) - store.done_ids():
             out = Outcome(0, 0, [], 0.0, False)  # nothing to run: no cluster
+        elif camp.stop is not None and stop_met(camp, store):
+            out = Outcome(0, 0, [], 0.0, False, stopped=True)  # the [stop] rule holds already
         elif args.scheduler:
             try:
                 client = Client(args.scheduler, timeout="30s")
@@ -135,6 +137,13 @@ def _run(args: argparse.Namespace) -> int:
     done = df[df["run_id"] < camp.runs]
     print(f"{camp.name}: {len(done)}/{camp.runs} runs stored ({out.stored} now, "
           f"{(done['status'] != 'ok').sum()} failed) in {out.wall_s:.1f} s", file=sys.stderr)
+    if out.stopped and camp.stop is not None:
+        from .report import wilson
+
+        k, m = store.headline()
+        lo, hi = wilson(k, m)
+        print(f"stopped: P({camp.stop[1]}) = {k}/{m} = {k / m:.3f}, 95 % interval "
+              f"[{lo:.3f}, {hi:.3f}] is at most {camp.stop[0]:g} wide ([stop] width)")
     if out.interrupted:
         print("interrupted: stored runs are kept; run the same command to resume",
               file=sys.stderr)

@@ -121,6 +121,7 @@ class Outcome:
     lost: list[int]
     wall_s: float
     interrupted: bool
+    stopped: bool = False  # the [stop] rule was met: the runs left were not needed
 
 
 def prepare(client: Client, camp: Campaign) -> None:
@@ -142,6 +143,15 @@ def auto_batch(todo: int, workers: int) -> int:
     return max(1, min(MAX_BATCH, todo // (max(1, workers) * TASKS_PER_WORKER)))
 
 
+def stop_met(camp: Campaign, store: Store) -> bool:
+    """The campaign's [stop] rule holds for the stored runs (see Store.headline)."""
+    from .analysis import stop_reached
+
+    assert camp.stop is not None
+    k, n = store.headline()
+    return stop_reached(k, n, camp.stop[0])
+
+
 def execute(camp: Campaign, client: Client, store: Store, batch: int | None = None,
             progress: bool = True, on_batch: Callable[[int], None] | None = None) -> Outcome:
     """Run every run id < camp.runs not yet in ``store``, ``batch`` runs per Dask task (None:
@@ -150,6 +160,9 @@ def execute(camp: Campaign, client: Client, store: Store, batch: int | None = No
     todo = sorted(set(range(camp.runs)) - store.done_ids())
     t0 = time.perf_counter()
     out = Outcome(0, 0, [], 0.0, False)
+    if camp.stop is not None and stop_met(camp, store):
+        out.stopped = True
+        return out
     if not todo:
         return out
     if batch is None:
@@ -182,6 +195,10 @@ def execute(camp: Campaign, client: Client, store: Store, batch: int | None = No
                 bar.update(len(rows))
             if on_batch is not None:
                 on_batch(out.stored)
+            if camp.stop is not None and stop_met(camp, store):
+                out.stopped = True
+                client.cancel([f for f in futs if not f.done()])
+                break
     except KeyboardInterrupt:
         out.interrupted = True
         client.cancel(list(futs))

@@ -38,7 +38,8 @@ from .errors import (
 CAMPAIGNS = resources.CAMPAIGNS  # campaigns/ of the checkout, or the packaged copy
 NAME = re.compile(r"[A-Za-z0-9_-]{1,128}")  # a folder name: plain, at most 128 characters
 TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
-       "criteria"}
+       "criteria", "stop"}
+STOP_KEYS = {"width", "criterion"}  # [stop]: sequential stopping on a headline probability
 DISTS = {"uniform": {"low", "high"}, "normal": {"mean", "std"}, "loguniform": {"low", "high"},
          "choice": {"values", "weights"}}
 DISP_KEYS = {"dist", "mode", "per", "agents", "rotation"} | set().union(*DISTS.values())
@@ -125,6 +126,10 @@ class Campaign:
     criteria: Criteria
     n: int
     base_dir: str = ""
+    # [stop] (width, criterion column): stop when the 95 % Wilson interval of P(criterion) over
+    # the stored runs is at most width wide (or at ``runs``). Not in the digest: it decides how
+    # many runs, never what a run is.
+    stop: tuple[float, str] | None = None
 
     def with_runs(self, runs: int) -> Campaign:
         """The same campaign with another run count (the first runs do not change)."""
@@ -379,10 +384,26 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
             crit.window > t_final:
         raise CriteriaError(c, "criteria.window", f"{crit.window} s is longer than the run "
                             f"(t_final = {t_final} s)")
-    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, n, base_dir)
+    camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, n, base_dir,
+                    _stop(c, raw.get("stop"), crit))
     if not read_only:
         _dry_runs(camp)
     return camp
+
+
+def _stop(c: str, d: Any, crit: Criteria) -> tuple[float, str] | None:
+    """[stop] width (0 < w < 1) and criterion ("pass": every criterion, or one of them)."""
+    if d is None:
+        return None
+    tab = _check_table(c, "stop", d, STOP_KEYS)
+    width = _number(c, "stop.width", tab.get("width"))
+    if not 0 < width < 1:
+        raise CampaignError(c, "stop.width", f"a width in (0, 1) is required, got {width!r}")
+    allowed = ["pass", *crit.names()]
+    name = tab.get("criterion", "pass")
+    if name not in allowed:
+        raise CampaignError(c, "stop.criterion", f"{name!r}: expected one of {allowed}")
+    return width, "pass" if name == "pass" else f"pass.{name}"
 
 
 def _support_ends(dist: Distribution) -> list[Any]:

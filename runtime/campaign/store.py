@@ -149,6 +149,10 @@ class Store:
         done = read_table(self.folder)
         self._done = set(int(i) for i in done["run_id"])
         self._failed = set(int(i) for i in done.loc[done["status"] != "ok", "run_id"])
+        col = camp.stop[1] if camp.stop else None
+        self._headline = ({int(i): bool(v) for i, v in zip(done["run_id"], done[col],
+                                                            strict=True)}
+                          if col is not None and col in done.columns else {})
         if self.library is None:
             self.library = (read_marker(self.folder) or {}).get("library")
         self._write_marker()
@@ -223,6 +227,17 @@ class Store:
             self._done.add(int(r["run_id"]))
             if r["status"] != "ok":
                 self._failed.add(int(r["run_id"]))
+            if self.camp.stop is not None:
+                self._headline[int(r["run_id"])] = bool(r.get(self.camp.stop[1], False))
+
+    def headline(self) -> tuple[int, int]:
+        """(passes, runs) of the stopping criterion over the runs 0..m-1, m the first run id
+        not stored: a prefix of run ids, so the runs that finish first (perhaps the quick ones)
+        do not bias the estimate a stopping decision reads."""
+        m = 0
+        while m in self._done:
+            m += 1
+        return sum(self._headline.get(i, False) for i in range(m)), m
 
     def compact(self) -> pd.DataFrame:
         """Merge the parts into results.parquet (renamed into place), then remove them."""
