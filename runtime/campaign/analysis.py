@@ -104,11 +104,18 @@ def sobol(f: Callable[[np.ndarray], np.ndarray], groups: dict[str, int], n: int,
     base rows: n (groups + 2) evaluations of f."""
     if n < 2 or n & (n - 1):
         raise ValueError(f"n must be a power of 2, got {n}")
-    names = tuple(groups)
     a, b, ab = saltelli_design(list(groups.values()), n, rng)
-    f_a, f_b = np.asarray(f(a), float)[None, :], np.asarray(f(b), float)[None, :]
-    f_ab = np.stack([np.asarray(f(m), float)[None, :] for m in ab])
-    res = stats.sobol_indices(func={"f_A": f_a, "f_B": f_b, "f_AB": f_ab}, n=n)
+    return sobol_from_values(f(a), f(b), [f(m) for m in ab], tuple(groups), alpha, resamples)
+
+
+def sobol_from_values(f_a: Any, f_b: Any, f_ab: Sequence[Any], names: tuple[str, ...],
+                      alpha: float = 0.05, resamples: int = 999) -> Sobol:
+    """Sobol indices from the outputs at the design's A rows, B rows and AB_g rows (each n
+    values, the same row order): what a designed campaign stores."""
+    fa, fb = np.asarray(f_a, float)[None, :], np.asarray(f_b, float)[None, :]
+    fab = np.stack([np.asarray(v, float)[None, :] for v in f_ab])
+    n = fa.shape[1]
+    res = stats.sobol_indices(func={"f_A": fa, "f_B": fb, "f_AB": fab}, n=n)
     boot = res.bootstrap(confidence_level=1 - alpha, n_resamples=resamples)
 
     def ci(c: Any) -> np.ndarray:

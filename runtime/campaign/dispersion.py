@@ -172,6 +172,18 @@ def apply_one(d: Dispersion, raw: dict[str, Any], rng: np.random.Generator | Non
                                    f"in.agents.{a.get('id')}.{d.field}", inputs)
 
 
+def group_sizes(camp: Campaign) -> list[int]:
+    """Uniforms each dispersion draws per run (its group's columns in a Sobol design)."""
+    from .design import Counter
+
+    out = []
+    for d in camp.dispersions:
+        counter = Counter()
+        apply_one(d, copy.deepcopy(camp.base_raw), counter, camp.n, {}, camp.name)  # type: ignore[arg-type]
+        out.append(counter.used)
+    return out
+
+
 def realize(camp: Campaign, run_id: int) -> tuple[dict[str, Any], dict[str, Any], int]:
     """(scenario table, recorded inputs, seed) of run ``run_id``; deterministic."""
     seed = run_seed(camp.seed, run_id)
@@ -180,6 +192,13 @@ def realize(camp: Campaign, run_id: int) -> tuple[dict[str, Any], dict[str, Any]
     for key, v in sweep_cell(camp, run_id):
         set_key(raw, key, copy.deepcopy(v))
         inputs[f"sweep.{key}"] = v
+    if camp.sobol_n is not None:
+        from .design import UniformSource, row
+
+        parts = row(camp.seed, run_id, camp.sobol_n, group_sizes(camp))
+        for k, d in enumerate(camp.dispersions):
+            apply_one(d, raw, UniformSource(parts[k]), camp.n, inputs, camp.name)  # type: ignore[arg-type]
+        return raw, inputs, seed
     for k, d in enumerate(camp.dispersions):
         apply_one(d, raw, np.random.default_rng([seed, k]), camp.n, inputs, camp.name)
     return raw, inputs, seed

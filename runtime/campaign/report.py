@@ -237,8 +237,52 @@ def graded_lines(df: pd.DataFrame) -> list[str]:
     return lines
 
 
+def sobol_results(camp: Campaign, df: pd.DataFrame) -> tuple[dict, str]:
+    """Sobol indices per metric of a designed campaign ({} and why, when they cannot be had:
+    a run missing or failed, a metric not finite)."""
+    from .analysis import sobol_from_values
+
+    n = camp.sobol_n
+    assert n is not None
+    by_id = df.set_index("run_id")
+    if len(by_id.index.intersection(range(camp.runs))) < camp.runs:
+        return {}, f"{camp.runs - len(by_id)} of the design's {camp.runs} runs are not stored"
+    bad = by_id.loc[list(range(camp.runs)), "status"] != "ok"
+    if bad.any():
+        return {}, f"{int(bad.sum())} runs did not complete (e.g. run {int(bad.idxmax())})"
+    names = tuple(d.key for d in camp.dispersions)
+    out = {}
+    for col in METRICS:
+        v = by_id.loc[list(range(camp.runs)), col].to_numpy(float)
+        if not np.all(np.isfinite(v)):
+            continue
+        blocks = [v[k * n:(k + 1) * n] for k in range(len(names) + 2)]
+        out[col] = sobol_from_values(blocks[0], blocks[1], blocks[2:], names)
+    return out, "" if out else "no metric is finite in every run"
+
+
+def _sobol_plot(res: dict, path: Path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(res), figsize=(4.2 * len(res), 3.8), squeeze=False)
+    for ax, (col, r) in zip(axes[0], res.items(), strict=True):
+        x = np.arange(len(r.names))
+        for off, val, ci, lab in ((-0.18, r.first, r.first_ci, "first order S_i"),
+                                  (0.18, r.total, r.total_ci, "total S_Ti")):
+            ax.bar(x + off, val, 0.36, label=lab,
+                   yerr=np.abs(np.stack([val - ci[:, 0], ci[:, 1] - val])), capsize=3)
+        ax.set_xticks(x, [nm.replace("agents.", "") for nm in r.names], rotation=20, fontsize=8)
+        ax.set_ylabel("Sobol index (95 % bootstrap)")
+        ax.set_xlabel("dispersed quantity")
+        ax.set_title(METRICS[col][0], fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 # Every file the report writes into the results folder (campaign --fresh removes these alone).
-FILES = ("report.md", "cdf.png", "histograms.png", "pass_rates.png", "scatter.png")
+FILES = ("report.md", "cdf.png", "histograms.png", "pass_rates.png", "scatter.png", "sobol.png")
 
 
 def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
@@ -281,6 +325,22 @@ def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
             w = ok.nlargest(5, col)
             md.append(f"- {label}: " + ", ".join(f"run {int(i)} ({v:.3g})" for i, v in
                                                   zip(w["run_id"], w[col], strict=True)))
+    if camp.sobol_n is not None:
+        res, why = sobol_results(camp, df)
+        md += ["", f"## Sobol indices (Saltelli design, n = {camp.sobol_n}, one group per "
+               "dispersion; 95 % bootstrap intervals)", ""]
+        if res:
+            _sobol_plot(res, folder / "sobol.png")
+            figs.append("sobol.png")
+            md += ["| metric | dispersion | first order S_i | total S_Ti |", "|---|---|---|---|"]
+            for col, r in res.items():
+                for i, name in enumerate(r.names):
+                    md.append(f"| {METRICS[col][0]} | `{name}` | {r.first[i]:.3f} "
+                              f"[{r.first_ci[i, 0]:.3f}, {r.first_ci[i, 1]:.3f}] | "
+                              f"{r.total[i]:.3f} [{r.total_ci[i, 0]:.3f}, "
+                              f"{r.total_ci[i, 1]:.3f}] |")
+        else:
+            md.append(f"not available: {why}")
     md += ["", "## Most influential inputs (|Spearman ρ|)", ""]
     for col, lst in inf.items():
         md.append(f"- {METRICS[col][0]}: " + ", ".join(f"`{c}` ({r:+.2f})" for c, r in lst))

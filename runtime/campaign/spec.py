@@ -38,8 +38,9 @@ from .errors import (
 CAMPAIGNS = resources.CAMPAIGNS  # campaigns/ of the checkout, or the packaged copy
 NAME = re.compile(r"[A-Za-z0-9_-]{1,128}")  # a folder name: plain, at most 128 characters
 TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
-       "criteria", "stop"}
+       "criteria", "stop", "analysis"}
 STOP_KEYS = {"width", "criterion"}  # [stop]: sequential stopping on a headline probability
+ANALYSIS_KEYS = {"sobol", "n"}  # [analysis]: a Saltelli design over the dispersions
 DISTS = {"uniform": {"low", "high"}, "normal": {"mean", "std"}, "loguniform": {"low", "high"},
          "choice": {"values", "weights"}}
 DISP_KEYS = {"dist", "mode", "per", "agents", "rotation"} | set().union(*DISTS.values())
@@ -130,16 +131,23 @@ class Campaign:
     # the stored runs is at most width wide (or at ``runs``). Not in the digest: it decides how
     # many runs, never what a run is.
     stop: tuple[float, str] | None = None
+    # [analysis] sobol = true, n = N: the runs are a Saltelli design of N base rows over the
+    # dispersions (runtime/campaign/design.py); None: independent draws.
+    sobol_n: int | None = None
 
     def with_runs(self, runs: int) -> Campaign:
         """The same campaign with another run count (the first runs do not change)."""
+        if self.sobol_n is not None and runs != self.runs:
+            raise CampaignError(self.name, "runs", f"a Sobol design of n = {self.sobol_n} has "
+                                f"exactly {self.runs} runs (n (dispersions + 2)); got {runs}")
         return replace(self, runs=_runs(self.name, runs))
 
     def digest(self) -> str:
         """SHA-256 of everything that decides a run's inputs and verdict (not the run count)."""
         doc = {"base_raw": self.base_raw, "seed": self.seed, "sweep": self.sweep,
                "dispersions": [d.__dict__ | {"dist": d.dist.__dict__} for d in self.dispersions],
-               "criteria": self.criteria.__dict__}
+               "criteria": self.criteria.__dict__,
+               **({"sobol_n": self.sobol_n} if self.sobol_n is not None else {})}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -358,7 +366,7 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
     else:
         sc0 = validate(c, "base", braw, base_dir)
         ids, n = [a.id for a in sc0.agents], sc0.system.n
-    runs = _runs(c, raw.get("runs"))
+    sobol_n = _analysis(c, raw.get("analysis"))
     seed = raw.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
         raise CampaignError(c, "seed", f"an integer in [0, 2^63) is required, got {seed!r}")
@@ -377,6 +385,21 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
         if len({json.dumps(v, sort_keys=True) for v in vals}) != len(vals):
             raise SweepError(c, f"sweep.{key}", "duplicate value")
         sweep.append((key, tuple(vals)))
+    if sobol_n is None:
+        runs = _runs(c, raw.get("runs"))
+    else:
+        from .design import runs as design_runs
+
+        if not disps:
+            raise CampaignError(c, "analysis.sobol", "a Sobol design needs dispersions")
+        if sweep:
+            raise CampaignError(c, "analysis.sobol", "a Sobol design has no sweep (one design "
+                                "per sweep cell: make one campaign per value)")
+        runs = design_runs(sobol_n, len(disps))
+        if "runs" in raw and raw["runs"] != runs:
+            raise CampaignError(c, "runs", f"a Sobol design of n = {sobol_n} over "
+                                f"{len(disps)} dispersions has {runs} runs; got {raw['runs']!r} "
+                                "(or leave runs out)")
     crit = _criteria(c, raw.get("criteria", {}))
     t_final = (braw.get("output") or {}).get("t_final") if isinstance(braw.get("output"),
                                                                       dict) else None
@@ -385,10 +408,25 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
         raise CriteriaError(c, "criteria.window", f"{crit.window} s is longer than the run "
                             f"(t_final = {t_final} s)")
     camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, n, base_dir,
-                    _stop(c, raw.get("stop"), crit))
+                    _stop(c, raw.get("stop"), crit), sobol_n)
     if not read_only:
         _dry_runs(camp)
     return camp
+
+
+def _analysis(c: str, d: Any) -> int | None:
+    """[analysis] sobol = true with n, a power of 2 (2..2^20), or nothing."""
+    if d is None:
+        return None
+    tab = _check_table(c, "analysis", d, ANALYSIS_KEYS)
+    if tab.get("sobol") is not True:
+        raise CampaignError(c, "analysis.sobol", "true is required (the only analysis so far)")
+    n = tab.get("n")
+    from .design import check_n
+
+    if isinstance(n, bool) or not isinstance(n, int) or not check_n(n):
+        raise CampaignError(c, "analysis.n", f"a power of 2 in [2, 2^20] is required, got {n!r}")
+    return n
 
 
 def _stop(c: str, d: Any, crit: Criteria) -> tuple[float, str] | None:
