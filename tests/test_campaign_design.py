@@ -70,7 +70,7 @@ def test_the_design_is_a_b_and_ab_per_dispersion(tmp_path: Path) -> None:
     groups[1] = [k for k in groups[1] if ".q0" in k]
     for r in range(8):
         a, b = inputs[r], inputs[8 + r]
-        for g, cols in enumerate(groups):
+        for g in range(len(groups)):
             ab = inputs[(2 + g) * 8 + r]
             for h, other in enumerate(groups):
                 src = b if h == g else a
