@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 
 DERIVE = ("derive", "systems", "check-tree")
-RUNTIME = ("simulate", "scenarios", "campaign")
+RUNTIME = ("simulate", "scenarios", "scenario", "campaign")
 USAGE = """usage: elsync COMMAND [ARGS]
 
 Derive, prove and generate code for distributed adaptive synchronization of uncertain
@@ -20,6 +20,7 @@ commands:
   check-tree TREE...  regenerate elsync trees and say why each differing file differs
   simulate SCENARIO   run a scenario on the generated C (figures, metrics.json)
   scenarios           list the shipped scenarios
+  scenario new SYSTEM write a scenario of SYSTEM to start from (every key listed)
   campaign ...        Monte Carlo campaigns: run | status | rerun | report
   fsw SYSTEM          flight-software glue: --target baremetal | cfs-eci | fprime (docs/flight.md)
 

@@ -37,9 +37,36 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     s.add_argument("-v", "--verbose", action="store_true", help="log every chunk")
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    n = sub.add_parser("scenario", help="scenario tools: `scenario new SYSTEM` writes a scenario "
+                       "to start from")
+    n.add_argument("action", choices=["new"])
+    n.add_argument("system", help="a system name (generated/SYSTEM) or a library folder")
+    n.add_argument("--out", type=Path, default=None, help="file (default <system>_network.toml)")
+    n.add_argument("--leaders", type=int, default=2)
+    n.add_argument("--followers", type=int, default=2)
+    n.add_argument("--force", action="store_true", help="replace an existing --out file")
     sub.add_parser("campaign", help="Monte Carlo campaigns: run|status|rerun|report (see "
                    "`python -m runtime campaign --help`)", add_help=False)
     return p
+
+
+def _scenario_new(args: argparse.Namespace) -> int:
+    from . import template
+    from .errors import ScenarioError
+    from .system import load_system, resolve
+
+    try:
+        if args.leaders < 1 or not 0 <= args.followers <= args.leaders:
+            raise ScenarioError("arguments", "--leaders/--followers",
+                                         "need leaders >= 1 and 0 <= followers <= leaders")
+        sysi = load_system(resolve(args.system, None, None))
+        out = args.out or Path(f"{sysi.name}_network.toml")
+        template.write(sysi, out, args.leaders, args.followers, args.force)
+    except RuntimeElsyncError as exc:
+        print(f"elsync: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{out}: a scenario of {sysi.name}; run it with `elsync simulate {out}`")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in scenario.known():
             print(name)
         return 0
+    if args.cmd == "scenario":
+        return _scenario_new(args)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(name)s: %(message)s")
     from .system import trust
