@@ -557,6 +557,20 @@ def merge(out: Path, part: dict) -> dict:
     return report
 
 
+def merge_closed_loop(out: Path, system: str, board: str, precision: str, entry: dict) -> None:
+    """Record a closed-loop PIL run (embedded/tools/pil_loop.py) in report.json / report.md
+    under ``closed_loop.<board>.<precision>``."""
+    path = out / "report.json"
+    report = json.loads(path.read_text()) if path.exists() else {}
+    if report.get("system") not in (None, system):
+        report = {}
+    report["system"] = system
+    report.setdefault("closed_loop", {}).setdefault(board, {})[precision] = entry
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+    (out / "report.md").write_text(markdown(report))
+
+
 def markdown(r: dict) -> str:
     lines = [f"# Embedded gates: {r['system']}", ""]
     keys = ("host_hash", "target_hash", "text_bytes", "data_bytes", "bss_bytes",
@@ -575,6 +589,20 @@ def markdown(r: dict) -> str:
     if misra:
         lines += ["", "## MISRA C:2012 (cppcheck addon), findings per rule", "",
                   ", ".join(f"{k}: {v}" for k, v in misra.items())]
+    loops = r.get("closed_loop", {})
+    if loops:
+        lines += ["", "## Closed loop on the boards (make pil)", "",
+                  "| board | precision | scenario | rate Hz | periods | PIL = SIL | wall s | "
+                  "leader / follower instructions per step (max) | overruns |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for board, per in sorted(loops.items()):
+            for prec, e in sorted(per.items()):
+                ins = e.get("instructions") or {}
+                cost = (f"{ins.get('leader', '-')} / {ins.get('follower', '-')}" if ins
+                        else "-")
+                lines.append(f"| {board} | {prec} | {e.get('scenario')} | {e.get('rate_hz')} | "
+                             f"{e.get('periods')} | {e.get('digest_equal')} | "
+                             f"{e.get('pil_wall_s')} | {cost} | {e.get('overruns', '-')} |")
     stack = r.get("double", {}).get("stack")
     if stack:
         lines += ["", "## Worst-case stack per entry point (bytes, double / float)", ""]

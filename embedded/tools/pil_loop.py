@@ -289,6 +289,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     tag = f"{sc.name}-{args.mode}-{report.get('board', 'host')}-{prec}"
+    if args.mode == "pil":
+        import embedded_gates
+
+        agents = report.get("instructions_per_step", {}).get("agents", {})
+        ins = {role: max(c["max"] for c in agents.values() if c["role"] == role)
+               for role in ("leader", "follower")
+               if any(c["role"] == role for c in agents.values())}
+        embedded_gates.merge_closed_loop(args.out.parent, sc.system.name, board.name, prec, {
+            "scenario": sc.name, "rate_hz": report["pil"]["rate_hz"],
+            "periods": report["pil"]["periods"], "digest_equal": report["digest_equal"],
+            "pil_wall_s": report["pil_wall_s"], "executive": args.executive,
+            **({"instructions": ins} if ins else {}),
+            **({"overruns": report["timer"]["overruns"]} if "timer" in report else {})})
     (args.out / f"{tag}.json").write_text(json.dumps(report, indent=2) + "\n")
     s = report["sil"]
     print(f"{sc.name}: {s['periods']} periods at {s['rate_hz']:g} Hz, {prec}, "
