@@ -148,3 +148,21 @@ def test_the_executive_on_the_board_keeps_its_rate(tmp_path: Path) -> None:
             assert timer["overruns"] > 0, timer
         else:
             assert timer["overruns"] == overruns, timer
+
+
+def test_kernel_cycle_estimates_on_the_m4_model() -> None:
+    """llvm-mca's Cortex-M4 model on the float kernels: every kernel gets an estimate, the
+    fused control kernels at 1-2 cycles per instruction."""
+    import mca
+
+    board = B.load("mps2_an386")
+    if shutil.which("llvm-mca") is None or shutil.which(board.cc) is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("CI=true and llvm-mca or the cross compiler is missing")
+        pytest.skip("llvm-mca or arm-none-eabi-gcc not installed")
+    kc = mca.kernel_cycles(board, ROOT / "generated" / "spacecraft", "spacecraft", "float")
+    for role in ("leader", "follower"):
+        k = kc[f"spacecraft_kernel_{role}_control_rates"]
+        assert 1.0 <= k["cycles"] / k["instructions"] <= 2.0, k
+    assert mca.kernel_cycles(B.load("mps2_an500"), ROOT / "generated" / "spacecraft",
+                             "spacecraft", "double") == {}  # no model named: no estimate

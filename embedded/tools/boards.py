@@ -20,7 +20,8 @@ KEYS = {"description": str, "arch": str, "cc": str, "tool_prefix": str, "cflags"
         "icount_shift": int, "qemu": list,
         "hardware_precisions": list, "precisions": list, "clock_hz": float, "packages": list,
         "ci": str}
-OPTIONAL = {"opt_in_reason": str, "timer": str, "timer_hz": float, "timing_shift": int}
+OPTIONAL = {"opt_in_reason": str, "timer": str, "timer_hz": float, "timing_shift": int,
+            "mca_cpu": str}
 PRECISIONS = ("float", "double")
 
 
@@ -58,6 +59,7 @@ class Board:
     timer: Path | None = None     # rate-timer source of the bare-metal executive (PIL)
     timer_hz: float = 0.0         # its clock
     timing_shift: int = 0         # -icount shift of an executive run (2^shift ns/instruction)
+    mca_cpu: str = ""             # llvm-mca CPU model for cycle estimates ("": none)
 
     @property
     def tools(self) -> tuple[str, ...]:

@@ -282,6 +282,11 @@ def main(argv: list[str] | None = None) -> int:
             ok = pil.digest == sil.digest and ctl.exit_status == 0
             if args.probe:
                 report["instructions_per_step"] = probe_costs(ctl.log)
+                import mca
+
+                kc = mca.kernel_cycles(board, sc.system.folder, sc.system.name, prec)
+                if kc:
+                    report["kernel_cycles"] = kc
             if args.executive:
                 report["timer"] = timer_report(ctl.log)
     except (RuntimeElsyncError, B.BoardError) as exc:
@@ -324,6 +329,11 @@ def main(argv: list[str] | None = None) -> int:
             share = c["max"] * s["rate_hz"] / board.clock_hz
             print(f"  position {pos} {c['role']:>8}: first {c['first']}, min {c['min']}, "
                   f"mean {c['mean']}, max {c['max']} ({share:.2%})")
+        for name, kc in report.get("kernel_cycles", {}).items():
+            if name.endswith("control_rates"):
+                cpi = kc["cycles"] / kc["instructions"]
+                print(f"  {name}: {kc['instructions']:.0f} instructions, {kc['cycles']:.0f} "
+                      f"estimated cycles (llvm-mca {board.mca_cpu}, {cpi:.2f} per instruction)")
     print(f"report: {args.out / (tag + '.json')}")
     return 0 if ok else 1
 
