@@ -74,6 +74,12 @@ def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path,
         extra = ["-Wno-unused-parameter"] if "_kernels" in src.name else []
         _run([board.cc, *flags, *extra, *inc, "-c", str(src), "-o", str(obj)])
         objs.append(str(obj))
+    lib = objs[:2]  # the generated library: wrapper and kernels
+    size = subprocess.run([board.tool_prefix + "size", *lib], capture_output=True, text=True)
+    if size.returncode == 0:
+        rows = [ln.split() for ln in size.stdout.splitlines()[1:]]
+        (build / "library_size.json").write_text(json.dumps(
+            {k: sum(int(r[i]) for r in rows) for i, k in enumerate(("text", "data", "bss"))}))
     elf = build / f"flight_{system}_{board.name}_{precision}.elf"
     _run([board.cc, *board.cflags, *board.ldflags, "-T", str(board.linker_script),
           "-Wl,--gc-sections", str(board.startup), *objs, "-lm", "-o", str(elf)])
@@ -267,6 +273,9 @@ def main(argv: list[str] | None = None) -> int:
             with tempfile.TemporaryDirectory(prefix="elsync-pil-build-") as tmp:
                 elf = target_elf(sc, board, prec, Path(tmp), probe=args.probe,
                                  executive=args.executive)
+                sized = Path(tmp) / "library_size.json"
+                if sized.is_file():
+                    report["library_bytes"] = json.loads(sized.read_text())
                 t0 = time.perf_counter()
                 shift = (board.timing_shift if args.executive else board.icount_shift
                          if args.probe else 0 if args.icount else None)
@@ -305,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
             "scenario": sc.name, "rate_hz": report["pil"]["rate_hz"],
             "periods": report["pil"]["periods"], "digest_equal": report["digest_equal"],
             "pil_wall_s": report["pil_wall_s"], "executive": args.executive,
+            **({"library_bytes": report["library_bytes"]} if "library_bytes" in report else {}),
             **({"instructions": ins} if ins else {}),
             **({"overruns": report["timer"]["overruns"]} if "timer" in report else {})})
     (args.out / f"{tag}.json").write_text(json.dumps(report, indent=2) + "\n")
@@ -317,6 +327,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"PIL on {board.name}: digest {p['digest'][:16]} ({report['pil_wall_s']} s), "
               f"{'EQUAL' if report['digest_equal'] else 'DIFFERENT'}; board exit "
               f"{report['board_exit_status']}")
+        if "library_bytes" in report:
+            lb = report["library_bytes"]
+            print(f"library on {board.name} ({prec}): .text {lb['text']} B, .data {lb['data']} "
+                  f"B, .bss {lb['bss']} B")
     if "timer" in report:
         tm = report["timer"]
         print(f"executive on {board.name}: {tm['ticks']} timer ticks, {tm['overruns']} overruns "
