@@ -193,3 +193,26 @@ def test_fprime_model_checks_translates_and_matches_the_handlers(tmp_path: Path)
                 "paramGet_k_p", "cmdResponse_out"} <= calls
         for name in calls:
             assert re.search(rf"\b{name}\(", base), (role, name)
+
+
+@pytest.mark.parametrize("system", sorted(p.parent.name for p in
+                                          (ROOT / "generated").glob("*/layout.json")))
+def test_every_committed_library_gets_glue_that_compiles(system: str, tmp_path: Path) -> None:
+    """Leaders-only libraries (no follower role), the scalar-Lambda form, other n: every
+    target's C compiles warning-free and the F' model checks."""
+    gen = ROOT / "generated" / system
+    for target in fsw.registry():
+        out = tmp_path / target
+        out.mkdir()
+        for name, text in fsw.generate(gen, target).items():
+            (out / name).write_text(text)
+        for c in out.glob("*.c"):
+            proc = subprocess.run(["gcc", *toolchain.STRICT, "-O2", "-I", str(out), "-I",
+                                   str(gen), "-I", str(C / "cfe_stub"), "-c", str(c), "-o",
+                                   str(c.with_suffix(".o"))], capture_output=True, text=True)
+            assert proc.returncode == 0 and not proc.stderr, (system, target, proc.stderr)
+        fpp = list(out.glob("*.fpp"))
+        if fpp and Path(_fpp("fpp-check")).is_file():
+            proc = subprocess.run([_fpp("fpp-check"), str(FPP_STUBS), *map(str, fpp)],
+                                  capture_output=True, text=True)
+            assert proc.returncode == 0, proc.stdout + proc.stderr
