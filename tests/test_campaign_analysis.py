@@ -70,3 +70,41 @@ def test_subset_simulation_of_a_linear_limit_state() -> None:
     assert abs(np.mean(logs) + 5.0) < 0.15, logs
     assert all(4 <= e.levels <= 7 and e.evaluations < 7000 for e in est)
     assert 0.1 < np.mean([e.cov for e in est]) < 1.0
+
+
+def test_subset_simulation_on_the_paper_scenario_agrees_with_brute_force(tmp_path) -> None:
+    """P(peak |tau_c| > 2.3 tau_max) of 1 s paper_mu100 runs under dispersed inertias and
+    initial angles: subset simulation (~400 runs) against brute force (400 runs)."""
+    from elsync.runtime.campaign import rare, spec
+
+    p = tmp_path / "rare.toml"
+    p.write_text("""
+base = "paper_mu100"
+runs = 1
+seed = 3
+[overrides.output]
+t_final = 1.0
+[dispersions."agents.inertia"]
+dist = "uniform"
+low = -0.2
+high = 0.2
+mode = "relative"
+[dispersions."agents.q0"]
+dist = "normal"
+std = 0.1
+mode = "offset"
+[criteria]
+tau_c_ratio = 5.0
+window = 0.5
+""")
+    camp = spec.load(str(p))
+    bf = rare.brute(camp, "m.peak_tau_c_ratio", 2.3, 400)
+    ss = rare.subset(camp, "m.peak_tau_c_ratio", 2.3, n=150, p0=0.2)
+    assert ss.estimate is not None and ss.estimate.evaluations < 700
+    p_bf = bf.k / bf.n
+    lo, hi = A.wilson(bf.k, bf.n) if hasattr(A, "wilson") else (0.0, 1.0)
+    # agreement within the two estimators' spreads (the subset CoV is a lower bound)
+    spread = 3 * math.sqrt((ss.estimate.cov * ss.estimate.p) ** 2 +
+                           p_bf * (1 - p_bf) / bf.n) + 0.01
+    assert abs(ss.estimate.p - p_bf) <= spread, (ss.estimate, bf.k, bf.n, lo, hi)
+    assert 0.005 < p_bf < 0.3, bf

@@ -107,10 +107,13 @@ def scenario_of(camp: Campaign, run_id: int) -> tuple[scn.Scenario, dict[str, An
     return scenario(f"{camp.name}-{run_id}", raw, camp.base_dir), inputs, seed
 
 
-def run(camp: Campaign, run_id: int) -> tuple[dict[str, Any], Result | None]:
-    """Evaluate run ``run_id``: (row, result or None when it failed)."""
+def run(camp: Campaign, run_id: int,
+        realized: tuple[dict[str, Any], dict[str, Any], int] | None = None
+        ) -> tuple[dict[str, Any], Result | None]:
+    """Evaluate run ``run_id``: (row, result or None when it failed). ``realized``: its
+    (scenario table, inputs, seed) when they do not come from the run id (rare-event chains)."""
     t0 = time.perf_counter()
-    raw, inputs, seed = realize(camp, run_id)
+    raw, inputs, seed = realized if realized is not None else realize(camp, run_id)
     row: dict[str, Any] = {"run_id": run_id, "seed": seed, "status": "ok", "error": ""}
     row.update({k: _jsonable(v) for k, v in inputs.items()})
     res = None
