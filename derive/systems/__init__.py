@@ -30,8 +30,9 @@ def names() -> list[str]:
 
 
 def is_path(system: str) -> bool:
-    """True when ``system`` names a file (it ends in ``.py`` or holds a path separator)."""
-    return system.endswith(".py") or "/" in system or "\\" in system
+    """True when ``system`` names a file (it ends in ``.py`` or ``.urdf`` or holds a path
+    separator)."""
+    return system.endswith((".py", ".urdf")) or "/" in system or "\\" in system
 
 
 def _failure(path: Path, err: BaseException) -> SystemFileError:
@@ -76,11 +77,16 @@ def resolve(system: str) -> tuple[SystemSpec, Source]:
     """
     if is_path(system):
         path = Path(system)
-        if path.suffix != ".py":
-            raise SystemFileError(path, "is not a Python file (*.py)")
+        if path.suffix not in (".py", ".urdf"):
+            raise SystemFileError(path, "is not a Python file (*.py) or a URDF (*.urdf)")
         if not path.is_file():
             raise SystemFileError(path, "does not exist or is not a file")
         path = path.resolve()
+        if path.suffix == ".urdf":  # data, never executed: its masses are the unknowns
+            from ..mechanics import urdf
+
+            spec = urdf.system(path, check_name(path.stem))
+            return dataclasses.replace(spec, origin=path), Source(module=path)
         name = check_name(path.stem)
         spec = spec_from_module(name, _import_file(name, path))
         return dataclasses.replace(spec, origin=path), Source(module=path)
