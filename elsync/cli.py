@@ -22,6 +22,7 @@ commands:
   scenarios           list the shipped scenarios
   scenario new SYSTEM write a scenario of SYSTEM to start from (every key listed)
   campaign ...        Monte Carlo campaigns: run | status | rerun | report
+  check ROBOT.urdf    its M, C qd, g against Pinocchio (--against pinocchio)
   fsw SYSTEM          flight-software glue: --target baremetal | cfs-eci | fprime (docs/flight.md)
 
 `elsync COMMAND --help` describes each command. See README.md.
@@ -52,6 +53,10 @@ def _main(argv: list[str] | None) -> int:
         from .derive.cli import main as derive_main
 
         return derive_main(argv)
+    if argv[0] == "check":
+        from .check_cli import main as check_main
+
+        return check_main(argv[1:])
     if argv[0] == "fsw":
         from .fsw_cli import main as fsw_main
 

@@ -81,3 +81,19 @@ def test_unsupported_urdfs_are_typed_refusals(tmp_path: Path, text: str, item: s
     with pytest.raises(urdf.URDFError) as exc:
         urdf.system(p)
     assert exc.value.item == item, exc.value
+
+
+def test_elsync_check_against_pinocchio_cli(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    ok = subprocess.run([sys.executable, "-m", "elsync", "check", str(ARM), "--against",
+                         "pinocchio", "--states", "5"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "agree" in ok.stdout, ok.stderr
+    worst = [float(ln.split()[-4]) for ln in ok.stdout.splitlines() if "worst" in ln]
+    assert len(worst) == 3 and max(worst) < 1e-12
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'")
+    proc = subprocess.run([sys.executable, "-m", "elsync", "check", str(bad), "--against",
+                           "pinocchio"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
