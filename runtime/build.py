@@ -184,21 +184,30 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
         if sig is not None:
             _MEMO[sig] = lib
         return lib
+    names = [src.name for src in srcs if src.name != f"{system}.c"]  # .c #included by elsnet.c
+    _build_shared(system, lib, blobs, names, [*STRICT, *OPT, *defines(system)], cc)
+    if sig is not None:
+        _MEMO[sig] = lib
+    return lib
+
+
+def _build_shared(system: str, lib: Path, blobs: dict[str, bytes], names: list[str],
+                  flags: list[str], cc: str) -> None:
+    """Compile ``names`` (of the snapshotted ``blobs``) with ``flags`` into the shared object
+    ``lib`` in its private cache folder: a temp build folder, then the library and its SHA-256
+    sidecar renamed into place (a killed build leaves nothing half-written)."""
+    out_dir = lib.parent
     _private_dir(out_dir)
     _remove_stale_builds(out_dir)
-    work = tempfile.mkdtemp(prefix=f".build-{os.getpid()}-", dir=out_dir)
+    wd = Path(tempfile.mkdtemp(prefix=f".build-{os.getpid()}-", dir=out_dir))
     try:
-        wd = Path(work)
         for name, data in blobs.items():
             (wd / name).write_bytes(data)
         objs = []
-        for src in srcs:
-            if src.name == f"{system}.c":
-                continue  # #included by elsnet.c (single translation unit)
-            obj = wd / f"{src.stem}.o"
-            extra = ["-Wno-unused-parameter"] if src.stem.endswith("_kernels") else []
-            _run(system, [cc, *STRICT, *extra, *OPT, *defines(system), f"-I{wd}", "-c",
-                          str(wd / src.name), "-o", str(obj)])
+        for name in names:
+            obj = wd / f"{Path(name).stem}.o"
+            extra = ["-Wno-unused-parameter"] if "_kernels" in name else []
+            _run(system, [cc, *flags, *extra, f"-I{wd}", "-c", str(wd / name), "-o", str(obj)])
             objs.append(obj)
         tmp = wd / lib.name
         _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
@@ -207,10 +216,7 @@ def library_path(system: str, gen: Path | None = None, cc: str | None = None) ->
         os.replace(tmp, lib)
         os.replace(record, lib.with_name(lib.name + ".sha256"))
     finally:
-        shutil.rmtree(work, ignore_errors=True)
-    if sig is not None:
-        _MEMO[sig] = lib
-    return lib
+        shutil.rmtree(wd, ignore_errors=True)
 
 
 def _run(system: str, cmd: list[str]) -> None:
@@ -296,24 +302,5 @@ def flight_library(system: str, precision: str, gen: Path | None = None,
     lib = out_dir / f"libflight_{system}_{precision}.so"
     if lib.is_file() and _verified(lib):
         return lib
-    _private_dir(out_dir)
-    _remove_stale_builds(out_dir)
-    wd = Path(tempfile.mkdtemp(prefix=f".build-{os.getpid()}-", dir=out_dir))
-    try:
-        for name, data in blobs.items():
-            (wd / name).write_bytes(data)
-        objs = []
-        for name in names:
-            obj = wd / f"{Path(name).stem}.o"
-            extra = ["-Wno-unused-parameter"] if "_kernels" in name else []
-            _run(system, [cc, *flags, *extra, f"-I{wd}", "-c", str(wd / name), "-o", str(obj)])
-            objs.append(obj)
-        tmp = wd / lib.name
-        _run(system, [cc, "-shared", *map(str, objs), "-lm", "-o", str(tmp)])
-        record = wd / (lib.name + ".sha256")
-        record.write_text(_digest(tmp) + "\n")
-        os.replace(tmp, lib)
-        os.replace(record, lib.with_name(lib.name + ".sha256"))
-    finally:
-        shutil.rmtree(wd, ignore_errors=True)
+    _build_shared(system, lib, blobs, names, flags, cc)
     return lib

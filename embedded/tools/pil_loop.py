@@ -69,7 +69,8 @@ def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path,
     objs = []
     for src in (gen / f"{system}.c", kern, CSRC / "flight_ctl.c",
                 EMB / "flight" / "flight_target.c", board.semihost,
-                *([board.probe] if probe else []), *extra_src):
+                *([board.probe, EMB / "flight" / "probe_stats.c"] if probe else []),
+                *extra_src):
         obj = build / f"{src.stem}.o"
         extra = ["-Wno-unused-parameter"] if "_kernels" in src.name else []
         _run([board.cc, *flags, *extra, *inc, "-c", str(src), "-o", str(obj)])
