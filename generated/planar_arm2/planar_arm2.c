@@ -629,6 +629,29 @@ static void planar_arm2_leader_control_rates_unchecked(const planar_arm2_state_t
   set_zero(out->inject, PLANAR_ARM2_NQ);
   out->dt_max = 0;
 }
+
+/* The plant on the unchecked path (valid pointers; no input validation, no copies). Returns 1
+ * when the mass matrix's pivots are positive and the result is finite: then the checked plant
+ * returns PLANAR_ARM2_OK with the same bits (and finite inputs). Else 0: the caller takes the
+ * checked plant, which reports why (PLANAR_ARM2_E_NONFINITE, _E_PARAM or _E_RESULT). */
+static int planar_arm2_plant_unchecked(const planar_arm2_state_t *x, const planar_arm2_real tau[PLANAR_ARM2_NQ],
+    const planar_arm2_real p[PLANAR_ARM2_NP], planar_arm2_state_t *d) {
+  planar_arm2_real piv[PLANAR_ARM2_NQ];
+  {
+    const planar_arm2_real *arg[planar_arm2_kernel_plant_SZ_ARG] = {0};
+    planar_arm2_real *res[planar_arm2_kernel_plant_SZ_RES] = {0};
+    arg[0] = x->q;
+    arg[1] = x->qd;
+    arg[2] = tau;
+    arg[3] = p;
+    res[0] = d->q;
+    res[1] = d->qd;
+    res[2] = piv;
+    (void)run_plant(arg, res);
+  }
+  return all_positive(piv, PLANAR_ARM2_NQ) && all_finite(d->q, PLANAR_ARM2_NQ) &&
+         all_finite(d->qd, PLANAR_ARM2_NQ);
+}
 #endif
 
 planar_arm2_status_t planar_arm2_plant(const planar_arm2_state_t *x, const planar_arm2_real tau[PLANAR_ARM2_NQ],

@@ -950,6 +950,29 @@ static void spacecraft_full_follower_control_rates_unchecked(const spacecraft_fu
   (void)run_follower_control_rates(arg, res);
   out->dt_max = 0;
 }
+
+/* The plant on the unchecked path (valid pointers; no input validation, no copies). Returns 1
+ * when the mass matrix's pivots are positive and the result is finite: then the checked plant
+ * returns SPACECRAFT_FULL_OK with the same bits (and finite inputs). Else 0: the caller takes the
+ * checked plant, which reports why (SPACECRAFT_FULL_E_NONFINITE, _E_PARAM or _E_RESULT). */
+static int spacecraft_full_plant_unchecked(const spacecraft_full_state_t *x, const spacecraft_full_real tau[SPACECRAFT_FULL_NQ],
+    const spacecraft_full_real p[SPACECRAFT_FULL_NP], spacecraft_full_state_t *d) {
+  spacecraft_full_real piv[SPACECRAFT_FULL_NQ];
+  {
+    const spacecraft_full_real *arg[spacecraft_full_kernel_plant_SZ_ARG] = {0};
+    spacecraft_full_real *res[spacecraft_full_kernel_plant_SZ_RES] = {0};
+    arg[0] = x->q;
+    arg[1] = x->qd;
+    arg[2] = tau;
+    arg[3] = p;
+    res[0] = d->q;
+    res[1] = d->qd;
+    res[2] = piv;
+    (void)run_plant(arg, res);
+  }
+  return all_positive(piv, SPACECRAFT_FULL_NQ) && all_finite(d->q, SPACECRAFT_FULL_NQ) &&
+         all_finite(d->qd, SPACECRAFT_FULL_NQ);
+}
 #endif
 
 spacecraft_full_status_t spacecraft_full_plant(const spacecraft_full_state_t *x, const spacecraft_full_real tau[SPACECRAFT_FULL_NQ],

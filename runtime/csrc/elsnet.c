@@ -21,8 +21,10 @@
  *   injections K_tau_j dtau_j (eq. 8; only when inject != 0).
  * Fast path: when every gain/limit row passed the library's check_common once (els_create), and
  * y and r are finite at an evaluation, the preconditions of the unchecked fused kernels hold and
- * the checked calls would return OK with the same bits, so rhs uses the unchecked ones. Otherwise
- * (a NaN/Inf appeared) it takes the checked public API, which reports the error as before.
+ * the checked calls would return OK with the same bits, so rhs uses the unchecked ones (and the
+ * unchecked plant, which falls back to the checked one unless its pivots and result pass).
+ * Otherwise (a NaN/Inf appeared) it takes the checked public API, which reports the error as
+ * before. The integrators test y while they form it (one pass over the state per stage).
  * Integrators: the table of integrators.c (Dormand-Prince 5(4) with error control, classical
  * RK4), selected by index. Configuration: els_config (config.def).
  */
@@ -314,24 +316,31 @@ static void load_state(const double *y, state_t *x) {
     return ELS_E_LIB;          \
   } while (0)
 
-/* 1 when every entry is finite: no entry has its 11 exponent bits all set (IEEE 754 binary64).
- * Branch-free and an integer OR reduction, which the compiler vectorizes (a floating-point sum
- * cannot be reordered without -ffast-math: it was a serial chain over the whole state, a fifth
- * of the run time). */
-static int finite_all(const double *p, int n) {
+/* 1 when v is NaN or +-Inf (its 11 exponent bits all set, IEEE 754 binary64): an integer test,
+ * so a loop that ORs it over a vector is branch-free and vectorized (a floating-point sum cannot
+ * be reordered without -ffast-math: it was a serial chain over the whole state, a fifth of the
+ * run time). integrators.c fuses it into the loops that form each stage. */
+static uint64_t nonfinite_bit(double v) {
   const uint64_t EXP = UINT64_C(0x7ff0000000000000);
+  uint64_t u;
+  memcpy(&u, &v, sizeof u);
+  return (uint64_t)((u & EXP) == EXP);
+}
+
+/* 1 when every entry is finite. */
+static int finite_all(const double *p, int n) {
   uint64_t bad = 0;
   int i;
   for (i = 0; i < n; ++i) {
-    uint64_t u;
-    memcpy(&u, &p[i], sizeof u);
-    bad |= (uint64_t)((u & EXP) == EXP);
+    bad |= nonfinite_bit(p[i]);
   }
   return bad == 0;
 }
 
-/* dy = f(t, y); signals into c->sig. Returns ELS_OK or ELS_E_LIB. */
-static int rhs(els_ctx *c, double t, const double *y, double *dy) {
+/* dy = f(t, y); signals into c->sig. y_finite: the caller found every entry of y finite (the
+ * integrators test it while they form the stage, no second pass over the state); with lib_ok
+ * and a finite r, the unchecked kernels' preconditions hold. Returns ELS_OK or ELS_E_LIB. */
+static int rhs(els_ctx *c, double t, const double *y, double *dy, int y_finite) {
   int pos, a, i, fast;
   real_t r[NQ];
   double qdes[NQ];
@@ -345,25 +354,28 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     dy[i] = y[NQ + i];
     dy[NQ + i] = -g0->k_p * y[i] - g0->k_v * y[NQ + i] + r[i];
   }
-  memset(c->inj, 0, ((size_t)c->N + 1) * NQ * sizeof(double));
-  fast = c->lib_ok && finite_all(y, c->D) && finite_all(r, NQ);
+  if (c->inject) {
+    memset(c->inj, 0, ((size_t)c->N + 1) * NQ * sizeof(double));
+  }
+  fast = c->lib_ok && y_finite && finite_all(r, NQ);
   for (pos = 0; pos < c->N; ++pos) {
-    state_t x;
+    /* an agent's block starts with q then qd: the library's state_t, read in place */
+    const state_t *x;
     output_t o;
     int st;
     double *sa;
     a = c->order[pos];
     sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
-    load_state(y + c->off[a], &x);
+    x = (const state_t *)(y + c->off[a]);
     if (c->is_leader[a]) {
       leader_t est, rates;
       if (fast) {
-        SYM(_leader_control_rates_unchecked)(&x, r, &c->g[a], &c->lim[a], &c->lmask,
+        SYM(_leader_control_rates_unchecked)(x, r, &c->g[a], &c->lim[a], &c->lmask,
                                              (const leader_t *)(y + c->off[a] + 2 * NQ), &o,
                                              (leader_t *)(dy + c->off[a] + 2 * NQ));
       } else {
         memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-        st = SYM(_leader_control_rates)(&x, r, &c->g[a], &c->lim[a], &c->lmask, &est, &o,
+        st = SYM(_leader_control_rates)(x, r, &c->g[a], &c->lim[a], &c->lmask, &est, &o,
                                         &rates);
         if (st != 0) FAIL(1, st);
         memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
@@ -371,21 +383,17 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     } else {
 #if ELS_FOLLOWERS
       follower_t est, rates;
-      state_t xi;
       int ip = c->pred[a];
-      real_t tau_i[NQ];
-      const double *si = sig + 2 * NQ + (size_t)(ip - 1) * NSIG_AGENT;
-      load_state(y + c->off[ip], &xi);
-      for (i = 0; i < NQ; ++i) {
-        tau_i[i] = si[2 * NQ + i];
-      }
+      const state_t *xi = (const state_t *)(y + c->off[ip]);
+      /* the predecessor's applied torque, written by its evaluation (order[]: earlier) */
+      const real_t *tau_i = sig + 2 * NQ + (size_t)(ip - 1) * NSIG_AGENT + 2 * NQ;
       if (fast) {
-        SYM(_follower_control_rates_unchecked)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &c->fmask,
+        SYM(_follower_control_rates_unchecked)(x, xi, tau_i, &c->g[a], &c->lim[a], &c->fmask,
                                                (const follower_t *)(y + c->off[a] + 2 * NQ), &o,
                                                (follower_t *)(dy + c->off[a] + 2 * NQ));
       } else {
         memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
-        st = SYM(_follower_control_rates)(&x, &xi, tau_i, &c->g[a], &c->lim[a], &c->fmask, &est,
+        st = SYM(_follower_control_rates)(x, xi, tau_i, &c->g[a], &c->lim[a], &c->fmask, &est,
                                           &o, &rates);
         if (st != 0) FAIL(3, st);
         memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
@@ -406,20 +414,19 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
     }
   }
   for (a = 1; a <= c->N; ++a) {
-    state_t x, dx;
-    real_t u[NQ];
+    const state_t *x = (const state_t *)(y + c->off[a]);
+    state_t *dx = (state_t *)(dy + c->off[a]); /* dq, dqd in place: the same layout */
     int st;
     double *sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
-    load_state(y + c->off[a], &x);
+    real_t *u = sa + 3 * NQ;
     for (i = 0; i < NQ; ++i) {
-      u[i] = sa[2 * NQ + i] + c->inj[(size_t)a * NQ + i];
-      sa[3 * NQ + i] = u[i];
+      u[i] = sa[2 * NQ + i] + c->inj[(size_t)a * NQ + i]; /* inj stays 0 without injection */
     }
-    st = SYM(_plant)(&x, u, &c->p[(size_t)a * NP], &dx);
-    if (st != 0) FAIL(5, st);
-    for (i = 0; i < NQ; ++i) {
-      dy[c->off[a] + i] = dx.q[i];
-      dy[c->off[a] + NQ + i] = dx.qd[i];
+    /* fast path: the unchecked plant; a failed pivot or result test (or the checked path)
+     * takes the checked plant, which reports the error as before */
+    if (!fast || !SYM(_plant_unchecked)(x, u, &c->p[(size_t)a * NP], dx)) {
+      st = SYM(_plant)(x, u, &c->p[(size_t)a * NP], dx);
+      if (st != 0) FAIL(5, st);
     }
   }
   return ELS_OK;
@@ -429,7 +436,7 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy) {
 /* Evaluate f(t, y) once: dy (D) and signals (els_signal_size) at (t, y). */
 int els_eval(void *vctx, double t, const double *y, double *dy, double *sig) {
   els_ctx *c = (els_ctx *)vctx;
-  int st = rhs(c, t, y, dy);
+  int st = rhs(c, t, y, dy, finite_all(y, c->D));
   if (st == ELS_OK && sig != 0) {
     memcpy(sig, c->sig, (size_t)els_signal_size(c) * sizeof(double));
   }
@@ -560,7 +567,7 @@ int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double 
   D = c->D;
   S = els_signal_size(c);
   if (!c->have_k1) {
-    st = rhs(c, *t, y, c->k);
+    st = rhs(c, *t, y, c->k, finite_all(y, D));
     if (st != ELS_OK) return st;
     accept_point(c, 0.0);
     c->have_k1 = 1;

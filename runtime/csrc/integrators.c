@@ -38,6 +38,11 @@ static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -
 static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
                     E5 = -17253.0 / 339200, E6 = 22.0 / 525, E7 = -1.0 / 40;
 
+/* Each stage's input is formed in one pass that also ORs its entries' non-finite bits (the
+ * fast-path gate of rhs: no second pass over the state). FIN(v) ORs v's bit into `bad`. */
+#define FIN(v) (bad |= nonfinite_bit(v))
+#define STAGE_RHS(tt, yv, kout) rhs(c, (tt), (yv), (kout), c->lib_ok && bad == 0)
+
 /* One DOPRI5 attempt from (t, y) with step h; k[0] holds f(t, y). Writes ynew, k[6] = f(ynew),
  * the scaled RMS error in *err (+inf when a stage failed); always ELS_OK. */
 static int dopri_step(els_ctx *c, double t, const double *y, double h, double *errp) {
@@ -45,21 +50,30 @@ static int dopri_step(els_ctx *c, double t, const double *y, double h, double *e
   double *k1 = c->k, *k2 = c->k + D, *k3 = c->k + 2 * D, *k4 = c->k + 3 * D,
          *k5 = c->k + 4 * D, *k6 = c->k + 5 * D, *k7 = c->k + 6 * D, *yt = c->ytmp;
   double err = 0;
-  for (i = 0; i < D; ++i) yt[i] = y[i] + h * A21 * k1[i];
-  s = rhs(c, t + C2 * h, yt, k2);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-  if (s == 0) s = rhs(c, t + C3 * h, yt, k3);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-  if (s == 0) s = rhs(c, t + C4 * h, yt, k4);
+  uint64_t bad = 0;
+  for (i = 0; i < D; ++i) FIN(yt[i] = y[i] + h * A21 * k1[i]);
+  s = STAGE_RHS(t + C2 * h, yt, k2);
+  bad = 0;
+  for (i = 0; s == 0 && i < D; ++i) FIN(yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]));
+  if (s == 0) s = STAGE_RHS(t + C3 * h, yt, k3);
+  bad = 0;
   for (i = 0; s == 0 && i < D; ++i)
-    yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-  if (s == 0) s = rhs(c, t + C5 * h, yt, k5);
+    FIN(yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]));
+  if (s == 0) s = STAGE_RHS(t + C4 * h, yt, k4);
+  bad = 0;
   for (i = 0; s == 0 && i < D; ++i)
-    yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-  if (s == 0) s = rhs(c, t + h, yt, k6);
+    FIN(yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]));
+  if (s == 0) s = STAGE_RHS(t + C5 * h, yt, k5);
+  bad = 0;
   for (i = 0; s == 0 && i < D; ++i)
-    c->ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
-  if (s == 0) s = rhs(c, t + h, c->ynew, k7);
+    FIN(yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] +
+                            A65 * k5[i]));
+  if (s == 0) s = STAGE_RHS(t + h, yt, k6);
+  bad = 0;
+  for (i = 0; s == 0 && i < D; ++i)
+    FIN(c->ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] +
+                                 B6 * k6[i]));
+  if (s == 0) s = STAGE_RHS(t + h, c->ynew, k7);
   if (s != 0) {
     *errp = HUGE_VAL;
     return ELS_OK;
@@ -84,19 +98,24 @@ static void dopri_fsal(els_ctx *c) {
 static int rk4_step(els_ctx *c, double t, const double *y, double h, double *err) {
   int D = c->D, i, s;
   double *k1 = c->k, *k2 = c->k + D, *k3 = c->k + 2 * D, *k4 = c->k + 3 * D, *yt = c->ytmp;
+  uint64_t bad = 0;
   *err = 0.0;
-  for (i = 0; i < D; ++i) yt[i] = y[i] + 0.5 * h * k1[i];
-  s = rhs(c, t + 0.5 * h, yt, k2);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + 0.5 * h * k2[i];
-  if (s == 0) s = rhs(c, t + 0.5 * h, yt, k3);
-  for (i = 0; s == 0 && i < D; ++i) yt[i] = y[i] + h * k3[i];
-  if (s == 0) s = rhs(c, t + h, yt, k4);
-  for (i = 0; s == 0 && i < D; ++i) {
-    c->ynew[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    if (!isfinite(c->ynew[i])) return ELS_E_NONFINITE;
-  }
-  return s == 0 ? rhs(c, t + h, c->ynew, k1) : s;
+  for (i = 0; i < D; ++i) FIN(yt[i] = y[i] + 0.5 * h * k1[i]);
+  s = STAGE_RHS(t + 0.5 * h, yt, k2);
+  bad = 0;
+  for (i = 0; s == 0 && i < D; ++i) FIN(yt[i] = y[i] + 0.5 * h * k2[i]);
+  if (s == 0) s = STAGE_RHS(t + 0.5 * h, yt, k3);
+  bad = 0;
+  for (i = 0; s == 0 && i < D; ++i) FIN(yt[i] = y[i] + h * k3[i]);
+  if (s == 0) s = STAGE_RHS(t + h, yt, k4);
+  bad = 0;
+  for (i = 0; s == 0 && i < D; ++i)
+    FIN(c->ynew[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+  if (s == 0 && bad != 0) return ELS_E_NONFINITE;
+  return s == 0 ? STAGE_RHS(t + h, c->ynew, k1) : s;
 }
+#undef STAGE_RHS
+#undef FIN
 
 #define ELS_INTEGRATOR(name, adaptive, step, accepted) {#name, adaptive, step, accepted},
 static const els_integrator_t ELS_INTEGRATORS[] = {ELS_INTEGRATOR_TABLE};
