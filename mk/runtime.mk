@@ -3,7 +3,7 @@
 # SCENARIO='x; echo hi' is a name.
 SCENARIO ?= paper_mu1
 FUZZ_EXAMPLES ?= 20000
-.PHONY: simulate bench-sim scenarios fuzz
+.PHONY: simulate bench-sim bench-peer bench-instr bench-scale scenarios fuzz
 
 simulate: $(STAMP)  ## run SCENARIO (default paper_mu1; OUT=dir, GENERATED=dir optional) into out/SCENARIO/
 	$(PY) -m elsync simulate $(call qv,SCENARIO) $(if $(value QUIET),--quiet,) \
@@ -13,8 +13,15 @@ simulate: $(STAMP)  ## run SCENARIO (default paper_mu1; OUT=dir, GENERATED=dir o
 scenarios: $(STAMP)  ## list the shipped scenarios
 	@$(PY) -m elsync scenarios
 
-bench-sim: $(STAMP)  ## wall time: paper scenario full vs masked (C runtime vs NumPy oracle), 7/70/700 agents, bare C loop
+bench-sim: $(STAMP)  ## wall time: paper scenario full vs masked (C runtime vs NumPy oracle), 7/70/700 agents, bare C loop; then bench-peer
 	$(PY) benchmarks/bench_sim.py
+	$(PY) benchmarks/bench_peer.py
+
+bench-peer: $(STAMP)  ## elsync vs a numba peer and the SciPy implementation of the paper loop: ratios, interleaved rounds
+	$(PY) benchmarks/bench_peer.py
+
+bench-instr: $(STAMP)  ## x86-64 instructions of a paper run against its generated kernels (callgrind), rejected steps
+	$(PY) benchmarks/bench_instr.py
 
 fuzz: $(STAMP)  ## property-based fuzz of the scenario loader, FUZZ_EXAMPLES inputs (default 20000)
 	ELSYNC_FUZZ_EXAMPLES=$(call qv,FUZZ_EXAMPLES) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py
