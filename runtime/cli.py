@@ -35,6 +35,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="trust DIR as code: a scenario may then name it as its system "
                    "(repeatable; also ELSYNC_TRUSTED_SYSTEMS)")
     s.add_argument("--no-figures", action="store_true", help="skip the PNGs")
+    s.add_argument("--stream", action="store_true",
+                   help="write the run in chunks to OUT/trajectories.zarr (memory bounded by "
+                        "[output] buffer_mb; estimates every [output] estimates_every samples; "
+                        "read it with elsync.runtime.stream.open_run); no figures")
     s.add_argument("-v", "--verbose", action="store_true", help="log every chunk")
     sub.add_parser("scenarios", help="list the shipped scenarios")
     n = sub.add_parser("scenario", help="scenario tools: `scenario new SYSTEM` writes a scenario "
@@ -98,6 +102,17 @@ def main(argv: list[str] | None = None) -> int:
                 publish.recover(out)
         except OSError as exc:
             raise publish.os_error(out, exc) from None
+        if args.stream:
+            from .stream import stream
+
+            summary = stream(sc, out, progress=not args.quiet and sys.stderr.isatty(),
+                             root=root)
+            if not args.quiet:
+                st = summary["stats"]
+                print(f"{sc.name}: {summary['samples']} samples streamed in blocks of "
+                      f"{summary['block_samples']}; {st['accepted']} steps ({st['rejected']} "
+                      f"rejected), {summary['wall_s']:.3f} s wall -> {out}/")
+            return 0
         res = simulate(sc, quiet=args.quiet)
         m = write(res, out, figures=not args.no_figures, root=root)
     except RuntimeElsyncError as exc:

@@ -49,7 +49,7 @@ SECTIONS = {
     "reference": {"amplitude", "omega", "phase", "offset", "r_mode", "q0", "qd0"},
     "estimates": {"init", "fraction", "structure", "allow_unproved"},
     "integrator": {"method", "rtol", "atol", "h0", "dt", "hmin", "hmax", "max_steps"},
-    "output": {"t_final", "dt", "chunk"},
+    "output": {"t_final", "dt", "chunk", "estimates_every", "buffer_mb"},
     "metrics": {"window"},
     "flight": {"rate_hz", "substeps"},
 }
@@ -112,12 +112,27 @@ class Scenario:
     t_final: float
     dt_out: float
     chunk: float
+    estimates_every: int = 1         # streamed runs: estimates stored every k-th sample
+    buffer_mb: float = 256.0         # streamed runs: memory for one chunk of samples, MB
     window: float = 10.0             # s, metrics window at the end of the run
     rate_hz: float = 1000.0          # flight loop (issue 22): control rate, Hz
     substeps: int = 4                # flight loop: RK4 steps of the plants per control period
     description: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
     unphysical: tuple[int, ...] = ()  # agents run with non-physical inertias (allow_unphysical)
+
+    def check_in_memory(self) -> None:
+        """SizeLimitError unless the run's samples fit in memory (``simulate`` keeps them all;
+        a streamed run, ``runtime.stream``, keeps one buffer of ``output.buffer_mb``)."""
+        sysi, n = self.system, self.system.n
+        state = 2 * n + sum(2 * n + (sysi.n_leader if a.leader else sysi.n_follower)
+                            for a in self.agents)
+        stored = self.n_samples * (state + 2 * n + 4 * n * len(self.agents))
+        if stored > MAX_STORED:
+            raise SizeLimitError(self.name, "output.dt", f"{stored:.3g} stored values (samples "
+                                 f"x state); at most {MAX_STORED:.3g} in memory (raise "
+                                 "output.dt, shorten t_final, or stream the run to disk: "
+                                 "elsync simulate --stream)")
 
     def agent(self, aid: int) -> Agent:
         """The agent with id ``aid``."""
@@ -320,12 +335,6 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     if k_samples > MAX_SAMPLES:
         raise SizeLimitError(sc, "output.dt", f"t_final / dt = {t_final / dt_out:.3g} samples; "
                              f"at most {MAX_SAMPLES} (raise output.dt)")
-    state = 2 * n + sum(2 * n + (sysi.n_leader if a.leader else sysi.n_follower)
-                        for a in agents)
-    stored = k_samples * (state + 2 * n + 4 * n * len(agents))
-    if stored > MAX_STORED:
-        raise SizeLimitError(sc, "output.dt", f"{stored:.3g} stored values (samples x state); "
-                             f"at most {MAX_STORED:.3g} (raise output.dt or shorten t_final)")
     hmin = F.positive(sc, "integrator.hmin", integ.get("hmin"), 1e-12)
     if hmin < t_final * 2.0 ** -52:  # t + h == t: such a step cannot advance the run
         raise ParameterError(sc, "integrator.hmin", f"{hmin!r} is below the resolution of t "
@@ -371,5 +380,8 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
                             MAX_CHUNK_STEPS),
         t_final=t_final, dt_out=dt_out,
         chunk=F.positive(sc, "output.chunk", out.get("chunk"), 1.0), window=window,
+        estimates_every=F.integer(sc, "output.estimates_every", out.get("estimates_every"), 1,
+                                  1, MAX_SAMPLES),
+        buffer_mb=F.positive(sc, "output.buffer_mb", out.get("buffer_mb"), 256.0),
         description=F.string(sc, "description", raw.get("description"), ""), raw=raw,
         unphysical=tuple(aid for aid, _ in unphysical))

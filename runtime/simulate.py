@@ -35,14 +35,30 @@ class Layout:
         return slice(self.off[k], self.off[k] + 2 * self.n + self.est_len[k])
 
 
+def tree_order(sc: Scenario) -> list[int]:
+    """Agent ids in tree order: each leader's subtree (the leader, then its successors in
+    ``sc.order``) together, the subtrees in the order of their leaders in ``sc.order``."""
+    root: dict[int, int] = {}
+    for aid in sc.order:
+        a = sc.agent(aid)
+        root[aid] = aid if a.leader else root[a.pred]
+    pos = {aid: i for i, aid in enumerate(sc.order)}
+    return sorted(sc.order, key=lambda aid: (pos[root[aid]], pos[aid]))
+
+
 def layout(sc: Scenario) -> Layout:
-    """State layout of a scenario (same in C, in the oracle and in the stored results)."""
+    """State layout of a scenario (the one home of the offsets: the C runtime receives them and
+    checks them; the oracle and the stored results read them). Node 0, then the agents' blocks
+    in tree order (:func:`tree_order`: the C runtime steps one subtree at a time, and its part
+    of the state is then contiguous); lists are indexed like ``sc.agents`` (by id)."""
     n = sc.system.n
-    off, lens, pos = [], [], 2 * n
-    for a in sc.agents:
-        off.append(pos)
-        lens.append(sc.system.n_leader if a.leader else sc.system.n_follower)
-        pos += 2 * n + lens[-1]
+    lens = [sc.system.n_leader if a.leader else sc.system.n_follower for a in sc.agents]
+    k_of = {a.id: k for k, a in enumerate(sc.agents)}
+    off, pos = [0] * len(sc.agents), 2 * n
+    for aid in tree_order(sc):
+        k = k_of[aid]
+        off[k] = pos
+        pos += 2 * n + lens[k]
     return Layout(n, [a.id for a in sc.agents], [a.pred for a in sc.agents],
                   [a.leader for a in sc.agents], off, lens, pos)
 
@@ -103,8 +119,10 @@ def config(sc: Scenario) -> dict:
         params[k] = a.params
     gains = gain_rows(sc)
     fixed = not integrators.adaptive(sc.method)
+    off = np.zeros(len(sc.agents) + 1, dtype=np.int32)
+    off[1:] = layout(sc).off
     return {"n_agents": len(sc.agents), "pred": pred,
-            "order": np.array([idx[a] for a in sc.order], dtype=np.int32),
+            "order": np.array([idx[a] for a in sc.order], dtype=np.int32), "off": off,
             "n_params": params.shape[1], "params": params, "n_gains": gains.shape[1],
             "gains": gains, "ref": ref_vector(sc), "inject": int(sc.inject),
             "integrator": integrators.code(sc.method), "rtol": sc.rtol, "atol": sc.atol,
@@ -178,7 +196,10 @@ def describe_integrator(sc: Scenario) -> str:
 def simulate(sc: Scenario, quiet: bool = True, progress: bool | None = None,
              checked: bool = False) -> Result:
     """Integrate ``sc`` from 0 to t_final in the C runtime; deterministic. ``checked``: take the
-    checked public API at every evaluation (off: the unchecked fast path, same bits)."""
+    checked public API at every evaluation (off: the unchecked fast path, same bits). Keeps
+    every sample in memory (SizeLimitError beyond that bound: ``runtime.stream`` writes a run
+    to disk in chunks instead)."""
+    sc.check_in_memory()
     lib = native.load(sc.system.name, sc.system.folder)
     lay = layout(sc)
     net = native.Network(lib, config(sc))

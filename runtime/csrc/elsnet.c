@@ -12,6 +12,10 @@
  *   y[0 .. 2n)            unhedged reference x_0 = (q_0, qd_0)
  *   y[off[a] ..)          agent a: q (n), qd (n), then the estimate struct as doubles
  *                         (<sys>_leader_t for a leader, <sys>_follower_t for a follower).
+ * The blocks are in tree order: each leader's subtree (the leader, then its successors in
+ * order[] order) contiguous, the subtrees in the order of their leaders in order[]. off[] comes
+ * with the configuration (runtime/simulate.layout is its one home); els_create refuses any
+ * other arrangement. The integrators step one subtree at a time (integrators.c).
  * Per agent, the gain row (els_config.gains, NG doubles) is the library's gains struct then its
  *   limits struct, member by member (layout.json "gains" then "limits", in order; all doubles).
  * Reference signal (ref, 1 + 4n doubles): mode (0: r = kp q_d, 1: r = q_d'' + kv q_d' + kp q_d),
@@ -114,7 +118,17 @@ typedef struct {
   int inject;
   double rtol, atol, h, hmin, hmax;
   long max_steps;
-  double *k, *ytmp, *ynew, *yerr; /* 7 stage vectors of D, scratch */
+  /* State and stage vectors (D each): ycur (the state the step starts from), ynew (its end),
+   * k1 = f(ycur), k7 = f(ynew) (FSAL); an accepted step swaps ycur/ynew and k1/k7. */
+  double *ycur, *ynew, *k1, *k7;
+  double *work;              /* the four above, one allocation */
+  double *scratch;           /* 6 x Lmax: the other stage vectors of one group */
+  /* Groups (integrators.c steps them one at a time, every stage of a group before the next:
+   * its part of the state stays in cache): group 0 is node 0, y[0, 2n); group g >= 1 the
+   * subtree of the g-th leader in order[], y[grp_lo[g], grp_hi[g]), its agents listed in
+   * grp_seq[grp_start[g] .. grp_start[g + 1]) in order[] order. Lmax: the longest group. */
+  int G, Lmax;
+  int *grp_start, *grp_seq, *grp_lo, *grp_hi;
   double *sig;               /* signals at the last evaluation */
   double *sig_acc;           /* signals at the last accepted point */
   double *inj;               /* injection sums, NQ per agent */
@@ -141,11 +155,16 @@ void els_destroy(void *vctx) {
   free(c->g);
   free(c->lim);
   free(c->p);
-  free(c->k);
+  free(c->work);
+  free(c->scratch);
   free(c->sig);
   free(c->sig_acc);
   free(c->inj);
   free(c->peaks);
+  free(c->grp_start);
+  free(c->grp_seq);
+  free(c->grp_lo);
+  free(c->grp_hi);
   free(c);
 }
 
@@ -153,6 +172,58 @@ void els_destroy(void *vctx) {
 static void unpack_gains(const double *v, gains_t *g, limits_t *lim) {
   memcpy(g, v, sizeof(gains_t));
   memcpy(lim, v + NG_GAINS, sizeof(limits_t));
+}
+
+/* The groups of els_ctx from pred[] and order[] (every predecessor before its successors, so
+ * each agent's root leader is known when it is reached), and D. Returns 0 when order[] is not
+ * such an order (an agent twice, or before its predecessor), when off[] is not the tree order
+ * of the blocks (els_ctx), or when out of memory. */
+static int make_groups(els_ctx *c) {
+  int N = c->N, g, pos, a, n = 0, at = 2 * NQ;
+  int *root = (int *)calloc((size_t)N + 1, sizeof(int)); /* agent -> its group */
+  c->G = 0;
+  if (root == 0) {
+    return 0;
+  }
+  for (pos = 0; pos < N; ++pos) {
+    a = c->order[pos];
+    if (root[a] != 0 || (c->pred[a] != 0 && root[c->pred[a]] == 0)) {
+      free(root); /* listed twice, or before its predecessor: not an order of the tree */
+      return 0;
+    }
+    root[a] = c->pred[a] == 0 ? ++c->G : root[c->pred[a]];
+  }
+  c->grp_start = (int *)calloc((size_t)c->G + 2, sizeof(int));
+  c->grp_seq = (int *)calloc((size_t)N + 1, sizeof(int));
+  c->grp_lo = (int *)calloc((size_t)c->G + 1, sizeof(int));
+  c->grp_hi = (int *)calloc((size_t)c->G + 1, sizeof(int));
+  if (!c->grp_start || !c->grp_seq || !c->grp_lo || !c->grp_hi) {
+    free(root);
+    return 0;
+  }
+  c->grp_lo[0] = 0; /* group 0: node 0 */
+  c->grp_hi[0] = 2 * NQ;
+  c->Lmax = 2 * NQ;
+  for (g = 1; g <= c->G; ++g) {
+    c->grp_start[g] = n;
+    c->grp_lo[g] = at;
+    for (pos = 0; pos < N; ++pos) {
+      a = c->order[pos];
+      if (root[a] != g) continue;
+      if (c->off[a] != at) {
+        free(root); /* not the tree order of the blocks */
+        return 0;
+      }
+      c->grp_seq[n++] = a;
+      at += 2 * NQ + (c->is_leader[a] ? NL : NF);
+    }
+    c->grp_hi[g] = at;
+    if (at - c->grp_lo[g] > c->Lmax) c->Lmax = at - c->grp_lo[g];
+  }
+  c->grp_start[c->G + 1] = n;
+  c->D = at;
+  free(root);
+  return 1;
 }
 
 /* Returns a context or NULL (a bad configuration: a null array, sizes that are not the
@@ -170,7 +241,8 @@ void *els_create(const els_config *cfg) {
   order = cfg->order;
   params = cfg->params;
   gains = cfg->gains;
-  if (N < 1 || pred == 0 || order == 0 || params == 0 || gains == 0 || cfg->ref == 0 ||
+  if (N < 1 || pred == 0 || order == 0 || cfg->off == 0 || params == 0 || gains == 0 ||
+      cfg->ref == 0 ||
       cfg->n_params != NP || cfg->n_gains != NG || cfg->integrator < 0 ||
       cfg->integrator >= els_integrator_count() || !(cfg->h0 > 0) || cfg->max_steps < 1 ||
       cfg->structure < 0 || cfg->structure >= MAC(_N_STRUCTURES)) {
@@ -197,7 +269,6 @@ void *els_create(const els_config *cfg) {
     els_destroy(c);
     return 0;
   }
-  D = 2 * NQ;
   for (a = 1; a <= N; ++a) {
     if (pred[a] < 0 || pred[a] > N || pred[a] == a || (!ELS_FOLLOWERS && pred[a] != 0)) {
       els_destroy(c);
@@ -205,8 +276,7 @@ void *els_create(const els_config *cfg) {
     }
     c->pred[a] = pred[a];
     c->is_leader[a] = pred[a] == 0;
-    c->off[a] = D;
-    D += 2 * NQ + (c->is_leader[a] ? NL : NF);
+    c->off[a] = cfg->off[a]; /* checked by make_groups */
     memcpy(&c->p[(size_t)a * NP], &params[(size_t)a * NP], NP * sizeof(real_t));
     unpack_gains(&gains[(size_t)a * NG], &c->g[a], &c->lim[a]);
   }
@@ -232,15 +302,21 @@ void *els_create(const els_config *cfg) {
       return 0;
     }
   }
-  c->D = D;
-  c->k = (double *)calloc(11 * (size_t)D, sizeof(double));
-  if (c->k == 0) {
+  if (!make_groups(c)) {
     els_destroy(c);
     return 0;
   }
-  c->ytmp = c->k + 7 * (size_t)D;
-  c->ynew = c->k + 8 * (size_t)D;
-  c->yerr = c->k + 9 * (size_t)D;
+  D = c->D;
+  c->work = (double *)calloc(4 * (size_t)D, sizeof(double));
+  c->scratch = (double *)calloc(6 * (size_t)c->Lmax, sizeof(double));
+  if (c->work == 0 || c->scratch == 0) {
+    els_destroy(c);
+    return 0;
+  }
+  c->ycur = c->work;
+  c->ynew = c->work + (size_t)D;
+  c->k1 = c->work + 2 * (size_t)D;
+  c->k7 = c->work + 3 * (size_t)D;
   memcpy(c->ref, cfg->ref, sizeof(c->ref));
   c->inject = cfg->inject;
   c->method = cfg->integrator;
@@ -316,16 +392,19 @@ static void load_state(const double *y, state_t *x) {
     return ELS_E_LIB;          \
   } while (0)
 
-/* 1 when v is NaN or +-Inf (its 11 exponent bits all set, IEEE 754 binary64): an integer test,
- * so a loop that ORs it over a vector is branch-free and vectorized (a floating-point sum cannot
- * be reordered without -ffast-math: it was a serial chain over the whole state, a fifth of the
- * run time). integrators.c fuses it into the loops that form each stage. */
+/* Bit 63 set when v is NaN or +-Inf (its 11 exponent bits all set, IEEE 754 binary64): the
+ * masked exponent plus one exponent unit carries into bit 63 exactly then. An integer test, so a
+ * loop that ORs it over a vector is branch-free and vectorized (three operations per entry; a
+ * floating-point sum cannot be reordered without -ffast-math: it was a serial chain over the
+ * whole state, a fifth of the run time). integrators.c fuses it into the loops that form each
+ * stage; test the OR with NONFINITE_ANY. */
 static uint64_t nonfinite_bit(double v) {
-  const uint64_t EXP = UINT64_C(0x7ff0000000000000);
+  const uint64_t EXP = UINT64_C(0x7ff0000000000000), UNIT = UINT64_C(0x0010000000000000);
   uint64_t u;
   memcpy(&u, &v, sizeof u);
-  return (uint64_t)((u & EXP) == EXP);
+  return (u & EXP) + UNIT;
 }
+#define NONFINITE_ANY(bits) (((bits) >> 63) != 0)
 
 /* 1 when every entry is finite. */
 static int finite_all(const double *p, int n) {
@@ -334,69 +413,77 @@ static int finite_all(const double *p, int n) {
   for (i = 0; i < n; ++i) {
     bad |= nonfinite_bit(p[i]);
   }
-  return bad == 0;
+  return !NONFINITE_ANY(bad);
 }
 
-/* dy = f(t, y); signals into c->sig. y_finite: the caller found every entry of y finite (the
- * integrators test it while they form the stage, no second pass over the state); with lib_ok
- * and a finite r, the unchecked kernels' preconditions hold. Returns ELS_OK or ELS_E_LIB. */
-static int rhs(els_ctx *c, double t, const double *y, double *dy, int y_finite) {
-  int pos, a, i, fast;
-  real_t r[NQ];
-  double qdes[NQ];
+/* Node 0, the reference model: its rates into dy[0 .. 2n) and q_d, r into the signals. */
+static void node0_rhs(els_ctx *c, const double *y, double *dy, const double *qdes,
+                      const real_t *r) {
+  int i;
   double *sig = c->sig;
   const gains_t *g0 = &c->g[c->order[0]];
-  c->n_rhs++;
-  reference(c, t, g0->k_p, g0->k_v, qdes, r);
   for (i = 0; i < NQ; ++i) {
     sig[i] = qdes[i];
     sig[NQ + i] = r[i];
     dy[i] = y[NQ + i];
     dy[NQ + i] = -g0->k_p * y[i] - g0->k_v * y[NQ + i] + r[i];
   }
+}
+
+/* The agents seq[0 .. m) (every predecessor before its successors; a follower's predecessor
+ * and children in the same list, as in a group or the whole order[]): their rates into dy, their
+ * signals into c->sig, at reference r. y and dy hold the state from index base on (agent a's
+ * block at y + off[a] - base: a group's stage vectors are its own, integrators.c). fast: the
+ * unchecked kernels' preconditions hold (y and r finite, lib_ok). Returns ELS_OK or ELS_E_LIB
+ * (err_* say which agent and call). */
+static int agents_rhs(els_ctx *c, const int *seq, int m, const real_t *r, const double *y,
+                      double *dy, int base, int fast) {
+  int pos, a, i;
+  double *sig = c->sig;
   if (c->inject) {
-    memset(c->inj, 0, ((size_t)c->N + 1) * NQ * sizeof(double));
+    for (pos = 0; pos < m; ++pos) {
+      memset(c->inj + (size_t)seq[pos] * NQ, 0, NQ * sizeof(double));
+    }
   }
-  fast = c->lib_ok && y_finite && finite_all(r, NQ);
-  for (pos = 0; pos < c->N; ++pos) {
+  for (pos = 0; pos < m; ++pos) {
     /* an agent's block starts with q then qd: the library's state_t, read in place */
     const state_t *x;
     output_t o;
     int st;
     double *sa;
-    a = c->order[pos];
+    a = seq[pos];
     sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
-    x = (const state_t *)(y + c->off[a]);
+    x = (const state_t *)(y + (c->off[a] - base));
     if (c->is_leader[a]) {
       leader_t est, rates;
       if (fast) {
         SYM(_leader_control_rates_unchecked)(x, r, &c->g[a], &c->lim[a], &c->lmask,
-                                             (const leader_t *)(y + c->off[a] + 2 * NQ), &o,
-                                             (leader_t *)(dy + c->off[a] + 2 * NQ));
+                                             (const leader_t *)(y + (c->off[a] - base) + 2 * NQ), &o,
+                                             (leader_t *)(dy + (c->off[a] - base) + 2 * NQ));
       } else {
-        memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
+        memcpy(&est, y + (c->off[a] - base) + 2 * NQ, sizeof est);
         st = SYM(_leader_control_rates)(x, r, &c->g[a], &c->lim[a], &c->lmask, &est, &o,
                                         &rates);
         if (st != 0) FAIL(1, st);
-        memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+        memcpy(dy + (c->off[a] - base) + 2 * NQ, &rates, sizeof rates);
       }
     } else {
 #if ELS_FOLLOWERS
       follower_t est, rates;
       int ip = c->pred[a];
-      const state_t *xi = (const state_t *)(y + c->off[ip]);
+      const state_t *xi = (const state_t *)(y + (c->off[ip] - base));
       /* the predecessor's applied torque, written by its evaluation (order[]: earlier) */
       const real_t *tau_i = sig + 2 * NQ + (size_t)(ip - 1) * NSIG_AGENT + 2 * NQ;
       if (fast) {
         SYM(_follower_control_rates_unchecked)(x, xi, tau_i, &c->g[a], &c->lim[a], &c->fmask,
-                                               (const follower_t *)(y + c->off[a] + 2 * NQ), &o,
-                                               (follower_t *)(dy + c->off[a] + 2 * NQ));
+                                               (const follower_t *)(y + (c->off[a] - base) + 2 * NQ), &o,
+                                               (follower_t *)(dy + (c->off[a] - base) + 2 * NQ));
       } else {
-        memcpy(&est, y + c->off[a] + 2 * NQ, sizeof est);
+        memcpy(&est, y + (c->off[a] - base) + 2 * NQ, sizeof est);
         st = SYM(_follower_control_rates)(x, xi, tau_i, &c->g[a], &c->lim[a], &c->fmask, &est,
                                           &o, &rates);
         if (st != 0) FAIL(3, st);
-        memcpy(dy + c->off[a] + 2 * NQ, &rates, sizeof rates);
+        memcpy(dy + (c->off[a] - base) + 2 * NQ, &rates, sizeof rates);
       }
       if (c->inject) {
         for (i = 0; i < NQ; ++i) {
@@ -413,12 +500,17 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy, int y_finite) 
       sa[2 * NQ + i] = o.tau[i];
     }
   }
-  for (a = 1; a <= c->N; ++a) {
-    const state_t *x = (const state_t *)(y + c->off[a]);
-    state_t *dx = (state_t *)(dy + c->off[a]); /* dq, dqd in place: the same layout */
+  for (pos = 0; pos < m; ++pos) {
+    const state_t *x;
+    state_t *dx; /* dq, dqd in place: the same layout */
     int st;
-    double *sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
-    real_t *u = sa + 3 * NQ;
+    double *sa;
+    real_t *u;
+    a = seq[pos];
+    x = (const state_t *)(y + (c->off[a] - base));
+    dx = (state_t *)(dy + (c->off[a] - base));
+    sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
+    u = sa + 3 * NQ;
     for (i = 0; i < NQ; ++i) {
       u[i] = sa[2 * NQ + i] + c->inj[(size_t)a * NQ + i]; /* inj stays 0 without injection */
     }
@@ -431,6 +523,21 @@ static int rhs(els_ctx *c, double t, const double *y, double *dy, int y_finite) 
   }
   return ELS_OK;
 }
+
+/* dy = f(t, y) of the whole network; signals into c->sig. y_finite: the caller found every
+ * entry of y finite; with lib_ok and a finite r, the unchecked kernels' preconditions hold.
+ * Returns ELS_OK or ELS_E_LIB. (integrators.c evaluates group by group, the same arithmetic.) */
+static int rhs(els_ctx *c, double t, const double *y, double *dy, int y_finite) {
+  real_t r[NQ];
+  double qdes[NQ];
+  const gains_t *g0 = &c->g[c->order[0]];
+  c->n_rhs++;
+  reference(c, t, g0->k_p, g0->k_v, qdes, r);
+  node0_rhs(c, y, dy, qdes, r);
+  return agents_rhs(c, c->order, c->N, r, y, dy, 0,
+                    c->lib_ok && y_finite && finite_all(r, NQ));
+}
+
 #undef FAIL
 
 /* Evaluate f(t, y) once: dy (D) and signals (els_signal_size) at (t, y). */
@@ -559,37 +666,41 @@ static void accept_point(els_ctx *c, double h) {
 int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double *y_out,
             double *sig_out) {
   els_ctx *c = (els_ctx *)vctx;
-  int D, S, k = 0, st;
+  int D, S, k = 0, st = ELS_OK;
   long steps = 0;
   if (c == 0 || y == 0 || t == 0 || t_s == 0 || y_out == 0 || sig_out == 0 || ns < 1) {
     return ELS_E_ARG;
   }
   D = c->D;
   S = els_signal_size(c);
+  memcpy(c->ycur, y, (size_t)D * sizeof(double)); /* the integrator's own copy (swapped) */
   if (!c->have_k1) {
-    st = rhs(c, *t, y, c->k, finite_all(y, D));
+    st = rhs(c, *t, c->ycur, c->k1, finite_all(c->ycur, D));
     if (st != ELS_OK) return st;
     accept_point(c, 0.0);
     c->have_k1 = 1;
   }
   while (k < ns) {
     double target = t_s[k];
-    double h = c->h, err;
+    double h = c->h, err, *swap;
     int clipped = 0;
     if (!(target > *t)) {
-      memcpy(y_out + (size_t)k * D, y, (size_t)D * sizeof(double));
+      memcpy(y_out + (size_t)k * D, c->ycur, (size_t)D * sizeof(double));
       memcpy(sig_out + (size_t)k * S, c->sig_acc, (size_t)S * sizeof(double));
       ++k;
       continue;
     }
-    if (++steps > c->max_steps) return ELS_E_MAXSTEPS;
+    if (++steps > c->max_steps) {
+      st = ELS_E_MAXSTEPS;
+      break;
+    }
     if (h > c->hmax) h = c->hmax;
     if (*t + h >= target || target - (*t + h) < 1e-12 * fabs(target)) {
       h = target - *t;
       clipped = 1;
     }
-    st = ELS_INTEGRATORS[c->method].step(c, *t, y, h, &err);
-    if (st != ELS_OK) return st;
+    st = ELS_INTEGRATORS[c->method].step(c, *t, c->ycur, h, &err);
+    if (st != ELS_OK) break;
     if (!ELS_INTEGRATORS[c->method].adaptive) {
       c->n_acc++;
     } else {
@@ -599,7 +710,10 @@ int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double 
         fac = isfinite(err) ? 0.9 * els_pow_m1_5(err) : 0.1;
         if (fac < 0.1) fac = 0.1;
         c->h = h * fac;
-        if (!(c->h > c->hmin) || c->h < 1e-14 * fabs(*t)) return ELS_E_STEP;
+        if (!(c->h > c->hmin) || c->h < 1e-14 * fabs(*t)) {
+          st = ELS_E_STEP;
+          break;
+        }
         continue;
       }
       c->n_acc++;
@@ -610,9 +724,12 @@ int els_run(void *vctx, double *y, double *t, int ns, const double *t_s, double 
       if (!clipped || h * fac > c->h) c->h = h * fac;
     }
     if (ELS_INTEGRATORS[c->method].accepted != 0) ELS_INTEGRATORS[c->method].accepted(c);
-    memcpy(y, c->ynew, (size_t)D * sizeof(double));
+    swap = c->ycur; /* the step's end becomes its start: no copy of the state */
+    c->ycur = c->ynew;
+    c->ynew = swap;
     *t = clipped ? target : *t + h;
     accept_point(c, h);
   }
-  return ELS_OK;
+  memcpy(y, c->ycur, (size_t)D * sizeof(double));
+  return st;
 }

@@ -1,0 +1,115 @@
+"""CPU per agent-evaluation against the network size, and a 10^4-agent run in bounded memory.
+
+    .venv/bin/python benchmarks/bench_scale.py [--agents 7 70 700 7000 10000] [--rounds 5]
+    .venv/bin/python benchmarks/bench_scale.py --full 10000 [--t-final 60]
+
+Part 1: for each size N, the paper network replicated (``runtime.synthetic.paper_like``)
+through the bare C loop (``runtime/csrc/bench_main.c``: one ``els_run``, no Python), over a
+horizon that makes each run about a second; the sizes run in interleaved rounds, each figure
+the fastest of its rounds, and every size is printed as ns per agent-evaluation (wall /
+(network evaluations x N)) and as a ratio to the smallest size measured in the same rounds
+(goal at 10^4 agents: <= 1.2). Part 2 (``--full N``): ``runtime.stream`` of N agents
+over ``--t-final`` seconds in a child process: wall and CPU time, the child's peak resident
+memory, the store's size on disk. Load average and commit are printed with the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks.bench_peer import context  # noqa: E402
+
+GOAL = 1.2
+EVALS_PER_RUN = 3e7  # agent-evaluations per timed run (~1-4 s)
+
+
+def horizon(n: int) -> float:
+    """Simulated seconds for about EVALS_PER_RUN agent-evaluations (~6 000 evaluations/s)."""
+    return float(min(60.0, max(0.02, round(EVALS_PER_RUN / (6000.0 * n), 2))))
+
+
+def dumps(sizes: list[int], folder: Path) -> dict[int, tuple[Path, Path, int]]:
+    """Per size: (executable, network dump, network evaluations of the run)."""
+    from elsync.runtime import native
+    from elsync.runtime.build import bench_executable
+    from elsync.runtime.simulate import config, initial_state, simulate
+    from elsync.runtime.synthetic import paper_like
+
+    out = {}
+    for n in sizes:
+        sc = paper_like(n, t_final=horizon(n))
+        evals = simulate(sc).stats["rhs"]  # the runtime's count for the same run
+        K = int(round(sc.t_final / sc.dt_out)) + 1
+        dump = folder / f"net{n}.bin"
+        with dump.open("wb") as f:
+            native.write_dump({**config(sc), "max_steps": 100_000_000},
+                              [np.arange(K) * sc.dt_out, initial_state(sc)], f)
+        out[n] = (bench_executable(sc.system.name), dump, evals)
+    return out
+
+
+def part1(sizes: list[int], rounds: int) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        runs = dumps(sizes, Path(d))
+        best = {n: float("inf") for n in sizes}
+        for _ in range(rounds):
+            for n, (exe, dump, _) in runs.items():
+                out = subprocess.run([str(exe), str(dump)], capture_output=True, text=True,
+                                     check=True).stdout.split()
+                best[n] = min(best[n], float(out[0]))
+    base = sizes[0]
+    ns = {n: 1e9 * best[n] / (runs[n][2] * n) for n in sizes}
+    print(f"bare C loop, fastest of {rounds} interleaved rounds:")
+    for n in sizes:
+        goal = f"   (goal <= {GOAL:g} at 10^4)" if n >= 10_000 else ""
+        print(f"  N = {n:6d}: {horizon(n):5.2f} s simulated, {runs[n][2]:7d} evaluations, "
+              f"{ns[n]:6.0f} ns per agent-evaluation, {ns[n] / ns[base]:5.2f}x N = {base}{goal}")
+
+
+def part2(n: int, t_final: float) -> None:
+    """Stream N agents over t_final seconds in a child process; wall, CPU, peak RSS, disk."""
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "run"
+        code = ("import sys; from elsync.runtime.synthetic import paper_like; "
+                "from elsync.runtime.stream import stream; "
+                f"stream(paper_like({n}, t_final={t_final}), sys.argv[1], progress=True)")
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code, str(out)], check=True)
+        wall = time.perf_counter() - t0
+        ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+        size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+    print(f"N = {n}, {t_final:g} s streamed: {wall:.1f} s wall, {ru.ru_utime + ru.ru_stime:.1f} s "
+          f"CPU, peak RSS {ru.ru_maxrss / 1024:.0f} MB, store {size / 2**20:.0f} MB on disk")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--agents", type=int, nargs="*", default=[7, 70, 700, 7000, 10000])
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--full", type=int, default=0, metavar="N",
+                    help="stream N agents over --t-final seconds instead (peak memory)")
+    ap.add_argument("--t-final", type=float, default=60.0)
+    args = ap.parse_args(argv)
+    print(context())
+    if args.full:
+        part2(args.full, args.t_final)
+    else:
+        part1(sorted(args.agents), args.rounds)
+    print(context())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
