@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -25,6 +26,9 @@ from elsync.runtime.oracle import simulate_oracle
 from elsync.runtime.scenario import Scenario, load
 from elsync.runtime.simulate import config, initial_state, simulate
 from elsync.runtime.synthetic import paper_like
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.bench_peer import context  # noqa: E402
 
 
 def best(fn, repeat: int) -> tuple[float, object]:
@@ -71,6 +75,7 @@ def main() -> None:
     ap.add_argument("--agents", type=int, nargs="*", default=[7, 70, 700],
                     help="network sizes of part 2")
     args = ap.parse_args()
+    print(context())
     sc = load("paper_mu1")
     simulate(sc)  # build + warm-up
     w_rt, res = best(lambda: simulate(sc), args.repeat)
@@ -104,6 +109,7 @@ def main() -> None:
         goal = "   (goal <= 40 s)" if n == 700 else ""
         print(f"{n:4d} agents x 60 s, runtime:               {w:8.3f} s   "
               f"{r.stats['accepted']} steps{extra}{goal}")
+    print(context())
 
 
 if __name__ == "__main__":

@@ -42,8 +42,8 @@ import numpy as np
 from . import native, publish
 from .errors import OutputError
 from .scenario import Scenario
-from .simulate import initial_state, layout
 from .simulate import config as net_config
+from .simulate import initial_state, layout
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -88,8 +88,7 @@ def _block(ix: _Indices, t: np.ndarray, Y: np.ndarray, S: np.ndarray) -> dict[st
     return data
 
 
-def _skeleton(store: Path, sc: Scenario, ix: _Indices, t_s: np.ndarray, per: int,
-              state: int) -> None:
+def _skeleton(store: Path, sc: Scenario, t_s: np.ndarray, per: int, state: int) -> None:
     """Every array of the store at its full size (metadata only: xarray with lazy zeros), so
     that each block is one chunk-aligned slice write."""
     import dask.array as da
@@ -129,10 +128,11 @@ def _write(store: Path, sc: Scenario, progress: bool) -> dict[str, Any]:
     S = np.empty((per, net.signal_size))
     ix = _Indices(sc)
     every = sc.estimates_every
-    _skeleton(store, sc, ix, t_s, per, net.state_size)
-    root = zarr.open_group(store, mode="r+", zarr_format=2)
-    arrays = {v: root[v] for v in ("q", "qd", *SIGNALS, "q_ref", "qd_ref", "q_d", "r")}
-    est = root["estimates"]["y"]
+    _skeleton(store, sc, t_s, per, net.state_size)
+    root: Any = zarr.open_group(store, mode="r+", zarr_format=2)
+    names = ("q", "qd", *SIGNALS, "q_ref", "qd_ref", "q_d", "r")
+    arrays: dict[str, Any] = {v: root[v] for v in names}
+    est: Any = root["estimates"]["y"]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -170,7 +170,7 @@ def _write(store: Path, sc: Scenario, progress: bool) -> dict[str, Any]:
     summary = {"scenario": sc.name, "system": sc.system.name, "structure": sc.structure,
                "samples": K, "dt": sc.dt_out, "estimates_every": every,
                "block_samples": per, "wall_s": wall, "stats": stats,
-               "agents": {str(a): dict(zip(PEAKS, map(float, peaks[i])))
+               "agents": {str(a): dict(zip(PEAKS, map(float, peaks[i]), strict=True))
                           for i, a in enumerate(lay.ids)}}
     root["peaks"][:] = peaks
     root.attrs.update({k: v for k, v in summary.items() if k != "agents"})

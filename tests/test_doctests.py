@@ -10,7 +10,8 @@ import pytest
 
 MODULES = ["elsync", "elsync.derive.checks", "elsync.derive.codegen.reference",
            "elsync.derive.codegen.golden", "elsync.derive.treecheck",
-           "elsync.runtime.integrators", "elsync.runtime.api", "elsync.runtime.flight"]
+           "elsync.runtime.integrators", "elsync.runtime.api", "elsync.runtime.flight",
+           "elsync.runtime.stream"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -195,7 +195,8 @@ def test_c_runtime_refuses_a_follower_on_a_leaders_only_library(arm2_lib) -> Non
     gains = np.tile([50.0, 10.0, 10.0, 10.0, *[1.0] * n, *[20.0] * n, *[2.0] * n, 1.0, 0.01],
                     (3, 1))
     ref = np.zeros(1 + 4 * n)
-    args = dict(n_agents=2, order=np.array([1, 2]), n_params=npar, params=params,
+    off = np.array([0, 2 * n, 4 * n + info.n_leader])  # tree order: node 0, agent 1, agent 2
+    args = dict(n_agents=2, order=np.array([1, 2]), off=off, n_params=npar, params=params,
                 n_gains=gains.shape[1], gains=gains, ref=ref, inject=1, integrator=0, rtol=1e-6,
                 atol=1e-9, h0=1e-5, hmin=1e-12, hmax=1.0, max_steps=1000, structure=0)
     native.Network(lib, {**args, "pred": np.array([0, 0, 0])}).close()  # 2 leaders
