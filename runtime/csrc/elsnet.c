@@ -124,9 +124,9 @@ typedef struct {
   double *work;              /* the four above, one allocation */
   double *scratch;           /* 6 x Lmax: the other stage vectors of one group */
   /* Groups (integrators.c steps them one at a time, every stage of a group before the next:
-   * its part of the state stays in cache): group 0 is node 0, y[0, 2n); group g >= 1 the
-   * subtree of the g-th leader in order[], y[grp_lo[g], grp_hi[g]), its agents listed in
-   * grp_seq[grp_start[g] .. grp_start[g + 1]) in order[] order. Lmax: the longest group. */
+   * its part of the state stays in cache): consecutive leaders' subtrees, group g covering
+   * y[grp_lo[g], grp_hi[g]) (group 0 from node 0 on), its agents listed in
+   * grp_seq[grp_start[g] .. grp_start[g + 1]) in tree order (make_groups). Lmax: the longest. */
   int G, Lmax;
   int *grp_start, *grp_seq, *grp_lo, *grp_hi;
   double *sig;               /* signals at the last evaluation */
@@ -174,14 +174,21 @@ static void unpack_gains(const double *v, gains_t *g, limits_t *lim) {
   memcpy(lim, v + NG_GAINS, sizeof(limits_t));
 }
 
+/* Entries of y below which consecutive subtrees share a group: a group's ~10 live stage
+ * vectors (8 bytes an entry) then stay within a core's L2 cache, and a small network is one
+ * group (one pass per stage over its whole state, as without groups). */
+#define ELS_GROUP_MIN 4096
+
 /* The groups of els_ctx from pred[] and order[] (every predecessor before its successors, so
- * each agent's root leader is known when it is reached), and D. Returns 0 when order[] is not
- * such an order (an agent twice, or before its predecessor), when off[] is not the tree order
- * of the blocks (els_ctx), or when out of memory. */
+ * each agent's root leader is known when it is reached), and D. Subtrees (each leader's, in the
+ * order of their leaders in order[]) are taken in turn into the current group until it reaches
+ * ELS_GROUP_MIN entries; group 0 starts with node 0. Returns 0 when order[] is not such an
+ * order (an agent twice, or before its predecessor), when off[] is not the tree order of the
+ * blocks (els_ctx), or when out of memory. */
 static int make_groups(els_ctx *c) {
-  int N = c->N, g, pos, a, n = 0, at = 2 * NQ;
-  int *root = (int *)calloc((size_t)N + 1, sizeof(int)); /* agent -> its group */
-  c->G = 0;
+  int N = c->N, s, S = 0, pos, a, n = 0, at = 2 * NQ, g = 0;
+  int *root = (int *)calloc((size_t)N + 1, sizeof(int)); /* agent -> its subtree 1..S */
+  int *first = 0, *seq = 0;
   if (root == 0) {
     return 0;
   }
@@ -191,38 +198,60 @@ static int make_groups(els_ctx *c) {
       free(root); /* listed twice, or before its predecessor: not an order of the tree */
       return 0;
     }
-    root[a] = c->pred[a] == 0 ? ++c->G : root[c->pred[a]];
+    root[a] = c->pred[a] == 0 ? ++S : root[c->pred[a]];
   }
-  c->grp_start = (int *)calloc((size_t)c->G + 2, sizeof(int));
+  /* the agents by subtree, each in order[] order (a counting sort) */
+  first = (int *)calloc((size_t)S + 2, sizeof(int));
+  seq = (int *)calloc((size_t)N + 1, sizeof(int));
+  c->grp_start = (int *)calloc((size_t)S + 2, sizeof(int));
   c->grp_seq = (int *)calloc((size_t)N + 1, sizeof(int));
-  c->grp_lo = (int *)calloc((size_t)c->G + 1, sizeof(int));
-  c->grp_hi = (int *)calloc((size_t)c->G + 1, sizeof(int));
-  if (!c->grp_start || !c->grp_seq || !c->grp_lo || !c->grp_hi) {
+  c->grp_lo = (int *)calloc((size_t)S + 1, sizeof(int));
+  c->grp_hi = (int *)calloc((size_t)S + 1, sizeof(int));
+  if (!first || !seq || !c->grp_start || !c->grp_seq || !c->grp_lo || !c->grp_hi) {
     free(root);
+    free(first);
+    free(seq);
     return 0;
   }
-  c->grp_lo[0] = 0; /* group 0: node 0 */
-  c->grp_hi[0] = 2 * NQ;
-  c->Lmax = 2 * NQ;
-  for (g = 1; g <= c->G; ++g) {
-    c->grp_start[g] = n;
-    c->grp_lo[g] = at;
-    for (pos = 0; pos < N; ++pos) {
-      a = c->order[pos];
-      if (root[a] != g) continue;
+  for (a = 1; a <= N; ++a) first[root[a] + 1]++;
+  for (s = 1; s <= S + 1; ++s) first[s] += first[s - 1];
+  for (pos = 0; pos < N; ++pos) {
+    a = c->order[pos];
+    seq[first[root[a]]++] = a; /* first[s] ends at the start of subtree s + 1 */
+  }
+  c->grp_lo[0] = 0;
+  c->grp_start[0] = 0;
+  for (s = 1, pos = 0; s <= S; ++s) {
+    for (; pos < first[s]; ++pos) { /* subtree s: seq[first[s - 1] .. first[s]) */
+      a = seq[pos];
       if (c->off[a] != at) {
         free(root); /* not the tree order of the blocks */
+        free(first);
+        free(seq);
         return 0;
       }
       c->grp_seq[n++] = a;
       at += 2 * NQ + (c->is_leader[a] ? NL : NF);
     }
-    c->grp_hi[g] = at;
-    if (at - c->grp_lo[g] > c->Lmax) c->Lmax = at - c->grp_lo[g];
+    if (at - c->grp_lo[g] >= ELS_GROUP_MIN || s == S) { /* close group g */
+      c->grp_hi[g] = at;
+      c->grp_start[++g] = n;
+      c->grp_lo[g] = at;
+    }
   }
-  c->grp_start[c->G + 1] = n;
+  if (S == 0) { /* no agent: node 0 alone (els_create refuses N < 1; kept total) */
+    c->grp_hi[0] = at;
+    c->grp_start[++g] = n;
+  }
+  c->G = g - 1; /* groups 0 .. G */
+  c->Lmax = 0;
+  for (g = 0; g <= c->G; ++g) {
+    if (c->grp_hi[g] - c->grp_lo[g] > c->Lmax) c->Lmax = c->grp_hi[g] - c->grp_lo[g];
+  }
   c->D = at;
   free(root);
+  free(first);
+  free(seq);
   return 1;
 }
 

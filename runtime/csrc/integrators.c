@@ -38,8 +38,8 @@ static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -
 static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
                     E5 = -17253.0 / 339200, E6 = 22.0 / 525, E7 = -1.0 / 40;
 
-/* Both integrators step the network group by group (els_ctx: node 0, then each leader's
- * subtree, a contiguous range of y): every stage of a group before the next group, with the
+/* Both integrators step the network group by group (els_ctx: consecutive leaders' subtrees, a
+ * contiguous range of y; a small network is one group): every stage of a group before the next group, with the
  * group's intermediate stage vectors in a small scratch of its own (c->scratch), so that per
  * step the state streams through memory once (y and k1 read, ynew and k7 written) instead of
  * once per stage (groups do not depend on each other within a step: a leader reads the
@@ -171,12 +171,11 @@ static void stage_refs(els_ctx *c, int ns, const double *ts, double (*qdes)[NQ],
 }
 
 /* Group g's rates at its stage input yv into kout; both hold the group's range only (index
- * grp_lo[g] at [0]). Node 0 for g = 0. */
+ * grp_lo[g] at [0]). Group 0 begins with node 0. */
 static int group_rhs(els_ctx *c, int g, const double *yv, double *kout, const double *qdes,
                      const real_t *r, int fast) {
   if (g == 0) {
     node0_rhs(c, yv, kout, qdes, r);
-    return ELS_OK;
   }
   return agents_rhs(c, c->grp_seq + c->grp_start[g], c->grp_start[g + 1] - c->grp_start[g], r,
                     yv, kout, c->grp_lo[g], fast);
