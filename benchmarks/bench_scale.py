@@ -78,19 +78,20 @@ def part1(sizes: list[int], rounds: int) -> None:
               f"{ns[n]:6.0f} ns per agent-evaluation, {ns[n] / ns[base]:5.2f}x N = {base}{goal}")
 
 
-def part2(n: int, t_final: float) -> None:
+def part2(n: int, t_final: float, output: dict) -> None:
     """Stream N agents over t_final seconds in a child process; wall, CPU, peak RSS, disk."""
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "run"
         code = ("import sys; from elsync.runtime.synthetic import paper_like; "
                 "from elsync.runtime.stream import stream; "
-                f"stream(paper_like({n}, t_final={t_final}), sys.argv[1], progress=True)")
+                f"stream(paper_like({n}, t_final={t_final}, output={output!r}), sys.argv[1], "
+                "progress=True)")
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", code, str(out)], check=True)
         wall = time.perf_counter() - t0
         ru = resource.getrusage(resource.RUSAGE_CHILDREN)
         size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-    print(f"N = {n}, {t_final:g} s streamed: {wall:.1f} s wall, {ru.ru_utime + ru.ru_stime:.1f} s "
+    print(f"N = {n}, {t_final:g} s streamed ({output}): {wall:.1f} s wall, {ru.ru_utime + ru.ru_stime:.1f} s "
           f"CPU, peak RSS {ru.ru_maxrss / 1024:.0f} MB, store {size / 2**20:.0f} MB on disk")
 
 
@@ -101,10 +102,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--full", type=int, default=0, metavar="N",
                     help="stream N agents over --t-final seconds instead (peak memory)")
     ap.add_argument("--t-final", type=float, default=60.0)
+    ap.add_argument("--dt", type=float, default=0.05, help="--full: output step (s)")
+    ap.add_argument("--estimates-every", type=int, default=20,
+                    help="--full: the whole state every k-th sample")
     args = ap.parse_args(argv)
     print(context())
     if args.full:
-        part2(args.full, args.t_final)
+        part2(args.full, args.t_final, {"dt": args.dt, "estimates_every": args.estimates_every})
     else:
         part1(sorted(args.agents), args.rounds)
     print(context())

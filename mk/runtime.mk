@@ -23,6 +23,9 @@ bench-peer: $(STAMP)  ## elsync vs a numba peer and the SciPy implementation of 
 bench-instr: $(STAMP)  ## x86-64 instructions of a paper run against its generated kernels (callgrind), rejected steps
 	$(PY) benchmarks/bench_instr.py
 
+bench-scale: $(STAMP)  ## ns per agent-evaluation at 7, 70, 700, 7000, 10^4 agents as ratios to 7 (bare C loop, interleaved)
+	$(PY) benchmarks/bench_scale.py
+
 fuzz: $(STAMP)  ## property-based fuzz of the scenario loader, FUZZ_EXAMPLES inputs (default 20000)
 	ELSYNC_FUZZ_EXAMPLES=$(call qv,FUZZ_EXAMPLES) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py
 

@@ -10,7 +10,7 @@ from .scenario import SCENARIOS, Scenario, from_dict
 
 
 def paper_like(n_agents: int, depth_chain: bool = False, base: str = "paper_mu1",
-               t_final: float | None = None) -> Scenario:
+               t_final: float | None = None, output: dict[str, Any] | None = None) -> Scenario:
     """A tree of ``n_agents`` agents reusing Table 1's inertias and initial conditions cyclically.
 
     Default: blocks of the paper's shape (a leader with one follower) plus, with
@@ -45,4 +45,5 @@ def paper_like(n_agents: int, depth_chain: bool = False, base: str = "paper_mu1"
     raw["agents"], raw["edges"] = agents, edges
     if t_final is not None:
         raw["output"]["t_final"] = t_final
+    raw["output"].update(output or {})  # e.g. dt, estimates_every of a streamed run
     return from_dict(raw, f"{base}_x{n_agents}")
