@@ -91,8 +91,9 @@ def part2(n: int, t_final: float, output: dict) -> None:
         wall = time.perf_counter() - t0
         ru = resource.getrusage(resource.RUSAGE_CHILDREN)
         size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-    print(f"N = {n}, {t_final:g} s streamed ({output}): {wall:.1f} s wall, {ru.ru_utime + ru.ru_stime:.1f} s "
-          f"CPU, peak RSS {ru.ru_maxrss / 1024:.0f} MB, store {size / 2**20:.0f} MB on disk")
+    cpu = ru.ru_utime + ru.ru_stime
+    print(f"N = {n}, {t_final:g} s streamed ({output}): {wall:.1f} s wall, {cpu:.1f} s CPU, "
+          f"peak RSS {ru.ru_maxrss / 1024:.0f} MB, store {size / 2**20:.0f} MB on disk")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(context())
     if args.full:
-        part2(args.full, args.t_final, {"dt": args.dt, "estimates_every": args.estimates_every})
+        part2(args.full, args.t_final,
+              {"dt": args.dt, "estimates_every": args.estimates_every})
     else:
         part1(sorted(args.agents), args.rounds)
     print(context())

@@ -159,12 +159,19 @@ static uint64_t rk_new(double *restrict yn, const double *restrict y, const doub
   return bad;
 }
 
-/* Reference signal at the stage times ts[s]; rfin[s]: r finite there. */
+/* Reference signal at the stage times ts[s] (a time equal to the previous one, as DOPRI5's
+ * last two and RK4's pairs are, reuses its values); rfin[s]: r finite there. */
 static void stage_refs(els_ctx *c, int ns, const double *ts, double (*qdes)[NQ],
                        real_t (*r)[NQ], int *rfin) {
   const gains_t *g0 = &c->g[c->order[0]];
   int s;
   for (s = 0; s < ns; ++s) {
+    if (s > 0 && ts[s] == ts[s - 1]) {
+      memcpy(qdes[s], qdes[s - 1], sizeof qdes[s]);
+      memcpy(r[s], r[s - 1], sizeof r[s]);
+      rfin[s] = rfin[s - 1];
+      continue;
+    }
     reference(c, ts[s], g0->k_p, g0->k_v, qdes[s], r[s]);
     rfin[s] = finite_all(r[s], NQ);
   }
