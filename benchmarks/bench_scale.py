@@ -10,7 +10,8 @@ the fastest of its rounds, and every size is printed as ns per agent-evaluation 
 (network evaluations x N)) and as a ratio to the smallest size measured in the same rounds
 (goal at 10^4 agents: <= 1.2). Part 2 (``--full N``): ``runtime.stream`` of N agents
 over ``--t-final`` seconds in a child process: wall and CPU time, the child's peak resident
-memory, the store's size on disk. Load average and commit are printed with the figures.
+memory, the store's size on disk. Load average and commit are printed with the figures;
+``--plot PNG`` draws part 1 (``make bench-scale`` writes out/bench/scale.png).
 """
 
 from __future__ import annotations
@@ -60,7 +61,30 @@ def dumps(sizes: list[int], folder: Path) -> dict[int, tuple[Path, Path, int]]:
     return out
 
 
-def part1(sizes: list[int], rounds: int) -> None:
+def plot(ns: dict[int, float], path: Path) -> None:
+    """ns per agent-evaluation against N (log scale), with the goal band (<= 1.2x of the
+    smallest N) shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sizes = sorted(ns)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.axhspan(0, GOAL * ns[sizes[0]], color="0.92", label=f"<= {GOAL:g}x of N = {sizes[0]}")
+    ax.plot(sizes, [ns[n] for n in sizes], "o-", color="C0", label="elsync, bare C loop")
+    ax.set_xscale("log")
+    ax.set_xlabel("agents N")
+    ax.set_ylabel("ns per agent-evaluation")
+    ax.set_ylim(0, 1.5 * max(ns.values()))
+    ax.legend(loc="upper left", frameon=False)
+    ax.set_title(context(), fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def part1(sizes: list[int], rounds: int, figure: Path | None = None) -> None:
     with tempfile.TemporaryDirectory() as d:
         runs = dumps(sizes, Path(d))
         best = {n: float("inf") for n in sizes}
@@ -76,6 +100,9 @@ def part1(sizes: list[int], rounds: int) -> None:
         goal = f"   (goal <= {GOAL:g} at 10^4)" if n >= 10_000 else ""
         print(f"  N = {n:6d}: {horizon(n):5.2f} s simulated, {runs[n][2]:7d} evaluations, "
               f"{ns[n]:6.0f} ns per agent-evaluation, {ns[n] / ns[base]:5.2f}x N = {base}{goal}")
+    if figure is not None:
+        plot(ns, figure)
+        print(f"figure: {figure}")
 
 
 def part2(n: int, t_final: float, output: dict) -> None:
@@ -102,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--full", type=int, default=0, metavar="N",
                     help="stream N agents over --t-final seconds instead (peak memory)")
+    ap.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                    help="also draw ns per agent-evaluation against N into PNG")
     ap.add_argument("--t-final", type=float, default=60.0)
     ap.add_argument("--dt", type=float, default=0.05, help="--full: output step (s)")
     ap.add_argument("--estimates-every", type=int, default=20,
@@ -112,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         part2(args.full, args.t_final,
               {"dt": args.dt, "estimates_every": args.estimates_every})
     else:
-        part1(sorted(args.agents), args.rounds)
+        part1(sorted(args.agents), args.rounds, args.plot)
     print(context())
     return 0
 

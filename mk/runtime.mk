@@ -24,7 +24,8 @@ bench-instr: $(STAMP)  ## x86-64 instructions of a paper run against its generat
 	$(PY) benchmarks/bench_instr.py
 
 bench-scale: $(STAMP)  ## ns per agent-evaluation at 7, 70, 700, 7000, 10^4 agents as ratios to 7 (bare C loop, interleaved)
-	$(PY) benchmarks/bench_scale.py
+	@mkdir -p out/bench
+	$(PY) benchmarks/bench_scale.py --plot out/bench/scale.png
 
 fuzz: $(STAMP)  ## property-based fuzz of the scenario loader, FUZZ_EXAMPLES inputs (default 20000)
 	ELSYNC_FUZZ_EXAMPLES=$(call qv,FUZZ_EXAMPLES) $(PY) -m pytest -q --hypothesis-show-statistics tests/test_runtime_fuzz.py
