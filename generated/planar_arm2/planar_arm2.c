@@ -637,6 +637,7 @@ static void planar_arm2_leader_control_rates_unchecked(const planar_arm2_state_t
 static int planar_arm2_plant_unchecked(const planar_arm2_state_t *x, const planar_arm2_real tau[PLANAR_ARM2_NQ],
     const planar_arm2_real p[PLANAR_ARM2_NP], planar_arm2_state_t *d) {
   planar_arm2_real piv[PLANAR_ARM2_NQ];
+  set_zero(piv, PLANAR_ARM2_NQ); /* as the checked plant: defined even if a kernel left it */
   {
     const planar_arm2_real *arg[planar_arm2_kernel_plant_SZ_ARG] = {0};
     planar_arm2_real *res[planar_arm2_kernel_plant_SZ_RES] = {0};

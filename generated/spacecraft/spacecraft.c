@@ -952,6 +952,7 @@ static void spacecraft_follower_control_rates_unchecked(const spacecraft_state_t
 static int spacecraft_plant_unchecked(const spacecraft_state_t *x, const spacecraft_real tau[SPACECRAFT_NQ],
     const spacecraft_real p[SPACECRAFT_NP], spacecraft_state_t *d) {
   spacecraft_real piv[SPACECRAFT_NQ];
+  set_zero(piv, SPACECRAFT_NQ); /* as the checked plant: defined even if a kernel left it */
   {
     const spacecraft_real *arg[spacecraft_kernel_plant_SZ_ARG] = {0};
     spacecraft_real *res[spacecraft_kernel_plant_SZ_RES] = {0};

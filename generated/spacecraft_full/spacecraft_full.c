@@ -958,6 +958,7 @@ static void spacecraft_full_follower_control_rates_unchecked(const spacecraft_fu
 static int spacecraft_full_plant_unchecked(const spacecraft_full_state_t *x, const spacecraft_full_real tau[SPACECRAFT_FULL_NQ],
     const spacecraft_full_real p[SPACECRAFT_FULL_NP], spacecraft_full_state_t *d) {
   spacecraft_full_real piv[SPACECRAFT_FULL_NQ];
+  set_zero(piv, SPACECRAFT_FULL_NQ); /* as the checked plant: defined even if a kernel left it */
   {
     const spacecraft_full_real *arg[spacecraft_full_kernel_plant_SZ_ARG] = {0};
     spacecraft_full_real *res[spacecraft_full_kernel_plant_SZ_RES] = {0};
