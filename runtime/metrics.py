@@ -6,16 +6,17 @@ import numpy as np
 
 from . import native
 from .publish import TOOL
+from .scenario import Scenario
 from .simulate import Layout, Result
 
 
-def _columns(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
+def _columns(lay: Layout, sc: Scenario, k: int) -> tuple[np.ndarray, np.ndarray]:
     """State columns (2n,) of agent index k's (q, qd) and of what it synchronizes to: its own
     hedged reference copy x_m for a leader, its predecessor's (q, qd) for a follower."""
-    lay, n = res.layout, res.layout.n
+    n = lay.n
     own = np.arange(lay.off[k], lay.off[k] + 2 * n)
     if lay.leader[k]:
-        sl = res.scenario.system.offsets(True)
+        sl = sc.system.offsets(True)
         base = lay.off[k] + 2 * n
         target = np.concatenate([np.arange(base + sl["qm"].start, base + sl["qm"].stop),
                                  np.arange(base + sl["qdm"].start, base + sl["qdm"].stop)])
@@ -25,7 +26,7 @@ def _columns(res: Result, k: int) -> tuple[np.ndarray, np.ndarray]:
     return own, target
 
 
-def _norms(y: np.ndarray, own: np.ndarray, target: np.ndarray, n: int) -> np.ndarray:
+def norms(y: np.ndarray, own: np.ndarray, target: np.ndarray, n: int) -> np.ndarray:
     """Euclidean norm over the last axis pair (q part, then qd part, each summed in order)."""
     d = (y[:, own] - y[:, target]).reshape(len(y), -1, 2, n)
     s = (d ** 2).sum(axis=3)
@@ -51,8 +52,14 @@ def _cut(K: int) -> int:
 
 def _error_columns(res: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State columns (own, target, ref), each (N * 2n,), of every agent's error norms."""
-    n = res.layout.n
-    cols = [_columns(res, k) for k in range(len(res.layout.ids))]
+    return error_columns(res.layout, res.scenario)
+
+
+def error_columns(lay: Layout, sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """State columns (own, target, ref), each (N * 2n,), of every agent's error norms: with
+    :func:`norms` of y (K, D) they give the (K, N) synchronization and to-reference errors."""
+    n = lay.n
+    cols = [_columns(lay, sc, k) for k in range(len(lay.ids))]
     own = np.concatenate([c[0] for c in cols])
     target = np.concatenate([c[1] for c in cols])
     return own, target, np.tile(np.arange(2 * n), len(cols))
@@ -106,7 +113,7 @@ def all_errors(res: Result, which: list[int] | None = None) -> list[tuple[np.nda
     _, _, used, sub = scan(res)
     own, target, ref = (np.searchsorted(used, c).reshape(N, 2 * n)[ks].ravel()
                         for c in _error_columns(res))
-    both = _norms(sub, np.concatenate([own, own]), np.concatenate([target, ref]), n)
+    both = norms(sub, np.concatenate([own, own]), np.concatenate([target, ref]), n)
     sync, to_ref = both[:, :len(ks)], both[:, len(ks):]
     return [(sync[:, i], to_ref[:, i]) for i in range(len(ks))]
 

@@ -11,7 +11,8 @@ estimates_every`` keeps the full state (estimates included) only every k-th samp
 
 The store: root group with coordinates ``time``, ``agent``, ``axis`` and variables ``q``,
 ``qd``, ``tau_ad``, ``tau_c``, ``tau``, ``u`` (time, agent, axis), ``q_ref``, ``qd_ref``,
-``q_d``, ``r`` (time, axis), ``peaks`` (agent, peak) and the run's statistics in ``attrs``;
+``q_d``, ``r`` (time, axis), ``error_sync``, ``error_ref`` (time, agent: the error norms of
+``runtime.metrics``), ``peaks`` (agent, peak) and the run's statistics in ``attrs``;
 group ``estimates``: the whole state ``y`` (time, state) every ``estimates_every`` samples, with
 each agent's offset and block length in ``attrs`` (the layout of ``runtime.simulate.layout``).
 
@@ -41,6 +42,7 @@ import numpy as np
 
 from . import native, publish
 from .errors import OutputError
+from .metrics import error_columns, norms
 from .scenario import Scenario
 from .simulate import config as net_config
 from .simulate import initial_state, layout
@@ -51,6 +53,7 @@ if TYPE_CHECKING:
 log = logging.getLogger("runtime")
 STORE = "trajectories.zarr"
 SIGNALS = ("tau_ad", "tau_c", "tau", "u")
+ERRORS = ("error_sync", "error_ref")  # runtime.metrics' error norms (time, agent)
 # Zarr format 2: its string coordinates (axis, peak names) have a stable specification there.
 ZARR: dict[str, Any] = {"consolidated": True, "zarr_format": 2}
 PEAKS = ("max_abs_tau_ad", "max_abs_tau_c", "max_abs_tau", "max_abs_u", "saturated_time")
@@ -76,6 +79,8 @@ class _Indices:
         base = 2 * n + 4 * n * np.arange(N)[:, None]
         self.sig = {s: base + j * n + ax for j, s in enumerate(SIGNALS)}
         self.n = n
+        own, target, ref = error_columns(lay, sc)
+        self.err = (np.concatenate([own, own]), np.concatenate([target, ref]), N)
 
 
 def _block(ix: _Indices, t: np.ndarray, Y: np.ndarray, S: np.ndarray) -> dict[str, Any]:
@@ -85,6 +90,10 @@ def _block(ix: _Indices, t: np.ndarray, Y: np.ndarray, S: np.ndarray) -> dict[st
     data.update({s: (tav, S[:, i]) for s, i in ix.sig.items()})
     data.update({"q_ref": (ta, Y[:, :n]), "qd_ref": (ta, Y[:, n:2 * n]),
                  "q_d": (ta, S[:, :n]), "r": (ta, S[:, n:2 * n])})
+    own, target, N = ix.err  # the error norms of runtime.metrics (same columns, same bits)
+    both = norms(Y, own, target, n)
+    data.update({"error_sync": (("time", "agent"), both[:, :N]),
+                 "error_ref": (("time", "agent"), both[:, N:])})
     return data
 
 
@@ -97,9 +106,11 @@ def _skeleton(store: Path, sc: Scenario, t_s: np.ndarray, per: int, state: int) 
     lay = layout(sc)
     K, N, n = t_s.size, len(lay.ids), lay.n
     shapes = {**{v: (K, N, n) for v in ("q", "qd", *SIGNALS)},
-              **{v: (K, n) for v in ("q_ref", "qd_ref", "q_d", "r")}}
-    dims = {3: ("time", "agent", "axis"), 2: ("time", "axis")}
-    data = {v: (dims[len(sh)], da.zeros(sh, chunks=(per,) + sh[1:])) for v, sh in shapes.items()}
+              **{v: (K, n) for v in ("q_ref", "qd_ref", "q_d", "r")},
+              **{v: (K, N) for v in ERRORS}}
+    dims = {v: ("time", "agent", "axis") if len(sh) == 3 else
+            ("time", "agent") if v in ERRORS else ("time", "axis") for v, sh in shapes.items()}
+    data = {v: (dims[v], da.zeros(sh, chunks=(per,) + sh[1:])) for v, sh in shapes.items()}
     data["peaks"] = (("agent", "peak"), da.zeros((N, len(PEAKS)), chunks=(N, len(PEAKS))))
     xr.Dataset(data, coords={"time": t_s, "agent": np.array(lay.ids), "axis": list(sc.system.q),
                              "peak": list(PEAKS)}).to_zarr(store, compute=False, mode="w-", **ZARR)
@@ -130,7 +141,7 @@ def _write(store: Path, sc: Scenario, progress: bool) -> dict[str, Any]:
     every = sc.estimates_every
     _skeleton(store, sc, t_s, per, net.state_size)
     root: Any = zarr.open_group(store, mode="r+", zarr_format=2)
-    names = ("q", "qd", *SIGNALS, "q_ref", "qd_ref", "q_d", "r")
+    names = ("q", "qd", *SIGNALS, "q_ref", "qd_ref", "q_d", "r", *ERRORS)
     arrays: dict[str, Any] = {v: root[v] for v in names}
     est: Any = root["estimates"]["y"]
     bar = None
@@ -166,11 +177,14 @@ def _write(store: Path, sc: Scenario, progress: bool) -> dict[str, Any]:
             bar.close()
     wall = time.perf_counter() - t0
     stats, peaks = net.stats(), net.peaks()
+    last_sync, last_ref = root["error_sync"][K - 1], root["error_ref"][K - 1]
     net.close()
     summary = {"scenario": sc.name, "system": sc.system.name, "structure": sc.structure,
                "samples": K, "dt": sc.dt_out, "estimates_every": every,
                "block_samples": per, "wall_s": wall, "stats": stats,
-               "agents": {str(a): dict(zip(PEAKS, map(float, peaks[i]), strict=True))
+               "agents": {str(a): {**dict(zip(PEAKS, map(float, peaks[i]), strict=True)),
+                                   "final_error": float(last_sync[i]),
+                                   "final_error_to_reference": float(last_ref[i])}
                           for i, a in enumerate(lay.ids)}}
     root["peaks"][:] = peaks
     root.attrs.update({k: v for k, v in summary.items() if k != "agents"})

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from elsync.runtime import native
+from elsync.runtime.api import to_dataset
 from elsync.runtime.errors import OutputError, SimulationError, SizeLimitError
 from elsync.runtime.scenario import load
 from elsync.runtime.simulate import config, initial_state, layout, simulate, tree_order
@@ -40,10 +41,14 @@ def test_streamed_run_is_the_in_memory_run(run_pair) -> None:
             assert np.array_equal(ds[s].values[:, k], res.signal(s, k))
     assert np.array_equal(est.y.values, res.y[::7]) and np.array_equal(est.time, res.t[::7])
     assert np.array_equal(ds.peaks.values, res.peaks)
+    mem = to_dataset(res)  # the error norms of runtime.metrics, bit for bit
+    assert np.array_equal(ds.error_sync.values, mem.error_sync.values)
+    assert np.array_equal(ds.error_ref.values, mem.error_ref.values)
     assert summary["stats"] == res.stats
     assert est.attrs["offsets"] == lay.off
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["stats"] == res.stats and doc["estimates_every"] == 7
+    assert doc["agents"]["4"]["final_error"] == float(mem.error_sync.values[-1, 3])
 
 
 def test_the_buffer_bounds_the_block() -> None:
