@@ -32,31 +32,20 @@ GOAL = 1.3
 FLAGS = "-O3 -march=x86-64-v3 -ffp-contract=off"
 
 
-def annotate(out: Path) -> dict[str, int]:
-    """Function name -> inclusive instructions (callgrind_annotate --inclusive=yes)."""
-    text = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
-                          capture_output=True, text=True, check=True).stdout
-    incl: dict[str, int] = {}
+def annotate(out: Path, inclusive: bool = True) -> dict[str, int]:
+    """Function name -> instructions, inclusive of its callees or its own
+    (``callgrind_annotate [--inclusive=yes]``)."""
+    cmd = ["callgrind_annotate", "--threshold=100", str(out)]
+    text = subprocess.run(cmd + (["--inclusive=yes"] if inclusive else []), capture_output=True,
+                          text=True, check=True).stdout
+    cost: dict[str, int] = {}
     for line in text.splitlines():
         m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\S*:(\S+)", line) or \
             re.match(r"\s*([\d,]+)\s+\S*:(\S+)", line)
         if m:
             name = m.group(2).split("'")[0]
-            incl[name] = max(incl.get(name, 0), int(m.group(1).replace(",", "")))
-    return incl
-
-
-def self_cost(out: Path) -> dict[str, int]:
-    """Function name -> exclusive instructions."""
-    text = subprocess.run(["callgrind_annotate", "--threshold=100", str(out)],
-                          capture_output=True, text=True, check=True).stdout
-    own: dict[str, int] = {}
-    for line in text.splitlines():
-        m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\S*:(\S+)", line) or \
-            re.match(r"\s*([\d,]+)\s+\S*:(\S+)", line)
-        if m:
-            own[m.group(2).split("'")[0]] = int(m.group(1).replace(",", ""))
-    return own
+            cost[name] = max(cost.get(name, 0), int(m.group(1).replace(",", "")))
+    return cost
 
 
 def measure(scenario: str, t_final: float) -> dict[str, float]:
@@ -83,7 +72,7 @@ def measure(scenario: str, t_final: float) -> dict[str, float]:
         subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
                         "--toggle-collect=els_run", str(exe), str(dump)],
                        capture_output=True, text=True, check=True)
-        incl, own = annotate(out), self_cost(out)
+        incl, own = annotate(out), annotate(out, inclusive=False)
     prefix = f"{sc.system.name}_kernel_"
     kernels = sum(v for k, v in incl.items() if k.startswith(prefix))
     run = incl.get("els_run", 0)

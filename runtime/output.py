@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import logging
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -15,8 +13,6 @@ from elsync.derive.publish import checkpoint
 from . import plots, publish
 from .metrics import metrics
 from .simulate import Result
-
-log = logging.getLogger("runtime")
 
 
 def arrays(res: Result) -> dict[str, np.ndarray]:
@@ -47,26 +43,15 @@ def write(res: Result, out_dir: Path, figures: bool = True, root: Path | None = 
     target = publish.inside(out_dir, root) if root is not None else Path(out_dir)
     target = publish.check_target(target)
     m = metrics(res)
-    try:
-        with publish.locked(target):
-            for line in publish.recover(target):
-                log.info("%s", line)
-            tmp = publish.new_tree(target)
-            try:
-                checkpoint.reached("simulate:tmp-created")
-                data: dict[str, Any] = arrays(res)
-                np.savez_compressed(tmp / "trajectories.npz", **data)
-                if figures:
-                    plots.states(res, tmp / "states.png")
-                    checkpoint.reached("simulate:figures")
-                    plots.inputs(res, True, tmp / "inputs_leaders.png")
-                    plots.inputs(res, False, tmp / "inputs_followers.png")
-                    plots.error_plot(res, tmp / "errors.png")
-                (tmp / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
-                publish.swap_in(tmp, target)
-            except BaseException:
-                shutil.rmtree(tmp, ignore_errors=True)
-                raise
-    except OSError as exc:
-        raise publish.os_error(target, exc) from None
+    with publish.building(target) as tmp:
+        checkpoint.reached("simulate:tmp-created")
+        data: dict[str, Any] = arrays(res)
+        np.savez_compressed(tmp / "trajectories.npz", **data)
+        if figures:
+            plots.states(res, tmp / "states.png")
+            checkpoint.reached("simulate:figures")
+            plots.inputs(res, True, tmp / "inputs_leaders.png")
+            plots.inputs(res, False, tmp / "inputs_followers.png")
+            plots.error_plot(res, tmp / "errors.png")
+        (tmp / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
     return m

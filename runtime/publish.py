@@ -19,7 +19,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import logging
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -150,6 +152,27 @@ def swap_in(tmp: Path, target: Path) -> None:
                               "away; nothing was replaced")
     (tmp / MARKER).write_text(marker_text(str(doc.get("kind", "run")), written))
     staging.swap(tmp, target)
+
+
+@contextlib.contextmanager
+def building(target: Path) -> Iterator[Path]:
+    """Build a tree for the checked ``target`` (:func:`check_target`): under its lock, after
+    :func:`recover`, yields a fresh marked temp folder (:func:`new_tree`) and, when the body
+    ends, publishes it (:func:`swap_in`); on any error it removes the temp folder and the
+    previous tree stays as it was. OS errors become OutputError (:func:`os_error`)."""
+    try:
+        with locked(target):
+            for line in recover(target):
+                logging.getLogger("runtime").info("%s", line)
+            tmp = new_tree(target)
+            try:
+                yield tmp
+                swap_in(tmp, target)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
+    except OSError as exc:
+        raise os_error(target, exc) from None
 
 
 def os_error(target: Path, exc: OSError) -> OutputError:

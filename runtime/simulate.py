@@ -38,9 +38,10 @@ class Layout:
 def tree_order(sc: Scenario) -> list[int]:
     """Agent ids in tree order: each leader's subtree (the leader, then its successors in
     ``sc.order``) together, the subtrees in the order of their leaders in ``sc.order``."""
+    by_id = {a.id: a for a in sc.agents}
     root: dict[int, int] = {}
     for aid in sc.order:
-        a = sc.agent(aid)
+        a = by_id[aid]
         root[aid] = aid if a.leader else root[a.pred]
     pos = {aid: i for i, aid in enumerate(sc.order)}
     return sorted(sc.order, key=lambda aid: (pos[root[aid]], pos[aid]))

@@ -31,8 +31,6 @@ each agent's offset and block length in ``attrs`` (the layout of ``runtime.simul
 from __future__ import annotations
 
 import json
-import logging
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -44,13 +42,12 @@ from . import native, publish
 from .errors import OutputError
 from .metrics import error_columns, norms
 from .scenario import Scenario
+from .simulate import Layout, initial_state, layout
 from .simulate import config as net_config
-from .simulate import initial_state, layout
 
 if TYPE_CHECKING:
     import xarray as xr
 
-log = logging.getLogger("runtime")
 STORE = "trajectories.zarr"
 SIGNALS = ("tau_ad", "tau_c", "tau", "u")
 ERRORS = ("error_sync", "error_ref")  # runtime.metrics' error norms (time, agent)
@@ -70,8 +67,7 @@ def block_samples(sc: Scenario, state: int, signals: int) -> int:
 class _Indices:
     """Fancy indices from a block of y (m, D) and of the signals (m, S) to the named arrays."""
 
-    def __init__(self, sc: Scenario) -> None:
-        lay = layout(sc)
+    def __init__(self, sc: Scenario, lay: Layout) -> None:
         n, N = lay.n, len(lay.ids)
         ax = np.arange(n)
         off = np.array(lay.off)[:, None]
@@ -97,27 +93,27 @@ def _block(ix: _Indices, t: np.ndarray, Y: np.ndarray, S: np.ndarray) -> dict[st
     return data
 
 
-def _skeleton(store: Path, sc: Scenario, t_s: np.ndarray, per: int, state: int) -> None:
+def _skeleton(store: Path, sc: Scenario, lay: Layout, t_s: np.ndarray, per: int) -> None:
     """Every array of the store at its full size (metadata only: xarray with lazy zeros), so
     that each block is one chunk-aligned slice write."""
     import dask.array as da
     import xarray as xr
 
-    lay = layout(sc)
     K, N, n = t_s.size, len(lay.ids), lay.n
-    shapes = {**{v: (K, N, n) for v in ("q", "qd", *SIGNALS)},
-              **{v: (K, n) for v in ("q_ref", "qd_ref", "q_d", "r")},
-              **{v: (K, N) for v in ERRORS}}
-    dims = {v: ("time", "agent", "axis") if len(sh) == 3 else
-            ("time", "agent") if v in ERRORS else ("time", "axis") for v, sh in shapes.items()}
-    data = {v: (dims[v], da.zeros(sh, chunks=(per,) + sh[1:])) for v, sh in shapes.items()}
+    size = {"time": K, "agent": N, "axis": n}
+    dims = [(("q", "qd", *SIGNALS), ("time", "agent", "axis")),
+            (("q_ref", "qd_ref", "q_d", "r"), ("time", "axis")), (ERRORS, ("time", "agent"))]
+    data = {v: (d, da.zeros(tuple(size[x] for x in d),
+                            chunks=(per, *(size[x] for x in d[1:]))))
+            for names, d in dims for v in names}
     data["peaks"] = (("agent", "peak"), da.zeros((N, len(PEAKS)), chunks=(N, len(PEAKS))))
     xr.Dataset(data, coords={"time": t_s, "agent": np.array(lay.ids), "axis": list(sc.system.q),
                              "peak": list(PEAKS)}).to_zarr(store, compute=False, mode="w-", **ZARR)
     every = sc.estimates_every
     te = t_s[::every]
     per_e = max(1, per // every)
-    xr.Dataset({"y": (("time", "state"), da.zeros((te.size, state), chunks=(per_e, state)))},
+    xr.Dataset({"y": (("time", "state"), da.zeros((te.size, lay.state_size),
+                                                chunks=(per_e, lay.state_size)))},
                coords={"time": te},
                attrs={"offsets": [int(o) for o in lay.off],
                       "est_len": [int(e) for e in lay.est_len], "n": n,
@@ -137,9 +133,9 @@ def _write(store: Path, sc: Scenario, progress: bool) -> dict[str, Any]:
     per = block_samples(sc, net.state_size, net.signal_size)
     Y = np.empty((per, net.state_size))
     S = np.empty((per, net.signal_size))
-    ix = _Indices(sc)
+    ix = _Indices(sc, lay)
     every = sc.estimates_every
-    _skeleton(store, sc, t_s, per, net.state_size)
+    _skeleton(store, sc, lay, t_s, per)
     root: Any = zarr.open_group(store, mode="r+", zarr_format=2)
     names = ("q", "qd", *SIGNALS, "q_ref", "qd_ref", "q_d", "r", *ERRORS)
     arrays: dict[str, Any] = {v: root[v] for v in names}
@@ -201,20 +197,9 @@ def stream(sc: Scenario, out_dir: Path, *, progress: bool | None = None,
     target = publish.check_target(target)
     if progress is None:
         progress = sys.stderr.isatty()
-    try:
-        with publish.locked(target):
-            for line in publish.recover(target):
-                log.info("%s", line)
-            tmp = publish.new_tree(target)
-            try:
-                summary = _write(tmp / STORE, sc, progress)
-                (tmp / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
-                publish.swap_in(tmp, target)
-            except BaseException:
-                shutil.rmtree(tmp, ignore_errors=True)
-                raise
-    except OSError as exc:
-        raise publish.os_error(target, exc) from None
+    with publish.building(target) as tmp:
+        summary = _write(tmp / STORE, sc, progress)
+        (tmp / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -15,7 +15,7 @@
  * The blocks are in tree order: each leader's subtree (the leader, then its successors in
  * order[] order) contiguous, the subtrees in the order of their leaders in order[]. off[] comes
  * with the configuration (runtime/simulate.layout is its one home); els_create refuses any
- * other arrangement. The integrators step one subtree at a time (integrators.c).
+ * other arrangement. The integrators step a group of consecutive subtrees at a time.
  * Per agent, the gain row (els_config.gains, NG doubles) is the library's gains struct then its
  *   limits struct, member by member (layout.json "gains" then "limits", in order; all doubles).
  * Reference signal (ref, 1 + 4n doubles): mode (0: r = kp q_d, 1: r = q_d'' + kv q_d' + kp q_d),
@@ -219,9 +219,7 @@ static int make_groups(els_ctx *c) {
     a = c->order[pos];
     seq[first[root[a]]++] = a; /* first[s] ends at the start of subtree s + 1 */
   }
-  c->grp_lo[0] = 0;
-  c->grp_start[0] = 0;
-  for (s = 1, pos = 0; s <= S; ++s) {
+  for (s = 1, pos = 0; s <= S; ++s) { /* S >= 1: every agent has a root leader (N >= 1) */
     for (; pos < first[s]; ++pos) { /* subtree s: seq[first[s - 1] .. first[s]) */
       a = seq[pos];
       if (c->off[a] != at) {
@@ -238,10 +236,6 @@ static int make_groups(els_ctx *c) {
       c->grp_start[++g] = n;
       c->grp_lo[g] = at;
     }
-  }
-  if (S == 0) { /* no agent: node 0 alone (els_create refuses N < 1; kept total) */
-    c->grp_hi[0] = at;
-    c->grp_start[++g] = n;
   }
   c->G = g - 1; /* groups 0 .. G */
   c->Lmax = 0;
@@ -476,25 +470,29 @@ static int agents_rhs(els_ctx *c, const int *seq, int m, const real_t *r, const 
   }
   for (pos = 0; pos < m; ++pos) {
     /* an agent's block starts with q then qd: the library's state_t, read in place */
+    const double *ya;
+    double *dya;
     const state_t *x;
     output_t o;
     int st;
     double *sa;
     a = seq[pos];
+    ya = y + (c->off[a] - base); /* agent a's block and its rates */
+    dya = dy + (c->off[a] - base);
     sa = sig + 2 * NQ + (size_t)(a - 1) * NSIG_AGENT;
-    x = (const state_t *)(y + (c->off[a] - base));
+    x = (const state_t *)ya;
     if (c->is_leader[a]) {
       leader_t est, rates;
       if (fast) {
         SYM(_leader_control_rates_unchecked)(x, r, &c->g[a], &c->lim[a], &c->lmask,
-                                             (const leader_t *)(y + (c->off[a] - base) + 2 * NQ), &o,
-                                             (leader_t *)(dy + (c->off[a] - base) + 2 * NQ));
+                                             (const leader_t *)(ya + 2 * NQ), &o,
+                                             (leader_t *)(dya + 2 * NQ));
       } else {
-        memcpy(&est, y + (c->off[a] - base) + 2 * NQ, sizeof est);
+        memcpy(&est, ya + 2 * NQ, sizeof est);
         st = SYM(_leader_control_rates)(x, r, &c->g[a], &c->lim[a], &c->lmask, &est, &o,
                                         &rates);
         if (st != 0) FAIL(1, st);
-        memcpy(dy + (c->off[a] - base) + 2 * NQ, &rates, sizeof rates);
+        memcpy(dya + 2 * NQ, &rates, sizeof rates);
       }
     } else {
 #if ELS_FOLLOWERS
@@ -505,14 +503,14 @@ static int agents_rhs(els_ctx *c, const int *seq, int m, const real_t *r, const 
       const real_t *tau_i = sig + 2 * NQ + (size_t)(ip - 1) * NSIG_AGENT + 2 * NQ;
       if (fast) {
         SYM(_follower_control_rates_unchecked)(x, xi, tau_i, &c->g[a], &c->lim[a], &c->fmask,
-                                               (const follower_t *)(y + (c->off[a] - base) + 2 * NQ), &o,
-                                               (follower_t *)(dy + (c->off[a] - base) + 2 * NQ));
+                                               (const follower_t *)(ya + 2 * NQ), &o,
+                                               (follower_t *)(dya + 2 * NQ));
       } else {
-        memcpy(&est, y + (c->off[a] - base) + 2 * NQ, sizeof est);
+        memcpy(&est, ya + 2 * NQ, sizeof est);
         st = SYM(_follower_control_rates)(x, xi, tau_i, &c->g[a], &c->lim[a], &c->fmask, &est,
                                           &o, &rates);
         if (st != 0) FAIL(3, st);
-        memcpy(dy + (c->off[a] - base) + 2 * NQ, &rates, sizeof rates);
+        memcpy(dya + 2 * NQ, &rates, sizeof rates);
       }
       if (c->inject) {
         for (i = 0; i < NQ; ++i) {

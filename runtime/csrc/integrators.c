@@ -39,8 +39,8 @@ static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
                     E5 = -17253.0 / 339200, E6 = 22.0 / 525, E7 = -1.0 / 40;
 
 /* Both integrators step the network group by group (els_ctx: consecutive leaders' subtrees, a
- * contiguous range of y; a small network is one group): every stage of a group before the next group, with the
- * group's intermediate stage vectors in a small scratch of its own (c->scratch), so that per
+ * contiguous range of y; a small network is one group): every stage of a group before the next
+ * group, with the group's intermediate stage vectors in a small scratch of its own, so that per
  * step the state streams through memory once (y and k1 read, ynew and k7 written) instead of
  * once per stage (groups do not depend on each other within a step: a leader reads the
  * reference signal r, not node 0's state). The arithmetic of every entry is the one of a
@@ -49,27 +49,6 @@ static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
  * signal at the stage times is computed once per step for all groups. Each stage's input is
  * formed in one pass that ORs its entries' non-finite bits (the fast-path gate of agents_rhs).
  * An accepted step swaps pointers (els_run): no copy of the state. */
-
-/* Prefetch group g's part of y, k1 (read) and of ynew, k7 (written): a group is small (a few
- * hundred bytes per vector), so without it every group would start with a cold miss per cache
- * line of each vector at large N (the hardware prefetchers see streams of a few lines only). A
- * hint: no effect on any result. */
-static void prefetch_group(const els_ctx *c, int g, const double *y) {
-#if defined(__GNUC__)
-  int i;
-  if (g > c->G) return;
-  for (i = c->grp_lo[g]; i < c->grp_hi[g]; i += 8) {
-    __builtin_prefetch(y + i, 0, 3);
-    __builtin_prefetch(c->k1 + i, 0, 3);
-    __builtin_prefetch(c->ynew + i, 1, 3);
-    __builtin_prefetch(c->k7 + i, 1, 3);
-  }
-#else
-  (void)c;
-  (void)g;
-  (void)y;
-#endif
-}
 
 /* The stage sums over one group (n entries), each returning the OR of its entries'
  * nonfinite_bit (NONFINITE_ANY tests it). Separate functions so that restrict on their
@@ -212,7 +191,6 @@ static int dopri_step(els_ctx *c, double t, const double *y0, double h, double *
     double *k2 = c->scratch, *k3 = k2 + L, *k4 = k3 + L, *k5 = k4 + L, *k6 = k5 + L,
            *yt = k6 + L, *k7 = c->k7 + lo, *yn = c->ynew + lo;
     int done = 0;
-    prefetch_group(c, g + 1, y0);
     bad = dp_s2(yt, y, k1, h, n);
     s = STAGE(0, yt, k2);
     done += s == 0;
@@ -283,7 +261,6 @@ static int rk4_step(els_ctx *c, double t, const double *y0, double h, double *er
     double *k1 = c->k1 + lo, *k2 = c->scratch, *k3 = k2 + L, *k4 = k3 + L, *yt = k4 + L,
            *yn = c->ynew + lo;
     int done = 0;
-    prefetch_group(c, g + 1, y0);
     bad = rk_s(yt, y, k1, 0.5 * h, n);
     s = STAGE(0, yt, k2);
     done += s == 0;
