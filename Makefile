@@ -1,7 +1,9 @@
 # elsync front door. The first target used creates .venv and installs the project into it.
 # `make help` lists the targets. Variables: SYSTEM (a registered name or a system module file,
 # default spacecraft), OUT (output root, default generated), ALLOW_FAILED_CHECKS=1 (generate C
-# even when required checks fail; recorded), SCENARIO (runtime targets).
+# even when required checks fail; recorded), REGROUP=1 (regroup non-identifiable parameters into
+# base parameters; recorded), PRECISION (derive: both|double|float, the builds of
+# the C library, default both; pil/sil: float|double), SCENARIO (runtime targets).
 SYSTEM ?= spacecraft
 OUT ?=
 ALLOW_FAILED_CHECKS ?=
@@ -19,7 +21,7 @@ q = '$(subst ','\'',$(1))'
 qv = $(call q,$(value $(1)))
 # Variables a user sets (command line or environment) become simple variables holding their raw
 # text: make otherwise expands them (a `$(shell ...)` inside runs) when it exports them to recipes.
-USER_VARS := SYSTEM OUT ALLOW_FAILED_CHECKS SCENARIO GENERATED QUIET CAMPAIGN RUNS SCHEDULER \
+USER_VARS := SYSTEM OUT ALLOW_FAILED_CHECKS REGROUP SCENARIO GENERATED QUIET CAMPAIGN RUNS SCHEDULER \
   FUZZ_EXAMPLES FUZZ_CALLS PYTHON BOARD PRECISION RATE T_FINAL UNGUARDED PROBE EXECUTIVE TARGET
 $(foreach v,$(USER_VARS),$(if $(filter command line environment,$(origin $(v))),\
   $(eval override $(v) := $$(value $(v)))))
@@ -27,8 +29,13 @@ SYSTEM_ARG := $(call qv,SYSTEM)
 ifneq ($(filter-out 0 1,$(value ALLOW_FAILED_CHECKS)),)
 $(error ALLOW_FAILED_CHECKS must be 0 or 1)
 endif
+ifneq ($(filter-out 0 1,$(value REGROUP)),)
+$(error REGROUP must be 0 or 1)
+endif
 DERIVE_FLAGS := $(if $(filter 1,$(value ALLOW_FAILED_CHECKS)),--allow-failed-checks,) \
-	$(if $(value OUT),--out $(call qv,OUT),)
+	$(if $(value OUT),--out $(call qv,OUT),) \
+	$(if $(value PRECISION),--precision $(call qv,PRECISION),) \
+	$(if $(filter 1,$(value REGROUP)),--regroup,)
 
 .PHONY: help derive test lint clean bench-derive systems
 

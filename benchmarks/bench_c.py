@@ -25,6 +25,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from elsync.derive import precision as P
 from elsync.derive import systems
 from elsync.derive.codegen import generate, golden
 from elsync.derive.codegen.laws import build
@@ -170,9 +171,9 @@ def run(system: str, calls: int, ir_calls: int = 0) -> None:
         generate(der, folder, [])
         (folder / "bench.c").write_text(program(system, laws, calls))
         results = {}
-        for tag, extra, kern in (("f64", [], f"{system}_kernels.c"),
-                                 ("f32", [f"-D{system.upper()}_FLOAT32", "-Wno-double-promotion"],
-                                  f"{system}_kernels_f32.c")):
+        for tag, b in (("f64", "double"), ("f32", "float")):
+            extra = P.defines(system, b) + (["-Wno-double-promotion"] if b == "float" else [])
+            kern = P.kernels_file(system, b)
             exe = folder / f"bench_{tag}"
             subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", *extra, "-I",
                             str(folder), str(folder / "bench.c"), str(folder / f"{system}.c"),

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from . import __version__, pipeline, systems
 from .errors import ChecksFailedError, ElsyncError
+from .precision import DEFAULT as PRECISION_DEFAULT
+from .precision import PRECISIONS
 
 MARK = {True: "ok  ", False: "FAIL", None: "??  "}
 
@@ -51,6 +53,22 @@ def _parser() -> argparse.ArgumentParser:
         "--allow-failed-checks",
         action="store_true",
         help="write outputs even when required checks fail (recorded in the manifest)",
+    )
+    d.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        default=PRECISION_DEFAULT,
+        help="the builds of the C library: both (default), double (no float build: for a "
+        "double-precision FPU, or when the float self-test fails) or float (a single-precision "
+        "FPU; the double reference is still checked, and simulation needs the double build); "
+        "recorded in the manifest and layout.json",
+    )
+    d.add_argument(
+        "--regroup",
+        action="store_true",
+        help="regroup parameters that the Lagrangian cannot tell apart (linear but not "
+        "identifiable: the warning names the combinations) into base parameters theta_k; "
+        "identifiable parameters are kept as given; recorded in the manifest",
     )
     d.add_argument("--force", action="store_true", help="ignore the input-hash cache")
     d.add_argument("--no-codegen", action="store_true", help="stop after the derivation report")
@@ -123,7 +141,8 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
         for h in idf.hidden:
             dirs = ", ".join(f"d{p} = {v}" for p, v in h.items())
             print(f"  warning: parameters not identifiable: L is unchanged along ({dirs}); "
-                  f"rank {idf.rank} of {len(idf.parameters)} (see derivation.md)")
+                  f"rank {idf.rank} of {len(idf.parameters)} (see derivation.md; --regroup "
+                  "regroups them into base parameters)")
         for name, reg in der.regressors.items():
             size = f"{len(reg.theta)} parameters, {reg.m} rows" if reg.phi is not None else "-"
             print(f"  regressor {name:<8} {'exists' if reg.exists else 'absent'}  {size}")
@@ -135,9 +154,8 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
             for k in keys
             if k in f
         )
-        print(
-            f"  C library: generated, compiled (strict, double + float) and self-tested: {figures}"
-        )
+        builds = " + ".join(f.get("builds", ["double", "float"]))
+        print(f"  C library: generated, compiled (strict, {builds}) and self-tested: {figures}")
     elif outcome.library == "generated":
         print("  C library: generated, compiled and self-tested (recorded in the manifest)")
     elif outcome.library == "refused":
@@ -208,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
             force=args.force,
             codegen=not args.no_codegen,
             progress=progress,
+            precision=args.precision,
+            regroup=args.regroup,
         )
     except ChecksFailedError as err:
         if isinstance(err.outcome, pipeline.Outcome):
@@ -228,6 +248,11 @@ def main(argv: list[str] | None = None) -> int:
         print("elsync: interrupted; the published tree is unchanged", file=sys.stderr)
         return 130
     _summary(outcome, time.perf_counter() - t0)
+    spec = outcome.derivation.spec if outcome.derivation is not None else None
+    if args.regroup and spec is not None and spec.physical is not None:
+        pairs = ", ".join(f"{b} = {e}" for b, e in spec.physical.mapping())
+        print(f"  regrouped: {len(spec.physical.physical)} parameters -> "
+              f"{len(spec.parameters)} base parameters: {pairs}")
     if outcome.failed:
         print(f"  override: required checks failed and were allowed: {', '.join(outcome.failed)}")
     return 0

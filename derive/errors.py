@@ -112,6 +112,15 @@ class SystemFileError(ElsyncError):
         super().__init__(f"system module {where}: {why}")
 
 
+class PrecisionError(ElsyncError):
+    """A precision (``--precision``, a build of a generated library) that is not one of the
+    choices, or that the library does not ship (:mod:`derive.precision`)."""
+
+    def __init__(self, item: str, why: str) -> None:
+        self.item = item
+        super().__init__(f"{item}: {why}")
+
+
 class OutputError(ElsyncError):
     """An output folder cannot be written or replaced (not elsync's, not a folder, read-only,
     disk full, ...). Nothing published was changed."""

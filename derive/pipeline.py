@@ -9,6 +9,7 @@ Every run builds a complete tree in a staging folder and publishes it in one ste
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -20,8 +21,17 @@ from pathlib import Path
 
 from . import checks, report, systems
 from .derivation import REQUIRED, Derivation, derive
-from .errors import ChecksFailedError, ElsyncError, OutputError, RunFailedError, SystemNameError
+from .errors import (
+    ChecksFailedError,
+    ElsyncError,
+    OutputError,
+    PrecisionError,
+    RunFailedError,
+    SystemNameError,
+)
 from .mechanics.model import SystemSpec
+from .precision import DEFAULT as PRECISION_DEFAULT
+from .precision import PRECISIONS
 from .publish import checkpoint, staging
 from .publish.provenance import (
     Source,
@@ -116,14 +126,22 @@ def _recorded_override(data: dict) -> list[str]:
     return list((data.get("override") or {}).get("allow_failed_checks", []))
 
 
-def _up_to_date(folder: Path, digest: str, allow_failed: bool, codegen: bool) -> dict | None:
+def recorded_precision(data: dict) -> str:
+    """The ``--precision`` a manifest records (trees written before the choice: both)."""
+    return str(data.get("precision") or PRECISION_DEFAULT)
+
+
+def _up_to_date(folder: Path, digest: str, allow_failed: bool, codegen: bool,
+                precision: str = PRECISION_DEFAULT, regroup: bool = False) -> dict | None:
     """The manifest of ``folder`` when it satisfies this run, else None."""
     data = read_manifest(folder)
     if data is None or data.get("complete") is not True or data.get("input_hash") != digest:
         return None
     failed = list(data.get("failed_checks", []))
     library, override = _expected(failed, allow_failed, codegen)
-    same = data.get("library") == library and _recorded_override(data) == override
+    same = (data.get("library") == library and _recorded_override(data) == override
+            and (library != "generated" or recorded_precision(data) == precision)
+            and bool(data.get("regroup")) == regroup)
     report_only = not codegen and data.get("library") in ("generated", "refused")
     if not (same or report_only) or not intact(folder, data):
         return None
@@ -146,7 +164,7 @@ def _spec_text(spec: SystemSpec) -> str:
 
 
 def _build(tmp: Path, der: Derivation, library: str, override: list[str], step,
-           keep: Path | None = None) -> dict:
+           keep: Path | None = None, precision: str = PRECISION_DEFAULT) -> dict:
     """Write the report and (when ``library == "generated"``) the self-tested C into ``tmp``."""
     (tmp / "derivation.json").write_text(report.json_text(der))
     (tmp / "derivation.md").write_text(report.markdown(der, banner("derive.report")))
@@ -155,9 +173,9 @@ def _build(tmp: Path, der: Derivation, library: str, override: list[str], step,
     from . import codegen as cg  # late: CasADi emission is not needed to derive
 
     step("generate C")
-    lib = cg.emit_library(der, tmp, override)
+    lib = cg.emit_library(der, tmp, override, precision)
     step("compile and self-test")
-    return cg.selftest(tmp, lib.kernels, keep)
+    return cg.selftest(tmp, lib.kernels, keep, lib.reference)
 
 
 def _os_error(err: OSError, fallback: Path) -> OutputError:
@@ -175,6 +193,8 @@ def run(
     progress: Callable[[str], None] | None = None,
     derivation: Derivation | None = None,
     keep_objects: Path | None = None,
+    precision: str = PRECISION_DEFAULT,
+    regroup: bool = False,
 ) -> Outcome:
     """Derive and prove ``system``, generate and self-test its C library, publish
     ``out_root/<system>/``.
@@ -183,6 +203,10 @@ def run(
         system: a registered name, a path to a system module file, or a :class:`SystemSpec`.
         derivation: an existing derivation of ``system`` (skips deriving again).
         keep_objects: keep the self-test's shared objects (``k64.so``, ``k32.so``) there.
+        precision: the builds of the C library, ``both`` (default), ``double`` or ``float``
+            (:mod:`derive.precision`; recorded in the manifest and layout.json).
+        regroup: regroup linear but non-identifiable parameters into base parameters
+            (:mod:`derive.mechanics.regroup`; recorded in the manifest).
 
     The report is published whether or not the required checks hold; the C library only when
     they hold or ``allow_failed`` is set (the override is then recorded in the manifest and in
@@ -205,9 +229,16 @@ def run(
         spec, source = system, Source(text=_spec_text(system))
     else:
         spec, source = systems.resolve(system)
+    if regroup:
+        from .mechanics.regroup import regrouped
+
+        spec = dataclasses.replace(regrouped(spec), origin=spec.origin)
     name = spec.name
     root = Path(out_root)
     folder = root / name
+    if precision not in PRECISIONS:
+        raise PrecisionError("--precision", f"{precision!r}: expected one of "
+                             f"{', '.join(PRECISIONS)}")
     _refuse_shadowing(spec, source, root)
     report_step = progress or (lambda _m: None)
 
@@ -220,7 +251,7 @@ def run(
     try:
         with staging.lock(root, name, waiting=step):
             return _locked(spec, source, root, folder, allow_failed, force, codegen, step,
-                           derivation, keep_objects)
+                           derivation, keep_objects, precision, regroup)
     except OSError as err:
         raise _os_error(err, folder) from None
 
@@ -239,7 +270,7 @@ def _refuse_shadowing(spec: SystemSpec, source: Source, root: Path) -> None:
 
 
 def _locked(spec, source, root, folder, allow_failed, force, codegen, step, derivation,
-            keep_objects=None):
+            keep_objects=None, precision=PRECISION_DEFAULT, regroup=False):
     name = spec.name
     notes = staging.recover(root, name)
     for note in notes:
@@ -247,7 +278,8 @@ def _locked(spec, source, root, folder, allow_failed, force, codegen, step, deri
     staging.check_owned(folder)
     hashes = input_hashes(name, source)
     digest = combined_hash(hashes)
-    data = None if force else _up_to_date(folder, digest, allow_failed, codegen)
+    data = None if force else _up_to_date(folder, digest, allow_failed, codegen, precision,
+                                          regroup)
     if data is not None:
         _drop_failed(root, name)
         failed = list(data.get("failed_checks", []))
@@ -259,12 +291,16 @@ def _locked(spec, source, root, folder, allow_failed, force, codegen, step, deri
     library, override = _expected(failed, allow_failed, codegen)
     tmp = staging.new_staging(root, name)
     try:
-        figures = _build(tmp, der, library, override, step, keep_objects)
+        figures = _build(tmp, der, library, override, step, keep_objects, precision)
         lay = tmp / "layout.json"  # codegen's estimate structures (the mask is data)
         doc = json.loads(lay.read_text()) if lay.is_file() else {}
         # leaders-only libraries also record why they have no follower side
         structures = {k: doc[k] for k in ("structures", "default_structure", "follower_absent")
                       if k in doc}
+        if library == "generated":
+            structures["precision"] = precision
+        if regroup:
+            structures["regroup"] = True
         write_manifest(tmp, {**manifest(name, hashes, output_hashes(tmp), override=override,
                                         library=library, failed=failed, complete=True,
                                         checks=list(der.checks)), **structures})

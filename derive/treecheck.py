@@ -127,7 +127,8 @@ def compare(committed: Path, fresh: Path) -> list[Finding]:
 
 def regenerate(committed: Path, into: Path) -> Path:
     """Regenerate the system of ``committed`` (its manifest names it; its override, if any, is
-    allowed again) under ``into``; returns the fresh tree."""
+    allowed again, its precision and regrouping chosen again) under ``into``; returns the
+    fresh tree."""
     from . import pipeline
 
     data = read_manifest(Path(committed))
@@ -137,7 +138,8 @@ def regenerate(committed: Path, into: Path) -> Path:
     codegen = data.get("library") != "skipped"
     try:
         out: object = pipeline.run(data["system"], into, allow_failed=allow, force=True,
-                                   codegen=codegen)
+                                   codegen=codegen, precision=pipeline.recorded_precision(data),
+                                   regroup=bool(data.get("regroup")))
     except ChecksFailedError as err:
         out = err.outcome
         if not isinstance(out, pipeline.Outcome):

@@ -15,7 +15,9 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from elsync.derive import precision as precision_of
 from elsync.derive.codegen import toolchain
+from elsync.derive.errors import PrecisionError
 
 from .errors import BuildError
 
@@ -118,7 +120,26 @@ def _inputs(system: str, gen: Path) -> list[Path]:
             *(CSRC / name for name in INCLUDED)]
 
 
+def require_build(system: str, gen: Path, build: str, what: str) -> None:
+    """Refuse ``build`` (double or float) of a library generated without it (its layout.json
+    ``precisions``; a folder without a readable layout.json is left to the missing-file
+    checks)."""
+    import json
+
+    try:
+        doc = json.loads((gen / "layout.json").read_text())
+    except (OSError, ValueError):
+        return
+    if not isinstance(doc, dict):
+        return
+    try:
+        precision_of.require(doc, build, system, what)
+    except PrecisionError as err:
+        raise BuildError(system, str(err)) from None
+
+
 def _sources(system: str, gen: Path) -> list[Path]:
+    require_build(system, gen, "double", "the simulation runtime")
     files = [f for f in _inputs(system, gen) if f.suffix == ".c" and f.name not in INCLUDED]
     missing = [str(f) for f in files + [gen / f"{system}.h"] if not f.is_file()]
     if missing:
@@ -242,7 +263,7 @@ def bench_executable(system: str, gen: Path | None = None, cc: str | None = None
 
 # ------------------------------------------------------------------------------ flight loop
 
-FLIGHT_PRECISIONS = ("double", "float")
+FLIGHT_PRECISIONS = precision_of.BUILDS
 
 
 def flight_defines(system: str, precision: str, executive: bool = False) -> list[str]:
@@ -253,14 +274,14 @@ def flight_defines(system: str, precision: str, executive: bool = False) -> list
     if executive:
         out += ["-DFLIGHT_EXEC", f'-DELS_EXEC_HEADER="{system}_exec.h"']
     if precision == "float":
-        out += [f"-D{system.upper()}_FLOAT32", "-DFLIGHT_REAL_FLOAT"]
+        out += [*precision_of.defines(system, precision), "-DFLIGHT_REAL_FLOAT"]
     return out
 
 
 def flight_sources(system: str, gen: Path, precision: str) -> list[Path]:
     """The C sources of the flight controller: the wrapper, the kernels of ``precision``, and
     ``csrc/flight_ctl.c``."""
-    kern = gen / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
+    kern = gen / precision_of.kernels_file(system, precision)
     return [gen / f"{system}.c", kern, CSRC / "flight_ctl.c"]
 
 
@@ -280,6 +301,7 @@ def flight_library(system: str, precision: str, gen: Path | None = None,
         raise BuildError(system, f"precision {precision!r}: expected one of {FLIGHT_PRECISIONS}")
     gen = gen or generated_dir(system)
     cc = cc or os.environ.get("CC", "cc")
+    require_build(system, gen, precision, "the flight loop in " + precision)
     srcs = flight_sources(system, gen, precision)
     headers = [gen / f"{system}.h", gen / f"{system}_kernels.h", CSRC / "flight_ctl.h"]
     missing = [str(f) for f in srcs + headers if not f.is_file()]

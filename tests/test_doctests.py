@@ -11,7 +11,8 @@ import pytest
 MODULES = ["elsync", "elsync.derive.checks", "elsync.derive.codegen.reference",
            "elsync.derive.codegen.golden", "elsync.derive.treecheck",
            "elsync.runtime.integrators", "elsync.runtime.api", "elsync.runtime.flight",
-           "elsync.runtime.stream"]
+           "elsync.runtime.stream", "elsync.derive.precision",
+           "elsync.derive.mechanics.regroup"]
 
 
 @pytest.mark.parametrize("name", MODULES)

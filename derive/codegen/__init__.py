@@ -2,10 +2,11 @@
 
 Entry points (the pipeline wires them):
 
-- :func:`generate` writes ``<system>_kernels.c/.h`` (double), ``<system>_kernels_f32.c`` (float),
-  the wrapper ``<system>.h/.c``, ``Makefile``, ``example.c``, ``golden/*.txt`` and ``layout.json``
-  (the estimate layout for the runtime, :mod:`derive.codegen.layout`) into a folder.
-- :func:`derive.codegen.selftest.selftest` compiles them (strict flags, double and float), checks
+- :func:`generate` writes ``<system>_kernels.c/.h`` (double), ``<system>_kernels_f32.c`` (float;
+  the builds of the user's ``--precision``, :mod:`derive.precision`), the wrapper
+  ``<system>.h/.c``, ``Makefile``, ``example.c``, ``golden/*.txt`` and ``layout.json`` (the
+  estimate layout for the runtime, :mod:`derive.codegen.layout`) into a folder.
+- :func:`derive.codegen.selftest.selftest` compiles them (strict flags, each build), checks
   the symbols, runs the example and compares the C kernels with the golden vectors bit for bit.
 """
 
@@ -20,6 +21,7 @@ import mpmath
 import numpy as np
 import sympy as sp
 
+from .. import precision
 from ..derivation import Derivation
 from ..errors import ChecksFailedError
 from ..publish.provenance import banner
@@ -104,25 +106,30 @@ def _example_values(der: Derivation, laws: Laws) -> dict:
 
 @dataclass(frozen=True)
 class Library:
-    """What :func:`emit_library` wrote: the files (sorted) and the CasADi Function of every
-    kernel by its C name (for the self-test's same-machine comparison)."""
+    """What :func:`emit_library` wrote: the files (sorted), the CasADi Function of every
+    kernel by its C name (for the self-test's same-machine comparison) and, for a float-only
+    library, the double kernels' source the self-test compares against (not in the tree)."""
 
     files: list[Path]
     kernels: dict[str, ca.Function]
+    reference: str | None = None
 
 
-def generate(der: Derivation, folder: Path, override: list[str]) -> list[Path]:
+def generate(der: Derivation, folder: Path, override: list[str],
+             choice: str = precision.DEFAULT) -> list[Path]:
     """The files :func:`emit_library` writes (see there)."""
-    return emit_library(der, folder, override).files
+    return emit_library(der, folder, override, choice).files
 
 
-def emit_library(der: Derivation, folder: Path, override: list[str]) -> Library:
+def emit_library(der: Derivation, folder: Path, override: list[str],
+                 choice: str = precision.DEFAULT) -> Library:
     """Write the C library of ``der``'s system into ``folder`` (a fresh staging directory).
 
     Args:
         der: the derivation (only it is used).
         folder: output directory (created if missing).
         override: failed required checks the user allowed; recorded in every file's banner.
+        choice: the builds to ship (:data:`derive.precision.PRECISIONS`).
 
     Returns:
         The written files, sorted.
@@ -143,11 +150,11 @@ def emit_library(der: Derivation, folder: Path, override: list[str]) -> Library:
     src, hdr = emit.raw(functions, system)
     kb = _banner("derive.codegen.emit: CasADi CodeGenerator, flight-style post-processing")
     kb += _override_note(override)
-    files = {
-        f"{system}_kernels.c": emit.source(src, names, system, kb, single=False),
-        f"{system}_kernels_f32.c": emit.source(src, names, system, kb, single=True),
-        f"{system}_kernels.h": emit.header(hdr, names, system, kb),
-    }
+    builds = precision.variants(choice)
+    files = {precision.kernels_file(system, b): emit.source(src, names, system, kb,
+                                                            single=b == "float")
+             for b in builds}
+    files[f"{system}_kernels.h"] = emit.header(hdr, names, system, kb, builds)
     spec = der.spec
     # Structures whose required checks do not all hold (the default one only under the
     # override): layout.json and the header say so; the runtime refuses them unless opted in.
@@ -163,10 +170,10 @@ def emit_library(der: Derivation, folder: Path, override: list[str]) -> Library:
                                  ("Makefile.mk", "Makefile", "make")):
         b = _banner(f"templates/{template}.jinja via derive.codegen.library", style)
         b += _override_note(override, style)
-        ctx = library.context(laws, info, b, override)
+        ctx = library.context(laws, info, b, override, builds)
         files[out] = library.render(template, ctx)
     lb = _banner("derive.codegen.layout", "make").lstrip("# ") + _override_note(override, "make")
-    files["layout.json"] = layout.text(laws, spec, lb.replace("\n# ", " "), unproved)
+    files["layout.json"] = layout.text(laws, spec, lb.replace("\n# ", " "), unproved, builds)
     gb = _banner("derive.codegen.golden", "make") + _override_note(override, "make")
     for entry, f in laws.functions.items():
         pairs = INVERTING.get(entry)
@@ -177,5 +184,8 @@ def emit_library(der: Derivation, folder: Path, override: list[str]) -> Library:
         path = folder / rel
         path.write_text(content)
         written.append(path)
-    return Library(written, {f.name(): f for f in functions})
+    reference = None
+    if "double" not in builds:  # the self-test's double reference, outside the tree
+        reference = emit.source(src, names, system, kb, single=False)
+    return Library(written, {f.name(): f for f in functions}, reference)
 

@@ -224,8 +224,11 @@ def _guards(s: str, system: str, single: bool) -> str:
 _ARITY = {"atan2": 2, "pow": 2, "fmin": 2, "fmax": 2, "copysign": 2}
 
 
-def header(hdr: str, fnames: list[str], system: str, banner: str) -> str:
-    """Kernel header: prototypes and ``<fn>_SZ_*`` sizes, typedefs of the real/int types."""
+def header(hdr: str, fnames: list[str], system: str, banner: str,
+           builds: tuple[str, ...] = ("double", "float")) -> str:
+    """Kernel header: prototypes and ``<fn>_SZ_*`` sizes, typedefs of the real/int types;
+    ``builds`` (:mod:`derive.precision`): a double-only library refuses
+    ``-D<SYSTEM>_FLOAT32``, a float-only one says it has no double kernels."""
     keep = []
     for line in _strip_banner(hdr).splitlines(keepends=True):
         m = re.match(r"^[^(#]*?\b(\w+)\(", line)
@@ -234,10 +237,19 @@ def header(hdr: str, fnames: list[str], system: str, banner: str) -> str:
         keep.append(line)
     body = _types("".join(keep), system)
     S = system.upper()
-    types = (f"/** Scalar type of every kernel and wrapper array: float when {S}_FLOAT32 is "
-             f"defined (link lib{system}_f32.a), else double (lib{system}.a). */\n"
-             f"#ifdef {S}_FLOAT32\ntypedef float {system}_real;\n#else\n"
-             f"typedef double {system}_real;\n#endif\n/** Integer type of kernel work arrays. */\n"
+    if builds == ("double",):
+        real = (f"/** Scalar type of every kernel and wrapper array: double (lib{system}.a; "
+                "this library was generated with --precision double: no float build). */\n"
+                + refusal(f"{system}_has_no_float_build_derive_with_precision_float",
+                          f"defined({S}_FLOAT32)") + f"typedef double {system}_real;\n")
+    else:
+        only = (" (this library was generated with --precision float: no double kernels; "
+                f"compile with -D{S}_FLOAT32)") if builds == ("float",) else ""
+        real = (f"/** Scalar type of every kernel and wrapper array: float when {S}_FLOAT32 is "
+                f"defined (link lib{system}_f32.a), else double (lib{system}.a){only}. */\n"
+                f"#ifdef {S}_FLOAT32\ntypedef float {system}_real;\n#else\n"
+                f"typedef double {system}_real;\n#endif\n")
+    types = (real + "/** Integer type of kernel work arrays. */\n"
              f"typedef int {system}_int;\n\n"
              "/** Kernels: every arg[i] and res[i] must point to a buffer of its size (no null "
              "pointer for an unused input or output). */\n")

@@ -14,7 +14,8 @@ physical values to base values with its ``terms``). The ``lambda`` gain carries 
 only for Lambda = lambda I), :mod:`derive.mechanics.gain_form`; the runtime refuses other gains for
 the system. ``unproved`` maps a structure to the required checks that do not hold under it (e.g. the
 masked structure of a non-diagonal inertia, where Theorems 1 and 2 fail); the runtime refuses such a
-structure unless the scenario opts in (``[estimates] allow_unproved = true``).
+structure unless the scenario opts in (``[estimates] allow_unproved = true``). ``precisions``
+lists the builds the library ships (``double``, ``float``; :mod:`derive.precision`).
 
 A leaders-only library (:func:`derive.codegen.laws.follower_absent`: a cross-agent regressor has
 no finite linear-in-parameters form, so the follower law cannot exist) has ``"follower": null``,
@@ -28,6 +29,7 @@ import json
 from typing import NamedTuple
 
 from ..mechanics.model import SystemSpec
+from ..precision import BUILDS
 from ..regressors.structure import DEFAULT as DEFAULT_STRUCTURE
 from ..regressors.structure import STRUCTURES, pattern
 from .laws import Block, Laws
@@ -112,10 +114,12 @@ def _names(spec: SystemSpec, attr: str, default: str) -> dict[str, list[str]]:
 
 
 def layout(laws: Laws, spec: SystemSpec, banner: str = "",
-           unproved: dict[str, list[str]] | None = None) -> dict:
+           unproved: dict[str, list[str]] | None = None,
+           builds: tuple[str, ...] = BUILDS) -> dict:
     """The layout document of ``laws`` (see module docstring and the team contract); ``banner``
     (JSON has no comments) goes into the extra key "banner"; ``unproved``: structure -> the
-    required checks that do not hold under it (only structures with such checks)."""
+    required checks that do not hold under it (only structures with such checks); ``builds``:
+    the precisions the library ships (:mod:`derive.precision`)."""
     n = laws.n
     leader, lsize = _members(laws.leader_blocks, n, ("qm", "qdm"))
     follower = None
@@ -134,6 +138,7 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "",
         "qd": [x.name for x in spec.qd],
         "labels": _names(spec, "labels", "{key}_{k}"),
         "units": _names(spec, "units", ""),
+        "precisions": list(builds),
         "default_structure": DEFAULT_STRUCTURE,
         "structures": list(STRUCTURES),
         "unproved": {k: list(v) for k, v in (unproved or {}).items()},
@@ -154,6 +159,7 @@ def layout(laws: Laws, spec: SystemSpec, banner: str = "",
 
 
 def text(laws: Laws, spec: SystemSpec, banner: str = "",
-         unproved: dict[str, list[str]] | None = None) -> str:
+         unproved: dict[str, list[str]] | None = None,
+         builds: tuple[str, ...] = BUILDS) -> str:
     """``layout.json`` content (sorted keys would scramble the member order: kept as built)."""
-    return json.dumps(layout(laws, spec, banner, unproved), indent=2) + "\n"
+    return json.dumps(layout(laws, spec, banner, unproved, builds), indent=2) + "\n"

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 import jinja2
 
+from .. import precision
 from ..regressors.structure import DESCRIPTIONS as STRUCTURE_DESCRIPTIONS
 from ..resources import TEMPLATES
 from . import toolchain
@@ -146,8 +147,9 @@ def _block(b: Block) -> dict:
             "size": b.size, "mask_text": text, "patterns": masks(b)}
 
 
-def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dict:
-    """Template context (all layout facts; no math)."""
+def context(laws: Laws, der_info: dict, banner: str, override: list[str],
+            builds: tuple[str, ...] = precision.BUILDS) -> dict:
+    """Template context (all layout facts; no math); ``builds``: the precisions shipped."""
     blocks: dict[str, dict] = {}
     for b in laws.follower_blocks + laws.leader_blocks:
         blocks.setdefault(b.key, _block(b))
@@ -177,6 +179,11 @@ def context(laws: Laws, der_info: dict, banner: str, override: list[str]) -> dic
         "opt_flags": " ".join(toolchain.OPT),
         "unsafe_math_flags": " ".join(toolchain.UNSAFE_MATH),
         "lambda_scalar": laws.lambda_form == "scalar",
+        # The builds the Makefile makes, in order (derive.precision).
+        "builds": [{"name": b, "kernels": precision.stem(f"{laws.system}_kernels", b),
+                    "wrapper": precision.stem(laws.system, b),
+                    "example": precision.stem("example", b),
+                    "flags": " ".join(precision.defines(laws.system, b))} for b in builds],
         # The gains and limits structs, member by member (name, C array size or None, doc).
         "gain_members": [(q.name, None if q.size == 1 else "NQ",
                           gain_doc(q.name, q.doc, laws.lambda_form)) for q in GAINS],

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import precision
 from ..publish import checkpoint
 from . import golden, toolchain
 from .errors import CodegenError, SelftestError
@@ -99,13 +100,14 @@ def system_of(folder: Path) -> str:
     return heads[0].name[: -len("_kernels.h")]
 
 
-def shared_object(folder: Path, out: Path, single: bool, extra: list[str] | None = None) -> Path:
-    """Build wrapper + kernels (double or float) as a shared object for ctypes."""
+def shared_object(folder: Path, out: Path, single: bool, extra: list[str] | None = None,
+                  kernels: Path | None = None) -> Path:
+    """Build wrapper + kernels (double or float) as a shared object for ctypes (``kernels``:
+    another kernel source than the folder's, the double reference of a float-only library)."""
     system = system_of(folder)
-    kern = folder / f"{system}_kernels{'_f32' if single else ''}.c"
-    flags = STRICT + OPT + ["-fPIC", "-shared"] + (extra or [])
-    if single:
-        flags.append(f"-D{system.upper()}_FLOAT32")
+    build = "float" if single else "double"
+    kern = kernels if kernels is not None else folder / precision.kernels_file(system, build)
+    flags = STRICT + OPT + ["-fPIC", "-shared"] + (extra or []) + precision.defines(system, build)
     _run([_cc(), *flags, "-I", str(folder), str(folder / f"{system}.c"), str(kern), "-lm",
           "-o", str(out)], "compile", folder)
     return out
@@ -351,26 +353,46 @@ def float_clean(folder: Path) -> int:
     return count
 
 
+def builds_of(folder: Path) -> tuple[str, ...]:
+    """The builds the library in ``folder`` ships (its ``layout.json``)."""
+    import json
+
+    try:
+        doc = json.loads((Path(folder) / "layout.json").read_text())
+    except (OSError, ValueError) as err:
+        raise SelftestError(folder, "layout", f"layout.json: {err}") from None
+    try:
+        return precision.of_layout(doc)
+    except CodegenError as err:
+        raise SelftestError(folder, "layout", str(err)) from None
+
+
 def selftest(folder: Path, casadi: Mapping[str, Any] | None = None,
-             keep: Path | None = None) -> dict:
-    """Compile (strict, double + float), check symbols, run the examples, compare golden vectors.
+             keep: Path | None = None, reference: str | None = None) -> dict:
+    """Compile (strict, each shipped build), check symbols, run the examples, compare golden
+    vectors.
 
     Args:
         casadi: kernel name -> CasADi Function (the generator's own): every kernel is then also
             compared with CasADi's evaluation on this machine, bit for bit (not committed).
         keep: a folder to keep the double and float shared objects in (``k64.so``,
             ``k32.so``: tests load them instead of compiling the kernels again).
+        reference: the double kernels' source of a float-only library (``--precision float``:
+            :attr:`derive.codegen.Library.reference`); the golden and float comparisons run
+            against it, built in the self-test's temporary folder.
 
     Returns:
         Figures: seconds, vectors compared (0 ULP against the golden outputs of every kernel
         calling no libm-dependent function; ``libm_rel`` for the others), float max relative
-        error, symbol counts.
+        error (absent for a double-only library), symbol counts, the builds checked.
 
     Raises:
         SelftestError: naming the stage (compile, symbols, example, golden, float).
     """
     folder = Path(folder).resolve()
     system = system_of(folder)
+    builds = builds_of(folder)
+    single = "float" in builds
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix=f"{system}_selftest_") as tmp:
         build = Path(tmp)
@@ -378,41 +400,57 @@ def selftest(folder: Path, casadi: Mapping[str, Any] | None = None,
         _run(["make", "-s", jobs, "-C", str(folder), f"BUILD={build}", f"CC={_cc()}"], "compile",
              folder)
         checkpoint.reached("selftest:compiled")
-        examples = {}
-        for exe in ("example", "example_f32"):
-            examples[exe] = _run([str(build / exe)], "example", folder)
+        examples = {b: _run([str(build / precision.stem("example", b))], "example", folder)
+                    for b in builds}
         checkpoint.reached("selftest:examples")
-        syms = check_symbols(folder, build / f"lib{system}.a")
-        fsyms = check_symbols(folder, build / f"lib{system}_f32.a")
-        doubles = float_clean(folder)
+        syms = {b: check_symbols(folder, build / precision.archive(system, b)) for b in builds}
+        doubles = float_clean(folder) if single else 0
         if doubles > 0:
             raise SelftestError(folder, "float", f"{doubles} double instructions in float build")
+        kernels = None
+        if "double" not in builds:
+            if reference is None:
+                raise SelftestError(folder, "golden", "a float-only library needs the double "
+                                    "kernels' source as the reference")
+            kernels = build / "reference" / precision.kernels_file(system, "double")
+            kernels.parent.mkdir()
+            kernels.write_text(reference)
         out = Path(keep) if keep is not None else build
         with ThreadPoolExecutor(max_workers=2) as pool:  # two compilers at once
-            so64, so32 = pool.map(lambda single: shared_object(
-                folder, out / f"k{32 if single else 64}.so", single), (False, True))
-        lib, flib = KernelLib(so64, False), KernelLib(so32, True)
+            objs = list(pool.map(lambda one: shared_object(
+                folder, out / f"k{32 if one else 64}.so", one,
+                kernels=None if one else kernels), (False, True) if single else (False,)))
+        lib = KernelLib(objs[0], False)
+        flib = KernelLib(objs[1], True) if single else None
         checkpoint.reached("selftest:golden")
         b2b = back_to_back(folder, lib, flib, casadi)
-        bad = float_failures(b2b, _nq(folder, system))
+        bad = float_failures(b2b, _nq(folder, system)) if single else []
         if bad:
-            raise SelftestError(folder, "float", "float vs double: " + "; ".join(bad))
-    return {
+            raise SelftestError(folder, "float", "float vs double: " + "; ".join(bad) +
+                                " (a double-only library: --precision double)")
+    first = builds[0]
+    figures = {
         "system": system,
+        "builds": list(builds),
         "seconds": round(time.perf_counter() - t0, 2),
         "golden_vectors": b2b["vectors"],
         "kernels": b2b["kernels"],
         "max_ulp": 0,
         "libm_rel": b2b["libm_rel"],
         "casadi_0ulp_here": b2b["casadi_checked"],
-        "float_max_rel": b2b["float_max_rel"],
-        "float_rel": b2b["float_rel"],
-        "float_kappa": b2b["float_kappa"],
-        "float_pivot_kappa": b2b["float_pivot_kappa"],
-        "float_kappa_bound": inverse_constant(_nq(folder, system)),
-        "exported": len(syms["defined"]),
-        "undefined": syms["undefined"],
-        "undefined_f32": fsyms["undefined"],
-        "double_ops_in_float_build": doubles,
-        "example": examples["example"],
+        "exported": len(syms[first]["defined"]),
+        "example": examples[first],
     }
+    if "double" in builds:
+        figures["undefined"] = syms["double"]["undefined"]
+    if single:
+        figures.update({
+            "float_max_rel": b2b["float_max_rel"],
+            "float_rel": b2b["float_rel"],
+            "float_kappa": b2b["float_kappa"],
+            "float_pivot_kappa": b2b["float_pivot_kappa"],
+            "float_kappa_bound": inverse_constant(_nq(folder, system)),
+            "undefined_f32": syms["float"]["undefined"],
+            "double_ops_in_float_build": doubles,
+        })
+    return figures

@@ -27,6 +27,7 @@ EMB = ROOT / "embedded"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pil_table  # noqa: E402
 
+from elsync.derive import precision as P  # noqa: E402
 from elsync.derive.codegen import toolchain  # noqa: E402
 
 ARM = "arm-none-eabi-"
@@ -70,11 +71,11 @@ def folder_of(system: str) -> Path:
 
 
 def kernel_source(folder: Path, system: str, precision: str) -> Path:
-    return folder / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
+    return folder / P.kernels_file(system, precision)
 
 
 def pflags(system: str, precision: str) -> list[str]:
-    return [f"-D{system.upper()}_FLOAT32"] if precision == "float" else []
+    return P.defines(system, precision)
 
 
 # ------------------------------------------------------------------------------------- target
@@ -325,8 +326,8 @@ def pil(system: str, out: Path) -> dict:
 # ----------------------------------------------------------------------------------- analysis
 
 def library_sources(folder: Path, system: str) -> list[Path]:
-    return [folder / f"{system}.c", folder / f"{system}.h", folder / f"{system}_kernels.c",
-            folder / f"{system}_kernels_f32.c", folder / f"{system}_kernels.h"]
+    return [folder / f"{system}.c", folder / f"{system}.h",
+            *(kernel_source(folder, system, b) for b in P.BUILDS), folder / f"{system}_kernels.h"]
 
 
 def grep_gate(folder: Path, system: str) -> list[str]:
@@ -357,7 +358,7 @@ def misra_counts(folder: Path, system: str) -> dict[str, int]:
     counts: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for src, prec in ((f"{system}.c", "double"), (f"{system}.c", "float"),
-                          (f"{system}_kernels.c", "double"), (f"{system}_kernels_f32.c", "float")):
+                          *((P.kernels_file(system, b), b) for b in P.BUILDS)):
             dst = Path(tmp) / prec / src
             dst.parent.mkdir(exist_ok=True)
             shutil.copy(folder / src, dst)
@@ -392,8 +393,8 @@ def flag_hygiene(folder: Path, system: str, tmp: Path) -> dict:
     """The sources and the Makefile refuse unsafe math; bypassed, -ffast-math breaks 0 ULP."""
     refused = {}
     for flag in ("-ffast-math", "-Ofast", "-ffinite-math-only"):
-        for src, prec in ((f"{system}.c", "double"), (f"{system}_kernels.c", "double"),
-                          (f"{system}_kernels_f32.c", "float")):
+        for src, prec in ((f"{system}.c", "double"),
+                          *((P.kernels_file(system, b), b) for b in P.BUILDS)):
             proc = run(["gcc", "-std=c99", flag, *pflags(system, prec), "-I", folder, "-c",
                         folder / src, "-o", tmp / "x.o"], check=False)
             refused[f"{src} {flag}"] = proc.returncode != 0 and "refuses_fast_math" in proc.stderr

@@ -17,6 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from elsync.derive import precision as P
 from elsync.derive.codegen import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent.parent
@@ -29,11 +30,11 @@ def run(folder: Path, system: str, single: bool, calls: int, seed: int = 1) -> d
     """Build and run the fuzzer; returns {"entries": {name: (calls, ok, refused)},
     "failures": int, "log": str}."""
     S = system.upper()
-    kern = folder / f"{system}_kernels{'_f32' if single else ''}.c"
+    kern = folder / P.kernels_file(system, "float" if single else "double")
     cc = toolchain.cc()
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(tmp) / "fuzz"
-        cmd = [cc, *FLAGS, *([f"-D{S}_FLOAT32"] if single else []), f"-DSYS={system}",
+        cmd = [cc, *FLAGS, *P.defines(system, "float" if single else "double"), f"-DSYS={system}",
                f"-DSYSU={S}", "-I", str(folder), str(SOURCE), str(folder / f"{system}.c"),
                str(kern), "-lm", "-o", str(exe)]
         build = subprocess.run(cmd, capture_output=True, text=True)

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import boards as B
 
+from elsync.derive import precision as P
+
 
 def kernel_cycles(board: B.Board, folder: Path, system: str, precision: str,
                   mtriple: str = "thumbv7em-none-eabihf") -> dict[str, dict[str, float]]:
@@ -21,8 +23,8 @@ def kernel_cycles(board: B.Board, folder: Path, system: str, precision: str,
     {} when the board names no model or llvm-mca is missing."""
     if not board.mca_cpu or shutil.which("llvm-mca") is None:
         return {}
-    kern = folder / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
-    flags = [f"-D{system.upper()}_FLOAT32"] if precision == "float" else []
+    kern = folder / P.kernels_file(system, precision)
+    flags = P.defines(system, precision)
     with tempfile.TemporaryDirectory() as tmp:
         asm = Path(tmp) / "k.s"
         subprocess.run([board.cc, *board.cflags, "-O2", "-ffp-contract=off", *flags, "-I",

@@ -31,8 +31,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import boards as B  # noqa: E402
 
 from elsync.derive.codegen import toolchain  # noqa: E402
+from elsync.derive.precision import kernels_file  # noqa: E402
 from elsync.runtime import flight, metrics  # noqa: E402
-from elsync.runtime.build import executive_files, flight_defines  # noqa: E402
+from elsync.runtime.build import executive_files, flight_defines, require_build  # noqa: E402
 from elsync.runtime.errors import FlightError, RuntimeElsyncError  # noqa: E402
 from elsync.runtime.scenario import Scenario, load  # noqa: E402
 
@@ -51,7 +52,8 @@ def target_elf(sc: Scenario, board: B.Board, precision: str, build: Path,
         raise FlightError("precision", f"board {board.name} builds {list(board.precisions)}, "
                           f"not {precision!r}")
     system, gen = sc.system.name, sc.system.folder
-    kern = gen / f"{system}_kernels{'_f32' if precision == 'float' else ''}.c"
+    require_build(system, gen, precision, f"the target build for {board.name}")
+    kern = gen / kernels_file(system, precision)
     extra_src: list[Path] = []
     build.mkdir(parents=True, exist_ok=True)
     if executive:

@@ -16,36 +16,37 @@ $(error IEEE 754 semantics required: remove $(filter $(UNSAFE_MATH),$(CC) $(OPT)
 endif
 KERNEL_FLAGS := $(STRICT) -Wno-unused-parameter $(OPT)
 WRAPPER_FLAGS := $(STRICT) $(OPT)
-F32 := -DPLANAR_ARM2_FLOAT32
 
-all: $(BUILD)/lib$(SYSTEM).a $(BUILD)/lib$(SYSTEM)_f32.a $(BUILD)/example $(BUILD)/example_f32
+all: $(BUILD)/libplanar_arm2.a $(BUILD)/example $(BUILD)/libplanar_arm2_f32.a $(BUILD)/example_f32
 
 $(BUILD):
 	mkdir -p $(BUILD)
 
-$(BUILD)/$(SYSTEM)_kernels.o: $(SYSTEM)_kernels.c $(SYSTEM)_kernels.h | $(BUILD)
+# double
+$(BUILD)/planar_arm2_kernels.o: planar_arm2_kernels.c $(SYSTEM)_kernels.h | $(BUILD)
 	$(CC) $(KERNEL_FLAGS) -c $< -o $@
 
-$(BUILD)/$(SYSTEM)_kernels_f32.o: $(SYSTEM)_kernels_f32.c $(SYSTEM)_kernels.h | $(BUILD)
-	$(CC) $(KERNEL_FLAGS) $(F32) -c $< -o $@
-
-$(BUILD)/$(SYSTEM).o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
+$(BUILD)/planar_arm2.o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
 	$(CC) $(WRAPPER_FLAGS) -c $< -o $@
 
-$(BUILD)/$(SYSTEM)_f32.o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
-	$(CC) $(WRAPPER_FLAGS) $(F32) -c $< -o $@
-
-$(BUILD)/lib$(SYSTEM).a: $(BUILD)/$(SYSTEM).o $(BUILD)/$(SYSTEM)_kernels.o
+$(BUILD)/libplanar_arm2.a: $(BUILD)/planar_arm2.o $(BUILD)/planar_arm2_kernels.o
 	$(AR) rcs $@ $^
 
-$(BUILD)/lib$(SYSTEM)_f32.a: $(BUILD)/$(SYSTEM)_f32.o $(BUILD)/$(SYSTEM)_kernels_f32.o
+$(BUILD)/example: example.c $(SYSTEM).h $(BUILD)/libplanar_arm2.a
+	$(CC) $(WRAPPER_FLAGS) $< $(BUILD)/libplanar_arm2.a -lm -o $@
+
+# float
+$(BUILD)/planar_arm2_kernels_f32.o: planar_arm2_kernels_f32.c $(SYSTEM)_kernels.h | $(BUILD)
+	$(CC) $(KERNEL_FLAGS) -DPLANAR_ARM2_FLOAT32 -c $< -o $@
+
+$(BUILD)/planar_arm2_f32.o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
+	$(CC) $(WRAPPER_FLAGS) -DPLANAR_ARM2_FLOAT32 -c $< -o $@
+
+$(BUILD)/libplanar_arm2_f32.a: $(BUILD)/planar_arm2_f32.o $(BUILD)/planar_arm2_kernels_f32.o
 	$(AR) rcs $@ $^
 
-$(BUILD)/example: example.c $(SYSTEM).h $(BUILD)/lib$(SYSTEM).a
-	$(CC) $(WRAPPER_FLAGS) $< $(BUILD)/lib$(SYSTEM).a -lm -o $@
-
-$(BUILD)/example_f32: example.c $(SYSTEM).h $(BUILD)/lib$(SYSTEM)_f32.a
-	$(CC) $(WRAPPER_FLAGS) $(F32) $< $(BUILD)/lib$(SYSTEM)_f32.a -lm -o $@
+$(BUILD)/example_f32: example.c $(SYSTEM).h $(BUILD)/libplanar_arm2_f32.a
+	$(CC) $(WRAPPER_FLAGS) -DPLANAR_ARM2_FLOAT32 $< $(BUILD)/libplanar_arm2_f32.a -lm -o $@
 
 run: $(BUILD)/example $(BUILD)/example_f32
 	$(BUILD)/example

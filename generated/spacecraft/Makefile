@@ -15,36 +15,37 @@ $(error IEEE 754 semantics required: remove $(filter $(UNSAFE_MATH),$(CC) $(OPT)
 endif
 KERNEL_FLAGS := $(STRICT) -Wno-unused-parameter $(OPT)
 WRAPPER_FLAGS := $(STRICT) $(OPT)
-F32 := -DSPACECRAFT_FLOAT32
 
-all: $(BUILD)/lib$(SYSTEM).a $(BUILD)/lib$(SYSTEM)_f32.a $(BUILD)/example $(BUILD)/example_f32
+all: $(BUILD)/libspacecraft.a $(BUILD)/example $(BUILD)/libspacecraft_f32.a $(BUILD)/example_f32
 
 $(BUILD):
 	mkdir -p $(BUILD)
 
-$(BUILD)/$(SYSTEM)_kernels.o: $(SYSTEM)_kernels.c $(SYSTEM)_kernels.h | $(BUILD)
+# double
+$(BUILD)/spacecraft_kernels.o: spacecraft_kernels.c $(SYSTEM)_kernels.h | $(BUILD)
 	$(CC) $(KERNEL_FLAGS) -c $< -o $@
 
-$(BUILD)/$(SYSTEM)_kernels_f32.o: $(SYSTEM)_kernels_f32.c $(SYSTEM)_kernels.h | $(BUILD)
-	$(CC) $(KERNEL_FLAGS) $(F32) -c $< -o $@
-
-$(BUILD)/$(SYSTEM).o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
+$(BUILD)/spacecraft.o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
 	$(CC) $(WRAPPER_FLAGS) -c $< -o $@
 
-$(BUILD)/$(SYSTEM)_f32.o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
-	$(CC) $(WRAPPER_FLAGS) $(F32) -c $< -o $@
-
-$(BUILD)/lib$(SYSTEM).a: $(BUILD)/$(SYSTEM).o $(BUILD)/$(SYSTEM)_kernels.o
+$(BUILD)/libspacecraft.a: $(BUILD)/spacecraft.o $(BUILD)/spacecraft_kernels.o
 	$(AR) rcs $@ $^
 
-$(BUILD)/lib$(SYSTEM)_f32.a: $(BUILD)/$(SYSTEM)_f32.o $(BUILD)/$(SYSTEM)_kernels_f32.o
+$(BUILD)/example: example.c $(SYSTEM).h $(BUILD)/libspacecraft.a
+	$(CC) $(WRAPPER_FLAGS) $< $(BUILD)/libspacecraft.a -lm -o $@
+
+# float
+$(BUILD)/spacecraft_kernels_f32.o: spacecraft_kernels_f32.c $(SYSTEM)_kernels.h | $(BUILD)
+	$(CC) $(KERNEL_FLAGS) -DSPACECRAFT_FLOAT32 -c $< -o $@
+
+$(BUILD)/spacecraft_f32.o: $(SYSTEM).c $(SYSTEM).h $(SYSTEM)_kernels.h | $(BUILD)
+	$(CC) $(WRAPPER_FLAGS) -DSPACECRAFT_FLOAT32 -c $< -o $@
+
+$(BUILD)/libspacecraft_f32.a: $(BUILD)/spacecraft_f32.o $(BUILD)/spacecraft_kernels_f32.o
 	$(AR) rcs $@ $^
 
-$(BUILD)/example: example.c $(SYSTEM).h $(BUILD)/lib$(SYSTEM).a
-	$(CC) $(WRAPPER_FLAGS) $< $(BUILD)/lib$(SYSTEM).a -lm -o $@
-
-$(BUILD)/example_f32: example.c $(SYSTEM).h $(BUILD)/lib$(SYSTEM)_f32.a
-	$(CC) $(WRAPPER_FLAGS) $(F32) $< $(BUILD)/lib$(SYSTEM)_f32.a -lm -o $@
+$(BUILD)/example_f32: example.c $(SYSTEM).h $(BUILD)/libspacecraft_f32.a
+	$(CC) $(WRAPPER_FLAGS) -DSPACECRAFT_FLOAT32 $< $(BUILD)/libspacecraft_f32.a -lm -o $@
 
 run: $(BUILD)/example $(BUILD)/example_f32
 	$(BUILD)/example
