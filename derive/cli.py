@@ -148,7 +148,8 @@ def _summary(outcome: pipeline.Outcome, seconds: float) -> None:
             print(f"  regressor {name:<8} {'exists' if reg.exists else 'absent'}  {size}")
     if outcome.selftest:
         f = outcome.selftest
-        keys = ("kernels", "golden_vectors", "max_ulp", "float_max_rel", "exported", "seconds")
+        keys = ("kernels", "golden_vectors", "max_ulp", "float_bound_max", "float_max_rel",
+                "exported", "seconds")
         figures = ", ".join(
             f"{k}={f[k]:.2g}" if isinstance(f.get(k), float) else f"{k}={f.get(k)}"
             for k in keys

@@ -73,6 +73,14 @@ def mrp_published(tmp_path_factory):
                         derivation=derivation("spacecraft_mrp"), keep_objects=root / "so")
 
 
+def casadi_kernels(name: str) -> dict:
+    """Kernel C name -> CasADi Function of the registered system ``name`` (the float rules'
+    error bounds come from them; derivation cached per test run)."""
+    from elsync.derive.codegen.laws import build
+
+    return {f.name(): f for f in build(derivation(name)).functions.values()}
+
+
 def kernel_libs(folder: Path, fallback: Path):
     """(double, float) KernelLib of a published tree: the shared objects its self-test kept
     (``<root>/so`` beside the tree) or, without them, compiled into ``fallback``."""

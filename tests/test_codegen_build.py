@@ -12,6 +12,8 @@ import pytest
 
 from elsync.derive import systems
 from elsync.derive.codegen import generate, selftest, toolchain
+from elsync.derive.codegen.errors import SelftestError
+from elsync.derive.codegen.laws import build
 from elsync.derive.codegen.selftest import check_symbols, float_clean
 from elsync.derive.derivation import derive
 from elsync.derive.errors import ChecksFailedError
@@ -66,12 +68,20 @@ def test_make_symbols_and_example(lib, tmp_path):
     assert float_clean(folder) in (0, -1)
 
 
+def _kernels(der):
+    return {f.name(): f for f in build(der).functions.values()}
+
+
 def test_selftest(lib):
-    name, _, folder, _ = lib
-    figures = selftest(folder)
+    name, der, folder, _ = lib
+    figures = selftest(folder, _kernels(der))
     assert figures["max_ulp"] == 0
     assert figures["golden_vectors"] >= 200 * figures["kernels"]
-    assert figures["float_max_rel"] <= 1e-5
+    assert figures["float_max_rel"] <= 1e-5  # these two systems are well conditioned
+    assert set(figures["float_bound"]) == {f"{name}_kernel_{k}" for k in build(der).functions}
+    assert 0 < figures["float_bound_max"] <= 1
+    with pytest.raises(SelftestError, match="need the kernels' CasADi Functions"):
+        selftest(folder)  # the float rules cannot be applied without the algorithm
 
 
 def test_banners_and_no_casadi_version(lib):
@@ -124,8 +134,8 @@ def test_refuses_failed_checks_and_records_override(tmp_path, monkeypatch):
 def test_selftest_isolated_from_callers_makeflags(lib, monkeypatch):
     """`make derive SYSTEM=` exports "SYSTEM=" through MAKEFLAGS; the generated Makefile's
     sub-make must not see it (it would build lib.a from nothing and fail)."""
-    _, _, folder, _ = lib
+    _, der, folder, _ = lib
     monkeypatch.setenv("MAKEFLAGS", "-- SYSTEM= BUILD=/nonexistent/x")
     monkeypatch.setenv("MAKEOVERRIDES", "${-*-command-variables-*-}")
-    figures = selftest(folder)
+    figures = selftest(folder, _kernels(der))
     assert figures["max_ulp"] == 0

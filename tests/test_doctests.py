@@ -12,7 +12,7 @@ MODULES = ["elsync", "elsync.derive.checks", "elsync.derive.codegen.reference",
            "elsync.derive.codegen.golden", "elsync.derive.treecheck",
            "elsync.runtime.integrators", "elsync.runtime.api", "elsync.runtime.flight",
            "elsync.runtime.stream", "elsync.derive.precision",
-           "elsync.derive.mechanics.regroup"]
+           "elsync.derive.mechanics.regroup", "elsync.derive.codegen.float_bound"]
 
 
 @pytest.mark.parametrize("name", MODULES)

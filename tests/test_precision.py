@@ -87,8 +87,10 @@ def test_a_float_only_tree_is_refused_by_the_double_consumers(trees):
 
 
 def test_a_float_only_self_test_needs_the_double_reference(trees):
+    from conftest import casadi_kernels
+
     with pytest.raises(SelftestError, match="double kernels' source as the reference"):
-        selftest(trees["float"])
+        selftest(trees["float"], casadi_kernels(SYSTEM))
     figures = selftest(trees["double"])
     assert figures["builds"] == ["double"] and "float_max_rel" not in figures
 

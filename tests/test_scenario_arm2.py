@@ -123,8 +123,11 @@ def test_float_rule_of_the_pivots(arm2_lib, tmp_path: Path) -> None:
     """The LDL^T pivots of mass_matrix / plant are checked in float per vector against
     C_n kappa u where M is positive definite, and not where it is not (they are meaningless
     there by construction; the full-scale rule failed planar_arm3's leaders-only library on
-    them). A 1e-3 error on the positive-definite vectors is caught, the same error on the
-    others is not a failure."""
+    them). A 1e-3 error on the positive-definite vectors is caught by both rules; the same
+    error on the others leaves the kappa rule unchanged and is caught by the bound rule (the
+    float build runs the same algorithm there, so its own error bound holds)."""
+    from conftest import casadi_kernels
+
     from elsync.derive.codegen.selftest import (
         KernelLib,
         back_to_back,
@@ -136,14 +139,17 @@ def test_float_rule_of_the_pivots(arm2_lib, tmp_path: Path) -> None:
     lib = KernelLib(shared_object(folder, tmp_path / "k64.so", False), False)
     flib = KernelLib(shared_object(folder, tmp_path / "k32.so", True), True)
     kern = "planar_arm2_kernel_mass_matrix"
-    good = back_to_back(folder, lib, flib)
+    fns = casadi_kernels("planar_arm2")
+    good = back_to_back(folder, lib, flib, fns)
     assert float_failures(good, 2) == [] and 0 < good["float_pivot_kappa"][kern] <= 16
-    bad = back_to_back(folder, lib, _PivotError(flib, kern, lambda piv: bool(np.all(piv > 0))))
+    bad = back_to_back(folder, lib, _PivotError(flib, kern, lambda piv: bool(np.all(piv > 0))),
+                       fns)
     assert any("mass_matrix: pivots" in f for f in float_failures(bad, 2))
     wrong_off = _PivotError(flib, kern, lambda piv: not np.all(piv > 0))
-    off = back_to_back(folder, lib, wrong_off)
+    off = back_to_back(folder, lib, wrong_off, fns)
     assert wrong_off.hits > 0  # the golden vectors do include non-positive-definite M
-    assert float_failures(off, 2) == [] and off["float_pivot_kappa"] == good["float_pivot_kappa"]
+    assert off["float_pivot_kappa"] == good["float_pivot_kappa"]
+    assert [f for f in float_failures(off, 2) if "error bound" in f or "its bound" in f]
 
 
 def test_leaders_only_network_synchronizes(arm2_lib) -> None:

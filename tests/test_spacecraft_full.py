@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import kernel_libs
+from conftest import casadi_kernels, kernel_libs
 
 from elsync.derive import pipeline
 from elsync.derive.codegen.selftest import KernelLib, back_to_back, float_failures
@@ -27,6 +27,10 @@ from elsync.runtime.simulate import simulate
 selftest_module = importlib.import_module("derive.codegen.selftest")
 NAME = "spacecraft_full"
 P = ctypes.POINTER(ctypes.c_double)
+
+
+def KERNELS() -> dict:  # noqa: N802 - the system's kernels by C name (cached derivation)
+    return casadi_kernels(NAME)
 
 
 @pytest.fixture(scope="module")
@@ -93,12 +97,13 @@ def test_c_gain_check_refuses_differing_lambda_entries(folder: Path, libs) -> No
 
 def test_float_rule_holds_and_is_tighter_than_full_scale(folder: Path, libs) -> None:
     lib, flib = libs
-    b2b = back_to_back(folder, lib, flib)
+    b2b = back_to_back(folder, lib, flib, KERNELS())
     assert float_failures(b2b, 3) == []
     kern = f"{NAME}_kernel_ideal_leader"
     assert 0 < b2b["float_kappa"][kern] <= selftest_module.inverse_constant(3)
-    # the shipped flight kernels stay under the full-scale rule
-    assert 0 < b2b["float_max_rel"] <= selftest_module.FLOAT_RTOL
+    assert 0 < max(b2b["float_bound"].values()) <= 1  # every kernel within its own bound
+    # the shipped flight kernels are also small at full scale (a figure, no longer a rule)
+    assert 0 < b2b["float_max_rel"] <= 1e-5
 
 
 class _Wrong:
@@ -135,12 +140,14 @@ def test_float_rule_catches_wrong_kernels(folder: Path, libs) -> None:
         return outs
 
     for alter in (sign, relative, well_conditioned_only):
-        b2b = back_to_back(folder, lib, _Wrong(flib, kern, alter))
+        b2b = back_to_back(folder, lib, _Wrong(flib, kern, alter), KERNELS())
         bad = float_failures(b2b, 3)
-        assert bad and kern in bad[0], alter.__name__
+        assert bad and all(kern in b for b in bad), (alter.__name__, bad)
+        assert b2b["float_bound"][kern] > 1, alter.__name__  # the bound rule sees each of them
     # At full scale the last bug is invisible: the figure moves by under 1 %.
-    base = back_to_back(folder, lib, flib)["float_rel"][kern]
-    wrong = back_to_back(folder, lib, _Wrong(flib, kern, well_conditioned_only))["float_rel"][kern]
+    base = back_to_back(folder, lib, flib, KERNELS())["float_rel"][kern]
+    wrong = back_to_back(folder, lib, _Wrong(flib, kern, well_conditioned_only),
+                         KERNELS())["float_rel"][kern]
     assert abs(wrong - base) <= 0.01 * base
 
 

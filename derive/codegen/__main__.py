@@ -14,7 +14,7 @@ from pathlib import Path
 from .. import systems
 from ..derivation import derive
 from ..errors import ElsyncError
-from . import generate, selftest
+from . import emit_library, selftest
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,10 +29,10 @@ def main(argv: list[str] | None = None) -> int:
         der = derive(systems.load(args.system))
         override = der.failed() if args.allow_failed_checks else []
         folder = args.out / args.system
-        files = generate(der, folder, override)
-        print(f"wrote {len(files)} files into {folder}")
+        lib = emit_library(der, folder, override)
+        print(f"wrote {len(lib.files)} files into {folder}")
         if args.selftest:
-            figures = selftest(folder)
+            figures = selftest(folder, lib.kernels)
             figures.pop("example", None)
             print(json.dumps(figures, indent=2, sort_keys=True))
     except ElsyncError as err:

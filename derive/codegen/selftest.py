@@ -4,34 +4,37 @@ Needs a C compiler (``cc``/``gcc``), ``make``, ``nm`` and ``ar``; the golden fil
 outputs. Raises :class:`SelftestError` naming the failing stage.
 
 Float build accuracy (the float kernels against the double ones on the same float-representable
-inputs), two rules:
+inputs), derived from each kernel's conditioning rather than from one constant:
 
-- every kernel except those that invert mass matrices: max |f - d| <= FLOAT_RTOL max |d|, both
-  maxima over all the kernel's vectors and outputs (full scale);
-- the kernels of ``derive.codegen.laws.INVERTING`` (``ideal_leader``, ``ideal_follower``: they
-  compute M^-1 and M_i M_j^-1): per vector and per output y,
+- every kernel, every vector, every output entry y: |y_f - y_d| <= SLACK E(y), where E is the
+  error bound of the kernel's own algorithm run in float at that vector
+  (:mod:`derive.codegen.float_bound`: running error analysis over the CasADi instructions,
+  second-order terms included; entries behind an undecided decision are not compared). E grows
+  where the kernel is ill conditioned at the vector (a solve with a near-singular M, a
+  cancellation) and is a few u |y| where it is not, so one rule holds every kernel to what its
+  algorithm can do in float (``float_bound``: the worst |y_f - y_d| / (SLACK E), <= 1). The old
+  full-scale figure max |f - d| / max |d| (``float_rel``, ``float_max_rel``) is still reported;
+  it is no longer a rule (a constant 1e-5 failed well-computed ill-conditioned kernels such as
+  a 3-link arm's plant and let 2e-5 errors on well-conditioned vectors through);
+- in addition, the kernels of ``derive.codegen.laws.INVERTING`` (``ideal_leader``,
+  ``ideal_follower``: they compute M^-1 and M_i M_j^-1): per vector and per output y,
   ``max |y_f - y_d| <= C_n kappa u max |y_d|`` with u = 2^-24 (float unit roundoff),
   kappa = max 2-norm condition number of the vector's mass matrices M(p, q) (from the double
   ``mass_matrix`` kernel; every golden vector must have them positive definite, the kernels'
-  domain) and C_n = 8 n (:func:`inverse_constant`). Any algorithm inverting M in float has a
+  domain) and C_n = 8 n (:func:`inverse_constant`): any algorithm inverting M in float has a
   forward error of order c_n kappa u with c_n = O(n) (Higham, *Accuracy and Stability of
-  Numerical Algorithms*, ch. 14), so a full-scale bound independent of kappa cannot hold for
-  ill-conditioned inertias; per vector this bound is tighter than the full-scale rule wherever
-  M is well conditioned (C_n kappa u = 1.4e-6 at kappa = 1, n = 3). docs/embedded.md gives the
-  measured ratios (at most 2.1, against C_n >= 8).
+  Numerical Algorithms*, ch. 14). docs/embedded.md gives the measured ratios.
 
-The kernels that factorize M (``PIVOTS``: ``mass_matrix`` and ``plant``) are compared in float
-only on the vectors where M(p, q) is positive definite: there their LDL^T pivots ``piv`` (the
-positive-definiteness test behind ``<SYS>_E_PARAM``) follow the second rule, and their other
-outputs the full-scale rule with each vector's error divided by kappa(M): ``plant`` solves with
-M for qdd, and a solve with an ill-conditioned M loses kappa u in float whatever the algorithm
-(spacecraft_full's plant: 2e-5 at full scale on a near-singular inertia), while the right-hand
-side's cancellation is what the full scale measures. Where M is not positive definite (golden
+The kernels that factorize M (``PIVOTS``: ``mass_matrix`` and ``plant``): on the vectors where
+M(p, q) is positive definite their LDL^T pivots ``piv`` (the positive-definiteness test behind
+``<SYS>_E_PARAM``) also follow the C_n kappa u rule. Where M is not positive definite (golden
 vectors of these two kernels are drawn off the domain too) the pivots after the first
-non-positive one are meaningless by construction (``derive.codegen.laws.ldl_pivots``) and
-nothing is compared in float (the double build still matches every output bit for bit).
+non-positive one are meaningless by construction (``derive.codegen.laws.ldl_pivots``) and only
+the bound rule applies (the double build still matches every output bit for bit).
 Decision outputs (``DECISIONS``: the 0/1 convergence test of the step bound's Newton step) are
-threshold tests that float rounding may flip; they too are matched bit for bit in double only.
+threshold tests that float rounding may flip: the bound rule compares them where the test is
+decided at the vector (its operands farther from the threshold than their bounds), and they
+are matched bit for bit in double.
 """
 
 from __future__ import annotations
@@ -51,14 +54,13 @@ import numpy as np
 
 from .. import precision
 from ..publish import checkpoint
-from . import golden, toolchain
+from . import float_bound, golden, toolchain
 from .errors import CodegenError, SelftestError
 
 STRICT = list(toolchain.STRICT)
 OPT = list(toolchain.OPT)
 FORBIDDEN = toolchain.FORBIDDEN
 LIBM = toolchain.LIBM_UNDEFINED
-FLOAT_RTOL = 1e-5
 # Kernels calling libm-dependent functions (``# libm: sin cos`` ...): the host libm against the
 # correctly rounded golden reference, at full scale (a few ulps of each call, propagated).
 LIBM_RTOL = 1e-10
@@ -212,8 +214,12 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
     from .laws import INVERTING
 
     system = system_of(folder)
+    if flib is not None and casadi is None:
+        raise SelftestError(folder, "float", "the float rules need the kernels' CasADi "
+                            "Functions (their error bounds come from the algorithm)")
     vectors, worst_rel = 0, 0.0
     per: dict[str, float] = {}
+    bounds: dict[str, float] = {}
     kappas: dict[str, float] = {}
     pivots: dict[str, float] = {}
     libm_rel: dict[str, float] = {}
@@ -232,7 +238,14 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
         vm = casadi.get(kernel) if casadi is not None else None
         err, scale = 0.0, 1e-30
         lerr, lscale = 0.0, 0.0
-        for flat_in, flat_out in g.rows:
+        E: list[np.ndarray] = []
+        if flib is not None and out_sizes and vm is not None:
+            rows32 = [[x.astype(np.float32).astype(float) for x in _split(fi, in_sizes)]
+                      for fi, _ in g.rows]
+            E = float_bound.bound(vm, [np.stack([r[i] for r in rows32])
+                                       for i in range(len(in_sizes))])
+            bounds[kernel] = 0.0
+        for row, (flat_in, flat_out) in enumerate(g.rows):
             ins = _split(flat_in, in_sizes)
             got = np.concatenate(lib.call(kernel, ins, out_sizes)) if out_sizes else \
                 np.zeros(0)
@@ -256,6 +269,8 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
                 ins32 = [x.astype(np.float32).astype(float) for x in ins]
                 refs = lib.call(kernel, ins32, out_sizes)
                 fgots = [y.astype(float) for y in flib.call(kernel, ins32, out_sizes)]
+                bounds[kernel] = max(bounds[kernel], bound_ratio(
+                    refs, fgots, [e[row] for e in E]))
                 solve = 1.0  # the kappa of the M a PIVOTS kernel factorizes (and solves with)
                 if piv_at is not None:
                     if not np.all(refs[piv_at] > 0):  # M(p, q) not positive definite
@@ -291,14 +306,29 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
         if not pairs:
             worst_rel = max(worst_rel, rel)
     return {"vectors": vectors, "kernels": len(per), "float_rel": per, "float_max_rel": worst_rel,
-            "float_kappa": kappas, "float_pivot_kappa": pivots, "libm_rel": libm_rel,
-            "casadi_checked": casadi is not None}
+            "float_bound": bounds, "float_kappa": kappas, "float_pivot_kappa": pivots,
+            "libm_rel": libm_rel, "casadi_checked": casadi is not None}
+
+
+def bound_ratio(ref: list[np.ndarray], got: list[np.ndarray], E: list[np.ndarray]) -> float:
+    """max over the entries of |got - ref| / (SLACK E) (:mod:`derive.codegen.float_bound`),
+    over the entries whose bound is finite (``inf``: an undecided decision on the way); a
+    non-zero error where E = 0 (an exact result) is ``inf``."""
+    worst = 0.0
+    for d, f, e in zip(ref, got, E, strict=True):
+        keep = np.isfinite(e) & np.isfinite(d)
+        diff = np.abs(f[keep] - d[keep])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(diff == 0, 0.0, diff / (float_bound.SLACK * e[keep]))
+        worst = max(worst, float(np.max(r, initial=0.0)))
+    return worst
 
 
 def float_failures(b2b: dict, n: int) -> list[str]:
     """The float rules of the module docstring that ``back_to_back``'s figures break."""
-    out = [f"{k}: {v:.3g} > {FLOAT_RTOL} at full scale" for k, v in b2b["float_rel"].items()
-           if k not in b2b["float_kappa"] and v > FLOAT_RTOL]
+    out = [f"{k}: error {v:.3g} x its bound ({float_bound.SLACK:g} E, derived from the "
+           "kernel's algorithm at each vector)" for k, v in b2b["float_bound"].items()
+           if not v <= 1.0]
     c = inverse_constant(n)
     out += [f"{k}: error {v:.3g} kappa u |y| > C_n = {c:g} kappa u |y|"
             for k, v in b2b["float_kappa"].items() if not v <= c]
@@ -446,6 +476,8 @@ def selftest(folder: Path, casadi: Mapping[str, Any] | None = None,
     if single:
         figures.update({
             "float_max_rel": b2b["float_max_rel"],
+            "float_bound": b2b["float_bound"],
+            "float_bound_max": max(b2b["float_bound"].values(), default=0.0),
             "float_rel": b2b["float_rel"],
             "float_kappa": b2b["float_kappa"],
             "float_pivot_kappa": b2b["float_pivot_kappa"],
