@@ -14,6 +14,7 @@ from __future__ import annotations
 import random
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import symengine as se
 import sympy as sp
@@ -69,9 +70,94 @@ def rational_normal(e: sp.Expr) -> sp.Expr:
     if not gens:
         return sp.nsimplify(plain)
     K = field(gens, QQ)[0]
-    value = K.from_expr(plain).as_expr()
+    try:
+        value = _over_common_denominator(e, funcs, gens, dummies, K).as_expr()
+    except _NotPolynomial:
+        value = K.from_expr(plain).as_expr()
     back = {d: f for f, d in dummies.items()}
     return value.xreplace(back) if back else value
+
+
+class _NotPolynomial(Exception):
+    """A term :func:`_over_common_denominator` does not take (the caller uses SymPy's field)."""
+
+
+def _over_common_denominator(
+    e: sp.Expr, funcs: list[sp.Expr], gens: list[sp.Symbol], dummies: dict, K: Any
+) -> Any:
+    """The element of the rational-function field ``K`` (generators ``gens``: the symbols of
+    ``e`` and a Dummy per applied function of ``funcs``) equal to ``e``, formed with ONE
+    cancellation: SymEngine expands ``e`` and groups its terms by denominator (products of powers
+    of polynomials); the numerator over the least common multiple of those powers is summed in
+    the polynomial ring and reduced against it by a single gcd. SymPy's ``K.from_expr`` cancels
+    after every addition of the sum instead (each a multivariate gcd of the growing partial sum:
+    minutes for the explicit-inverse residuals of a 3D arm, issue 23). The field's reduced form
+    is canonical, so the value is the one ``K.from_expr`` gives.
+
+    Raises:
+        _NotPolynomial: a term is not a rational polynomial over such denominators.
+    """
+    # plain symbols for the functions (SymEngine re-signs sin(a - b): keep it away from them)
+    names = {g.name for g in gens if not isinstance(g, sp.Dummy)}
+    if len(names) != sum(1 for g in gens if not isinstance(g, sp.Dummy)):
+        raise _NotPolynomial  # two symbols share a name (SymEngine would merge them)
+    stand = {f: sp.Symbol(f"_rn_g{k}") for k, f in enumerate(funcs)}
+    index: dict[str, int] = {g.name: k for k, g in enumerate(gens) if not isinstance(g, sp.Dummy)}
+    for f, s in stand.items():
+        if s.name in index:
+            raise _NotPolynomial
+        index[s.name] = gens.index(dummies[f])
+    E = se.expand(to_symengine(e.xreplace(stand) if stand else e))
+    R = K.ring
+    n = len(gens)
+
+    def poly(p: se.Basic) -> Any:
+        out: dict[tuple[int, ...], Any] = {}
+        for t in p.args if isinstance(p, se.Add) else (p,):
+            coeff, exps = QQ(1), [0] * n
+            for f in t.args if isinstance(t, se.Mul) else (t,):
+                if f.is_Number:
+                    if not f.is_Rational:
+                        raise _NotPolynomial
+                    num, den = f.get_num_den()
+                    coeff *= QQ(int(num), int(den))
+                    continue
+                base, k = (f.args[0], f.args[1]) if isinstance(f, se.Pow) else (f, se.Integer(1))
+                if type(base) is not se.Symbol or not k.is_Integer or int(k) < 1:
+                    raise _NotPolynomial
+                exps[index[base.name]] += int(k)
+            key = tuple(exps)
+            out[key] = out.get(key, QQ(0)) + coeff
+        return R.from_dict({m: c for m, c in out.items() if c})
+
+    groups: dict[frozenset, list[se.Basic]] = {}
+    need: dict[se.Basic, int] = {}
+    for t in E.args if isinstance(E, se.Add) else (E,):
+        num, den = t.as_numer_denom()
+        powers: dict[se.Basic, int] = {}
+        for f in den.args if isinstance(den, se.Mul) else (den,):
+            if f.is_Number:
+                num = num / f
+                continue
+            base, k = (f.args[0], f.args[1]) if isinstance(f, se.Pow) else (f, se.Integer(1))
+            if not k.is_Integer or int(k) < 1:
+                raise _NotPolynomial
+            powers[base] = powers.get(base, 0) + int(k)
+        for b, k in powers.items():
+            need[b] = max(need.get(b, 0), k)
+        groups.setdefault(frozenset(powers.items()), []).append(num)
+    bases = {b: poly(se.expand(b)) for b in need}
+    numer, denom = R.zero, R.one
+    for b, k in need.items():
+        denom = denom * bases[b] ** k
+    for key, nums in groups.items():
+        powers = dict(key)
+        part = poly(se.expand(se.Add(*nums)))
+        for b, k in need.items():
+            if k - powers.get(b, 0):
+                part = part * bases[b] ** (k - powers.get(b, 0))
+        numer = numer + part
+    return K.new(numer, denom)
 
 
 def tidy(e: sp.Expr) -> sp.Expr:
