@@ -17,7 +17,7 @@ from sympy import QQ
 from sympy.polys.rings import ring
 
 from ..errors import NotLinearInParametersError, SystemDefinitionError
-from ..exact.algebra import from_symengine, tidy
+from ..exact.algebra import expand, from_symengine, tidy
 from .model import SystemSpec
 
 
@@ -143,6 +143,25 @@ def _rational(L: sp.Expr, spec: SystemSpec) -> tuple[sp.Matrix, sp.Matrix, sp.Ma
     return M, C, G
 
 
+def trig_powers_reduced(L: sp.Expr) -> sp.Expr:
+    """``L`` with every power cos(x)^k, k >= 2, of its expansion written cos(x)^(k mod 2)
+    (1 - sin(x)^2)^(k div 2) and expanded again: the same function, in which sin^2 + cos^2 = 1
+    has been used (a normal form for polynomials in sin/cos of independent angles). A chain's
+    kinetic energy from rotation matrices (a URDF, issue 23) holds sums such as
+    sin(q1)^2 cos(q2)^2 + cos(q1)^2 cos(q2)^2 = cos(q2)^2: unreduced, M of a yaw-pitch arm
+    depends on the yaw angle and every proof works on the spurious terms (the explicit
+    inverse's normal form of Proposition 2 as printed took minutes). ``L`` itself is returned
+    when its expansion has no such power (every shipped system: their derivations unchanged)."""
+    e = expand(L)
+    powers = {p for p in e.atoms(sp.Pow)
+              if isinstance(p.base, sp.cos) and p.exp.is_Integer and p.exp >= 2}
+    if not powers:
+        return L
+    s = {p: p.base ** (int(p.exp) % 2) * (1 - sp.sin(p.base.args[0]) ** 2) ** (int(p.exp) // 2)
+         for p in powers}
+    return expand(e.xreplace(s))
+
+
 def dynamics(spec: SystemSpec) -> Dynamics:
     """Derive M, C, G from ``spec.lagrangian``.
 
@@ -153,6 +172,7 @@ def dynamics(spec: SystemSpec) -> Dynamics:
     check_linear_in_parameters(spec)
     L, q, qd = spec.lagrangian, spec.q, spec.qd
     if spec.kind == "lagrangian":
+        L = trig_powers_reduced(L)
         fast = _rational(L, spec)
         if fast is not None:
             return Dynamics(spec, *(sp.ImmutableMatrix(X) for X in fast))
