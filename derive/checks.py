@@ -106,7 +106,8 @@ def _masked_fix(der: Derivation) -> str | None:
 
 def _cross_fix(der: Derivation) -> str | None:
     missing = [k for k in ("M2M1", "M2M1C1", "M2M1G1")
-               if k in der.regressors and not der.regressors[k].exists]
+               if k in der.regressors and not der.regressors[k].exists
+               and der.regressors[k].decided]
     if missing and all(der.regressors[k].exists for k in ("M", "C", "G")):
         return ("no follower law exists (no finite cross-agent regressor); "
                 "--allow-failed-checks generates a leaders-only library")

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from . import budget as time_budget
 from . import checks as checks_registry
 from .exact.algebra import Decision, decide_matrix_zero
 from .mechanics.agent import Agent, agent, cross_terms
@@ -212,14 +213,39 @@ def regressor_check(reg: Regressor, E: sp.MatrixBase | None) -> Decision:
     return decide_matrix_zero(sp.Matrix(reg.Theta) * sp.Matrix(reg.phi) - sp.Matrix(E))
 
 
-def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> Derivation:
+CROSS = ("M2M1", "M2M1C1", "M2M1G1")
+
+
+def _budgeted(budget: time_budget.Budget, what: str, fn: Callable[[], object]) -> object:
+    """``fn()`` within the time budget, else the undecided :class:`Decision` naming it."""
+    if budget.spent():
+        return Decision(None, None, why=budget.not_attempted(what),
+                        budget=budget.record(0.0))
+    seconds = budget.seconds_for_next()
+    try:
+        with time_budget.limit(seconds):
+            return fn()
+    except time_budget.OverBudget:
+        return Decision(None, None, why=budget.reason(what, seconds),
+                        budget=budget.record(seconds))
+
+
+def derive(
+    spec: SystemSpec,
+    progress: Callable[[str], None] | None = None,
+    budget: time_budget.Budget | None = None,
+) -> Derivation:
     """Derive dynamics, regressors and all checks of ``spec`` (pure; may take seconds).
+
+    Each check runs within ``budget`` (default: :class:`derive.budget.Budget` from the
+    environment); one over it is undecided, its reason naming the budget.
 
     Raises:
         NotLinearInParametersError, SystemDefinitionError, NotPositiveDefiniteError.
     """
     t0 = time.perf_counter()
     say = progress or (lambda _msg: None)
+    budget = budget or time_budget.Budget()
     say("dynamics")
     dyn = dynamics(spec)
     own, leader, follower = agent(dyn, ""), agent(dyn, "i"), agent(dyn, "j")
@@ -228,10 +254,11 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
     def run(name: str, fn: Callable[[], Decision | lyapunov.TheoremResult], note: str = "") -> None:
         say(name)
         t = time.perf_counter()
-        out = fn()
+        out = _budgeted(budget, name, fn)
         if isinstance(out, lyapunov.TheoremResult):
             checks[name] = Check(name, out.decision, out.parts, time.perf_counter() - t, note)
         else:
+            assert isinstance(out, Decision)
             checks[name] = Check(name, out, {}, time.perf_counter() - t, note)
 
     def load() -> tuple[dict[str, Regressor], dict]:
@@ -240,9 +267,16 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
             k: try_factorize(k, E, spec.parameters)
             for k, E in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G))
         }
-        cross_regs, cross_checks = _cross_regressors(leader, follower)
-        regs.update(cross_regs)
-        return regs, cross_checks
+        formed = _budgeted(budget, "the cross-agent regressors",
+                           lambda: _cross_regressors(leader, follower))
+        if isinstance(formed, Decision):  # over the budget: undecided, as the report knows them
+            over = {k: Regressor(k, False, reason=f"{k}: undecided: {formed.why}", decided=False)
+                    for k in CROSS}
+            regs.update(over)
+            return regs, {k: functools.partial(regressor_check, over[k], None) for k in CROSS}
+        assert isinstance(formed, tuple)
+        regs.update(formed[0])
+        return regs, formed[1]
 
     ctx = checks_registry.Context(dyn, own, leader, follower, load)
     for c in checks_registry.REGISTRY:
@@ -258,7 +292,7 @@ def derive(spec: SystemSpec, progress: Callable[[str], None] | None = None) -> D
     for structure in st.STRUCTURES:
         say(f"theorems ({structure})")
         per[structure] = _theorems(structure, dyn, own, leader, follower, own_regs, fregs,
-                                   spec.lambda_form, phi_ops)
+                                   spec.lambda_form, phi_ops, budget)
     checks.update(per[st.DEFAULT])
     return Derivation(spec, dyn, own, leader, follower, regs, checks, time.perf_counter() - t0, per)
 
@@ -281,17 +315,23 @@ def _theorems(
     fregs: dict[str, Regressor],
     lambda_form: str,
     phi_ops: int,
+    budget: time_budget.Budget | None = None,
 ) -> dict[str, Check]:
     """The :data:`STRUCTURE_CHECKS` under one estimate structure (each pair from one
     computation: the theorem without the injection is the injection-free part), with Lambda of
     the system's form (``SystemSpec.lambda_form``, :mod:`derive.mechanics.gain_form`)."""
     out: dict[str, Check] = {}
+    budget = budget or time_budget.Budget(0, 0)
 
     def pair(names: tuple[str, str], fn: Callable) -> None:
         t = time.perf_counter()
-        results = fn()
+        results = _budgeted(budget, f"{' and '.join(names)} ({structure})", fn)
         dt = (time.perf_counter() - t) / 2
-        for name, r in zip(names, results, strict=True):
+        if isinstance(results, Decision):
+            for name in names:
+                out[name] = Check(name, results, {}, dt, NOTES.get(name, ""))
+            return
+        for name, r in zip(names, results, strict=True):  # type: ignore[call-overload]
             out[name] = Check(name, r.decision, r.parts, dt, NOTES.get(name, ""))
 
     t1 = ("theorem_1", "theorem_1_with_injection")
@@ -316,8 +356,13 @@ def _theorems(
                "not expanded)")
     if fregs["M"].exists and not dyn.M_constant:
         t = time.perf_counter()
-        r = lyapunov.theorem_2_weights(follower, fregs["M"], structure)
-        out["theorem_2"] = Check("theorem_2", r.decision, r.parts, time.perf_counter() - t)
+        r = _budgeted(budget, f"theorem_2 ({structure})",
+                      lambda: lyapunov.theorem_2_weights(follower, fregs["M"], structure))
+        if isinstance(r, Decision):
+            out["theorem_2"] = Check("theorem_2", r, {}, time.perf_counter() - t)
+        else:
+            assert isinstance(r, lyapunov.TheoremResult)
+            out["theorem_2"] = Check("theorem_2", r.decision, r.parts, time.perf_counter() - t)
     else:
         out["theorem_2"] = Check("theorem_2", Decision(None, None, why=why))
     out["theorem_2_with_sibling_injection"] = Check(

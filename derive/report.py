@@ -6,7 +6,8 @@ regressors (name -> exists, decided, theta, Theta, phi, phi_terms, mask, reason;
 existence not settled within the budget; phi null with phi_terms set: a form of more than
 MAX_REPORT_TERMS terms expanded, not written), checks (name -> holds, residual, why, witness,
 budget, parts, required, note; budget: null, or {max_work, reached} in term products when an
-undecided check was stopped by its deterministic work budget), structures, lambda_form (the
+undecided check was stopped by its deterministic work budget, or {seconds, per_check, total} when
+it was stopped by its time budget, :mod:`derive.budget`), structures, lambda_form (the
 form of the K_tau gain Lambda, :mod:`derive.mechanics.gain_form`) and base_parameters (null, or for
 a system written in physical parameters the regrouping of
 :meth:`derive.regressors.base_parameters.BaseParameters.document`: physical and base names, each
