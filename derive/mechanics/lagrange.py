@@ -152,6 +152,8 @@ def trig_powers_reduced(L: sp.Expr) -> sp.Expr:
     depends on the yaw angle and every proof works on the spurious terms (the explicit
     inverse's normal form of Proposition 2 as printed took minutes). ``L`` itself is returned
     when its expansion has no such power (every shipped system: their derivations unchanged)."""
+    if not L.has(sp.cos):
+        return L  # no cosine at all (a rational Lagrangian): nothing to expand
     e = expand(L)
     powers = {p for p in e.atoms(sp.Pow)
               if isinstance(p.base, sp.cos) and p.exp.is_Integer and p.exp >= 2}
