@@ -5,8 +5,10 @@ regrouped into base parameters, n = 1 .. 6) the wall time of each stage of ``der
 Lagrange (M, C, G), properties (symmetry, definiteness, skew), regressors (M, C, G and their
 checks), cross-agent regressors (existence decided, forms and checks), propositions, theorems
 (every estimate structure), and the total, against the goals of issue 10 (spacecraft,
-spacecraft_mrp and spacecraft_full <= 10 s, planar_arm3 <= 30 s); then every check that is
-undecided (per structure) with its reason. Each system runs in a fresh process (imports not
+spacecraft_mrp and spacecraft_full <= 10 s, planar_arm3 <= 30 s) and of issue 23 (the URDF
+chains tests/data/arm2_3d.urdf and scara2.urdf, their masses unknown as ``elsync derive`` takes
+them: <= 60 s); then every check that is undecided (per structure) with its reason (one over
+its time budget, derive/budget.py, says so). Each system runs in a fresh process (imports not
 counted) with a wall-clock budget (``--budget``); a system over it is reported as such, never
 waited for.
 """
@@ -18,8 +20,11 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from elsync.derive import systems
+
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 
 STAGES = ("dynamics", "properties", "regressors", "cross", "propositions", "theorems")
 HEADS = ("Lagrange/MCG", "properties", "regressors", "cross-agent", "propositions", "theorems")
@@ -28,7 +33,10 @@ GOALS = {
     "spacecraft_mrp": 10.0,
     "spacecraft_full": 10.0,
     "planar_arm3": 30.0,
+    "arm2_3d.urdf": 60.0,
+    "scara2.urdf": 60.0,
 }
+URDFS = ("arm2_3d.urdf", "scara2.urdf")  # in tests/data/
 
 CHILD = r"""
 import json, sys, time
@@ -39,7 +47,11 @@ from elsync.derive.mechanics.model import spec_from_fields
 from elsync.derive.systems._planar_arm import planar_arm_physical
 
 name = sys.argv[1]
-if name.startswith("arm"):
+if name.endswith(".urdf"):
+    from pathlib import Path
+    from elsync.derive.mechanics import urdf
+    spec = urdf.system(Path(sys.argv[2]) / name)
+elif name.startswith("arm"):
     n = int(name[3:])
     spec = spec_from_fields(name, DESCRIPTION="bench", KIND="lagrangian", **planar_arm_physical(n))
 else:
@@ -102,7 +114,7 @@ def run(name: str, budget: float) -> dict:
     over ``budget`` seconds."""
     try:
         out = subprocess.run(
-            [sys.executable, "-c", CHILD, name],
+            [sys.executable, "-c", CHILD, name, str(DATA)],
             check=True,
             capture_output=True,
             text=True,
@@ -121,7 +133,7 @@ def main() -> None:
     p.add_argument("--max-arm", type=int, default=6, help="largest n-link arm (6)")
     p.add_argument("--only", nargs="*", help="systems or armN names to run (default: all)")
     args = p.parse_args()
-    names = systems.names() + [f"arm{n}" for n in range(1, args.max_arm + 1)]
+    names = systems.names() + list(URDFS) + [f"arm{n}" for n in range(1, args.max_arm + 1)]
     if args.only:
         names = [n for n in names if n in args.only]
     head = f"  {'system':<16} {'P':>2} " + " ".join(f"{s:>12}" for s in HEADS)
