@@ -209,7 +209,7 @@ def lagrangian_fields(path: Path, unknown: str = "masses") -> dict:
         elif j.kind == "prismatic":
             axis_w = R * j.axis
             p_new = p_new + axis_w * q[k]
-            v = v + axis_w * qd[k]
+            v = v + w.cross(axis_w * q[k]) + axis_w * qd[k]  # the slide turns with the frame
             k += 1
         p = p_new
         inert = _inertial(src, links[j.child])
