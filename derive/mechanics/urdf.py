@@ -2,8 +2,9 @@
 link frames and inertias, as a system the pipeline derives, regroups, proves and generates.
 
 Supported: revolute, continuous and prismatic joints (fixed joints are merged into their
-parent's frame), ``origin`` and ``axis`` with rational coordinates and ``rpy`` angles that are
-multiples of pi/2 (exact rotations; anything else is refused, naming the element), one chain
+parent's frame), ``origin`` and ``axis`` with rational coordinates and any ``rpy`` angles (exact
+rational rotations, :mod:`.exact_rotation`: quarter turns exact, other angles through a rational
+half-angle tangent, exactly orthogonal, the same on every machine), one chain
 from the root link (a link with two movable child joints is refused). Gravity: 9.81 m/s^2 along
 -z of the root frame (the URDF convention). Nothing in the file is executed: it is parsed with
 ``xml.etree`` (no external entities) after a size check.
@@ -26,6 +27,7 @@ from pathlib import Path
 import sympy as sp
 
 from ..errors import SystemDefinitionError
+from .exact_rotation import rpy_matrix
 
 MAX_BYTES = 2_000_000
 G = sp.Rational(981, 100)
@@ -65,30 +67,11 @@ def _vec(src: str, item: str, text: str | None, default: str = "0 0 0") -> list[
     return [_num(src, item, p) for p in parts]
 
 
-def _quarter(src: str, item: str, a: sp.Rational) -> int:
-    k = float(a) / (float(sp.pi) / 2)
-    if abs(k - round(k)) > 1e-6:
-        raise URDFError(src, item, f"rpy angle {a} is not a multiple of pi/2 (general rotations "
-                        "are not supported yet)")
-    return int(round(k)) % 4
-
-
-def _rot(src: str, item: str, rpy: list[sp.Rational]) -> sp.Matrix:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), exact for quarter turns."""
-    c = [sp.Integer(x) for x in (1, 0, -1, 0)]
-    s = [sp.Integer(x) for x in (0, 1, 0, -1)]
-    r, p, y = (_quarter(src, item, a) for a in rpy)
-    rx = sp.Matrix([[1, 0, 0], [0, c[r], -s[r]], [0, s[r], c[r]]])
-    ry = sp.Matrix([[c[p], 0, s[p]], [0, 1, 0], [-s[p], 0, c[p]]])
-    rz = sp.Matrix([[c[y], -s[y], 0], [s[y], c[y], 0], [0, 0, 1]])
-    return rz * ry * rx
-
-
 def _origin(src: str, item: str, el: ET.Element | None) -> tuple[sp.Matrix, sp.Matrix]:
     if el is None:
         return sp.zeros(3, 1), sp.eye(3)
     return (sp.Matrix(_vec(src, f"{item}/origin@xyz", el.get("xyz"))),
-            _rot(src, f"{item}/origin@rpy", _vec(src, f"{item}/origin@rpy", el.get("rpy"))))
+            rpy_matrix(_vec(src, f"{item}/origin@rpy", el.get("rpy"))))
 
 
 def _axis_rot(axis: sp.Matrix, q: sp.Symbol) -> sp.Matrix:
@@ -100,6 +83,11 @@ def _axis_rot(axis: sp.Matrix, q: sp.Symbol) -> sp.Matrix:
 def _ident(name: str) -> str:
     out = re.sub(r"[^A-Za-z0-9_]", "_", name)
     return out if out[:1].isalpha() else f"j_{out}"
+
+
+def coordinate(joint: str) -> str:
+    """The name of the coordinate of the URDF joint named ``joint`` (``q_<joint>``)."""
+    return f"q_{_ident(joint)}"
 
 
 def _parse(path: Path) -> tuple[str, dict[str, ET.Element], list[_Joint]]:
@@ -130,7 +118,7 @@ def _parse(path: Path) -> tuple[str, dict[str, ET.Element], list[_Joint]]:
         if parent is None or child is None:
             raise URDFError(src, item, "needs <parent link=...> and <child link=...>")
         xyz, rot = _origin(src, item, el.find("origin"))
-        ax = el.find("axis")
+        ax = el.find("axis") if kind != "fixed" else None  # a fixed joint's axis is unused
         axis = sp.Matrix(_vec(src, f"{item}/axis", ax.get("xyz") if ax is not None else None,
                               "1 0 0"))
         norm = sp.sqrt(sum(a * a for a in axis))
@@ -189,7 +177,7 @@ def lagrangian_fields(path: Path, unknown: str = "masses") -> dict:
     movable = [j for j in order if j.kind != "fixed"]
     if not movable:
         raise URDFError(src, "robot", "no movable joint")
-    q = [sp.Symbol(f"q_{j.name}", real=True) for j in movable]
+    q = [sp.Symbol(f"q_{j.name}", real=True) for j in movable]  # = coordinate(URDF name)
     qd = [sp.Symbol(f"qd_{j.name}", real=True) for j in movable]
     R, p = sp.eye(3), sp.zeros(3, 1)
     w = sp.zeros(3, 1)        # angular velocity of the current frame, root axes
