@@ -71,7 +71,10 @@ def test_the_urdf_system_derives() -> None:
      "<parent link='a'/><child link='b'/></joint></robot>", "joint[j]"),
     ("<robot name='x'><link name='a'/><link name='b'><inertial><mass value='1'/><inertia "
      "ixx='1' iyy='1' izz='1'/></inertial></link><joint name='j' type='revolute'><parent "
-     "link='a'/><child link='b'/><origin rpy='0.3 0 0'/></joint></robot>", "joint[j]/origin@rpy"),
+     "link='a'/><child link='b'/><origin rpy='0.3 x 0'/></joint></robot>", "joint[j]/origin@rpy"),
+    ("<robot name='x'><link name='a'/><link name='b'/><link name='c'/><joint name='j' "
+     "type='revolute'><parent link='a'/><child link='b'/></joint><joint name='k' type='fixed'>"
+     "<parent link='a'/><child link='c'/></joint></robot>", "link[a]"),  # a tree, not a chain
     ("<!DOCTYPE robot [<!ENTITY x 'y'>]><robot name='x'/>", "file"),
     ("<robot name='x'", "file"),
 ])
@@ -92,8 +95,116 @@ def test_elsync_check_against_pinocchio_cli(tmp_path: Path) -> None:
     assert ok.returncode == 0 and "agree" in ok.stdout, ok.stderr
     worst = [float(ln.split()[-4]) for ln in ok.stdout.splitlines() if "worst" in ln]
     assert len(worst) == 3 and max(worst) < 1e-12
+    for args, rc, said in ((["pendulum"], 2, "no equivalent robot"),
+                           ([str(tmp_path / "none.urdf")], 2, "cannot read")):
+        proc = subprocess.run([sys.executable, "-m", "elsync", "check", *args, "--against",
+                               "pinocchio"], capture_output=True, text=True)
+        assert proc.returncode == rc and said in proc.stderr, proc.stderr
+        assert "Traceback" not in proc.stderr
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'")
     proc = subprocess.run([sys.executable, "-m", "elsync", "check", str(bad), "--against",
                            "pinocchio"], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+GENERAL = """<robot name="tilted">
+  <link name="base"/>
+  <link name="a"><inertial><origin xyz="0.1 0.02 0.05" rpy="0.2 0.5 -0.4"/><mass value="1.5"/>
+    <inertia ixx="0.02" ixy="0.001" ixz="0.002" iyy="0.03" iyz="0.0015" izz="0.01"/></inertial>
+  </link>
+  <link name="b"><inertial><origin xyz="0.2 -0.01 0.03" rpy="-1.1 0.3 2.9"/><mass value="0.8"/>
+    <inertia ixx="0.004" ixy="0.0002" ixz="0.0005" iyy="0.012" iyz="0.0001" izz="0.011"/>
+  </inertial></link>
+  <link name="c"><inertial><origin xyz="0.05 0 0.02" rpy="0 0 0.7"/><mass value="0.4"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.0015"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+    <origin xyz="0 0 0.1" rpy="0.3 -0.7 1.1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="continuous"><parent link="a"/><child link="b"/>
+    <origin xyz="0.1 0.05 0.3" rpy="-1.57 0.25 3.1416"/><axis xyz="0 1 0"/></joint>
+  <joint name="j3" type="prismatic"><parent link="b"/><child link="c"/>
+    <origin xyz="0.3 0 0" rpy="0.05 -2.2 0.6"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("unknown", ["masses", "all"])
+def test_general_rpy_matches_pinocchio(tmp_path: Path, unknown: str) -> None:
+    """Arbitrary rpy in joint and inertial origins (exact rational rotations), a continuous and a
+    prismatic joint: M, C qd and g within 1e-9 of Pinocchio on the same file."""
+    from elsync.check_cli import compare
+
+    p = tmp_path / "tilted.urdf"
+    p.write_text(GENERAL)
+    worst = compare(p, unknown, states=6, seed=1)
+    assert max(worst.values()) <= 1e-9, worst
+
+
+def test_rational_rotations_are_exact_and_pinned() -> None:
+    from elsync.derive.mechanics import exact_rotation as er
+
+    rpy = [sp.Rational(3, 10), sp.Rational(-157, 100), sp.Rational(31416, 10000)]
+    R = er.rpy_matrix(rpy)
+    assert R.T * R == sp.eye(3) and R.det() == 1
+    ref = pin.rpy.rpyToMatrix(*(float(a) for a in rpy))
+    assert np.max(np.abs(np.array(R, float) - ref)) <= 1e-15
+    # the same bits on every machine: the half-angle tangent of -1.57 is this rational
+    assert er.cos_sin(sp.Rational(-157, 100)) == (
+        sp.Rational(473840625954311, 595032942594576889),
+        sp.Rational(-595032753928573440, 595032942594576889))
+    # a file's decimal of a quarter turn is that quarter turn, exactly
+    assert er.cos_sin(sp.Rational("1.5707963267948966")) == (0, 1)
+    assert er.cos_sin(sp.Rational("-3.141592653589793")) == (-1, 0)
+    assert er.cos_sin(sp.Integer(0)) == (1, 0)
+
+
+@pytest.mark.parametrize("system", ["planar_arm2", "planar_arm3"])
+def test_registered_arm_matches_its_urdf(system: str) -> None:
+    """The hand-written Lagrangian of a registered arm against Pinocchio on the URDF the module
+    declares (the same lengths and nominal parameters, x-z plane, joints about -y)."""
+    from elsync.check_cli import compare_system
+
+    worst = compare_system(system, states=10, seed=2)
+    assert max(worst.values()) <= 1e-9, worst
+
+
+WRONG = '''"""planar_arm2 with a wrong kinetic term, and the URDF of the right arm."""
+from elsync.derive.systems._planar_arm import planar_arm, planar_arm_nominal_urdf
+
+DESCRIPTION = "a wrong arm"
+KIND = "lagrangian"
+_f = planar_arm(2)
+q, qd, parameters, nominal = _f["q"], _f["qd"], _f["parameters"], _f["nominal"]
+lagrangian = _f["lagrangian"] + parameters[0] * qd[0] * qd[1] / 10
+URDF = planar_arm_nominal_urdf("wrong_arm", 2)
+'''
+
+
+def test_a_wrong_lagrangian_disagrees(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from elsync.check_cli import main
+
+    wrong = tmp_path / "wrong_arm.py"
+    wrong.write_text(WRONG)
+    assert main([str(wrong), "--against", "pinocchio", "--states", "4"]) == 1
+    out = capsys.readouterr().out
+    assert "DISAGREE" in out
+    right = tmp_path / "right_arm.py"
+    right.write_text(WRONG.replace(" + parameters[0] * qd[0] * qd[1] / 10", ""))
+    assert main([str(right), "--against", "pinocchio", "--states", "4"]) == 0
+    assert "agree" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("field, said", [
+    ("URDF = 3", "must be the text of a URDF"),
+    ("def URDF():\n    raise OSError('no such robot')", "raised OSError: no such robot"),
+])
+def test_a_bad_urdf_field_is_a_typed_error(tmp_path: Path, field: str, said: str) -> None:
+    from elsync.derive import systems
+    from elsync.derive.errors import SystemDefinitionError
+
+    p = tmp_path / "bad_arm.py"
+    p.write_text(WRONG.replace('URDF = planar_arm_nominal_urdf("wrong_arm", 2)', field))
+    with pytest.raises(SystemDefinitionError, match=said):
+        systems.load(str(p))

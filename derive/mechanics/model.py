@@ -21,6 +21,9 @@ A system module defines plain SymPy objects at module level:
   ``nominal``): the Lagrangian is written in physical parameters (products such as m c^2 allowed)
   and regrouped into base parameters (``derive/regressors/base_parameters.py``);
   ``SystemSpec.physical`` keeps the mapping.
+- ``URDF`` (optional): an equivalent robot, the text of a URDF (or a function of no argument
+  returning it) whose dynamics equal the module's Lagrangian at its nominal parameters, joints in
+  the order of ``q`` (gravity -z); ``elsync check SYSTEM --against pinocchio`` compares them.
 
 The system name (the module's file name) prefixes every generated C symbol (``<name>_...``),
 its upper-case form every macro (``<NAME>_...``), and it names the output folder: it must be a C
@@ -120,6 +123,7 @@ class SystemSpec:
     # if any.
     physical: BaseParameters | None = dataclasses.field(default=None, compare=False,
                                                           repr=False)
+    urdf: str | None = dataclasses.field(default=None, compare=False, repr=False)  # URDF text
 
     @property
     def n(self) -> int:
@@ -295,4 +299,18 @@ def spec_from_module(name: str, module: ModuleType | SimpleNamespace | Any) -> S
             name, "LAMBDA_FORM", f"is {form!r}, not one of {', '.join(map(repr, gain_form.FORMS))}"
         )
     return SystemSpec(name, description, cast(Kind, kind), q, qd, params, lag, values, labels,
-                      units, form)
+                      units, form, urdf=_urdf(name, getattr(module, "URDF", None)))
+
+
+def _urdf(name: str, value: object) -> str | None:
+    """The URDF field: text, or a function of no argument returning it (called here)."""
+    if callable(value):
+        try:
+            value = value()
+        except Exception as err:  # the user's code: any failure becomes a typed error
+            why = f"raised {type(err).__name__}: {err}"
+            raise SystemDefinitionError(name, "URDF", why) from None
+    if value is not None and (not isinstance(value, str) or "<robot" not in value):
+        raise SystemDefinitionError(name, "URDF", "must be the text of a URDF (<robot ...>) or a "
+                                    "function of no argument returning it")
+    return value

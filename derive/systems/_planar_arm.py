@@ -97,3 +97,49 @@ def planar_arm_physical(n: int, length: sp.Rational = HALF) -> dict[str, Any]:
         "lagrangian": sp.expand(fields["lagrangian"].xreplace(ren)),
         "physical_nominal": nominal,
     }
+
+
+def planar_arm_urdf(name: str, links: list[tuple[float, float, float]],
+                    length: sp.Rational = HALF) -> str:
+    """The URDF of the same arm (an independent description for ``elsync check``): link k is
+    ``links[k] = (m_k, c_k, Ic_k)`` (mass, centre-of-mass distance from joint k along the link,
+    inertia about the centre of mass). The module's vertical plane x-y (gravity -y) is the URDF's
+    x-z plane (gravity -z): its y is the URDF's z and its z the URDF's -y, so the joints turn
+    about -y (a positive q_k lifts the link from +x towards +z) and joint k + 1 sits at
+    (l, 0, 0) in link k's frame. A thin rod's inertia: Ic about y and z, 0 about x."""
+    parts = [f'<robot name="{name}">', '  <link name="base"/>']
+    parent = "base"
+    for k, (m, c, ic) in enumerate(links, start=1):
+        x = repr(float(length)) if k > 1 else "0"
+        parts += [
+            f'  <joint name="joint{k}" type="revolute">',
+            f'    <parent link="{parent}"/><child link="link{k}"/>',
+            f'    <origin xyz="{x} 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/>',
+            '    <limit lower="-3.2" upper="3.2" effort="100" velocity="100"/>',
+            '  </joint>',
+            f'  <link name="link{k}"><inertial>',
+            f'    <origin xyz="{float(c)!r} 0 0" rpy="0 0 0"/><mass value="{float(m)!r}"/>',
+            f'    <inertia ixx="0" ixy="0" ixz="0" iyy="{float(ic)!r}" iyz="0" '
+            f'izz="{float(ic)!r}"/>',
+            '  </inertial></link>',
+        ]
+        parent = f"link{k}"
+    return "\n".join([*parts, "</robot>", ""])
+
+
+def planar_arm_nominal_urdf(name: str, n: int, length: sp.Rational = HALF) -> str:
+    """:func:`planar_arm_urdf` at :func:`planar_arm`'s nominal parameters: c_k = h_k / m_k and
+    Ic_k = I_k - h_k^2 / m_k, with m_1 = 1 kg (link 1's mass never enters the dynamics)."""
+    nominal = {str(p): float(v) for p, v in planar_arm(n, length)["nominal"].items()}
+    links = []
+    for k in range(1, n + 1):
+        m, h, inertia = nominal.get(f"m_{k}", 1.0), nominal[f"h_{k}"], nominal[f"I_{k}"]
+        links.append((m, h / m, inertia - h * h / m))
+    return planar_arm_urdf(name, links, length)
+
+
+def planar_arm_physical_urdf(name: str, n: int, length: sp.Rational = HALF) -> str:
+    """:func:`planar_arm_urdf` at :func:`planar_arm_physical`'s nominal parameters."""
+    nominal = {str(p): v for p, v in planar_arm_physical(n, length)["physical_nominal"].items()}
+    return planar_arm_urdf(name, [(nominal[f"m_{k}"], nominal[f"c_{k}"], nominal[f"Ic_{k}"])
+                                  for k in range(1, n + 1)], length)

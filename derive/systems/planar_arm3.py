@@ -7,7 +7,7 @@ regroups them into the base parameters that enter linearly
 (``derive/regressors/base_parameters.py``; the mapping is in the report). M depends on q_2 and q_3.
 """
 
-from ._planar_arm import planar_arm_physical
+from ._planar_arm import planar_arm_physical, planar_arm_physical_urdf
 
 DESCRIPTION = "three-link planar arm with gravity, physical parameters regrouped into base ones"
 KIND = "lagrangian"
@@ -20,3 +20,7 @@ lagrangian = _fields["lagrangian"]
 physical_nominal = _fields["physical_nominal"]
 LABELS = {"q": ["shoulder", "elbow", "wrist"], "qd": ["shoulder rate", "elbow rate", "wrist rate"]}
 UNITS = {"q": ["rad", "rad", "rad"], "qd": ["rad/s", "rad/s", "rad/s"]}
+# The same arm as a URDF (x-z plane, joints about -y):
+# `elsync check planar_arm3 --against pinocchio`
+# compares this Lagrangian with Pinocchio's algorithms on it.
+URDF = planar_arm_physical_urdf("planar_arm3", 3)
