@@ -87,9 +87,48 @@ def inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
         num, den = sp.fraction(sp.cancel(M[0, 0]))
         return sp.ImmutableMatrix([[den]]), num
     try:
-        return _ring_inverse(M)
+        return _balanced(*_ring_inverse(M))
     except (TypeError, BudgetExceeded, ExponentOverflow):
-        return _sympy_inverse(M)
+        return _balanced(*_sympy_inverse(M))
+
+
+# A polynomial factor with a number coefficient beyond 2^BALANCE_BITS (a URDF's many-digit
+# decimals: det N ~ 1e49 x det M once M's denominators are cleared) is scaled by a power of two:
+# A / d is unchanged, and its float32 C no longer overflows (3.4e38) on constants whose ratio is
+# moderate. The shipped systems' inverses are far below it (unchanged).
+BALANCE_BITS = 64
+
+
+def _magnitude(e: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """(k, e') with e = k e', every polynomial factor of e' with largest |coefficient| in
+    [1, 2) (scaled by powers of two) and k the number coefficient times those powers."""
+    coeff, factors = e.as_coeff_mul()
+    k, out = sp.Rational(coeff), []
+    for f in factors:
+        base, exp = f.as_base_exp()
+        if base.is_Add and exp.is_Integer and exp > 0:
+            top = max(abs(t.as_coeff_Mul()[0]) for t in base.args)
+            bits = int(top.p).bit_length() - int(top.q).bit_length()
+            base = sp.expand(base / sp.Integer(2) ** bits)
+            k *= sp.Integer(2) ** (bits * int(exp))
+        out.append(base**exp)
+    return k, sp.Mul(*out)
+
+
+def _balanced(A: sp.ImmutableMatrix, d: sp.Expr) -> tuple[sp.ImmutableMatrix, sp.Expr]:
+    """(A, d) with the scale of d's coefficients moved into A when it exceeds BALANCE_BITS."""
+    def big(e: sp.Expr) -> bool:
+        return any(abs(n.p) >> BALANCE_BITS or abs(n.q) >> BALANCE_BITS
+                   for n in sp.sympify(e).atoms(sp.Rational))
+
+    if not (big(d) or any(big(e) for e in A)):
+        return A, d
+    kd, dd = _magnitude(d)
+    entries = []
+    for e in A:
+        ke, ee = _magnitude(e)
+        entries.append(ke / kd * ee)
+    return sp.ImmutableMatrix(A.rows, A.cols, entries), dd
 
 
 def _ring_inverse(M: sp.MatrixBase) -> tuple[sp.ImmutableMatrix, sp.Expr]:
