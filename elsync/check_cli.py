@@ -1,6 +1,7 @@
 """``elsync check ROBOT --against pinocchio``: the symbolic M(q), C(q, qd) qd and g(q) of a robot
-against Pinocchio's algorithms at random states; prints the worst error of each, relative to its largest entry. Exit 0
-when all are within the tolerance, 1 when one is not, 2 on bad input.
+against Pinocchio's algorithms at random states; prints the worst error of each, relative to its
+largest entry over the states. Exit 0 when all are within the tolerance, 1 when one is not, 2 on
+bad input.
 
 ROBOT is a URDF file (its chain through ``elsync.derive.mechanics.urdf`` against Pinocchio on the
 same file), or a registered system name or system module file that declares ``URDF``, an

@@ -208,3 +208,20 @@ def test_a_bad_urdf_field_is_a_typed_error(tmp_path: Path, field: str, said: str
     p.write_text(WRONG.replace('URDF = planar_arm_nominal_urdf("wrong_arm", 2)', field))
     with pytest.raises(SystemDefinitionError, match=said):
         systems.load(str(p))
+
+
+def test_an_inverse_with_many_digit_coefficients_is_balanced() -> None:
+    """A URDF's many-digit decimals clear into det N ~ 1e49: the inverse's (A, d) moves that
+    scale into A (powers of two), exactly: M A = d I, and every constant fits a float."""
+    from elsync.derive.exact.determinant import inverse
+
+    m1, m2, q = sp.symbols("m1 m2 q", positive=True)
+    tiny = sp.Rational(26279, 10**17)
+    M = sp.ImmutableMatrix([[m1 * sp.Rational(40827, 10**8) + m2 * tiny * sp.cos(q) ** 2,
+                             m2 * sp.Rational(12675, 10**13) * sp.sin(q)],
+                            [m2 * sp.Rational(12675, 10**13) * sp.sin(q),
+                             m2 * sp.Rational(36421, 10**9)]])
+    A, d = inverse(M)
+    assert sp.expand(M * A - d * sp.eye(2)) == sp.zeros(2, 2)
+    consts = [abs(float(n)) for e in (*A, d) for n in sp.sympify(e).atoms(sp.Rational)]
+    assert max(consts) < 1e6 and min(c for c in consts if c) > 1e-12, (A, d)  # was 6.5e19

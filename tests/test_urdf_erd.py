@@ -69,17 +69,24 @@ def test_continuous_joints_are_two_pinocchio_coordinates() -> None:
 
 @needs_package
 def test_package_double_pendulum_derives(tmp_path: Path) -> None:
-    """The full pipeline (derivation, proofs, C, self-tests) on the package's double pendulum,
-    through the command line; the tree is complete."""
+    """The full pipeline (derivation, proofs, C in double and float, self-tests) on the package's
+    double pendulum, through the command line (about 6 s): a complete tree. Leaders only, as
+    planar_arm2: a double pendulum has no finite cross-agent regressor M2 M1^-1, so no follower
+    law exists (the required checks fail; --allow-failed-checks, recorded)."""
+    import json
     import time
 
     from elsync.cli import main
 
     assert ROBOTS is not None
     start = time.perf_counter()
-    rc = main(["derive", str(ROBOTS / MARKER), "--out", str(tmp_path), "-q"])
+    rc = main(["derive", str(ROBOTS / MARKER), "--out", str(tmp_path), "-q",
+               "--allow-failed-checks"])
     seconds = time.perf_counter() - start
     tree = tmp_path / "double_pendulum"
     assert rc == 0, seconds
-    assert (tree / "report.json").is_file(), sorted(p.name for p in tree.iterdir())
-    print(f"double_pendulum.urdf derived in {seconds:.1f} s")
+    manifest = json.loads((tree / "manifest.json").read_text())
+    assert manifest["complete"] is True and manifest["library"] == "generated"
+    assert manifest["files"] and all((tree / f).is_file() for f in manifest["files"])
+    assert (tree / "double_pendulum_kernels_f32.c").is_file()  # float constants in range
+    assert seconds < 120, seconds

@@ -27,6 +27,7 @@ from pathlib import Path
 import sympy as sp
 
 from ..errors import SystemDefinitionError
+from ..regressors.base_parameters import trig_normal
 from .exact_rotation import rpy_matrix
 
 MAX_BYTES = 2_000_000
@@ -234,7 +235,10 @@ def lagrangian_fields(path: Path, unknown: str = "masses") -> dict:
             nominal.update(dict(zip(syms, vals, strict=True)))
     if not params:
         raise URDFError(src, "robot", "no link below the root has an <inertial>")
-    L = sp.expand(T_sum - V_sum)
+    # sin^2 + cos^2 = 1 used (cos^2 -> 1 - sin^2): M of a chain holds no spurious dependence on
+    # the angles (sin(q1)^2 + cos(q1)^2 of a first joint), which the proofs' normal forms, with
+    # sin and cos as independent generators, would otherwise carry through M's inverse
+    L = trig_normal(T_sum - V_sum)
     fields = {"DESCRIPTION": f"{src}: serial chain from {root}, {len(q)} joints "
                              f"({', '.join(j.name for j in movable)}), unknown: {unknown}",
               "KIND": "lagrangian", "q": q, "qd": qd, "lagrangian": L}
