@@ -22,7 +22,7 @@ commands:
   scenarios           list the shipped scenarios
   scenario new SYSTEM write a scenario of SYSTEM to start from (every key listed)
   campaign ...        Monte Carlo campaigns: run | status | rerun | report
-  check ROBOT.urdf    its M, C qd, g against Pinocchio (--against pinocchio)
+  check ROBOT         M, C qd, g of a URDF, or of a system declaring URDF, against Pinocchio
   fsw SYSTEM          flight-software glue: --target baremetal | cfs-eci | fprime (docs/flight.md)
 
 `elsync COMMAND --help` describes each command. See README.md.
