@@ -1,7 +1,7 @@
 """``elsync check ROBOT --against pinocchio``: the symbolic M(q), C(q, qd) qd and g(q) of a robot
 against Pinocchio's algorithms at random states; prints the worst error of each, relative to its
-largest entry over the states. Exit 0 when all are within the tolerance, 1 when one is not, 2 on
-bad input.
+largest entry over the states (at least 1e-3 of the largest of the three). Exit 0 when all are
+within the tolerance, 1 when one is not, 2 on bad input.
 
 ROBOT is a URDF file (its chain through ``elsync.derive.mechanics.urdf`` against Pinocchio on the
 same file), or a registered system name or system module file that declares ``URDF``, an
@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from .derive.errors import SystemDefinitionError
+
+FLOOR = 1e-3  # an error's scale: at least FLOOR x the largest of M, C qd and g (compare_spec)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -77,7 +79,8 @@ def compare_spec(spec: Any, text: str, states: int, seed: int,
                  by_name: bool = False) -> dict[str, float]:
     """Worst error of ``spec``'s M, C qd and g (nominal parameters) against Pinocchio on the
     URDF ``text`` over ``states`` random states (angles in [-pi, pi], rates in [-2, 2]), each
-    relative to the largest entry of Pinocchio's over the states.
+    relative to the largest entry of Pinocchio's over the states (at least FLOOR x the largest
+    of the three).
     ``by_name``: the spec's coordinates are ``q_<joint>`` of the URDF's joints (checked)."""
     import pinocchio as pin
 
@@ -109,9 +112,11 @@ def compare_spec(spec: Any, text: str, states: int, seed: int,
             ours = np.array(f(*theta, *ours_v), float).reshape(ref[k].shape)
             diff[k] = max(diff[k], float(np.max(np.abs(ours - ref[k]))))
             size[k] = max(size[k], float(np.max(np.abs(ref[k]))))
-    # relative to the largest entry of the quantity over the states (absolute when it vanishes,
-    # as g of a chain with vertical axes)
-    return {k: diff[k] / size[k] if size[k] > 0 else diff[k] for k in fs}
+    # relative to the largest entry of the quantity over the states, at least 1e-3 of the
+    # largest of the three (a quantity that vanishes up to rounding, as g of a chain with
+    # vertical axes, is not divided by its noise)
+    floor = FLOOR * max(size.values())
+    return {k: diff[k] / max(size[k], floor) if max(size[k], floor) > 0 else diff[k] for k in fs}
 
 
 def compare(path: Path, unknown: str, states: int, seed: int) -> dict[str, float]:

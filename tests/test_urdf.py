@@ -225,3 +225,12 @@ def test_an_inverse_with_many_digit_coefficients_is_balanced() -> None:
     assert sp.expand(M * A - d * sp.eye(2)) == sp.zeros(2, 2)
     consts = [abs(float(n)) for e in (*A, d) for n in sp.sympify(e).atoms(sp.Rational)]
     assert max(consts) < 1e6 and min(c for c in consts if c) > 1e-12, (A, d)  # was 6.5e19
+
+
+def test_a_vanishing_g_is_not_divided_by_its_noise() -> None:
+    """scara2's g is 0 here (its 1.5707963267948966 is a quarter turn) and ~3e-16 in Pinocchio
+    (6e-17 rad off): the error's scale is at least 1e-3 of the largest of M, C qd and g."""
+    from elsync.check_cli import compare
+
+    worst = compare(SCARA, "all", states=5, seed=0)
+    assert max(worst.values()) <= 1e-9, worst
