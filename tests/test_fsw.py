@@ -193,6 +193,16 @@ def test_fprime_model_checks_translates_and_matches_the_handlers(tmp_path: Path)
                 "paramGet_k_p", "cmdResponse_out"} <= calls
         for name in calls:
             assert re.search(rf"\b{name}\(", base), (role, name)
+    # The struct members the handlers read go through SpacecraftAccess.hpp, which takes FPP 3's
+    # get_m() (these wheels) or FPP 2's getm() (F' v3.x): the FPP 3 accessors exist.
+    access = files["SpacecraftAccess.hpp"]
+    structs = "".join(p.read_text() for p in ac.glob("*SerializableAc.hpp"))
+    for member in re.findall(r"decltype\(s\.get_(\w+)\(\)\)", access):
+        assert re.search(rf"\bget_{member}\(\) const", structs), member
+    # The variable form of the module registration: F' v3.x takes only it, v4.x still does.
+    cmake = files["CMakeLists.txt"]
+    assert "set(SOURCE_FILES" in cmake and "register_fprime_module()" in cmake
+    assert "SpacecraftAccess.hpp" in cmake
 
 
 @pytest.mark.parametrize("system", sorted(p.parent.name for p in

@@ -22,8 +22,12 @@ def camel(system: str) -> str:
 def files(iface: Interface) -> dict[str, str]:
     Sys = camel(iface.system)  # noqa: N806 - the type prefix
     ctx = {**context(iface), "Sys": Sys, "sys_lower": Sys[:1].lower() + Sys[1:],
-           "module_path": f"{MODULE}/{Sys}", "dt": "1e-3", "base_id": BASE_ID}
-    out = {f"{Sys}.fpp": render("fsw/fprime/component.fpp.jinja", ctx)}
+           "module_path": f"{MODULE}/{Sys}", "dt": "1e-3", "base_id": BASE_ID,
+           "SYS": Sys.upper(),
+           "fields": sorted({f.name for fs in (*iface.inputs.values(), iface.outputs)
+                             for f in fs})}
+    out = {f"{Sys}.fpp": render("fsw/fprime/component.fpp.jinja", ctx),
+           f"{Sys}Access.hpp": render("fsw/fprime/access.hpp.jinja", ctx)}
     for role in iface.roles:
         comp = f"{Sys}{role.capitalize()}"
         rc = {**ctx, "role": role, "Comp": comp, "COMP": comp.upper()}
