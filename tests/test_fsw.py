@@ -226,3 +226,41 @@ def test_every_committed_library_gets_glue_that_compiles(system: str, tmp_path: 
             proc = subprocess.run([_fpp("fpp-check"), str(FPP_STUBS), *map(str, fpp)],
                                   capture_output=True, text=True)
             assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_fprime_testers_match_the_autocoded_test_bases(tmp_path: Path) -> None:
+    """The unit-test testers (one per role, run only by the F' unit-test build): `fpp-to-cpp -u
+    -a` generates their GTestBase/TesterBase and auto helpers from the model (against the
+    stand-ins); every base method and ASSERT_ macro a tester uses exists there, the tester
+    overrides from_torqueOut_handler, and CMakeLists registers them (register_fprime_ut)."""
+    _need_fpp()
+    files = _write("fprime", tmp_path)
+    ut = tmp_path / "ut"
+    ut.mkdir()
+    proc = subprocess.run([_fpp("fpp-to-cpp"), "-u", "-a", "-d", str(ut), "-i", str(FPP_STUBS),
+                           str(tmp_path / "Spacecraft.fpp")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    vectors = files["SpacecraftTestVectors.hpp"]
+    assert vectors.count("\n  { ") == 2 * 300  # leader and follower rows
+    for role in ("Leader", "Follower"):
+        base = (ut / f"Spacecraft{role}TesterBase.hpp").read_text()
+        gtest = (ut / f"Spacecraft{role}GTestBase.hpp").read_text()
+        helpers = (ut / f"Spacecraft{role}TesterHelpers.cpp").read_text()
+        assert f"Spacecraft{role}Tester ::\n    connectPorts()" in helpers
+        hpp = files[f"Spacecraft{role}Tester.hpp"]
+        cpp = files[f"Spacecraft{role}Tester.cpp"]
+        assert re.search(r"virtual void from_torqueOut_handler\(", base)
+        assert "from_torqueOut_handler(FwIndexType portNum" in hpp
+        own = {"fillTable", "setTable", "tick", "testReplayVectors", "initComponents",
+               "connectPorts"}
+        calls = set(re.findall(r"this->(\w+)\(", cpp)) - own
+        assert {"invoke_to_run", "invoke_to_measIn", "paramSet_k_p", "sendCmd_RESET_ESTIMATES",
+                "clearHistory"} <= calls
+        for name in calls:
+            assert re.search(rf"\b{name}\(", base), (role, name)
+        for macro in set(re.findall(r"\b(ASSERT_(?:TLM|EVENTS|CMD)\w*)\(", cpp)):
+            assert f"#define {macro}(" in gtest, (role, macro)
+        assert "eventHistory_PARAM_REJECTED" in base
+    cmake = files["CMakeLists.txt"]
+    assert "set(UT_SOURCE_FILES" in cmake and "register_fprime_ut()" in cmake
+    assert "UT_AUTO_HELPERS ON" in cmake and "SpacecraftTestMain.cpp" in cmake
