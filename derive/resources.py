@@ -24,3 +24,12 @@ def data_dir(name: str) -> Path:
 TEMPLATES = data_dir("templates")
 SCENARIOS = data_dir("scenarios")
 CAMPAIGNS = data_dir("campaigns")
+
+
+def derive_hint(system: str, allow_failed: bool = False) -> str:
+    """The command that derives ``system``, as this installation runs it: ``make derive
+    SYSTEM=...`` in a checkout (its Makefile makes the environment), ``elsync derive ...`` for an
+    installed elsync (no Makefile)."""
+    if (_PACKAGE.parent / "Makefile").is_file() and not (_PACKAGE / "_data").is_dir():
+        return f"`make derive SYSTEM={system}{' ALLOW_FAILED_CHECKS=1' if allow_failed else ''}`"
+    return f"`elsync derive {system}{' --allow-failed-checks' if allow_failed else ''}`"

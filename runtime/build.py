@@ -18,6 +18,7 @@ from pathlib import Path
 from elsync.derive import precision as precision_of
 from elsync.derive.codegen import toolchain
 from elsync.derive.errors import PrecisionError
+from elsync.derive.resources import derive_hint
 
 from .errors import BuildError
 
@@ -144,7 +145,7 @@ def _sources(system: str, gen: Path) -> list[Path]:
     missing = [str(f) for f in files + [gen / f"{system}.h"] if not f.is_file()]
     if missing:
         raise BuildError(system, "missing " + ", ".join(missing) +
-                         f" (run `make derive SYSTEM={system}`)")
+                         f" (run {derive_hint(system)})")
     return files
 
 
@@ -307,7 +308,7 @@ def flight_library(system: str, precision: str, gen: Path | None = None,
     missing = [str(f) for f in srcs + headers if not f.is_file()]
     if missing:
         raise BuildError(system, "missing " + ", ".join(missing) +
-                         f" (run `make derive SYSTEM={system}`)")
+                         f" (run {derive_hint(system)})")
     if shutil.which(cc) is None:
         raise BuildError(system, f"C compiler {cc!r} not found")
     blobs = {f.name: f.read_bytes() for f in srcs + headers}

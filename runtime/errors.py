@@ -18,6 +18,17 @@ class ScenarioError(RuntimeElsyncError):
         super().__init__(f"scenario {scenario!r}: {item}: {why}")
 
 
+class ScenarioFileError(RuntimeElsyncError):
+    """A scenario given as a file path (``*.toml`` or a path with a folder) that cannot be read
+    as one."""
+
+    def __init__(self, path: str, why: str, known: list[str]) -> None:
+        self.item = path
+        self.known = known
+        super().__init__(f"scenario file {path}: {why} (a shipped scenario is given by its "
+                         f"name: {', '.join(known)})")
+
+
 class UnknownScenarioError(RuntimeElsyncError):
     """No scenario file of that name in the scenarios folder."""
 

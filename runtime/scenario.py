@@ -27,6 +27,7 @@ from .errors import (
     LimitError,
     ParameterError,
     ScenarioError,
+    ScenarioFileError,
     SizeLimitError,
     StructureError,
     UnknownScenarioError,
@@ -43,6 +44,9 @@ MAX_STEPS = 10 ** 9               # a fixed-step run's steps t_final / dt
 MAX_CHUNK_STEPS = 10 ** 8         # integrator.max_steps: steps of one output chunk
 TOP = {"name", "description", "system", "edges", "inject", "gains", "limits", "reference",
        "estimates", "integrator", "output", "metrics", "flight", "agents", "allow_unphysical"}
+# The keys without a default, all reported at once when absent (docs/runtime.md "Scenario keys").
+REQUIRED = ("system", "edges", "agents", "gains.k_p", "gains.k_v", "gains.Q", "gains.S",
+            "limits.tau_max", "limits.delta", "limits.mu", "output.t_final")
 SECTIONS = {
     "gains": {"k_p", "k_v", "Q", "S", "Lambda"},
     "limits": {"tau_max", "delta", "mu"},
@@ -154,6 +158,9 @@ def resolve_file(name_or_path: str) -> Path:
     p = Path(name_or_path)
     if p.suffix == ".toml" and p.is_file():
         return p
+    if p.suffix == ".toml" or "/" in name_or_path or "\\" in name_or_path:
+        why = "is a folder, not a TOML file" if p.is_dir() else "not found"
+        raise ScenarioFileError(name_or_path, why, known())
     if F.NAME.fullmatch(name_or_path) is None:
         raise UnknownScenarioError(name_or_path, known())
     cand = SCENARIOS / f"{name_or_path}.toml"
@@ -262,6 +269,19 @@ def flight_settings(sc: str, fl: dict[str, Any], t_final: float,
     return rate, F.integer(sc, "flight.substeps", fl.get("substeps"), 4, 1, 1000)
 
 
+def missing_keys(raw: dict[str, Any]) -> list[str]:
+    """The :data:`REQUIRED` keys ``raw`` lacks (``[[agents]]`` counts when it has an entry)."""
+    out = []
+    for key in REQUIRED:
+        sec, _, sub = key.partition(".")
+        have = raw.get(sec)
+        if sub:
+            have = have.get(sub) if isinstance(have, dict) else None
+        if have is None or (key == "agents" and not have):
+            out.append(key)
+    return out
+
+
 def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
               base: Path | None = None) -> Scenario:
     """Validate a parsed scenario table (see :func:`load`). ``name``: a plain name
@@ -271,6 +291,11 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     raw = dict(raw)
     for sec, keys in SECTIONS.items():
         raw[sec] = F.table(sc, sec, raw.get(sec, {}), keys)
+    absent = missing_keys(raw)
+    if absent:
+        raise ScenarioError(sc, ", ".join(absent), "required and missing (every required key: "
+                            f"{', '.join(REQUIRED)}; `elsync scenario new SYSTEM` writes a "
+                            "scenario with all of them)")
     sysi = load_system(resolve(raw.get("system"), generated, base))
     n = sysi.n
     g, lim, ref = raw["gains"], raw["limits"], raw["reference"]

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from elsync.derive.resources import derive_hint
+
 from .build import ROOT, generated_dir
 from .errors import SystemNotFoundError
 from .physical import LayoutMapError, PhysicalMap
@@ -189,7 +191,7 @@ def resolve(system: Any, generated: Path | None = None, base: Path | None = None
         folder = generated_dir(system)
         if not (folder / "layout.json").is_file():
             raise SystemNotFoundError(system, no_library(folder, system) or f"not generated "
-                                      f"yet: run `make derive SYSTEM={system}` (or pass "
+                                      f"yet: run {derive_hint(system)} (or pass "
                                       "--generated DIR)")
         return folder
     if "/" in system or system.startswith("."):
@@ -238,7 +240,7 @@ def no_library(folder: Path, system: str | None = None) -> str | None:
     if decided and not own & set(missing):
         reason = " ".join(str(regs[decided[0]].get("reason") or "").split())
         reason = reason if len(reason) <= 240 else reason[:237] + "..."
-        cmd = f"`make derive SYSTEM={system} ALLOW_FAILED_CHECKS=1`" if system else \
+        cmd = derive_hint(system, allow_failed=True) if system else \
             "`elsync derive SYSTEM --out DIR --allow-failed-checks`"
         return (f"derived, but no C library was generated: the follower law (35) cannot be "
                 f"built, the cross-agent regressor(s) {', '.join(missing)} have no finite "
@@ -257,7 +259,7 @@ def no_library(folder: Path, system: str | None = None) -> str | None:
     failed = man.get("failed_checks")
     if isinstance(failed, list) and failed:
         names = ", ".join(str(f) for f in failed[:8])
-        cmd = f"`make derive SYSTEM={system} ALLOW_FAILED_CHECKS=1`" if system else \
+        cmd = derive_hint(system, allow_failed=True) if system else \
             "`elsync derive SYSTEM --out DIR --allow-failed-checks`"
         return (f"derived, but its required checks failed ({names}), so no C library was "
                 f"generated; {cmd} generates it anyway (recorded; see {report})")

@@ -57,6 +57,30 @@ def test_malformed_fields() -> None:
         spec_from_module("fake", _module(KIND="hamiltonian"))
 
 
+def test_user_mistakes_name_the_actual_problem(tmp_path) -> None:
+    """Issue 23's smaller mistakes: a symbol re-created without its assumptions, a misspelled
+    field, a scenario file that does not exist; hints name the command of this installation."""
+    v, b = sp.Symbol("v", real=True), sp.Symbol("a")  # 'a' again, without positive=True
+    with pytest.raises(SystemDefinitionError, match=r"uses a symbol a that is not the declared "
+                       r"a: .*no assumptions instead of positive=True"):
+        spec_from_module("fake", _module(lagrangian=b * v**2 / 2))
+    with pytest.raises(SystemDefinitionError,
+                       match=r"'nominal' is missing \(the module defines 'nominals'"):
+        spec_from_module("fake", _module(nominal=None, nominals={}))
+    with pytest.raises(SystemDefinitionError, match=r"'nominal' is missing$"):
+        spec_from_module("fake", _module(nominal=None, unrelated=1))
+    from elsync.runtime.errors import ScenarioFileError
+    from elsync.runtime.scenario import resolve_file
+
+    for bad, why in (("nope.toml", "not found"), (str(tmp_path), "is a folder")):
+        with pytest.raises(ScenarioFileError, match=why) as err:
+            resolve_file(bad)
+        assert err.value.item == bad and "paper_mu1" in str(err.value)
+    from elsync.derive import resources
+
+    assert resources.derive_hint("x", True) == "`make derive SYSTEM=x ALLOW_FAILED_CHECKS=1`"
+
+
 def test_labels_and_units_default_and_validate() -> None:
     spec = spec_from_module("fake", _module())
     assert spec.labels == {"q": ("q_1",), "qd": ("qd_1",)}

@@ -111,6 +111,10 @@ def test_installed_elsync_derives_and_generates_a_users_system(tmp_path: Path) -
     assert data["complete"] is True and "system:my_cart.py" in data["inputs"]
     assert any(k.startswith("templates/") for k in data["inputs"])
 
+    hint = _run([py, "-c", "from elsync.derive.resources import derive_hint; "
+                 "print(derive_hint('my_cart', True))"], user, env).stdout.strip()
+    assert hint == "`elsync derive my_cart --allow-failed-checks`"  # no Makefile installed
+
     (user / "notebook.py").write_text(NOTEBOOK)
     res = _run([py, "notebook.py"], user, env)
     package, templates, scenarios, folder = res.stdout.split()[-4:]

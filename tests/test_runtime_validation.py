@@ -228,3 +228,30 @@ def test_the_triangle_inequality_of_principal_moments() -> None:
     ok = copy.deepcopy(raw)
     agent(ok, 5)["inertia"] = [0.1, 0.08, 0.04]
     assert from_dict(ok, "physical").unphysical == ()
+
+
+def test_a_scenarios_required_keys_are_reported_at_once() -> None:
+    """REQUIRED is exact: a scenario holding only those keys loads, and without any subset of
+    them the one error names every absent key."""
+    from elsync.runtime.errors import ScenarioError as _ScenarioError
+    from elsync.runtime.scenario import REQUIRED, from_dict
+
+    def minimal() -> dict:
+        return {"system": "spacecraft", "edges": [[0, 1]],
+                "agents": [{"id": 1, "params": [1.0, 1.0, 1.0]}],
+                "gains": {"k_p": 50.0, "k_v": 10.0, "Q": 10.0, "S": 10.0},
+                "limits": {"tau_max": 1.0, "delta": 0.1, "mu": 1.0}, "output": {"t_final": 1.0}}
+
+    assert from_dict(minimal(), "minimal").t_final == 1.0
+    for drop in ([k] for k in REQUIRED):
+        raw = minimal()
+        for key in drop:
+            sec, _, sub = key.partition(".")
+            del (raw[sec] if sub else raw)[sub or sec]
+        with pytest.raises(_ScenarioError, match="required and missing") as err:
+            from_dict(raw, "minimal")
+        assert err.value.item == ", ".join(drop)
+    with pytest.raises(_ScenarioError) as err:
+        from_dict({"system": "spacecraft"}, "bare")
+    assert err.value.item == ", ".join(k for k in REQUIRED if k != "system")
+

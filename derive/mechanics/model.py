@@ -232,6 +232,40 @@ def spec_from_fields(name: str, **fields: object) -> SystemSpec:
     return spec_from_module(name, SimpleNamespace(**fields))
 
 
+KNOWN_FIELDS = (*REQUIRED_FIELDS, "KIND", "LABELS", "UNITS", "LAMBDA_FORM", "URDF",
+                "physical_parameters", "physical_nominal")
+
+
+def _misspelled(module: object, field: str) -> str:
+    """`` (found 'nominals': misspelled?)`` when the module holds a name close to ``field``."""
+    import difflib
+
+    try:
+        names = [k for k in vars(module) if not k.startswith("_") and k not in KNOWN_FIELDS]
+    except TypeError:  # an object without __dict__
+        return ""
+    close = difflib.get_close_matches(field, names, n=1, cutoff=0.75)
+    return f" (the module defines {close[0]!r}: misspelled?)" if close else ""
+
+
+def _stray(stray: set, declared: tuple[sp.Symbol, ...]) -> str:
+    """Why L's symbols outside q, qd and the parameters are there: a symbol re-created with
+    other assumptions than the declared one of the same name is a different SymPy symbol."""
+    same = {str(d): d for d in declared}
+    twins = sorted((s for s in stray if str(s) in same), key=str)
+    if twins:
+        s = twins[0]
+        def spelled(sym: sp.Symbol) -> str:
+            given = [f"{k}=True" for k in ("positive", "real") if sym.assumptions0.get(k)]
+            return ", ".join(given[:1]) or "no assumptions"
+
+        return (f"uses a symbol {s} that is not the declared {s}: it was created again with "
+                f"other assumptions ({spelled(s)} instead of {spelled(same[str(s)])}), and "
+                "SymPy treats such symbols as different; create each symbol once and use that "
+                "object everywhere")
+    return "uses undeclared symbols: " + ", ".join(sorted(str(s) for s in stray))
+
+
 def spec_from_module(name: str, module: ModuleType | SimpleNamespace | Any) -> SystemSpec:
     """Validate a system module and return its :class:`SystemSpec`.
 
@@ -248,7 +282,7 @@ def spec_from_module(name: str, module: ModuleType | SimpleNamespace | Any) -> S
         return dataclasses.replace(spec_from_module(name, namespace), physical=bp)
     for field in REQUIRED_FIELDS:
         if not hasattr(module, field):
-            raise SystemDefinitionError(name, field, "is missing")
+            raise SystemDefinitionError(name, field, "is missing" + _misspelled(module, field))
     kind = getattr(module, "KIND", "lagrangian")
     if kind not in ("lagrangian", "euler_poincare"):
         raise SystemDefinitionError(
@@ -268,8 +302,7 @@ def spec_from_module(name: str, module: ModuleType | SimpleNamespace | Any) -> S
         raise SystemDefinitionError(name, "lagrangian", "must be a SymPy expression")
     stray = lag.free_symbols - set(q) - set(qd) - set(params)
     if stray:
-        names = ", ".join(sorted(str(s) for s in stray))
-        raise SystemDefinitionError(name, "lagrangian", f"uses undeclared symbols: {names}")
+        raise SystemDefinitionError(name, "lagrangian", _stray(stray, (*q, *qd, *params)))
     if kind == "euler_poincare" and lag.free_symbols & set(q):
         raise SystemDefinitionError(
             name, "lagrangian", "of an euler_poincare system must not depend on q"
