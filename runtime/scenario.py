@@ -291,7 +291,7 @@ def from_dict(raw: dict[str, Any], name: str, generated: Path | None = None,
     raw = dict(raw)
     for sec, keys in SECTIONS.items():
         raw[sec] = F.table(sc, sec, raw.get(sec, {}), keys)
-    absent = missing_keys(raw)
+    absent = [k for k in missing_keys(raw) if not (k == "system" and generated is not None)]
     if absent:
         raise ScenarioError(sc, ", ".join(absent), "required and missing (every required key: "
                             f"{', '.join(REQUIRED)}; `elsync scenario new SYSTEM` writes a "

@@ -90,3 +90,65 @@ def test_package_double_pendulum_derives(tmp_path: Path) -> None:
     assert manifest["files"] and all((tree / f).is_file() for f in manifest["files"])
     assert (tree / "double_pendulum_kernels_f32.c").is_file()  # float constants in range
     assert seconds < 120, seconds
+
+
+def _dynamics_rank(urdf_text: str, states: int = 40, seed: int = 0,
+                   columns: tuple[int, ...] | None = None) -> int:
+    """The numerical rank of Pinocchio's joint-torque regressor (ten standard parameters per
+    link: m, m c, the inertia about the link frame's origin) stacked over random states: the
+    number of parameter combinations the dynamics can tell apart, an oracle independent of
+    elsync's regrouping. ``columns``: only these of each link's ten (a model restricted to a
+    subspace of the standard parameters)."""
+    import numpy as np
+    import pinocchio as pin
+
+    model = pin.buildModelFromXML(urdf_text)
+    data = model.createData()
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(states):
+        q = pin.randomConfiguration(model, -np.pi * np.ones(model.nq), np.pi * np.ones(model.nq))
+        v, a = rng.uniform(-2, 2, model.nv), rng.uniform(-2, 2, model.nv)
+        rows.append(pin.computeJointTorqueRegressor(model, data, q, v, a))
+    Y = np.vstack(rows)
+    if columns is not None:
+        Y = Y[:, [10 * k + c for k in range(Y.shape[1] // 10) for c in columns]]
+    s = np.linalg.svd(Y, compute_uv=False)
+    return int(np.sum(s > s[0] * 1e-10))
+
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.mark.parametrize("where", ["data/arm2_3d.urdf", "data/scara2.urdf",
+                                   *(f"erd/{c}" for c in CHAINS)],
+                         ids=lambda w: Path(w).stem)
+def test_base_parameters_are_as_many_as_the_dynamics_rank(where: str) -> None:
+    """With every inertial parameter unknown (``all``), the regrouping yields exactly as many
+    base parameters as Pinocchio's regressor has rank (before issue 23's fix, one more: a link
+    whose height never changes put a constant m g z in L, a 'base parameter' without dynamics)."""
+    from elsync.derive.mechanics import urdf
+
+    kind, rel = where.split("/", 1)
+    if kind == "erd" and ROBOTS is None:
+        pytest.skip("example-robot-data is not installed")
+    path = (DATA / Path(rel).name) if kind == "data" else ROBOTS / rel  # type: ignore[operator]
+    spec = urdf.system(path, unknown="all")
+    assert len(spec.parameters) == _dynamics_rank(path.read_text())
+
+
+@pytest.mark.parametrize("name", ["planar_arm2", "planar_arm3"])
+def test_the_planar_arms_base_parameters_match_the_dynamics_rank(name: str) -> None:
+    """The shipped arms against Pinocchio on their declared equivalent URDF, restricted to the
+    arms' model (each link's centre of mass on the link, the URDF's x; motion about the joint
+    axis y: the columns m, m c_x and I_yy of Pinocchio's ten): planar_arm3's physical parameters
+    regroup into rank-many base parameters; planar_arm2's given ones have rank 4 of 5 and
+    --regroup makes them 4. On all ten columns the rank is higher (a centre of mass off the
+    link's line is one more first moment per link), which the arms do not model."""
+    from elsync.derive import systems
+    from elsync.derive.mechanics.regroup import regrouped
+
+    spec = systems.load(name)
+    assert spec.urdf is not None
+    rank = _dynamics_rank(spec.urdf, columns=(0, 1, 6))
+    assert len(regrouped(spec).parameters) == rank < _dynamics_rank(spec.urdf)

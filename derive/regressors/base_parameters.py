@@ -142,6 +142,8 @@ def _regroup(name: str, lagrangian: sp.Expr, physical: tuple[sp.Symbol, ...], pr
         p_part, x_part = split
         number, p_part = p_part.as_coeff_Mul()
         number2, x_part = x_part.as_coeff_Mul()
+        if not x_part.free_symbols:
+            continue  # a constant of L: no dynamics (L is defined up to an additive constant)
         if not p_part.free_symbols:
             raise NotLinearInParametersError(name, term, "holds no parameter (a known term)")
         row = coeff.setdefault(p_part, {})
@@ -231,6 +233,8 @@ def identifiability(lagrangian: sp.Expr, parameters: tuple[sp.Symbol, ...]
     for p in parameters:
         for term in sp.Add.make_args(sp.expand(e.coeff(p))):
             number, x = term.as_coeff_Mul()
+            if not x.free_symbols:
+                continue  # a constant of L: invisible in the dynamics
             rows[p][x] = rows[p].get(x, sp.Integer(0)) + number
             if x not in monomials:
                 monomials.append(x)
