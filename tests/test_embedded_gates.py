@@ -126,3 +126,48 @@ def test_report_merge(tmp_path):
     assert r["gates"] == {"g1": True, "g2": False}
     assert json.loads((tmp_path / "report.json").read_text()) == r
     assert "FAIL g2" in (tmp_path / "report.md").read_text()
+
+
+def test_worst_case_stack_on_every_board(target_part):
+    """Issue 22: a static worst-case stack per entry point on every board and precision whose
+    tools are installed (the board file's flags), in budget; the M4F's figure computed this way
+    equals the one of the M4F gate."""
+    boards = target_part.get("boards", {})
+    assert set(boards) | {s.removeprefix("stack_") for s in target_part.get("skipped", [])} \
+        >= {"mps2_an386", "mps2_an500", "riscv32_virt"}
+    for name, per in boards.items():
+        for prec, e in per.items():
+            assert target_part["gates"][f"stack_{name}_{prec}"], (name, prec, e)
+            s = e["stack"]
+            assert e["max_stack_bytes"] == max(s.values())
+            for role in ("leader", "follower"):
+                assert s[f"{SYSTEM}_{role}_step"] > s[f"{SYSTEM}_kernel_{role}_control_rates"]
+                assert e["deepest"][f"{SYSTEM}_{role}_step"][0] == f"{SYSTEM}_{role}_step"
+            if name == "mps2_an386":
+                assert s == target_part[prec]["stack"]
+            else:
+                assert target_part["gates"][f"stack_budget_{name}_{prec}"], e["budget_exceeded"]
+    assert {"mps2_an500"} <= set(boards) and set(boards["mps2_an500"]) == {"float", "double"}
+
+
+def test_stack_per_board_refuses_recursion_and_function_pointers(tmp_path):
+    import boards as B
+    import stack_usage as su
+
+    _require("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-objdump")
+    board = B.load("mps2_an500")
+    with pytest.raises(su.StackError, match="cycle"):
+        su.worst_path("a", {"a": 8, "b": 8}, {"a": {"b"}, "b": {"a"}})
+    assert su.worst_path("a", {"a": 8, "b": 16, "c": 4}, {"a": {"b", "c"}}) == (24, ["a", "b"])
+    for extra, why in (
+            ("typedef int (*fp_t)(int);\nint spacecraft_fp(fp_t f, int x);\n"
+             "int spacecraft_fp(fp_t f, int x) { return f(x) + 1; }\n", "indirect call"),
+            ("int spacecraft_rec(int n);\nint spacecraft_rec(int n) {\n"
+             "  return n > 1 ? spacecraft_rec(n - 1) + spacecraft_rec(n - 2) : n;\n}\n",
+             "cycle")):
+        folder = tmp_path / why.replace(" ", "_") / SYSTEM
+        shutil.copytree(eg.folder_of(SYSTEM), folder)
+        c = folder / f"{SYSTEM}.c"
+        c.write_text(c.read_text() + "\n" + extra)
+        with pytest.raises(su.StackError, match=why):
+            su.board_stack(board, folder, SYSTEM, "float", tmp_path / "b")

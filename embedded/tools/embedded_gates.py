@@ -25,7 +25,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 EMB = ROOT / "embedded"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import boards as B  # noqa: E402
 import pil_table  # noqa: E402
+import stack_usage  # noqa: E402
 
 from elsync.derive import precision as P  # noqa: E402
 from elsync.derive.codegen import toolchain  # noqa: E402
@@ -254,7 +256,64 @@ def target(system: str, out: Path) -> dict:
         over = budget_overruns(entry, budgets.get(system, {}).get(prec), margin)
         entry["budget_exceeded"] = over
         res["gates"][f"budget_{prec}"] = not over
+    board_stacks(system, out, res, budgets, margin)
     return res
+
+
+def stack_overruns(entry: dict, b: dict | None, margin: float) -> list[str]:
+    """A board's worst-case stack figures above their budget by more than ``margin``."""
+    if b is None:
+        return ["no budget recorded"]
+    over = []
+    if entry["max_stack_bytes"] > b["max_stack_bytes"] * (1 + margin):
+        over.append(f"max_stack_bytes {entry['max_stack_bytes']} > {b['max_stack_bytes']} + "
+                    f"{margin:.0%}")
+    for e, v in entry["stack"].items():
+        if v > b.get("stack", {}).get(e, 0) * (1 + margin):
+            over.append(f"stack {e} {v} > {b.get('stack', {}).get(e)} + {margin:.0%}")
+    return over
+
+
+def board_stacks(system: str, out: Path, res: dict, budgets: dict, margin: float) -> None:
+    """Worst-case stack per entry point on every board and precision (stack_usage.py, the
+    board file's flags) into ``res["boards"][board][precision]``; gates ``stack_<board>_<p>``
+    (static frames, no recursion, no function pointer) and ``stack_budget_<board>_<p>``
+    (``boards`` in budgets.json). The M4F figure computed this way must equal the one above
+    (``stack_m4f_methods_agree``). A board whose tools are missing skips, except in CI for a
+    required board."""
+    folder = folder_of(system)
+    skipped = res.setdefault("skipped", [])
+    for name in B.names():
+        board = B.load(name)
+        tools = [board.cc, *(board.tool_prefix + t for t in ("nm", "objdump"))]
+        absent = [t for t in tools if shutil.which(t) is None]
+        if absent:
+            if in_ci() and board.ci == "required":
+                raise RuntimeError(f"stack on {name}: missing {absent} (CI=true: no skipping)")
+            print(f"embedded: SKIP stack_{name}: {', '.join(absent)} not installed "
+                  f"({board.opt_in_reason or 'packages: ' + ' '.join(board.packages)})",
+                  file=sys.stderr)
+            skipped.append(f"stack_{name}")
+            continue
+        for prec in board.precisions:
+            gate = f"stack_{name}_{prec}"
+            try:
+                entry = stack_usage.board_stack(board, folder, system, prec,
+                                                out / "stack" / name / prec)
+            except stack_usage.StackError as exc:
+                res.setdefault("boards", {}).setdefault(name, {})[prec] = {"error": str(exc)}
+                res["gates"][gate] = False
+                continue
+            res["gates"][gate] = True
+            if name == B.DEFAULT:
+                old = res.get(prec, {}).get("stack")
+                entry["equals_target_figure"] = old == entry["stack"]
+                res["gates"][f"stack_m4f_methods_agree_{prec}"] = old == entry["stack"]
+            else:
+                b = budgets.get("boards", {}).get(name, {}).get(system, {}).get(prec)
+                entry["budget_exceeded"] = stack_overruns(entry, b, margin)
+                res["gates"][f"stack_budget_{name}_{prec}"] = not entry["budget_exceeded"]
+            res.setdefault("boards", {}).setdefault(name, {})[prec] = entry
 
 
 # ---------------------------------------------------------------------------------------- pil
@@ -548,6 +607,8 @@ def merge(out: Path, part: dict) -> dict:
         if prec in part:
             report.setdefault(prec, {}).update(part[prec])
     report.setdefault("gates", {}).update(part.get("gates", {}))
+    for board, per in part.get("boards", {}).items():
+        report.setdefault("boards", {}).setdefault(board, {}).update(per)
     if "analysis" in part:
         report["analysis"] = part["analysis"]
     skipped = set(report.get("skipped", [])) - set(part.get("gates", {}))
@@ -556,6 +617,21 @@ def merge(out: Path, part: dict) -> dict:
     path.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
     (out / "report.md").write_text(markdown(report))
     return report
+
+
+def merge_section(out: Path, system: str, section: str, board: str, precision: str,
+                  entry: dict) -> None:
+    """Record a per-board figure in report.json / report.md under
+    ``<section>.<board>.<precision>`` (``bad_inputs``: embedded/tools/bad_input_probe.py)."""
+    path = out / "report.json"
+    report = json.loads(path.read_text()) if path.exists() else {}
+    if report.get("system") not in (None, system):
+        report = {}
+    report["system"] = system
+    report.setdefault(section, {}).setdefault(board, {})[precision] = entry
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+    (out / "report.md").write_text(markdown(report))
 
 
 def merge_closed_loop(out: Path, system: str, board: str, precision: str, entry: dict) -> None:
@@ -604,6 +680,27 @@ def markdown(r: dict) -> str:
                 lines.append(f"| {board} | {prec} | {e.get('scenario')} | {e.get('rate_hz')} | "
                              f"{e.get('periods')} | {e.get('digest_equal')} | "
                              f"{e.get('pil_wall_s')} | {cost} | {e.get('overruns', '-')} |")
+    per_board = r.get("boards", {})
+    if per_board:
+        lines += ["", "## Worst-case stack per board (bytes; stack_usage.py, the board's flags)",
+                  "", "| board | precision | max | leader_step | follower_step |",
+                  "|---|---|---|---|---|"]
+        for board, per in sorted(per_board.items()):
+            for prec, e in sorted(per.items()):
+                s = e.get("stack", {})
+                lines.append(f"| {board} | {prec} | {e.get('max_stack_bytes', e.get('error'))} | "
+                             f"{s.get(r['system'] + '_leader_step', '-')} | "
+                             f"{s.get(r['system'] + '_follower_step', '-')} |")
+    bad = r.get("bad_inputs", {})
+    if bad:
+        lines += ["", "## Bad-input matrix under the probe (guest instructions per call)", "",
+                  "| board | precision | entry | calls | typical (nominal) | worst | worst class |",
+                  "|---|---|---|---|---|---|---|"]
+        for board, per in sorted(bad.items()):
+            for prec, e in sorted(per.items()):
+                for entry, x in e.get("entries", {}).items():
+                    lines.append(f"| {board} | {prec} | {entry} | {x['calls']} | "
+                                 f"{x['typical']} | {x['worst']} | {x['worst_class']} |")
     stack = r.get("double", {}).get("stack")
     if stack:
         lines += ["", "## Worst-case stack per entry point (bytes, double / float)", ""]
