@@ -8,7 +8,7 @@ EMBEDDED := $(PY) embedded/tools/embedded_gates.py
 EMBEDDED_SYSTEM = @case $(SYSTEM_ARG) in ''|*[!A-Za-z0-9_]*|[!A-Za-z]*) \
 	echo "SYSTEM must be a system name [A-Za-z][A-Za-z0-9_]* (generated/SYSTEM)" >&2; exit 2;; esac
 
-.PHONY: target pil pil-golden sil embedded-analysis embedded
+.PHONY: target pil pil-golden pil-bad-inputs sil embedded-analysis embedded
 target: $(STAMP)  ## cross-compile SYSTEM for Cortex-M4F (double, float): sizes, stack, no-double, budgets
 	$(EMBEDDED_SYSTEM)
 	$(EMBEDDED) target --system $(SYSTEM_ARG)
@@ -32,6 +32,15 @@ pil: $(STAMP)  ## closed loop of SCENARIO with the controllers on BOARD (QEMU), 
 
 sil: $(STAMP)  ## the same discrete-time flight loop with the controllers on the host (SIL)
 	$(PY) embedded/tools/pil_loop.py sil $(FLIGHT_ARGS)
+
+# The bad-input matrix (tests/c/harness_bad_inputs.c) on BOARD in PRECISION under the cost probe:
+# guest instructions per call, per entry point and bad-input class, worst against typical,
+# gated by bad_inputs in embedded/flight_budgets.json (issue 22).
+pil-bad-inputs: $(STAMP)  ## bad-input matrix of SYSTEM on BOARD (QEMU, probe): worst vs typical instructions, budgets
+	$(EMBEDDED_SYSTEM)
+	$(PY) embedded/tools/bad_input_probe.py --system $(SYSTEM_ARG) \
+	  $(if $(value BOARD),--board $(call qv,BOARD),) \
+	  $(if $(value PRECISION),--precision $(call qv,PRECISION),)
 
 embedded-analysis: $(STAMP)  ## ASan/UBSan, valgrind, cppcheck, MISRA baseline, grep, flag hygiene, C89/C99 bad inputs
 	$(EMBEDDED_SYSTEM)

@@ -166,3 +166,36 @@ def test_kernel_cycle_estimates_on_the_m4_model() -> None:
         assert 1.0 <= k["cycles"] / k["instructions"] <= 2.0, k
     assert mca.kernel_cycles(B.load("mps2_an500"), ROOT / "generated" / "spacecraft",
                              "spacecraft", "double") == {}  # no model named: no estimate
+
+
+BAD_CASES = [(b, p) for b in B.names() for p in B.load(b).precisions]
+
+
+@pytest.mark.parametrize("board_name, prec", BAD_CASES)
+def test_bad_input_matrix_under_the_probe_in_budget(board_name: str, prec: str,
+                                                    tmp_path: Path) -> None:
+    """Issue 22, the worst-case path: the bad-input harness on the board under the probe passes
+    its checks there too; per entry point the worst count over the matrix is at least the
+    typical (accepted, nominal) one and within its budget (bad_inputs, margin)."""
+    import bad_input_probe as bip
+
+    board = B.load(board_name)
+    _require(board)
+    res = bip.measure(board, "spacecraft", prec, tmp_path)
+    assert res["exit_status"] == 0 and res["failures"] == 0 and res["checks"] > 100000, res
+    e = res["entries"]
+    assert {"leader_step", "follower_step", "leader_control", "follower_control_rates",
+            "plant", "leader_dt_max"} <= set(e)
+    for role in ("leader", "follower"):
+        s = e[f"{role}_step"]
+        assert s["typical"] and s["worst"] >= s["typical"] >= s["classes"]["nominal"]["min"] > 0
+        assert s["refused_max"] is not None and s["accepted_max"] is not None
+        assert {"nonfinite", "gain", "limit", "dt", "mask", "extreme", "null"} <= set(s["classes"])
+        # the harness's nominal call costs what the closed loop's accepted steps cost (10 %)
+        closed = BUDGETS[board_name]["spacecraft"][prec][f"{role}_step"]
+        assert abs(s["typical"] - closed) <= 0.1 * closed, (role, s["typical"], closed)
+    assert res["budget_exceeded"] == [], res["budget_exceeded"]
+    budget, margin = bip.budget_of(board_name, "spacecraft", prec)
+    assert budget is not None
+    tight = {**budget, "leader_step": int(e["leader_step"]["worst"] / 1.2)}
+    assert any("leader_step" in o for o in bip.budget_overruns(res, tight, margin))

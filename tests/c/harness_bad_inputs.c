@@ -29,6 +29,15 @@
 #define ST(name) CAT(CAT(SYSU, _), name)
 #include STR(SYS.h)
 
+/* The bad-input matrix under a board's cost probe (embedded/flight/probe_bad_inputs.c) names
+ * each group of cases; elsewhere the hook is empty. */
+#ifdef HARNESS_PROBE
+void harness_class(const char *name);
+#define HARNESS_CLASS(name) harness_class(name)
+#else
+#define HARNESS_CLASS(name) ((void)0)
+#endif
+
 typedef CAT(SYS, _real) real;
 typedef FN(status_t) status_t;
 typedef FN(gains_t) gains_t;
@@ -227,12 +236,14 @@ static void nonfinite(int which) {
 
 static void bad_values(int which) {
   char what[96];
+  HARNESS_CLASS("gain");
   sprintf(what, "%s gain", NAMES[which]);
   poke(which, &g.k_p, 1, 0, ST(E_GAIN), what);
   poke(which, &g.k_v, 1, -1, ST(E_GAIN), what);
   poke(which, &g.Q, 1, 0, ST(E_GAIN), what);
   poke(which, &g.S, 1, 0, ST(E_GAIN), what);
   poke(which, g.Lambda, NQ, 0, ST(E_GAIN), what);
+  HARNESS_CLASS("limit");
   sprintf(what, "%s limit", NAMES[which]);
   poke(which, lim.tau_max, NQ, 0, ST(E_LIMIT), what);
   poke(which, lim.tau_max, NQ, -1, ST(E_LIMIT), what);
@@ -242,6 +253,7 @@ static void bad_values(int which) {
   poke(which, &lim.mu, 1, (real)-0.1, ST(E_LIMIT), what);
   poke(which, &lim.m_min, 1, 0, ST(E_LIMIT), what);
   if (which < 2) {
+    HARNESS_CLASS("dt");
     sprintf(what, "%s dt", NAMES[which]);
     poke(which, &dt, 1, 0, ST(E_DT), what);
     poke(which, &dt, 1, (real)-1e-3, ST(E_DT), what);
@@ -682,24 +694,35 @@ static void success(void) {
 int main(void) {
   int which, k;
   make_specials();
+  HARNESS_CLASS("mask_init");
   mask_inits();
   for (k = 0; k < 2; ++k) {
     structure = k == 0 ? ST(STRUCTURE_FULL) : ST(STRUCTURE_MASKED);
+    HARNESS_CLASS("nominal");
     success();
     for (which = 0; which < 8; ++which) {
+      HARNESS_CLASS("nonfinite");
       nonfinite(which);
       bad_values(which);
+      HARNESS_CLASS("mask");
       bad_masks(which);
+      HARNESS_CLASS("mask_precedence");
       mask_precedence(which);
+      HARNESS_CLASS("subnormal");
       subnormals(which);
+      HARNESS_CLASS("extreme");
       extremes(which);
       if (which < 2) {
+        HARNESS_CLASS("precedence");
         precedence(which);
       }
     }
+    HARNESS_CLASS("null");
     nulls();
+    HARNESS_CLASS("others");
     others();
     if (k == 1) {
+      HARNESS_CLASS("nominal");
       masked_entries_kept();
     }
   }
