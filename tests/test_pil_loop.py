@@ -164,8 +164,36 @@ def test_kernel_cycle_estimates_on_the_m4_model() -> None:
     for role in ("leader", "follower"):
         k = kc[f"spacecraft_kernel_{role}_control_rates"]
         assert 1.0 <= k["cycles"] / k["instructions"] <= 2.0, k
-    assert mca.kernel_cycles(B.load("mps2_an500"), ROOT / "generated" / "spacecraft",
-                             "spacecraft", "double") == {}  # no model named: no estimate
+    assert mca.kernel_cycles(board, ROOT / "generated" / "spacecraft", "spacecraft",
+                             "double") == {}  # soft-float: calls into libgcc, no estimate
+
+
+@pytest.mark.parametrize("board_name", ["mps2_an500", "riscv32_virt"])
+def test_kernel_cycle_estimates_on_the_m7_and_rv32_models(board_name: str) -> None:
+    """Issue 22: the M7 (LLVM 14's model with vcmpe -> vcmp and it -> nop in the text it reads)
+    and the RV32 (SiFive 7 series, +m,+a,+f,+d,+c) get estimates in both precisions; the
+    rewrites keep gcc's instruction count."""
+    import mca
+
+    board = B.load(board_name)
+    if shutil.which("llvm-mca") is None or shutil.which(board.cc) is None:
+        if board.ci == "required" and os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("CI=true and llvm-mca or the cross compiler is missing")
+        pytest.skip(f"llvm-mca or {board.cc} not installed")
+    assert board.mca_cpu
+    for prec in ("float", "double"):
+        kc = mca.kernel_cycles(board, ROOT / "generated" / "spacecraft", "spacecraft", prec)
+        for role in ("leader", "follower"):
+            k = kc[f"spacecraft_kernel_{role}_control_rates"]
+            assert 1.0 <= k["cycles"] / k["instructions"] <= 4.0, (prec, k)
+            if board_name == "mps2_an500":
+                assert k["rewrites"]["vcmpe->vcmp"] > 0
+        est = mca.step_cycles(kc, "spacecraft", {"leader_step": 1000, "follower_step": 1000})
+        assert set(est) == {"leader_step", "follower_step"}
+    lines = ["\tite\thi", "\tvmovhi.f64\td4, d2", "\tvmovls.f64\td3, d0", "\tvcmpe.f32\ts0, s1"]
+    out, counts = mca.rewrite_m7(lines)
+    assert out == ["\tnop", "\tvmov.f64\td4, d2", "\tvmov.f64\td3, d0", "\tvcmp.f32\ts0, s1"]
+    assert counts == {"vcmpe->vcmp": 1, "it->nop": 1}
 
 
 BAD_CASES = [(b, p) for b in B.names() for p in B.load(b).precisions]

@@ -299,6 +299,13 @@ def main(argv: list[str] | None = None) -> int:
                 kc = mca.kernel_cycles(board, sc.system.folder, sc.system.name, prec)
                 if kc:
                     report["kernel_cycles"] = kc
+                    agents = report["instructions_per_step"]["agents"].values()
+                    worst = {f"{r}_step": max(c["max"] for c in agents if c["role"] == r)
+                             for r in ("leader", "follower")
+                             if any(c["role"] == r for c in agents)}
+                    report["step_cycles_estimate"] = {
+                        "model": f"llvm-mca {board.mca_cpu}",
+                        **mca.step_cycles(kc, sc.system.name, worst)}
             if args.executive:
                 report["timer"] = timer_report(ctl.log)
     except (RuntimeElsyncError, B.BoardError) as exc:
@@ -351,6 +358,11 @@ def main(argv: list[str] | None = None) -> int:
                 cpi = kc["cycles"] / kc["instructions"]
                 print(f"  {name}: {kc['instructions']:.0f} instructions, {kc['cycles']:.0f} "
                       f"estimated cycles (llvm-mca {board.mca_cpu}, {cpi:.2f} per instruction)")
+        est = report.get("step_cycles_estimate", {})
+        for step in ("leader_step", "follower_step"):
+            if step in est:
+                print(f"  {step}: about {est[step]} cycles (estimate: the largest counted "
+                      f"instructions x the fused kernel's cycles per instruction, {est['model']})")
     print(f"report: {args.out / (tag + '.json')}")
     return 0 if ok else 1
 
