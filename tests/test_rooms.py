@@ -16,7 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 D = ROOT / "derive"
-LEAVES = {"errors", "version", "resources", "precision"}  # root modules anyone may import
+LEAVES = {"errors", "version", "resources", "precision", "budget"}  # no derive imports
 RANK = {"exact": 1, "publish": 1, "regressors": 2, "mechanics": 3, "proofs": 4,
         "derivation": 5, "checks": 5, "report": 6, "codegen": 6, "fsw": 6.5, "systems": 4,
         "pipeline": 7, "treecheck": 8, "cli": 9, "__init__": 10, "__main__": 10}
