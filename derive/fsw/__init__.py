@@ -4,7 +4,8 @@ executive needs around the generated library, written from the library's ``layou
 One interface shape (:mod:`.interface`: ports and messages, the parameter table with the ranges
 the proofs need, telemetry, events, commands) feeds one framework-neutral core (``<sys>_fsw.h/.c``:
 parameter validation with a CRC, the agent's statically allocated state, one tick) and one thin
-wrapper per framework. A framework is one module in ``derive/fsw/targets/`` (``NAME``,
+wrapper per framework, all checked against one golden-vector suite (:mod:`.vectors`:
+``<sys>_fsw_vectors.h``, the library's own step on this host). A framework is one module in ``derive/fsw/targets/`` (``NAME``,
 ``DESCRIPTION``, ``files(iface) -> {name: text}``) with its templates in ``templates/fsw/``.
 """
 
@@ -41,11 +42,14 @@ def registry() -> dict[str, ModuleType]:
 
 def generate(folder: Path, target: str) -> dict[str, str]:
     """The files of ``target`` for the library in ``folder`` (``generated/<system>``): name ->
-    text, the core first. Pure: nothing is written (the CLI publishes them)."""
+    text, the core first, the golden-vector suite (:mod:`.vectors`) last. Nothing is written
+    (the CLI publishes them); the suite compiles and runs the library's step on this host."""
     known = registry()
     if target not in known:
         raise UnknownTargetError(target, list(known))
     iface = interface(folder)
-    from .core import core_files
+    from .core import context, core_files
+    from .vectors import files as vector_files
 
-    return {**core_files(iface), **known[target].files(iface)}
+    return {**core_files(iface), **known[target].files(iface),
+            **vector_files(folder, iface, context(iface))}

@@ -2,11 +2,14 @@
  * `elsync fsw spacecraft --target baremetal`), checked against the library itself: a period is
  * the library's leader/follower_step bit for bit; a table out of its proved range or with a bad
  * CRC is refused with its event and never used; a refused step enters safe mode (zero torque)
- * until EXIT_SAFE_MODE; a timer tick that finds a period due counts an overrun.
+ * until EXIT_SAFE_MODE; a timer tick that finds a period due counts an overrun. First, both roles
+ * replay the golden-vector suite (spacecraft_fsw_vectors.h: the library's step on the host that ran
+ * elsync fsw): every period's tau and status bit for bit.
  * Build with -fsanitize=address,undefined; prints "fsw-harness ok <checks>" and exits 0. */
 #include <stdio.h>
 #include <string.h>
 #include "spacecraft_exec.h"
+#include "spacecraft_fsw_vectors.h"
 
 typedef spacecraft_real real_t;
 static int checks = 0, failures = 0;
@@ -44,6 +47,64 @@ static real_t draw(real_t scale) {
 
 static int same(const real_t *a, const real_t *b, int n) { return memcmp(a, b, (size_t)n * sizeof *a) == 0; }
 
+/* The golden-vector suite through the executive, both roles: tau and status of every period equal
+ * the library's (EXIT_SAFE_MODE with the period after a refused one). */
+static void replay(void) {
+  spacecraft_fsw_params_t gv;
+  spacecraft_exec_t ex;
+  spacecraft_fsw_events_t ev;
+  spacecraft_fsw_tlm_t tlm;
+  spacecraft_fsw_out_t out;
+  int k, i, bad = 0;
+  memset(&gv, 0, sizeof gv);
+  for (i = 0; i < SPACECRAFT_FSW_N_PARAMS; ++i) {
+    gv.value[i] = (real_t)SPACECRAFT_GV_TABLE[i];
+  }
+  spacecraft_fsw_params_seal(&gv);
+  CHECK(spacecraft_exec_init(&ex, SPACECRAFT_FSW_LEADER, SPACECRAFT_GV_STRUCTURE, &gv,
+                             (real_t)SPACECRAFT_GV_DT_LEADER, &ev) == SPACECRAFT_FSW_OK);
+  for (k = 0; k < SPACECRAFT_GV_PERIODS; ++k) {
+    spacecraft_fsw_leader_in_t in;
+    spacecraft_exec_cmd_t cmd = {0, SPACECRAFT_FSW_CMD_EXIT_SAFE_MODE, 0};
+    cmd.valid = k > 0 && SPACECRAFT_GV_LEADER_STATUS[k - 1] != 0;
+    for (i = 0; i < SPACECRAFT_NQ; ++i) {
+      in.q[i] = (real_t)SPACECRAFT_GV_LEADER_IN[k][i];
+      in.qd[i] = (real_t)SPACECRAFT_GV_LEADER_IN[k][SPACECRAFT_NQ + i];
+      in.r[i] = (real_t)SPACECRAFT_GV_LEADER_IN[k][2 * SPACECRAFT_NQ + i];
+    }
+    spacecraft_exec_isr(&ex);
+    (void)spacecraft_exec_leader_period(&ex, &cmd, &in, &out, &tlm, &ev);
+    if (!same(out.tau, SPACECRAFT_GV_LEADER_TAU[k], SPACECRAFT_NQ) ||
+        tlm.status != SPACECRAFT_GV_LEADER_STATUS[k]) {
+      if (bad++ == 0) fprintf(stderr, "golden leader period %d: tau or status differs\n", k);
+    }
+  }
+  CHECK(bad == 0);
+  bad = 0;
+  CHECK(spacecraft_exec_init(&ex, SPACECRAFT_FSW_FOLLOWER, SPACECRAFT_GV_STRUCTURE, &gv,
+                             (real_t)SPACECRAFT_GV_DT_FOLLOWER, &ev) == SPACECRAFT_FSW_OK);
+  for (k = 0; k < SPACECRAFT_GV_PERIODS; ++k) {
+    spacecraft_fsw_follower_in_t in;
+    spacecraft_exec_cmd_t cmd = {0, SPACECRAFT_FSW_CMD_EXIT_SAFE_MODE, 0};
+    cmd.valid = k > 0 && SPACECRAFT_GV_FOLLOWER_STATUS[k - 1] != 0;
+    for (i = 0; i < SPACECRAFT_NQ; ++i) {
+      in.q[i] = (real_t)SPACECRAFT_GV_FOLLOWER_IN[k][i];
+      in.qd[i] = (real_t)SPACECRAFT_GV_FOLLOWER_IN[k][SPACECRAFT_NQ + i];
+      in.q_i[i] = (real_t)SPACECRAFT_GV_FOLLOWER_IN[k][2 * SPACECRAFT_NQ + i];
+      in.qd_i[i] = (real_t)SPACECRAFT_GV_FOLLOWER_IN[k][3 * SPACECRAFT_NQ + i];
+      in.tau_i[i] = (real_t)SPACECRAFT_GV_FOLLOWER_IN[k][4 * SPACECRAFT_NQ + i];
+    }
+    spacecraft_exec_isr(&ex);
+    (void)spacecraft_exec_follower_period(&ex, &cmd, &in, &out, &tlm, &ev);
+    if (!same(out.tau, SPACECRAFT_GV_FOLLOWER_TAU[k], SPACECRAFT_NQ) ||
+        tlm.status != SPACECRAFT_GV_FOLLOWER_STATUS[k]) {
+      if (bad++ == 0) fprintf(stderr, "golden follower period %d: tau or status differs\n", k);
+    }
+  }
+  CHECK(bad == 0 && ex.overruns == 0u);
+  printf("golden replay: %d periods per role\n", SPACECRAFT_GV_PERIODS);
+}
+
 int main(void) {
   spacecraft_fsw_params_t table, bad;
   spacecraft_exec_t ex;
@@ -63,6 +124,7 @@ int main(void) {
   int k, i;
   const real_t dt = (real_t)1e-4;
 
+  replay();
   paper_table(&table);
   CHECK(spacecraft_fsw_params_check(&table, &idx) == SPACECRAFT_FSW_OK && idx == -1);
   CHECK(spacecraft_exec_init(&ex, SPACECRAFT_FSW_LEADER, SPACECRAFT_STRUCTURE_FULL, &table, dt, &ev) ==
