@@ -72,8 +72,22 @@ def test_glue_compiles_warning_free(target: str, prec: str, tmp_path: Path) -> N
             assert proc.returncode == 0 and proc.stderr == "", (name, proc.stderr)
 
 
-def _harness(tmp_path: Path, target: str, harness: str, extra: list[str], prec: str) -> str:
+def _alter(folder: Path, prec: str, role: str = "LEADER") -> None:
+    """Change the first expected tau of ``role`` (``prec`` build) in the suite by a tiny amount."""
+    path = folder / "spacecraft_fsw_vectors.h"
+    text = path.read_text()
+    at = text.index(f"static const {prec} SPACECRAFT_GV_{role}_TAU[")
+    at = text.index("{ ", text.index("= {", at)) + 2
+    m = re.compile(r"-?0x[0-9a-f.]+p[+-]\d+").match(text, at)
+    assert m, text[at:at + 80]
+    path.write_text(text[:at] + "0x1.23p-60" + text[m.end():])
+
+
+def _harness(tmp_path: Path, target: str, harness: str, extra: list[str], prec: str,
+             alter: bool = False) -> str:
     files = _write(target, tmp_path)
+    if alter:
+        _alter(tmp_path, prec, "FOLLOWER" if "-DSPACECRAFT_ECI_FOLLOWER" in extra else "LEADER")
     kern = GEN / f"spacecraft_kernels{'_f32' if prec == 'float' else ''}.c"
     srcs = [str(C / harness), *(str(tmp_path / n) for n in files if n.endswith(".c")),
             str(GEN / "spacecraft.c"), str(kern)]
@@ -83,6 +97,9 @@ def _harness(tmp_path: Path, target: str, harness: str, extra: list[str], prec: 
                     "-I", str(tmp_path), "-I", str(GEN), "-I", str(C / "cfe_stub"), *srcs, "-lm",
                     "-o", str(exe)], check=True, capture_output=True, text=True)
     proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    if alter:
+        assert proc.returncode == 1 and "golden" in proc.stderr, (proc.stdout, proc.stderr)
+        return proc.stderr
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout
 
@@ -93,6 +110,62 @@ def test_baremetal_executive_is_the_librarys_step_and_guards_its_table(prec: str
     out = _harness(tmp_path, "baremetal", "fsw_exec_harness.c", [], prec)
     m = re.search(r"fsw-harness ok (\d+)", out)
     assert m and int(m.group(1)) > 3000, out
+
+
+def test_one_golden_suite_for_every_target_that_the_library_step_wrote() -> None:
+    """``<sys>_fsw_vectors.h`` is the same file in the three targets' folders; the suite has
+    accepted, saturated and refused periods in every role and build (not a vacuous check)."""
+    from elsync.derive.fsw import vectors
+
+    texts = {t: fsw.generate(GEN, t)["spacecraft_fsw_vectors.h"] for t in fsw.registry()}
+    assert len(set(texts.values())) == 1 and len(texts) == 3
+    iface = fsw.interface(GEN)
+    s = vectors.suite(GEN, iface)
+    assert set(s.expected) == {"double", "float"}
+    for build, roles in s.expected.items():
+        for role, periods in roles.items():
+            c = s.composition(build, role)
+            assert len(periods) == vectors.PERIODS, (build, role)
+            assert c["accepted"] > 200 and c["saturated"] > 20 and c["refused"] > 0, (build, c)
+            print(f"suite {build} {role}: {c}")
+    text = texts["baremetal"]
+    assert text.count("SPACECRAFT_GV_LEADER_TAU[300][3]") == 2  # double and float
+
+
+def test_the_suite_is_byte_identical_across_two_cli_runs(tmp_path: Path) -> None:
+    got = []
+    for k, target in enumerate(("baremetal", "cfs-eci", "fprime", "baremetal")):
+        out = tmp_path / str(k)
+        proc = subprocess.run([sys.executable, "-m", "elsync", "fsw", "spacecraft", "--target",
+                               target, "--out", str(out)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        got.append(next(out.glob("*/spacecraft_fsw_vectors.h")).read_bytes())
+    assert len(set(got)) == 1
+
+
+@pytest.mark.parametrize("prec", ["double", "float"])
+def test_an_altered_golden_value_fails_the_executive_harness(prec: str, tmp_path: Path) -> None:
+    err = _harness(tmp_path, "baremetal", "fsw_exec_harness.c", [], prec, alter=True)
+    assert "golden leader period 0" in err, err
+
+
+def _eci_dt(folder: Path, role: str) -> str:
+    text = (folder / "spacecraft_fsw_vectors.h").read_text()
+    m = re.search(rf"#define SPACECRAFT_GV_DT_{role.upper()} (\S+)", text)
+    assert m
+    return m.group(1)
+
+
+@pytest.mark.parametrize("role", ["leader", "follower"])
+@pytest.mark.parametrize("prec", ["double", "float"])
+def test_eci_application_replays_the_golden_suite(role: str, prec: str, tmp_path: Path) -> None:
+    _write("cfs-eci", tmp_path)
+    flags = ["-DECI_GOLDEN", f"-DSPACECRAFT_ECI_DT={_eci_dt(tmp_path, role)}"] + (
+        ["-DSPACECRAFT_ECI_FOLLOWER"] if role == "follower" else [])
+    out = _harness(tmp_path, "cfs-eci", "eci_harness.c", flags, prec)
+    assert "eci-harness golden ok 300 periods" in out, out
+    err = _harness(tmp_path / "bad", "cfs-eci", "eci_harness.c", flags, prec, alter=True)
+    assert "golden period 0" in err, err
 
 
 def test_eci_application_runs_ticks_against_stub_cfe(tmp_path: Path) -> None:

@@ -2,7 +2,10 @@
  * load and validation, then one ECI_STEP_FCN per scheduler tick with the measurement message
  * filled), against stub cFE and ECI types: eci_interface.h must compile as the ECI spec lays it
  * out, the table validation must refuse an out-of-range table with its event, and each tick's
- * torque message must be the library's leader_step bit for bit.
+ * torque message must be the library's leader_step bit for bit. Built with -DECI_GOLDEN (and
+ * -DSPACECRAFT_ECI_FOLLOWER for a follower application, SPACECRAFT_ECI_DT the role's suite period),
+ * it replays the golden-vector suite instead (spacecraft_fsw_vectors.h): every tick's torque
+ * message and status telemetry bit for bit, EXIT_SAFE_MODE sent after a refused period.
  * Build with -fsanitize=address,undefined; prints "eci-harness ok <checks>". */
 #include <stdio.h>
 #include <string.h>
@@ -33,6 +36,7 @@ static int checks = 0, failures = 0;
     }                                                                            \
   } while (0)
 
+#ifndef ECI_GOLDEN
 static void table(spacecraft_fsw_params_t *p) {
   int i;
   memset(p, 0, sizeof *p);
@@ -49,7 +53,61 @@ static void table(spacecraft_fsw_params_t *p) {
   p->value[SPACECRAFT_FSW_P_M_MIN] = (spacecraft_real)0.03;
   spacecraft_fsw_params_seal(p);
 }
+#endif
 
+#ifdef ECI_GOLDEN
+#include "spacecraft_fsw_vectors.h"
+#ifdef SPACECRAFT_ECI_FOLLOWER
+#define GV_IN SPACECRAFT_GV_FOLLOWER_IN
+#define GV_TAU SPACECRAFT_GV_FOLLOWER_TAU
+#define GV_STATUS SPACECRAFT_GV_FOLLOWER_STATUS
+#define GV_DT SPACECRAFT_GV_DT_FOLLOWER
+#else
+#define GV_IN SPACECRAFT_GV_LEADER_IN
+#define GV_TAU SPACECRAFT_GV_LEADER_TAU
+#define GV_STATUS SPACECRAFT_GV_LEADER_STATUS
+#define GV_DT SPACECRAFT_GV_DT_LEADER
+#endif
+
+int main(void) {
+  int k, i, bad = 0;
+  spacecraft_real *in = (spacecraft_real *)(void *)&spacecraft_eci_meas.in;
+  CHECK((spacecraft_real)SPACECRAFT_ECI_DT == (spacecraft_real)GV_DT);
+  CHECK(ECI_MsgRcv[0].mptr != 0 && ECI_MsgSnd[0].mptr != 0 && ECI_Events[0].eventID != 0 &&
+        ECI_Flags[0].flag == &spacecraft_eci_flag_safe_mode);
+  memset(&spacecraft_eci_params, 0, sizeof spacecraft_eci_params);
+  for (i = 0; i < SPACECRAFT_FSW_N_PARAMS; ++i) {
+    spacecraft_eci_params.value[i] = (spacecraft_real)SPACECRAFT_GV_TABLE[i];
+  }
+  spacecraft_fsw_params_seal(&spacecraft_eci_params);
+  CHECK(ECI_ParamTable[0].tblvalfunc(&spacecraft_eci_params) == CFE_SUCCESS);
+  ECI_INIT_FCN
+  CHECK(spacecraft_eci_flag_param_rejected == 0);
+  CHECK(sizeof spacecraft_eci_meas.in == sizeof GV_IN[0] / sizeof(double) * sizeof(spacecraft_real));
+  for (k = 0; k < SPACECRAFT_GV_PERIODS; ++k) {
+    if (k > 0 && GV_STATUS[k - 1] != 0) {  /* a new command message: leave safe mode */
+      spacecraft_eci_cmd.seq += 1u;
+      spacecraft_eci_cmd.cmd = SPACECRAFT_FSW_CMD_EXIT_SAFE_MODE;
+      spacecraft_eci_cmd.arg = 0;
+    }
+    for (i = 0; i < (int)(sizeof GV_IN[0] / sizeof(double)); ++i) {
+      in[i] = (spacecraft_real)GV_IN[k][i];
+    }
+    ECI_STEP_FCN
+    if (memcmp(spacecraft_eci_torque.out.tau, GV_TAU[k], sizeof GV_TAU[k]) != 0 ||
+        spacecraft_eci_tlm.tlm.status != GV_STATUS[k]) {
+      if (bad++ == 0) fprintf(stderr, "golden period %d: tau or status differs\n", k);
+    }
+  }
+  CHECK(bad == 0 && spacecraft_eci_tlm.tlm.ticks == (uint32_t)SPACECRAFT_GV_PERIODS);
+  if (failures != 0) {
+    fprintf(stderr, "eci-harness: %d of %d checks failed\n", failures, checks);
+    return 1;
+  }
+  printf("eci-harness golden ok %d periods\n", k);
+  return 0;
+}
+#else
 int main(void) {
   spacecraft_fsw_params_t bad;
   spacecraft_leader_t est;
@@ -123,3 +181,4 @@ int main(void) {
   printf("eci-harness ok %d\n", checks);
   return 0;
 }
+#endif
