@@ -78,9 +78,9 @@ def _alter(folder: Path, prec: str, role: str = "LEADER") -> None:
     text = path.read_text()
     at = text.index(f"static const {prec} SPACECRAFT_GV_{role}_TAU[")
     at = text.index("{ ", text.index("= {", at)) + 2
-    m = re.compile(r"-?0x[0-9a-f.]+p[+-]\d+").match(text, at)
-    assert m, text[at:at + 80]
-    path.write_text(text[:at] + "0x1.23p-60" + text[m.end():])
+    m = re.compile(r"-?\d[\d.]*(?:e[+-]?\d+)?").match(text, at)
+    assert m and float(m.group()) != 0.125, text[at:at + 80]
+    path.write_text(text[:at] + "0.125" + text[m.end():])
 
 
 def _harness(tmp_path: Path, target: str, harness: str, extra: list[str], prec: str,
@@ -313,8 +313,9 @@ def test_fprime_testers_match_the_autocoded_test_bases(tmp_path: Path) -> None:
     proc = subprocess.run([_fpp("fpp-to-cpp"), "-u", "-a", "-d", str(ut), "-i", str(FPP_STUBS),
                            str(tmp_path / "Spacecraft.fpp")], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    vectors = files["SpacecraftTestVectors.hpp"]
-    assert vectors.count("\n  { ") == 2 * 300  # leader and follower rows
+    assert "SpacecraftTestVectors.hpp" not in files  # the one suite, not a tester's own vectors
+    suite = files["spacecraft_fsw_vectors.h"]
+    assert suite == fsw.generate(GEN, "baremetal")["spacecraft_fsw_vectors.h"]
     for role in ("Leader", "Follower"):
         base = (ut / f"Spacecraft{role}TesterBase.hpp").read_text()
         gtest = (ut / f"Spacecraft{role}GTestBase.hpp").read_text()
@@ -324,11 +325,16 @@ def test_fprime_testers_match_the_autocoded_test_bases(tmp_path: Path) -> None:
         cpp = files[f"Spacecraft{role}Tester.cpp"]
         assert re.search(r"virtual void from_torqueOut_handler\(", base)
         assert "from_torqueOut_handler(FwIndexType portNum" in hpp
+        # The replay is the golden suite's: its inputs, its table and period, its tau and status.
+        for name in ("IN", "TAU", "STATUS"):
+            assert f"SPACECRAFT_GV_{role.upper()}_{name}[k]" in cpp, (role, name)
+        assert "SPACECRAFT_GV_TABLE[i]" in cpp and f"SPACECRAFT_GV_DT_{role.upper()}" in cpp
+        assert '#include "Elsync/Spacecraft/spacecraft_fsw_vectors.h"' in cpp
         own = {"fillTable", "setTable", "tick", "testReplayVectors", "initComponents",
                "connectPorts"}
         calls = set(re.findall(r"this->(\w+)\(", cpp)) - own
         assert {"invoke_to_run", "invoke_to_measIn", "paramSet_k_p", "sendCmd_RESET_ESTIMATES",
-                "clearHistory"} <= calls
+                "sendCmd_EXIT_SAFE_MODE", "clearHistory"} <= calls
         for name in calls:
             assert re.search(rf"\b{name}\(", base), (role, name)
         for macro in set(re.findall(r"\b(ASSERT_(?:TLM|EVENTS|CMD)\w*)\(", cpp)):

@@ -2,7 +2,7 @@
 file in every target's folder. Per role, :data:`PERIODS` deterministic periods of the role's
 inputs (measurements, reference or the predecessor's state and torque) and the outputs the
 library's own ``<sys>_leader_step`` / ``<sys>_follower_step`` gives for them on this host
-(torques tau and the status, every build the tree ships), all exact literals (C99 hex floats).
+(torques tau and the status, every build the tree ships), all exact decimal literals.
 The bare-metal executive harness, the ECI harness and the F' testers replay it and compare
 every period bit for bit. Periods after a refused one start with EXIT_SAFE_MODE (the core holds
 zero torque after a refusal; the library does not), so a replay stays on the library's path."""
@@ -88,8 +88,11 @@ def inputs(iface: Interface, periods: int = PERIODS) -> dict[str, list[list[floa
     return out
 
 
-def _lit(v: float) -> str:
-    return float(v).hex()
+def _lit(v: float, digits: int = 17) -> str:
+    """An exact decimal literal: 17 significant digits give back the double, 9 the float (C and
+    C++ alike; hex floats are C++17 only)."""
+    t = "%.*g" % (digits, v)
+    return t if any(c in t for c in ".en") else t + ".0"
 
 
 def _program(iface: Interface, table: tuple[float, ...], ins: dict[str, list[list[float]]]) -> str:
@@ -215,10 +218,11 @@ def suite(folder: Path, iface: Interface) -> Suite:
 def files(folder: Path, iface: Interface, ctx: dict) -> dict[str, str]:
     """``<sys>_fsw_vectors.h``, rendered from ``templates/fsw/vectors.h.jinja``."""
     s = suite(folder, iface)
-    real = {"double": ("double", ""), "float": ("float", "f")}
+    real = {"double": ("double", "", 17), "float": ("float", "f", 9)}
     builds = [{"name": b, "ctype": real[b][0], "float": b == "float",
                "roles": {r: {"status": [p.status for p in ps],
-                             "tau": [[_lit(t) + real[b][1] for t in p.tau] for p in ps],
+                             "tau": [[_lit(t, real[b][2]) + real[b][1] for t in p.tau]
+                                     for p in ps],
                              "composition": s.composition(b, r)}
                          for r, ps in s.expected[b].items()}}
               for b in s.expected]
