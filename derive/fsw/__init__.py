@@ -5,8 +5,9 @@ One interface shape (:mod:`.interface`: ports and messages, the parameter table 
 the proofs need, telemetry, events, commands) feeds one framework-neutral core (``<sys>_fsw.h/.c``:
 parameter validation with a CRC, the agent's statically allocated state, one tick) and one thin
 wrapper per framework, all checked against one golden-vector suite (:mod:`.vectors`:
-``<sys>_fsw_vectors.h``, the library's own step on this host). A framework is one module in ``derive/fsw/targets/`` (``NAME``,
-``DESCRIPTION``, ``files(iface) -> {name: text}``) with its templates in ``templates/fsw/``.
+``<sys>_fsw_vectors.h``, the library's own step on this host). A framework is one module in
+``derive/fsw/targets/`` (``NAME``, ``DESCRIPTION``, ``files(iface) -> {name: text}``) with its
+templates in ``templates/fsw/``.
 """
 
 from __future__ import annotations

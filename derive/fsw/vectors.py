@@ -91,7 +91,7 @@ def inputs(iface: Interface, periods: int = PERIODS) -> dict[str, list[list[floa
 def _lit(v: float, digits: int = 17) -> str:
     """An exact decimal literal: 17 significant digits give back the double, 9 the float (C and
     C++ alike; hex floats are C++17 only)."""
-    t = "%.*g" % (digits, v)
+    t = f"{v:.{digits}g}"
     return t if any(c in t for c in ".en") else t + ".0"
 
 
@@ -169,7 +169,7 @@ def _run(folder: Path, iface: Interface, build: str, program: str,
         except (OSError, subprocess.SubprocessError) as exc:
             why = getattr(exc, "stderr", None) or str(exc)
             raise InterfaceError(folder, f"golden vectors ({build})",
-                                 f"the library's step did not build or run: {why[-800:]}")
+                                 f"the library's step did not build or run: {why[-800:]}") from None
     res = {}
     for dt, text in got.items():
         out: dict[str, list[Period]] = {r: [] for r in iface.roles}
@@ -182,6 +182,14 @@ def _run(folder: Path, iface: Interface, build: str, program: str,
 
 def _refused(periods: list[Period]) -> int:
     return sum(p.status != 0 for p in periods)
+
+
+def _period(runs: dict[float, dict[str, list[Period]]], role: str, spikes: int) -> float:
+    """The first candidate period at which only the spikes refuse (else the fewest refusals)."""
+    for d in DTS:
+        if _refused(runs[d][role]) <= spikes:
+            return d
+    return min(DTS, key=lambda d: (_refused(runs[d][role]), -d))
 
 
 _CACHE: dict[str, Suite] = {}
@@ -204,9 +212,7 @@ def suite(folder: Path, iface: Interface) -> Suite:
     if key not in _CACHE:
         first = _run(folder, iface, builds[0], program, DTS)
         spikes = len(range(SPIKE - 1, PERIODS, SPIKE))
-        dt = {r: next((d for d in DTS if _refused(first[d][r]) <= spikes),
-                      min(DTS, key=lambda d, r=r: (_refused(first[d][r]), -d)))
-              for r in iface.roles}
+        dt = {r: _period(first, r, spikes) for r in iface.roles}
         exp = {builds[0]: {r: first[dt[r]][r] for r in iface.roles}}
         for b in builds[1:]:
             other = _run(folder, iface, b, program, tuple(sorted(set(dt.values()))))
