@@ -294,6 +294,24 @@ def test_every_committed_library_gets_glue_that_compiles(system: str, tmp_path: 
                                    str(gen), "-I", str(C / "cfe_stub"), "-c", str(c), "-o",
                                    str(c.with_suffix(".o"))], capture_output=True, text=True)
             assert proc.returncode == 0 and not proc.stderr, (system, target, proc.stderr)
+        if target == "baremetal":  # the suite: compiles in every build, is not vacuous
+            use = out / "suite_use.c"
+            role = fsw.interface(gen).roles[-1].upper()
+            use.write_text(f'#include "{system}_fsw.h"\n#include "{system}_fsw_vectors.h"\n'
+                           f"int use(void) {{ return (int){system.upper()}_GV_{role}_TAU[1][0] "
+                           f"+ {system.upper()}_GV_{role}_STATUS[0]; }}\n")
+            for pf in ([], [f"-D{system.upper()}_FLOAT32"]):
+                proc = subprocess.run(["gcc", *toolchain.STRICT, *pf, "-I", str(out), "-I",
+                                       str(gen), "-c", str(use), "-o", str(out / "use.o")],
+                                      capture_output=True, text=True)
+                assert proc.returncode == 0 and not proc.stderr, (system, pf, proc.stderr)
+            from elsync.derive.fsw import vectors
+
+            s = vectors.suite(gen, fsw.interface(gen))
+            for build in s.expected:
+                for r in s.expected[build]:
+                    c = s.composition(build, r)
+                    assert c["accepted"] and c["saturated"] and c["refused"], (system, build, c)
         fpp = list(out.glob("*.fpp"))
         if fpp and Path(_fpp("fpp-check")).is_file():
             proc = subprocess.run([_fpp("fpp-check"), str(FPP_STUBS), *map(str, fpp)],
