@@ -16,7 +16,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -129,7 +129,8 @@ def sobol_from_values(f_a: Any, f_b: Any, f_ab: Sequence[Any], names: tuple[str,
 @dataclass(frozen=True)
 class RareEvent:
     """A subset-simulation estimate: p, its coefficient of variation (Au and Beck's estimate,
-    chain correlation neglected, so a lower bound), levels, evaluations of g."""
+    chain correlation neglected, so a lower bound), levels, evaluations of g, and the
+    intermediate thresholds of g (the last one 0)."""
 
     p: float
     cov: float
@@ -138,19 +139,35 @@ class RareEvent:
     thresholds: tuple[float, ...]
 
 
-def subset_simulation(g: Callable[[np.ndarray], np.ndarray], dim: int, rng: np.random.Generator,
-                      n: int = 1000, p0: float = 0.1, max_levels: int = 20,
-                      spread: float = 1.0) -> RareEvent:
-    """P(g(U) <= 0) for U ~ N(0, I_dim); g maps rows (m x dim) to m values. Each level keeps the
-    p0 n samples of smallest g as seeds of Markov chains (component-wise Metropolis with a
-    uniform proposal of half-width ``spread``) until the level reaches g <= 0."""
+class NotReached(ValueError):
+    """Subset simulation ended at ``max_levels`` without reaching g <= 0: P is below about
+    ``bound`` = p0^max_levels (if the chains explored the space)."""
+
+    def __init__(self, max_levels: int, p0: float, evaluations: int,
+                 thresholds: tuple[float, ...]) -> None:
+        self.bound = p0 ** max_levels
+        self.evaluations = evaluations
+        self.thresholds = thresholds
+        super().__init__(f"no failure reached in {max_levels} levels (p < {self.bound:.1e})")
+
+
+def subset_steps(dim: int, rng: np.random.Generator, n: int = 1000, p0: float = 0.1,
+                 max_levels: int = 20, spread: float = 1.0
+                 ) -> Generator[tuple[int, np.ndarray], np.ndarray, RareEvent]:
+    """Subset simulation as a coroutine: it yields (level, rows of U to evaluate) and is sent
+    g of those rows; it returns the :class:`RareEvent` (or raises :class:`NotReached`). The
+    rows of one yield are independent (level 0's n samples; one Metropolis step of every
+    chain), so a driver may evaluate them in parallel; the draws depend only on ``rng`` and
+    the values sent, so the same values give the same rows and estimate whoever evaluates
+    them. A chain's candidate equal to its current state (no component accepted) is not
+    evaluated again (g is a function of U: its value is the current one)."""
     u = rng.standard_normal((n, dim))
-    y = np.asarray(g(u), float)
+    y = np.asarray((yield 0, u), float)
     calls, p, var_sum, levels = n, 1.0, 0.0, 0
     thresholds: list[float] = []
     n_seed = max(1, int(round(p0 * n)))
-    while levels < max_levels:
-        order = np.argsort(y)
+    while True:
+        order = np.argsort(y, kind="stable")
         b = float(y[order[n_seed - 1]])
         if b <= 0.0:
             k = int(np.sum(y <= 0.0))
@@ -158,6 +175,8 @@ def subset_simulation(g: Callable[[np.ndarray], np.ndarray], dim: int, rng: np.r
             var_sum += (1 - pf) / (pf * n) if k else 0.0
             return RareEvent(p * pf, math.sqrt(var_sum), levels + 1, calls,
                              tuple(thresholds + [0.0]))
+        if levels >= max_levels:
+            raise NotReached(max_levels, p0, calls, tuple(thresholds))
         thresholds.append(b)
         p *= n_seed / n
         var_sum += (1 - p0) / (p0 * n)
@@ -171,8 +190,11 @@ def subset_simulation(g: Callable[[np.ndarray], np.ndarray], dim: int, rng: np.r
             ratio = np.exp(-0.5 * (prop ** 2 - cur ** 2))
             take = rng.random(cur.shape) < np.minimum(1.0, ratio)
             cand[take] = prop[take]
-            cy = np.asarray(g(cand), float)
-            calls += len(cand)
+            moved = take.any(axis=1)
+            cy = cur_y.copy()
+            if moved.any():
+                cy[moved] = np.asarray((yield levels + 1, cand[moved]), float)
+                calls += int(moved.sum())
             ok = cy <= b
             cur[ok], cur_y[ok] = cand[ok], cy[ok]
             chains_u.append(cur.copy())
@@ -180,4 +202,20 @@ def subset_simulation(g: Callable[[np.ndarray], np.ndarray], dim: int, rng: np.r
         u = np.concatenate(chains_u)[:n]
         y = np.concatenate(chains_y)[:n]
         levels += 1
-    raise ValueError(f"no failure reached in {max_levels} levels (p < {p0 ** max_levels:.1e})")
+
+
+def subset_simulation(g: Callable[[np.ndarray], np.ndarray], dim: int, rng: np.random.Generator,
+                      n: int = 1000, p0: float = 0.1, max_levels: int = 20,
+                      spread: float = 1.0) -> RareEvent:
+    """P(g(U) <= 0) for U ~ N(0, I_dim); g maps rows (m x dim) to m values. Each level keeps the
+    p0 n samples of smallest g as seeds of Markov chains (component-wise Metropolis with a
+    uniform proposal of half-width ``spread``) until the level reaches g <= 0
+    (:func:`subset_steps` evaluated here, in order; :class:`NotReached` after ``max_levels``
+    conditional levels)."""
+    steps = subset_steps(dim, rng, n, p0, max_levels, spread)
+    try:
+        _, rows = next(steps)
+        while True:
+            _, rows = steps.send(np.asarray(g(rows), float))
+    except StopIteration as stop:
+        return stop.value

@@ -21,11 +21,11 @@ from ..errors import RuntimeElsyncError, ScenarioError, SimulationError
 from ..metrics import all_errors, metrics, scan
 from ..simulate import Result, simulate
 from .dispersion import realize
+from .spec import AGGREGATES as spec_aggregates
 from .spec import Campaign, scenario
 
 STATUSES = ("ok", "invalid", "simulation_error", "nonfinite", "error")
-AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "max_rms_error",
-              "last_saturated_t")
+AGGREGATES = spec_aggregates  # m.<name>: the network-wide figures of aggregates()
 
 
 def trajectory_hash(res: Result) -> str:

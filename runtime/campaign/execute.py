@@ -14,8 +14,9 @@ import os
 import sys
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import dask
 from distributed import Client, LocalCluster, as_completed
@@ -23,9 +24,10 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from .. import native
 from ..build import library_path
+from .errors import StoreError
 from .evaluate import run_batch
 from .spec import Campaign, scenario
-from .store import Store
+from .store import Store, read_table
 
 log = logging.getLogger("runtime.campaign")
 
@@ -207,3 +209,111 @@ def execute(camp: Campaign, client: Client, store: Store, batch: int | None = No
             bar.close()
     out.wall_s = time.perf_counter() - t0
     return out
+
+
+def execute_local(camp: Campaign, store: Store, batch: int | None = None,
+                  progress: bool = True) -> Outcome:
+    """:func:`execute` in this process (``--in-process``): the same runs and rows, no cluster;
+    each batch (default 8 runs) is stored as it finishes."""
+    todo = sorted(set(range(camp.runs)) - store.done_ids())
+    t0 = time.perf_counter()
+    out = Outcome(0, 0, [], 0.0, False)
+    bar = _bar(camp, progress, camp.runs, camp.runs - len(todo))
+    try:
+        for i in range(0, len(todo), batch or 8):
+            if camp.stop is not None and stop_met(camp, store):
+                out.stopped = True
+                break
+            rows = run_batch(camp, todo[i:i + (batch or 8)])
+            store.append(rows)
+            out.stored += len(rows)
+            out.failed += sum(r["status"] != "ok" for r in rows)
+            if bar is not None:
+                bar.update(len(rows))
+    except KeyboardInterrupt:
+        out.interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    out.wall_s = time.perf_counter() - t0
+    return out
+
+
+def _bar(camp: Campaign, progress: bool, total: int | None, initial: int = 0):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="run", desc=camp.name, file=sys.stderr,
+                dynamic_ncols=True)
+
+
+def execute_rare(camp: Campaign, client: Client | None, store: Store, batch: int | None = None,
+                 progress: bool = True, on_batch: Callable[[int], None] | None = None
+                 ) -> tuple[Outcome, Any]:
+    """Subset simulation of a rare-event campaign (runtime/campaign/rare.py): each step's
+    points (level 0's samples, one Metropolis step of every chain) evaluated in parallel as
+    Dask tasks of ``batch`` points (None: :func:`auto_batch` of the step's points) on
+    ``client``'s workers, or in this process when ``client`` is None; every finished task's
+    rows stored at once. Stored rows are replayed, not run again. Returns the outcome and the
+    :class:`runtime.campaign.rare.Estimate` (None when interrupted or runs were lost)."""
+    from .rare import Progress, dimension, drive, run_points
+
+    t0 = time.perf_counter()
+    out = Outcome(0, 0, [], 0.0, False)
+    stored = {int(r["run_id"]): r for r in read_table(store.folder).to_dict("records")}
+    bar = _bar(camp, progress, None, len(stored))
+    token = uuid.uuid4().hex[:8]
+    spec = None
+    if client is not None:
+        prepare(client, camp)
+        spec = client.scatter(camp, broadcast=True, hash=False)
+
+    def record(rows: list[dict]) -> list[dict]:
+        store.append(rows)
+        out.stored += len(rows)
+        out.failed += sum(r["status"] != "ok" for r in rows)
+        if bar is not None:
+            bar.set_postfix(level=rows[0]["rare.level"], failed=store.failed_count,
+                            refresh=False)
+            bar.update(len(rows))
+        if on_batch is not None:
+            on_batch(out.stored)
+        return rows
+
+    def evaluate(items: list) -> Iterator[dict]:
+        if client is None:
+            for i in range(0, len(items), batch or 8):
+                yield from record(run_points(camp, items[i:i + (batch or 8)]))
+            return
+        size = batch or auto_batch(len(items), len(client.scheduler_info().get("workers", {})))
+        chunks = [items[i:i + size] for i in range(0, len(items), size)]
+        futs = {client.submit(run_points, spec, ch, pure=False,
+                              key=f"elsync-{camp.name}-rare-{ch[0][0]}-{ch[-1][0]}-{token}"): ch
+                for ch in chunks}
+        try:
+            for fut in as_completed(futs):
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a task lost for good
+                    log.warning("runs %s not stored: %s", [i for i, _, _ in futs[fut]], exc)
+                    out.lost.extend(i for i, _, _ in futs[fut])
+                    continue
+                yield from record(rows)
+        except BaseException:
+            client.cancel(list(futs))
+            raise
+
+    est = None
+    try:
+        est = drive(camp, dimension(camp), stored, evaluate, Progress(), str(store.folder))
+    except KeyboardInterrupt:
+        out.interrupted = True
+    except StoreError:
+        if not out.lost:
+            raise
+    finally:
+        if bar is not None:
+            bar.close()
+    out.wall_s = time.perf_counter() - t0
+    return out, est

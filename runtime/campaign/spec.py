@@ -40,7 +40,15 @@ NAME = re.compile(r"[A-Za-z0-9_-]{1,128}")  # a folder name: plain, at most 128 
 TOP = {"name", "description", "base", "runs", "seed", "overrides", "sweep", "dispersions",
        "criteria", "stop", "analysis"}
 STOP_KEYS = {"width", "criterion"}  # [stop]: sequential stopping on a headline probability
-ANALYSIS_KEYS = {"sobol", "n"}  # [analysis]: a Saltelli design over the dispersions
+ANALYSIS_KEYS = {"sobol", "n", "rare"}  # [analysis]: a Saltelli design or a rare event
+# [analysis] rare = {...}: P(metric > threshold) by subset simulation over the dispersions
+RARE_KEYS = {"metric", "threshold", "p0", "n", "max_levels", "spread"}
+# The network-wide metrics of every run (runtime/campaign/evaluate.py, columns m.<name>): what a
+# rare-event campaign may ask P(metric > threshold) of.
+AGGREGATES = ("peak_tau_c_ratio", "max_saturated_fraction", "max_final_error", "max_rms_error",
+              "last_saturated_t")
+RARE_MAX_N = 100_000  # samples per level
+RARE_MAX_LEVELS = 30
 DISTS = {"uniform": {"low", "high"}, "normal": {"mean", "std"}, "loguniform": {"low", "high"},
          "choice": {"values", "weights"}}
 DISP_KEYS = {"dist", "mode", "per", "agents", "rotation"} | set().union(*DISTS.values())
@@ -110,6 +118,31 @@ class Criteria:
 
 
 @dataclass(frozen=True)
+class Rare:
+    """``[analysis] rare``: P(m.<metric> > threshold) by subset simulation (runtime/campaign/
+    rare.py) with ``n`` samples per level, the ``p0 n`` smallest margins seeding the next level's
+    chains (component-wise Metropolis, uniform proposal of half-width ``spread`` in the standard
+    normal space), at most ``max_levels`` conditional levels."""
+
+    metric: str
+    threshold: float
+    p0: float = 0.1
+    n: int = 100
+    max_levels: int = 8
+    spread: float = 1.0
+
+    @property
+    def seeds(self) -> int:
+        """Chains per conditional level (p0 n)."""
+        return int(round(self.p0 * self.n))
+
+    def budget(self) -> int:
+        """The most runs it can take: n, then (1/p0 - 1) p0 n per conditional level."""
+        steps = -(-self.n // self.seeds)
+        return self.n + self.max_levels * (steps - 1) * self.seeds
+
+
+@dataclass(frozen=True)
 class Campaign:
     """A validated campaign. ``base_raw`` is the base scenario table with the overrides merged
     (never mutated); ``sweep`` is ((key, values), ...) in file order; ``n`` the system's dof;
@@ -134,9 +167,15 @@ class Campaign:
     # [analysis] sobol = true, n = N: the runs are a Saltelli design of N base rows over the
     # dispersions (runtime/campaign/design.py); None: independent draws.
     sobol_n: int | None = None
+    # [analysis] rare = {...}: a rare-event campaign (runs: its budget, Rare.budget()); None:
+    # independent draws.
+    rare: Rare | None = None
 
     def with_runs(self, runs: int) -> Campaign:
         """The same campaign with another run count (the first runs do not change)."""
+        if self.rare is not None and runs != self.runs:
+            raise CampaignError(self.name, "runs", "a rare-event campaign's runs are decided by "
+                                f"subset simulation (at most {self.runs}); got {runs}")
         if self.sobol_n is not None and runs != self.runs:
             raise CampaignError(self.name, "runs", f"a Sobol design of n = {self.sobol_n} has "
                                 f"exactly {self.runs} runs (n (dispersions + 2)); got {runs}")
@@ -147,7 +186,8 @@ class Campaign:
         doc = {"base_raw": self.base_raw, "seed": self.seed, "sweep": self.sweep,
                "dispersions": [d.__dict__ | {"dist": d.dist.__dict__} for d in self.dispersions],
                "criteria": self.criteria.__dict__,
-               **({"sobol_n": self.sobol_n} if self.sobol_n is not None else {})}
+               **({"sobol_n": self.sobol_n} if self.sobol_n is not None else {}),
+               **({"rare": self.rare.__dict__} if self.rare is not None else {})}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -366,7 +406,7 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
     else:
         sc0 = validate(c, "base", braw, base_dir)
         ids, n = [a.id for a in sc0.agents], sc0.system.n
-    sobol_n = _analysis(c, raw.get("analysis"))
+    sobol_n, rare = _analysis(c, raw.get("analysis"))
     seed = raw.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
         raise CampaignError(c, "seed", f"an integer in [0, 2^63) is required, got {seed!r}")
@@ -385,7 +425,21 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
         if len({json.dumps(v, sort_keys=True) for v in vals}) != len(vals):
             raise SweepError(c, f"sweep.{key}", "duplicate value")
         sweep.append((key, tuple(vals)))
-    if sobol_n is None:
+    if rare is not None:
+        if not disps:
+            raise CampaignError(c, "analysis.rare", "a rare-event campaign needs dispersions "
+                                "(subset simulation moves through their draws)")
+        if sweep:
+            raise CampaignError(c, "analysis.rare", "a rare-event campaign has no sweep (one "
+                                "estimate per sweep cell: make one campaign per value)")
+        if "stop" in raw:
+            raise CampaignError(c, "stop", "not for a rare-event campaign (subset simulation "
+                                "decides its runs)")
+        if "runs" in raw:
+            raise CampaignError(c, "runs", "a rare-event campaign's runs are decided by subset "
+                                f"simulation (at most {rare.budget()}): leave runs out")
+        runs = rare.budget()
+    elif sobol_n is None:
         runs = _runs(c, raw.get("runs"))
     else:
         from .design import runs as design_runs
@@ -408,25 +462,66 @@ def from_dict(raw: dict[str, Any], stem: str, folder: Path | None = None,
         raise CriteriaError(c, "criteria.window", f"{crit.window} s is longer than the run "
                             f"(t_final = {t_final} s)")
     camp = Campaign(c, desc, base, braw, runs, seed, disps, tuple(sweep), crit, n, base_dir,
-                    _stop(c, raw.get("stop"), crit), sobol_n)
+                    _stop(c, raw.get("stop"), crit), sobol_n, rare)
     if not read_only:
         _dry_runs(camp)
     return camp
 
 
-def _analysis(c: str, d: Any) -> int | None:
-    """[analysis] sobol = true with n, a power of 2 (2..2^20), or nothing."""
+def _analysis(c: str, d: Any) -> tuple[int | None, Rare | None]:
+    """[analysis] sobol = true with n, a power of 2 (2..2^20); or rare = {...}; or nothing."""
     if d is None:
-        return None
+        return None, None
     tab = _check_table(c, "analysis", d, ANALYSIS_KEYS)
+    if "rare" in tab:
+        if "sobol" in tab or "n" in tab:
+            extra = "sobol" if "sobol" in tab else "n"
+            raise CampaignError(c, f"analysis.{extra}", "a campaign is a Sobol design or a "
+                                "rare-event estimate, not both (analysis.rare is given)")
+        return None, _rare(c, tab["rare"])
     if tab.get("sobol") is not True:
-        raise CampaignError(c, "analysis.sobol", "true is required (the only analysis so far)")
+        raise CampaignError(c, "analysis.sobol", "true is required (or analysis.rare = {...})")
     n = tab.get("n")
     from .design import check_n
 
     if isinstance(n, bool) or not isinstance(n, int) or not check_n(n):
         raise CampaignError(c, "analysis.n", f"a power of 2 in [2, 2^20] is required, got {n!r}")
-    return n
+    return n, None
+
+
+def _int(c: str, item: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise CampaignError(c, item, f"an integer in [{lo}, {hi}] is required, got {v!r}")
+    return v
+
+
+def _rare(c: str, d: Any) -> Rare:
+    """[analysis] rare = {metric, threshold, p0, n, max_levels, spread}, each checked."""
+    w = "analysis.rare"
+    tab = _check_table(c, w, d, RARE_KEYS)
+    metric = tab.get("metric")
+    if metric not in AGGREGATES:
+        raise CampaignError(c, f"{w}.metric", f"{metric!r}: expected one of the network-wide "
+                            f"metrics {', '.join(AGGREGATES)} (P(m.<metric> > threshold))")
+    if "threshold" not in tab:
+        raise CampaignError(c, f"{w}.threshold", "required: the metric's failure threshold")
+    thr = _number(c, f"{w}.threshold", tab["threshold"])
+    n = _int(c, f"{w}.n", tab.get("n", Rare.n), 10, RARE_MAX_N)
+    p0 = _number(c, f"{w}.p0", tab.get("p0", Rare.p0))
+    if not 0 < p0 <= 0.5:
+        raise CampaignError(c, f"{w}.p0", f"a level probability in (0, 0.5] is required, got "
+                            f"{p0!r}")
+    seeds = p0 * n
+    if abs(seeds - round(seeds)) > 1e-9 or round(seeds) < 2:
+        raise CampaignError(c, f"{w}.p0", f"p0 n must be a whole number of chains >= 2 (p0 = "
+                            f"{p0!r}, n = {n}: {seeds:g})")
+    levels = _int(c, f"{w}.max_levels", tab.get("max_levels", Rare.max_levels), 1,
+                  RARE_MAX_LEVELS)
+    spread = _number(c, f"{w}.spread", tab.get("spread", Rare.spread))
+    if not 0 < spread <= 10:
+        raise CampaignError(c, f"{w}.spread", f"a proposal half-width in (0, 10] is required, "
+                            f"got {spread!r}")
+    return Rare(metric, thr, p0, n, levels, spread)
 
 
 def _stop(c: str, d: Any, crit: Criteria) -> tuple[float, str] | None:
