@@ -49,6 +49,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--batch", type=int, default=None,
                    help="runs per Dask task (default: about 16 tasks per worker, at most 16 "
                    "runs per task)")
+    r.add_argument("--in-process", action="store_true",
+                   help="evaluate the runs in this process (no Dask cluster): the same rows and "
+                   "estimates as on a cluster, one core")
     r.add_argument("--fresh", action="store_true",
                    help="replace the stored results (only an elsync campaign folder)")
     r.add_argument("--no-report", action="store_true", help="skip the report")
@@ -67,8 +70,10 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("run_id", type=int, metavar="RUN_ID")
     e.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     _trust(e)
-    o = sub.add_parser("report", help="figures and a Markdown summary of the stored runs",
-                       description="Write report.md and its PNGs into out/campaigns/<name>/.")
+    o = sub.add_parser("report", help="figures, a Markdown, an HTML and a JSON summary",
+                       description="Write report.md and its PNGs, report.json (the headline "
+                       "numbers) and report.html (self-contained: figures inlined, no external "
+                       "asset) into out/campaigns/<name>/, from the stored runs alone.")
     _common(o)
     return p
 
@@ -99,7 +104,11 @@ def _run(args: argparse.Namespace) -> int:
                                  f"(4 per CPU), got {args.workers}")
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
+        if args.in_process:
+            raise spec.CampaignError("arguments", "--in-process", "not with --scheduler")
     camp = spec.load(args.campaign, args.runs)
+    if camp.rare is not None:
+        return _run_rare(args, camp)
     folder = _folder(camp, args.root)
     store = Store(folder, camp, fresh=args.fresh, library=library_id(camp))
     from distributed import Client
@@ -112,6 +121,12 @@ def _run(args: argparse.Namespace) -> int:
             out = Outcome(0, 0, [], 0.0, False)  # nothing to run: no cluster
         elif camp.stop is not None and stop_met(camp, store):
             out = Outcome(0, 0, [], 0.0, False, stopped=True)  # the [stop] rule holds already
+        elif args.in_process:
+            from .execute import execute_local
+
+            print(f"{camp.name}: {camp.runs} runs, {store.count} already stored -> "
+                  f"{folder}/ (in this process)", file=sys.stderr)
+            out = execute_local(camp, store, batch=args.batch, progress=not args.quiet)
         elif args.scheduler:
             try:
                 client = Client(args.scheduler, timeout="30s")
@@ -155,6 +170,89 @@ def _run(args: argparse.Namespace) -> int:
               "same command to retry them", file=sys.stderr)
         return 1
     return 0
+
+
+def _connect(args: argparse.Namespace):
+    """(cluster or None, client): --scheduler's, or a new local cluster's."""
+    from distributed import Client
+
+    from .execute import local_cluster
+
+    if args.scheduler:
+        try:
+            return None, Client(args.scheduler, timeout="30s")
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise SchedulerError(args.scheduler, f"cannot connect: {exc}") from None
+    cluster = local_cluster(args.workers)
+    return cluster, Client(cluster)
+
+
+def _run_rare(args: argparse.Namespace, camp: spec.Campaign) -> int:
+    """``campaign run`` of a rare-event campaign: subset simulation, each step's points on the
+    cluster (or in this process); a campaign whose runs are all stored is replayed, no cluster."""
+    from .execute import Outcome, execute_rare, library_id
+    from .rare import replay
+    from .report import write_report
+    from .store import Store
+
+    rare = camp.rare
+    assert rare is not None
+    folder = _folder(camp, args.root)
+    store = Store(folder, camp, fresh=args.fresh, library=library_id(camp))
+    cluster, client, est = None, None, None
+    out = Outcome(0, 0, [], 0.0, False)
+    try:
+        try:
+            est = replay(camp, read_table(folder), str(folder)) if store.count else None
+        except StoreError:
+            est = None  # runs are missing: run them
+        if est is None:
+            print(f"{camp.name}: subset simulation of P(m.{rare.metric} > "
+                  f"{rare.threshold:g}), {store.count} runs already stored -> "
+                  f"{folder}/{' (in this process)' if args.in_process else ''}",
+                  file=sys.stderr)
+            if not args.in_process:
+                cluster, client = _connect(args)
+                print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
+            out, est = execute_rare(camp, client, store, batch=args.batch,
+                                    progress=not args.quiet)
+        df = store.compact()
+    except OSError as exc:
+        raise StoreError(str(folder), f"{exc}") from exc
+    finally:
+        store.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    print(f"{camp.name}: {len(df)} runs stored ({out.stored} now, "
+          f"{(df['status'] != 'ok').sum()} failed) in {out.wall_s:.1f} s", file=sys.stderr)
+    if out.interrupted:
+        print("interrupted: stored runs are kept; run the same command to resume",
+              file=sys.stderr)
+        return 130
+    if est is None:
+        print(f"{len(out.lost)} runs could not be run (lost tasks): {out.lost[:10]}; run the "
+              "same command to retry them", file=sys.stderr)
+        return 1
+    print(rare_line(est))
+    if not args.no_report:
+        print(f"report: {write_report(camp, folder, df)}", file=sys.stderr)
+    return 0
+
+
+def rare_line(est) -> str:
+    """One line: P, its CoV, runs, levels (or p0^max_levels when no level reached it)."""
+    r = est.rare
+    what = f"P(m.{r.metric} > {r.threshold:g})"
+    if est.estimate is None:
+        lv = ", ".join(f"{x:.4g}" for x in est.levels)
+        return (f"{what}: not reached in {r.max_levels} levels ({est.runs} runs; metric levels "
+                f"{lv}): below about {est.bound:.1e} if the chains explored the space")
+    e = est.estimate
+    lv = ", ".join(f"{x:.4g}" for x in est.levels)
+    return (f"{what} = {e.p:.4g}, CoV {e.cov:.3f}, {est.runs} runs, {e.levels} levels "
+            f"(metric levels {lv})")
 
 
 # A scheduler the user runs: tcp:// or tls:// (TLS keys from the user's Dask configuration,
@@ -210,8 +308,16 @@ def _rerun(args: argparse.Namespace) -> int:
     stored = df[df["run_id"] == args.run_id]
     if stored.empty:
         raise StoreError(str(folder), f"run {args.run_id} is not stored")
-    row, res = run(camp, args.run_id)
     old = stored.iloc[0].to_dict()
+    if camp.rare is not None:  # its inputs are the stored draws U, not the run id's
+        from .rare import dimension, realize_u, stored_u
+
+        realized = realize_u(camp, stored_u(old, dimension(camp)), args.run_id)
+    else:
+        from .dispersion import realize
+
+        realized = realize(camp, args.run_id)
+    row, res = run(camp, args.run_id, realized)
     if int(old["seed"]) != row["seed"]:
         raise RerunMismatchError(args.run_id, "seed differs")
     if old["status"] != row["status"]:
@@ -219,9 +325,7 @@ def _rerun(args: argparse.Namespace) -> int:
     if row["status"] == "ok" and old["traj_xxh64"] != row["traj_xxh64"]:
         raise RerunMismatchError(args.run_id, "trajectory hash differs")
     out = folder / "runs" / str(args.run_id)
-    from .dispersion import realize
-
-    raw, inputs, seed = realize(camp, args.run_id)
+    raw, inputs, seed = realized
     if res is not None:
         output.write(res, out, figures=not args.no_figures)
     else:
@@ -246,7 +350,15 @@ def _report(args: argparse.Namespace) -> int:
     df = read_table(folder)
     if df.empty:
         raise StoreError(str(folder), "no stored runs")
-    print(f"report: {write_report(camp, folder, df)}")
+    path = write_report(camp, folder, df)
+    if camp.rare is not None:
+        from .rare import replay
+
+        try:
+            print(rare_line(replay(camp, df, str(folder))))
+        except StoreError as exc:  # an interrupted campaign: the estimate needs more runs
+            print(f"P(m.{camp.rare.metric} > {camp.rare.threshold:g}): not available: {exc}")
+    print(f"report: {path} (and report.html, report.json)")
     return 0
 
 

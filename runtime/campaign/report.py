@@ -1,4 +1,5 @@
-"""Campaign report: PNG figures and one Markdown summary (``report.md``) linking them.
+"""Campaign report: PNG figures, one Markdown summary (``report.md``) linking them, its numbers
+in ``report.json`` and one self-contained ``report.html`` (runtime/campaign/htmlreport.py).
 
 Figures: empirical CDFs and histograms of the network-wide metrics (peak |tau_c| / tau_max,
 saturated fraction, final and RMS sync error) per group (sweep cell), pass rates with 95 % Wilson
@@ -8,8 +9,11 @@ rank correlation|. The summary lists pass rates, statuses and the worst runs wit
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -213,27 +217,40 @@ def _scatter(camp: Campaign, ok: pd.DataFrame, path: Path) -> dict[str, list]:
     return found
 
 
-def graded_lines(df: pd.DataFrame) -> list[str]:
+def graded_rows(df: pd.DataFrame) -> list[dict]:
     """Graded claims per group: P(peak |tau_c| <= x tau_max) for x in RATIOS, and jointly with
-    synchronization when the campaign checks it, each with its 95 % Wilson interval and the
-    simultaneous 95 % DKW band of the peak's CDF (a failed run counts as not passing)."""
+    synchronization when the campaign checks it, each with its 95 % Wilson interval [lo, hi]
+    and the simultaneous 95 % DKW band [band_lo, band_hi] of the peak's CDF (a failed run
+    counts as not passing)."""
     from .analysis import graded
 
     sync = "pass.rms_sync_error" in df.columns
-    lines = ["| group | claim | runs | P | 95 % Wilson | 95 % DKW band |",
-             "|---|---|---|---|---|---|"]
+    out = []
     for name, g in groups(df):
         ok = g[g["status"] == "ok"]
         peak = ok["m.peak_tau_c_ratio"].to_numpy(float)
-        for r in graded(peak, RATIOS, n=len(g)):
-            lines.append(f"| {name} | peak ≤ {r.x:g} τ_max | {r.k}/{r.n} | {r.p:.3f} | "
-                         f"[{r.lo:.3f}, {r.hi:.3f}] | [{r.band_lo:.3f}, {r.band_hi:.3f}] |")
+        cases = [(False, peak)]
         if sync:
             synced = ok["pass.rms_sync_error"].astype(bool).to_numpy()
-            for r in graded(np.where(synced, peak, np.inf), RATIOS, n=len(g)):
-                lines.append(f"| {name} | peak ≤ {r.x:g} τ_max and synchronized | {r.k}/{r.n} |"
-                             f" {r.p:.3f} | [{r.lo:.3f}, {r.hi:.3f}] | "
-                             f"[{r.band_lo:.3f}, {r.band_hi:.3f}] |")
+            cases.append((True, np.where(synced, peak, np.inf)))
+        for with_sync, v in cases:
+            for r in graded(v, RATIOS, n=len(g)):
+                out.append({"group": name, "x": r.x, "synchronized": with_sync,
+                            "claim": f"peak ≤ {r.x:g} τ_max" + (" and synchronized"
+                                                                if with_sync else ""),
+                            "passed": r.k, "runs": r.n, "p": r.p, "lo": r.lo, "hi": r.hi,
+                            "band_lo": r.band_lo, "band_hi": r.band_hi})
+    return out
+
+
+def graded_lines(df: pd.DataFrame) -> list[str]:
+    """:func:`graded_rows` as a Markdown table."""
+    lines = ["| group | claim | runs | P | 95 % Wilson | 95 % DKW band |",
+             "|---|---|---|---|---|---|"]
+    for r in graded_rows(df):  # per group: the peak alone, then with synchronization
+        lines.append(f"| {r['group']} | {r['claim']} | {r['passed']}/{r['runs']} | "
+                     f"{r['p']:.3f} | [{r['lo']:.3f}, {r['hi']:.3f}] | "
+                     f"[{r['band_lo']:.3f}, {r['band_hi']:.3f}] |")
     return lines
 
 
@@ -282,12 +299,132 @@ def _sobol_plot(res: dict, path: Path) -> None:
 
 
 # Every file the report writes into the results folder (campaign --fresh removes these alone).
-FILES = ("report.md", "cdf.png", "histograms.png", "pass_rates.png", "scatter.png", "sobol.png")
+FILES = ("report.md", "report.json", "report.html", "cdf.png", "histograms.png",
+         "pass_rates.png", "scatter.png", "sobol.png")
+
+
+def provenance() -> dict[str, Any]:
+    """elsync's version and, in a git checkout, the commit of the code writing the report (and
+    whether tracked files differ from it)."""
+    from elsync.derive.version import __version__
+
+    root = Path(__file__).resolve().parents[2]
+    out: dict[str, Any] = {"version": __version__, "commit": None, "dirty": None}
+    if not (root / ".git").exists():
+        return out
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=False)
+        if head.returncode == 0:
+            out["commit"] = head.stdout.strip()
+            st = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                 "--untracked-files=no"], capture_output=True, text=True,
+                                timeout=10, check=False)
+            out["dirty"] = bool(st.stdout.strip()) if st.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+
+
+def _clean(v: Any) -> Any:
+    """JSON-safe: numpy scalars to Python, non-finite floats to None, recursively."""
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _clean(v.tolist())
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _rare_section(camp: Campaign, all_df: pd.DataFrame, folder: Path) -> tuple[dict, list[str]]:
+    """The rare-event estimate replayed from the stored rows: (JSON part, Markdown lines)."""
+    from .errors import StoreError
+    from .rare import LEVEL, replay
+
+    r = camp.rare
+    assert r is not None
+    what = f"P(m.{r.metric} > {r.threshold:g})"
+    md = ["", "## Rare event (subset simulation)", ""]
+    per_level = all_df[LEVEL].value_counts().sort_index() if LEVEL in all_df.columns else {}
+    try:
+        est = replay(camp, all_df, str(folder))
+    except StoreError as exc:
+        md.append(f"{what}: not available: {exc}")
+        return {"metric": r.metric, "threshold": r.threshold, "p0": r.p0, "n": r.n,
+                "reached": False, "p": None, "runs": len(all_df), "error": str(exc)}, md
+    doc = est.as_dict()
+    doc["level_rows"] = [{"level": j, "metric_level": lv,
+                          "runs": int(per_level.get(j, 0)) if len(per_level) else 0}
+                         for j, lv in enumerate(est.levels)]
+    if est.estimate is None:
+        md.append(f"{what}: no level reached the threshold in {r.max_levels} levels "
+                  f"({est.runs} runs): below about p0^{r.max_levels} = {est.bound:.1e} if the "
+                  "chains explored the space (not a proven bound).")
+    else:
+        e = est.estimate
+        md.append(f"**{what} = {e.p:.4g}**, coefficient of variation {e.cov:.3f} (Au and "
+                  "Beck's, chain correlation neglected: a lower bound), "
+                  f"{est.runs} runs, {e.levels} levels; p0 = {r.p0:g}, {r.n} samples per level.")
+    md += ["", "| level | metric level | runs |", "|---|---|---|"]
+    md += [f"| {x['level']} | {x['metric_level']:.4g} | {x['runs']} |" for x in doc["level_rows"]]
+    md += ["", f"Level j's metric level b_j has P(metric > b_j) = p0^j; the last is the "
+           f"threshold. Replayed from the {len(all_df)} stored runs (`rare.level`, `rare.u[i]`)."]
+    return doc, md
+
+
+def summary(camp: Campaign, df: pd.DataFrame, rows: list[dict], figs: list[str],
+            sobol: tuple[dict, str] | None, rare: dict | None, all_df: pd.DataFrame,
+            library: str | None) -> dict[str, Any]:
+    """The report's numbers (``report.json``, and what ``report.html`` shows); ``df`` the runs
+    summarised (a rare-event campaign's level 0), ``all_df`` every stored run."""
+    from .dispersion import run_seed
+
+    ok = df[df["status"] == "ok"]
+    kind = "rare event" if camp.rare else "Sobol design" if camp.sobol_n else "independent runs"
+    doc: dict[str, Any] = {
+        "campaign": camp.name, "description": camp.description, "base": camp.base,
+        "kind": kind, "runs": len(all_df), "runs_summarised": len(df),
+        "runs_ok": int((all_df["status"] == "ok").sum()),
+        "seed": camp.seed,
+        "run_seeds": f"run i: SeedSequence({camp.seed}, spawn_key=(i,)); run 0: "
+                     f"{run_seed(camp.seed, 0)}",
+        "digest": camp.digest(), "library": library, "elsync": provenance(),
+        "criteria": {k: getattr(camp.criteria, k) for k in camp.criteria.names()},
+        "window_s": camp.criteria.window, "pass_rates": rows,
+        "graded": graded_rows(df) if len(ok) else [], "dkw_halfwidth": _dkw(len(df)),
+        "statuses": [{"status": str(s), "runs": int(k)}
+                     for s, k in df["status"].value_counts().items()],
+        "figures": figs, "sobol": None, "rare": rare}
+    if camp.rare is not None:
+        doc["note"] = (f"A rare-event campaign's chains are conditional samples: the graded "
+                       f"claims, pass rates and figures are over level 0's {len(df)} "
+                       "independent runs only.")
+    if sobol is not None:
+        res, why = sobol
+        doc["sobol"] = {"n": camp.sobol_n, "why": why, "indices": {
+            col: {"names": list(r.names), "first": r.first, "total": r.total,
+                  "first_ci": r.first_ci, "total_ci": r.total_ci} for col, r in res.items()}}
+    return _clean(doc)
 
 
 def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
-    """Write the figures and ``report.md`` into ``folder``; returns the Markdown path."""
+    """Write the figures, ``report.md``, ``report.json`` and the self-contained
+    ``report.html`` into ``folder``; returns the Markdown path."""
+    from . import htmlreport
+
     folder = Path(folder)
+    all_df, rare_doc = df, None
+    rare_md: list[str] = []
+    if camp.rare is not None:
+        from .rare import LEVEL
+
+        rare_doc, rare_md = _rare_section(camp, df, folder)
+        df = df[df[LEVEL] == 0] if LEVEL in df.columns else df.iloc[:0]
     ok = df[df["status"] == "ok"]
     figs = []
     if len(ok):
@@ -301,9 +438,12 @@ def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
     if inf:
         figs.append("scatter.png")
     md = [f"# Campaign `{camp.name}`", "", camp.description, "",
-          f"Base scenario `{camp.base}`, {len(df)} runs stored, master seed {camp.seed}. "
-          f"Reproduce: `make campaign CAMPAIGN={camp.name} RUNS={len(df)}`; one run: "
-          f"`python -m runtime campaign rerun {camp.name} RUN_ID`.", "",
+          f"Base scenario `{camp.base}`, {len(all_df)} runs stored, master seed {camp.seed}. "
+          f"Reproduce: `make campaign CAMPAIGN={camp.name}"
+          f"{'' if camp.rare else f' RUNS={len(df)}'}`; one run: "
+          f"`python -m runtime campaign rerun {camp.name} RUN_ID`.", *rare_md, "",
+          *([f"The sections below are over level 0's {len(df)} independent runs (the chains' "
+             "runs are conditional samples).", ""] if camp.rare else []),
           "## Pass rates (95 % Wilson intervals; a failed run counts as not passing)", "",
           "| group | criterion | passed | rate | 95 % interval |", "|---|---|---|---|---|"]
     md += [f"| {r['group']} | {r['criterion']} | {r['passed']}/{r['runs']} | {r['rate']:.3f} | "
@@ -325,8 +465,9 @@ def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
             w = ok.nlargest(5, col)
             md.append(f"- {label}: " + ", ".join(f"run {int(i)} ({v:.3g})" for i, v in
                                                   zip(w["run_id"], w[col], strict=True)))
+    sob = None
     if camp.sobol_n is not None:
-        res, why = sobol_results(camp, df)
+        res, why = sob = sobol_results(camp, df)
         md += ["", f"## Sobol indices (Saltelli design, n = {camp.sobol_n}, one group per "
                "dispersion; 95 % bootstrap intervals)", ""]
         if res:
@@ -347,4 +488,10 @@ def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
     md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
     path = folder / "report.md"
     path.write_text("\n".join(md) + "\n")
+    from .store import read_marker
+
+    doc = summary(camp, df, rows, figs, sob, rare_doc, all_df,
+                  (read_marker(folder) or {}).get("library"))
+    (folder / "report.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    (folder / "report.html").write_text(htmlreport.render(doc, folder), encoding="utf-8")
     return path
