@@ -147,3 +147,21 @@ def test_bounds_and_scheduler_addresses_are_typed_errors(tmp_path: Path, args, s
     p = cli("run", "c.toml", "--quiet", *args, cwd=tmp_path)
     assert p.returncode == 2 and says in p.stderr, p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "out").exists()
+
+
+def test_in_process_run_stores_the_rows_a_cluster_would(tmp_path: Path) -> None:
+    """``campaign run --in-process``: no cluster, the same rows as evaluate.run_batch."""
+    from elsync.runtime.campaign import spec
+    from elsync.runtime.campaign.evaluate import run_batch
+
+    (tmp_path / "c.toml").write_text(CAMP.replace("runs = 5", "runs = 3"))
+    p = cli("run", "c.toml", "--in-process", "--quiet", "--no-report", cwd=tmp_path)
+    assert p.returncode == 0 and "Dask dashboard" not in p.stderr, p.stderr
+    assert "(in this process)" in p.stderr
+    df = pd.read_parquet(tmp_path / "out" / "campaigns" / "c" / "results.parquet")
+    ref = pd.DataFrame(run_batch(spec.load(str(tmp_path / "c.toml")), [0, 1, 2]))
+    for col in ("run_id", "seed", "status", "traj_xxh64", "m.peak_tau_c_ratio"):
+        assert list(df[col].astype(str)) == list(ref[col].astype(str)), col
+    p = cli("run", "c.toml", "--in-process", "--scheduler", "tcp://127.0.0.1:8786",
+            cwd=tmp_path)
+    assert p.returncode == 2 and "--in-process" in p.stderr

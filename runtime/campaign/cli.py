@@ -292,6 +292,13 @@ def _status(args: argparse.Namespace) -> int:
         print(f"  status {st}: {k}")
     for c in [c for c in df.columns if c.startswith("pass")]:
         print(f"  {c}: {int(df[c].astype(bool).sum())}/{len(df)}")
+    if camp.rare is not None and not stale:
+        from .rare import replay
+
+        try:
+            print(f"  {rare_line(replay(camp, df, str(folder)))}")
+        except StoreError as exc:
+            print(f"  subset simulation not finished: {exc}")
     return 0
 
 

@@ -253,7 +253,7 @@ def execute_rare(camp: Campaign, client: Client | None, store: Store, batch: int
                  ) -> tuple[Outcome, Any]:
     """Subset simulation of a rare-event campaign (runtime/campaign/rare.py): each step's
     points (level 0's samples, one Metropolis step of every chain) evaluated in parallel as
-    Dask tasks of ``batch`` points (None: :func:`auto_batch` of the step's points) on
+    Dask tasks of ``batch`` points (None: two tasks per worker, at most MAX_BATCH points) on
     ``client``'s workers, or in this process when ``client`` is None; every finished task's
     rows stored at once. Stored rows are replayed, not run again. Returns the outcome and the
     :class:`runtime.campaign.rare.Estimate` (None when interrupted or runs were lost)."""
@@ -286,7 +286,10 @@ def execute_rare(camp: Campaign, client: Client | None, store: Store, batch: int
             for i in range(0, len(items), batch or 8):
                 yield from record(run_points(camp, items[i:i + (batch or 8)]))
             return
-        size = batch or auto_batch(len(items), len(client.scheduler_info().get("workers", {})))
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        # a step's points are few (p0 n per chain step): two tasks per worker, not one point
+        # per task (a task's scheduler and client cost, ~15-20 ms, is that of a short run)
+        size = batch or max(1, min(MAX_BATCH, -(-len(items) // (2 * workers))))
         chunks = [items[i:i + size] for i in range(0, len(items), size)]
         futs = {client.submit(run_points, spec, ch, pure=False,
                               key=f"elsync-{camp.name}-rare-{ch[0][0]}-{ch[-1][0]}-{token}"): ch
