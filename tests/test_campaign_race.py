@@ -4,6 +4,8 @@ whole; rows of another version are never summarised (real processes, real folder
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -11,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from elsync.derive.publish import locks
+from elsync.derive.publish import checkpoint, locks
 from elsync.runtime.campaign.store import DIGEST
 
 CAMP = """
@@ -35,16 +37,28 @@ def _cmd(*args: str) -> list[str]:
     return [sys.executable, "-m", "elsync", "campaign", *args]
 
 
+def _stopped(pid: int) -> bool:
+    """True when process ``pid`` is stopped (SIGSTOP: state T in /proc)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "T"
+    except (OSError, IndexError):
+        return False
+
+
 def test_fresh_against_a_running_campaign_is_refused(tmp_path: Path) -> None:
     (tmp_path / "c.toml").write_text(CAMP.format(runs=60, seed=1))
+    # the first run stops itself right after storing its first rows (lock held): no race with
+    # a loaded machine finishing it before the second one starts
+    env = {**os.environ, checkpoint.VARIABLE: "campaign:stored"}
     first = subprocess.Popen(_cmd("run", "c.toml", "--workers", "1", "--quiet"), cwd=tmp_path,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     folder = tmp_path / "out" / "campaigns" / "c"
     deadline = time.monotonic() + 300
-    while not list((folder / "parts").glob("part-*.parquet")):  # it is running and storing
+    while not _stopped(first.pid):  # it is running, stored rows and stopped itself there
         assert first.poll() is None, first.communicate()
         assert time.monotonic() < deadline
         time.sleep(0.1)
+    assert list((folder / "parts").glob("part-*.parquet"))
     assert f"{first.pid}" in locks.holder(folder)
     # the same campaign with another seed and --fresh, while the first one runs
     (tmp_path / "c.toml").write_text(CAMP.format(runs=60, seed=2))
@@ -53,6 +67,7 @@ def test_fresh_against_a_running_campaign_is_refused(tmp_path: Path) -> None:
     assert second.returncode == 2, second.stderr
     assert f"in use by process {first.pid}" in second.stderr
     assert "Traceback" not in second.stderr
+    os.kill(first.pid, signal.SIGCONT)  # the first goes on (a stop point fires once per process)
     out, err = first.communicate(timeout=600)
     assert first.returncode == 0, err
     df = pd.read_parquet(folder / "results.parquet")

@@ -9,7 +9,8 @@ nothing. The points: ``stage:<name>`` at every progress stage of ``elsync derive
 ``selftest:golden``, ``publish:aside`` (the old tree renamed aside, the new one not yet in) and
 ``publish:swapped`` (the new tree in, the old one not yet deleted) -- the last two also in
 ``simulate``'s publisher (:mod:`runtime.publish`), with ``simulate:tmp-created`` and
-``simulate:figures`` before them.
+``simulate:figures`` before them; ``campaign:stored`` after each part of a campaign's rows is
+stored (its lock held).
 """
 
 from __future__ import annotations
@@ -21,9 +22,15 @@ import sys
 VARIABLE = "ELSYNC_STOP_AT"
 
 
+_FIRED: set[str] = set()  # points this process stopped at already (each stops it once)
+
+
 def reached(point: str) -> None:
-    """Stop here when :data:`VARIABLE` names ``point`` (see the module docstring)."""
-    if os.environ.get(VARIABLE) != point or not hasattr(signal, "SIGSTOP"):
+    """Stop here the first time this process reaches ``point`` when :data:`VARIABLE` names it
+    (see the module docstring); a test that continues the process (SIGCONT) is not stopped
+    there again."""
+    if os.environ.get(VARIABLE) != point or not hasattr(signal, "SIGSTOP") or point in _FIRED:
         return
+    _FIRED.add(point)
     print(f"elsync: stopped at {point}", file=sys.stderr, flush=True)
     os.kill(os.getpid(), signal.SIGSTOP)

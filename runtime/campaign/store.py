@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from elsync.derive.publish import locks
+from elsync.derive.publish import checkpoint, locks
 
 from .errors import StoreError
 from .spec import Campaign
@@ -220,6 +220,7 @@ class Store:
             pq.write_table(table, tmp, compression="none", write_statistics=False)
             os.replace(tmp, self.folder / "parts" / name)
             self._written[name] = table
+            checkpoint.reached("campaign:stored")  # a test's stop point (lock held, rows in)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
             raise StoreError(str(self.folder), f"cannot write results: {exc}") from exc
