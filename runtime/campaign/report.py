@@ -439,9 +439,9 @@ def write_report(camp: Campaign, folder: Path, df: pd.DataFrame) -> Path:
         figs.append("scatter.png")
     md = [f"# Campaign `{camp.name}`", "", camp.description, "",
           f"Base scenario `{camp.base}`, {len(all_df)} runs stored, master seed {camp.seed}. "
-          f"Reproduce: `make campaign CAMPAIGN={camp.name}"
-          f"{'' if camp.rare else f' RUNS={len(df)}'}`; one run: "
-          f"`python -m runtime campaign rerun {camp.name} RUN_ID`.", *rare_md, "",
+          f"Reproduce: `elsync campaign run {camp.name}"
+          f"{'' if camp.rare else f' --runs {len(df)}'}`; one run: "
+          f"`elsync campaign rerun {camp.name} RUN_ID`.", *rare_md, "",
           *([f"The sections below are over level 0's {len(df)} independent runs (the chains' "
              "runs are conditional samples).", ""] if camp.rare else []),
           "## Pass rates (95 % Wilson intervals; a failed run counts as not passing)", "",
