@@ -238,8 +238,12 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
         vm = casadi.get(kernel) if casadi is not None else None
         err, scale = 0.0, 1e-30
         lerr, lscale = 0.0, 0.0
+        rows32: list[list[np.ndarray]] = []  # the float-representable inputs of each vector
         E: list[np.ndarray] = []
-        if flib is not None and out_sizes and vm is not None:
+        if flib is not None and out_sizes:
+            if vm is None:
+                raise SelftestError(folder, "float", f"{kernel}: no CasADi Function for its "
+                                    "error bound")
             rows32 = [[x.astype(np.float32).astype(float) for x in _split(fi, in_sizes)]
                       for fi, _ in g.rows]
             E = float_bound.bound(vm, [np.stack([r[i] for r in rows32])
@@ -265,8 +269,7 @@ def back_to_back(folder: Path, lib: KernelLib, flib: KernelLib | None = None,
                     raise SelftestError(folder, "golden", f"{kernel}: output {i}: C "
                                         f"{got[i]!r} != CasADi {here[i]!r} on this machine")
             if flib is not None and want.size:
-                # same (float-representable) inputs through both builds
-                ins32 = [x.astype(np.float32).astype(float) for x in ins]
+                ins32 = rows32[row]  # the same inputs through both builds
                 refs = lib.call(kernel, ins32, out_sizes)
                 fgots = [y.astype(float) for y in flib.call(kernel, ins32, out_sizes)]
                 bounds[kernel] = max(bounds[kernel], bound_ratio(

@@ -130,22 +130,7 @@ def _over_common_denominator(
             out[key] = out.get(key, QQ(0)) + coeff
         return R.from_dict({m: c for m, c in out.items() if c})
 
-    groups: dict[frozenset, list[se.Basic]] = {}
-    need: dict[se.Basic, int] = {}
-    for t in E.args if isinstance(E, se.Add) else (E,):
-        num, den = t.as_numer_denom()
-        powers: dict[se.Basic, int] = {}
-        for f in den.args if isinstance(den, se.Mul) else (den,):
-            if f.is_Number:
-                num = num / f
-                continue
-            base, k = (f.args[0], f.args[1]) if isinstance(f, se.Pow) else (f, se.Integer(1))
-            if not k.is_Integer or int(k) < 1:
-                raise _NotPolynomial
-            powers[base] = powers.get(base, 0) + int(k)
-        for b, k in powers.items():
-            need[b] = max(need.get(b, 0), k)
-        groups.setdefault(frozenset(powers.items()), []).append(num)
+    groups, need = _denominator_groups(E, strict=True)
     bases = {b: poly(se.expand(b)) for b in need}
     numer, denom = R.zero, R.one
     for b, k in need.items():
@@ -376,6 +361,30 @@ def trig_reduce(e: sp.Expr, max_ops: int = 5000) -> sp.Expr | None:
     return sp.expand(rem).xreplace(back)
 
 
+def _denominator_groups(E: se.Basic, strict: bool
+                        ) -> tuple[dict[frozenset, list[se.Basic]], dict[se.Basic, int]]:
+    """The terms of the expanded ``E`` grouped by denominator: {frozenset((base, power)):
+    numerators} and each base's largest power (the common multiple). ``strict``: a power that
+    is not a positive integer is :class:`_NotPolynomial`."""
+    groups: dict[frozenset, list[se.Basic]] = {}
+    need: dict[se.Basic, int] = {}
+    for t in E.args if isinstance(E, se.Add) else (E,):
+        num, den = t.as_numer_denom()
+        powers: dict[se.Basic, int] = {}
+        for f in den.args if isinstance(den, se.Mul) else (den,):
+            if f.is_Number:
+                num = num / f
+                continue
+            base, k = (f.args[0], f.args[1]) if isinstance(f, se.Pow) else (f, se.Integer(1))
+            if strict and (not k.is_Integer or int(k) < 1):
+                raise _NotPolynomial
+            powers[base] = powers.get(base, 0) + int(k)
+        for b, k in powers.items():
+            need[b] = max(need.get(b, 0), k)
+        groups.setdefault(frozenset(powers.items()), []).append(num)
+    return groups, need
+
+
 def zero_over_common_denominator(expr: sp.Expr) -> bool:
     """True when ``expr`` (rational, denominators as products of powers) times a common multiple
     of its term denominators expands to 0 in SymEngine: a proof that expr == 0 wherever it is
@@ -383,21 +392,7 @@ def zero_over_common_denominator(expr: sp.Expr) -> bool:
     E = se.expand(to_symengine(expr))
     if E == 0:
         return True
-    terms = E.args if isinstance(E, se.Add) else (E,)
-    groups: dict[frozenset, list[se.Basic]] = {}
-    need: dict[se.Basic, int] = {}
-    for t in terms:
-        num, den = t.as_numer_denom()
-        powers: dict[se.Basic, int] = {}
-        for f in den.args if isinstance(den, se.Mul) else (den,):
-            if f.is_Number:
-                num = num / f
-                continue
-            base, k = (f.args[0], int(f.args[1])) if isinstance(f, se.Pow) else (f, 1)
-            powers[base] = powers.get(base, 0) + k
-        for b, k in powers.items():
-            need[b] = max(need.get(b, 0), k)
-        groups.setdefault(frozenset(powers.items()), []).append(num)
+    groups, need = _denominator_groups(E, strict=False)
     total = se.Integer(0)
     for key, nums in groups.items():
         powers = dict(key)

@@ -118,92 +118,10 @@ def double_ops(undef: list[str]) -> list[str]:
             or s in LIBM]
 
 
-def su_frames(build: Path) -> dict[str, tuple[int, str]]:
-    frames = {}
-    for su in build.glob("*.su"):
-        for line in su.read_text().splitlines():
-            loc, size, kind = line.rsplit("\t", 2)
-            frames[loc.rsplit(":", 1)[-1]] = (int(size), kind)
-    return frames
-
-
-def link_stack_image(objs: list[Path], entries: list[str], out: Path) -> Path:
-    """Link startup + library + libm, keeping every entry point (for the whole call graph)."""
-    main = out.parent / "stack_main.c"
-    main.write_text("int main(void);\nint main(void) { return 0; }\n")
-    keep = [f"-Wl,--undefined={e}" for e in entries]
-    run([ARM + "gcc", *CPU, "-O2", "-nostartfiles", "--specs=nano.specs", "-T",
-         EMB / "mps2_an386.ld", "-Wl,--gc-sections", *keep, "-I", EMB, EMB / "startup.S",
-         EMB / "semihost.c", main, *objs, "-lm", "-o", out])
-    return out
-
-
-_FUNC = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
-_CALL = re.compile(r"\t(bl|blx|b|b\.w|b\.n|beq|bne|bgt|blt|bge|ble|bhi|bls|bcc|bcs|bmi|bpl)"
-                   r"(?:\.w|\.n)?\s+[0-9a-f]+ <([^>+]+)(\+0x[0-9a-f]+)?>")
-_PUSH = re.compile(r"\t(push|stmdb|vpush|vstmdb)(?:\.w)?\s+(?:sp!,\s*)?\{([^}]*)\}")
-_SUB = re.compile(r"\tsub(?:w|\.w)?\s+sp,\s*(?:sp,\s*)?#(\d+)")
-_STR_PRE = re.compile(r"\tstr(?:d)?(?:\.w)?\s+[^\[]*\[sp,\s*#-(\d+)\]!")
-_DYN = re.compile(r"\t(?:sub|add)(?:\.w)?\s+sp,\s*(?:sp,\s*)?r\d+|\tmov\s+sp,\s*r\d+")
-
-
-def _regs(text: str) -> int:
-    n = 0
-    for part in text.split(","):
-        part = part.strip()
-        m = re.match(r"([rsd])(\d+)-[rsd](\d+)$", part)
-        width = 8 if part.startswith("d") else 4
-        n += (int(m.group(3)) - int(m.group(2)) + 1) * width if m else width
-    return n
-
-
-def objdump_graph(elf: Path) -> tuple[dict[str, int], dict[str, set[str]], set[str]]:
-    """Own frame (bytes pushed + sp decrements) and callees of every function in the image."""
-    text = run([ARM + "objdump", "-d", "--no-show-raw-insn", elf]).stdout
-    frames: dict[str, int] = {}
-    calls: dict[str, set[str]] = {}
-    dynamic: set[str] = set()
-    fn = None
-    for line in text.splitlines():
-        m = _FUNC.match(line)
-        if m:
-            fn = m.group(2)
-            frames.setdefault(fn, 0)
-            calls.setdefault(fn, set())
-            continue
-        if fn is None:
-            continue
-        c = _CALL.search(line)
-        if c and c.group(2) != fn:
-            calls[fn].add(c.group(2))
-        p = _PUSH.search(line)
-        if p:
-            frames[fn] += _regs(p.group(2))
-        s = _SUB.search(line)
-        if s:
-            frames[fn] += int(s.group(1))
-        s = _STR_PRE.search(line)
-        if s:
-            frames[fn] += int(s.group(1))
-        if _DYN.search(line) and not line.rstrip().endswith(("r7", "fp")):
-            dynamic.add(fn)
-    return frames, calls, dynamic
-
-
 def worst_stack(entry: str, frames: dict[str, int], calls: dict[str, set[str]]) -> int:
-    """Own frame + deepest callee chain; raises on a cycle (recursion)."""
-    memo: dict[str, int] = {}
-
-    def visit(f: str, path: tuple[str, ...]) -> int:
-        if f in path:
-            raise RuntimeError(f"call-graph cycle: {' -> '.join(path + (f,))}")
-        if f in memo:
-            return memo[f]
-        deep = max((visit(c, path + (f,)) for c in calls.get(f, ()) if c in frames), default=0)
-        memo[f] = frames.get(f, 0) + deep
-        return memo[f]
-
-    return visit(entry, ())
+    """Own frame + deepest callee chain (:func:`stack_usage.worst_path`); a cycle (recursion)
+    raises."""
+    return stack_usage.worst_path(entry, frames, calls)[0]
 
 
 def budget_overruns(entry: dict, b: dict | None, margin: float) -> list[str]:
@@ -231,14 +149,15 @@ def target(system: str, out: Path) -> dict:
     res: dict = {"system": system, "gates": {}}
     budgets = json.loads((EMB / "budgets.json").read_text())
     margin = float(budgets.get("margin", 0.1))
+    m4f = B.load(B.DEFAULT)  # the board of these budgets; its disassembly rules: stack_usage
     for prec in PRECISIONS:
         build = out / "build" / prec
         shutil.rmtree(build, ignore_errors=True)
         objs = build_library(folder, system, prec, build)
         entries = exported(objs)
-        su = su_frames(build)
-        elf = link_stack_image(objs, entries, build / "stack.elf")
-        frames, calls, dynamic = objdump_graph(elf)
+        su = stack_usage.su_frames(build)
+        elf = stack_usage.link_image(m4f, objs, entries, build / "stack.elf")
+        frames, calls, dynamic, _ = stack_usage.objdump_graph(m4f, elf)
         for name, (size, _kind) in su.items():     # gcc's own figure where it is larger
             if name in frames:
                 frames[name] = max(frames[name], size)

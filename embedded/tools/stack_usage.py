@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[2]
 INDIRECT = "__indirect_call"
 
 
-class StackError(Exception):
+class StackError(RuntimeError):
     """Recursion, a function pointer or a dynamic frame where a static bound is required."""
 
 
